@@ -1,0 +1,10 @@
+# The embedded default: a seeded procedural hospital (~25 m x 50 m), see ptdrl/envs/world/hospital.py.
+kind: procedural_hospital
+seed: 0                    # layout seed; different seeds give different buildings
+resolution: 0.05           # m / cell of the simulation grid
+path: null
+planning_resolution: 0.1   # m / cell of the geodesic fields (routes, global plans)
+num_goals: 48              # goal places: named rooms first, then farthest-point samples
+lookahead_steps: 8         # planning cells between a human and the waypoint it walks to
+route_min_length: 15.0     # m, shortest-path length of a sampled route
+hospital: {}               # overrides of generate_hospital()'s layout knobs, e.g. {carts: 0}

@@ -1,0 +1,1 @@
+"""The navigation task: simulator world, navigation stack, and (later) the TorchRL env."""

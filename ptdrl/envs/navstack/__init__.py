@@ -1,0 +1,1 @@
+"""What move_base was in the paper: rolling cost-map, global planner, (later) DWA."""

@@ -1,0 +1,195 @@
+"""Rolling local cost-map with ROS ``costmap_2d`` semantics (obstacle + inflation layers).
+
+The obstacle layer marks the cells of the current scan's hits (humans appear only where the
+lidar sees them); the inflation layer applies ROS's cost function to the exact Euclidean cell
+distance to the nearest obstacle cell:
+
+* 254 (LETHAL) on an obstacle cell, 253 (INSCRIBED) within the robot's inscribed radius,
+* ``floor(252 * exp(-k * (d - r_inscribed)))`` up to the inflation radius (ROS propagates to
+  ``ceil(inflation_radius / res)`` cells), 0 beyond.
+
+Costs are ``uint8`` ``[B, S, S]`` (row = y, column = x, as ``nav_msgs/OccupancyGrid``);
+``to_occupancy_grid`` gives ROS's published 0-100 scale. Batched over environments, each with
+its own inflation radius.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+LETHAL = 254
+INSCRIBED = 253
+
+
+@dataclass(frozen=True)
+class CostmapConfig:
+    """Local cost-map parameters; defaults live in ``conf/costmap/``."""
+
+    size_cells: int  # S: the window is S x S cells
+    resolution: float  # m / cell
+    cost_scaling_factor: float  # k of the inflation decay (1/m)
+    inscribed_radius: float  # m, the robot's inscribed radius
+    obstacle_range: float  # m, hits farther than this are not marked
+    egocentric: bool  # False: world-aligned rolling window (ROS); True: rotated with the heading
+
+    def __post_init__(self) -> None:
+        if self.size_cells < 1 or self.resolution <= 0 or self.cost_scaling_factor < 0:
+            raise ValueError(f"costmap: invalid size/resolution/cost_scaling_factor in {self}")
+
+    @property
+    def size_m(self) -> float:
+        return self.size_cells * self.resolution
+
+
+@dataclass
+class LocalCostmap:
+    """One batched cost-map. ``costs [B, S, S]`` uint8; ``origin [B, 2]`` world (m) of the
+    window's lower-left corner in its own frame; ``yaw [B]`` the window's rotation (0 unless
+    egocentric); ``center [B, 2]`` the robot position it was built around."""
+
+    costs: torch.Tensor
+    origin: torch.Tensor
+    yaw: torch.Tensor
+    center: torch.Tensor
+    resolution: float
+
+    def world_to_window(self, xy: torch.Tensor) -> torch.Tensor:
+        """World points ``[B, ..., 2]`` -> window-frame coordinates in cells ``[B, ..., 2]``
+        (``(x, y)`` continuous; cell ``(row, col) = floor((y, x))``)."""
+        shape = (xy.shape[0],) + (1,) * (xy.dim() - 2)
+        c, s = self.yaw.cos().reshape(shape), self.yaw.sin().reshape(shape)
+        rel = xy - self.center.reshape(*shape, 2)
+        local_x = c * rel[..., 0] + s * rel[..., 1]
+        local_y = -s * rel[..., 0] + c * rel[..., 1]
+        off = self.center - self.origin  # in the window frame, robot offset from the corner
+        off = off.reshape(*shape, 2)
+        return torch.stack([local_x + off[..., 0], local_y + off[..., 1]], -1) / self.resolution
+
+    def cell_centers_world(self) -> torch.Tensor:
+        """World ``(x, y)`` of every cell centre, ``[B, S, S, 2]``."""
+        b, s = self.costs.shape[0], self.costs.shape[-1]
+        ij = (torch.arange(s, device=self.costs.device, dtype=torch.float32) + 0.5) * self.resolution
+        gy, gx = torch.meshgrid(ij, ij, indexing="ij")
+        local = torch.stack([gx, gy], -1)[None] - (self.center - self.origin)[:, None, None]
+        c, sn = self.yaw.cos()[:, None, None], self.yaw.sin()[:, None, None]
+        wx = c * local[..., 0] - sn * local[..., 1]
+        wy = sn * local[..., 0] + c * local[..., 1]
+        return torch.stack([wx, wy], -1) + self.center[:, None, None]
+
+
+def window_origin(robot_xy: torch.Tensor, cfg: CostmapConfig) -> torch.Tensor:
+    """World-aligned rolling window corner ``[B, 2]``: ``robot - size/2`` snapped to the grid
+    (ROS ``updateOrigin`` moves the window by whole cells). Egocentric: centred on the robot."""
+    corner = robot_xy - cfg.size_m / 2
+    if cfg.egocentric:
+        return corner
+    return torch.floor(corner / cfg.resolution) * cfg.resolution
+
+
+def build_costmap(
+    robot_xy: torch.Tensor,
+    heading: torch.Tensor,
+    ranges: torch.Tensor,
+    beam_angles: torch.Tensor,
+    max_range: float,
+    inflation_radius: torch.Tensor,
+    cfg: CostmapConfig,
+) -> LocalCostmap:
+    """Cost-map around each robot from its scan.
+
+    ``robot_xy [B, 2]`` m, ``heading [B]`` rad, ``ranges [B, N]`` m at ``beam_angles [N]`` rad
+    (relative to the heading), ``inflation_radius [B]`` m. Returns a ``LocalCostmap``.
+    """
+    b, s = robot_xy.shape[0], cfg.size_cells
+    yaw = heading if cfg.egocentric else torch.zeros_like(heading)
+    origin = window_origin(robot_xy, cfg)
+    cmap = LocalCostmap(
+        costs=torch.zeros(b, s, s, dtype=torch.uint8, device=robot_xy.device),
+        origin=origin,
+        yaw=yaw,
+        center=robot_xy,
+        resolution=cfg.resolution,
+    )
+    angles = heading[:, None] + beam_angles[None]
+    hits = robot_xy[:, None] + ranges[..., None] * torch.stack([angles.cos(), angles.sin()], -1)
+    valid = (ranges < max_range) & (ranges <= cfg.obstacle_range)
+    obstacles = mark_cells(cmap.world_to_window(hits), valid, s)
+    cmap.costs = inflate(obstacles, inflation_radius, cfg)
+    return cmap
+
+
+def mark_cells(points_cells: torch.Tensor, valid: torch.Tensor, size: int) -> torch.Tensor:
+    """Boolean grid ``[B, S, S]`` with the cells containing ``points_cells [B, N, 2]`` (x, y in
+    cells) set, for the points where ``valid [B, N]`` and inside the window."""
+    b = points_cells.shape[0]
+    col = points_cells[..., 0].floor().long()
+    row = points_cells[..., 1].floor().long()
+    ok = valid & (col >= 0) & (col < size) & (row >= 0) & (row < size)
+    flat = torch.arange(b, device=col.device)[:, None] * size * size + row * size + col
+    grid = torch.zeros(b * size * size, dtype=torch.bool, device=col.device)
+    grid[flat[ok]] = True
+    return grid.reshape(b, size, size)
+
+
+def obstacle_distance_cells(obstacles: torch.Tensor, max_cells: int) -> torch.Tensor:
+    """Exact Euclidean distance (in cells) from each cell centre to the nearest obstacle cell
+    centre, ``[B, S, S]`` float; values beyond ``max_cells`` are only guaranteed ``> max_cells``.
+
+    Separable: exact 1D distances along rows (running max/min of obstacle indices), then
+    ``min over |dy| <= max_cells of g(y + dy)^2 + dy^2`` along columns.
+    """
+    b, s, _ = obstacles.shape
+    big = float((max_cells + 1) ** 2 + 1)
+    idx = torch.arange(s, device=obstacles.device, dtype=torch.float32).expand(b, s, s)
+    left = torch.where(obstacles, idx, -1e4).cummax(-1).values
+    right = torch.where(obstacles, idx, 1e4).flip(-1).cummin(-1).values.flip(-1)
+    g = torch.minimum(idx - left, right - idx).clamp(max=max_cells + 1)
+    g2 = g * g
+    best = g2.clone()
+    padded = torch.nn.functional.pad(g2, (0, 0, max_cells, max_cells), value=big)
+    for dy in range(1, max_cells + 1):
+        best = torch.minimum(best, padded[:, max_cells + dy : max_cells + dy + s] + dy * dy)
+        best = torch.minimum(best, padded[:, max_cells - dy : max_cells - dy + s] + dy * dy)
+    return best.sqrt()
+
+
+def inflate(
+    obstacles: torch.Tensor, inflation_radius: torch.Tensor, cfg: CostmapConfig
+) -> torch.Tensor:
+    """ROS inflation of an obstacle grid ``[B, S, S]`` with per-env ``inflation_radius [B]`` (m).
+
+    Returns uint8 costs ``[B, S, S]``.
+    """
+    res = cfg.resolution
+    cell_radius = torch.ceil(inflation_radius / res - 1e-6)  # ROS cellDistance(): ceil(r / res)
+    max_cells = int(cell_radius.max().item()) if cell_radius.numel() else 0
+    dist = obstacle_distance_cells(obstacles, max(max_cells, 1))
+    dist_m = dist * res
+    decay = 252.0 * torch.exp(-cfg.cost_scaling_factor * (dist_m - cfg.inscribed_radius))
+    cost = torch.floor(decay.clamp(max=252.0))
+    cost = torch.where(dist_m <= cfg.inscribed_radius, float(INSCRIBED), cost)
+    cost = torch.where(dist == 0, float(LETHAL), cost)
+    cost = torch.where(dist <= cell_radius[:, None, None], cost, 0.0)
+    return cost.to(torch.uint8)
+
+
+def _translation_table() -> torch.Tensor:
+    """ROS ``costmap_2d_publisher`` cost -> OccupancyGrid value table (int8, 256 entries)."""
+    table = torch.zeros(256, dtype=torch.int16)
+    i = torch.arange(1, 253)
+    table[1:253] = 1 + (97 * (i - 1)) // 251
+    table[253] = 99
+    table[254] = 100
+    table[255] = -1
+    return table.to(torch.int8)
+
+
+OCCUPANCY_GRID_TABLE = _translation_table()
+
+
+def to_occupancy_grid(costs: torch.Tensor) -> torch.Tensor:
+    """uint8 costs ``[...]`` -> ROS OccupancyGrid values 0..100 (int8, -1 for unknown)."""
+    return OCCUPANCY_GRID_TABLE.to(costs.device)[costs.long()]
+

@@ -1,0 +1,80 @@
+"""Global planner: the shortest path on the static map (inflated by the robot radius) and the
+local goal handed to the local planner, like ``move_base``'s global plan pruned to the window.
+
+Paths come from the geodesic fields of ``ptdrl.envs.world.geodesic`` (8-connected Dijkstra,
+computed once per map), extracted once per episode per env, batched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ptdrl.envs.navstack.costmap import LocalCostmap
+from ptdrl.envs.world.geodesic import GoalFields
+
+
+@dataclass
+class GlobalPlan:
+    """Padded batched polylines: ``points [B, L, 2]`` (m), ``lengths [B]`` valid points,
+    ``progress [B]`` index of the path point the robot has reached (monotone)."""
+
+    points: torch.Tensor
+    lengths: torch.Tensor
+    progress: torch.Tensor
+
+    @property
+    def goal(self) -> torch.Tensor:
+        """Final point ``[B, 2]``."""
+        last = (self.lengths - 1).clamp_min(0)
+        return self.points[torch.arange(self.points.shape[0], device=last.device), last]
+
+
+def plan_paths(fields: GoalFields, goal: torch.Tensor, start_xy: torch.Tensor) -> GlobalPlan:
+    """Shortest paths from ``start_xy [B, 2]`` to goal places ``goal [B]`` (indices)."""
+    points, lengths = fields.extract_paths(goal, start_xy)
+    return GlobalPlan(points, lengths, torch.zeros_like(lengths))
+
+
+def merge_plans(old: GlobalPlan, new: GlobalPlan, mask: torch.Tensor) -> GlobalPlan:
+    """``old`` with the envs in ``mask [B]`` replaced by ``new`` (which holds ``mask.sum()`` rows)."""
+    length = max(old.points.shape[1], new.points.shape[1])
+    points = _pad_to(old.points, length).clone()
+    points[mask] = _pad_to(new.points, length)
+    lengths = old.lengths.clone()
+    lengths[mask] = new.lengths
+    progress = old.progress.clone()
+    progress[mask] = new.progress
+    return GlobalPlan(points, lengths, progress)
+
+
+def _pad_to(points: torch.Tensor, length: int) -> torch.Tensor:
+    """Pad ``[B, L, 2]`` polylines to ``length`` by repeating their last point."""
+    extra = length - points.shape[1]
+    if extra <= 0:
+        return points
+    return torch.cat([points, points[:, -1:].expand(-1, extra, -1)], 1)
+
+
+def update_progress(plan: GlobalPlan, robot_xy: torch.Tensor, horizon: int) -> torch.Tensor:
+    """Index of the nearest path point among the next ``horizon`` points ``[B]`` (monotone)."""
+    idx = torch.arange(plan.points.shape[1], device=robot_xy.device)[None]
+    window = (idx >= plan.progress[:, None]) & (idx < (plan.progress + horizon)[:, None])
+    window &= idx < plan.lengths[:, None]
+    dist = (plan.points - robot_xy[:, None]).norm(dim=-1)
+    dist = torch.where(window, dist, torch.inf)
+    return dist.argmin(1)
+
+
+def local_goal(plan: GlobalPlan, cmap: LocalCostmap, margin_cells: float = 1.0) -> torch.Tensor:
+    """The furthest path point ``[B, 2]`` reachable from ``plan.progress`` without leaving the
+    cost-map window (``margin_cells`` inside its border); the progress point if it is outside."""
+    size = cmap.costs.shape[-1]
+    cells = cmap.world_to_window(plan.points)  # [B, L, 2]
+    inside = ((cells >= margin_cells) & (cells <= size - margin_cells)).all(-1)
+    idx = torch.arange(plan.points.shape[1], device=inside.device)[None]
+    ok = (inside | (idx < plan.progress[:, None])) & (idx < plan.lengths[:, None])
+    last = ok.long().cumprod(1).sum(1) - 1  # end of the leading run of points inside
+    last = torch.maximum(last, plan.progress)
+    return plan.points[torch.arange(plan.points.shape[0], device=last.device), last]

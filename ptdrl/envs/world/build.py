@@ -1,0 +1,91 @@
+"""Build a map and a world from plain config mappings (what the Hydra entry points pass in)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import torch
+
+from ptdrl.envs.world.crowd import CrowdConfig
+from ptdrl.envs.world.geodesic import GoalFields, build_goal_fields
+from ptdrl.envs.world.hospital import generate_hospital
+from ptdrl.envs.world.lidar import LidarConfig
+from ptdrl.envs.world.maps import MapError, OccupancyMap
+from ptdrl.envs.world.robot import RobotConfig
+from ptdrl.envs.world.ros_map import load_ros_map
+from ptdrl.envs.world.world import RouteConfig, World
+
+T = TypeVar("T")
+
+MAP_KINDS = ("procedural_hospital", "ros")
+
+
+def config_from_mapping(cls: type[T], values: Mapping[str, Any], group: str) -> T:
+    """Instantiate the dataclass ``cls`` from ``values``; unknown or missing keys are reported
+    with the config ``group`` name."""
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(values) - names)
+    missing = sorted(names - set(values))
+    if unknown or missing:
+        raise ValueError(f"config '{group}': unknown keys {unknown}, missing keys {missing}")
+    return cls(**dict(values))
+
+
+def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
+    """The map described by a ``conf/map`` entry: a procedural hospital or a ROS map file."""
+    kind = map_cfg.get("kind")
+    if kind == "procedural_hospital":
+        return generate_hospital(
+            seed=int(map_cfg["seed"]),
+            resolution=float(map_cfg["resolution"]),
+            **dict(map_cfg.get("hospital") or {}),
+        )
+    if kind == "ros":
+        if not map_cfg.get("path"):
+            raise MapError("config 'map': kind 'ros' needs the field 'path' (a map_server YAML)")
+        return load_ros_map(Path(str(map_cfg["path"])), resolution=float(map_cfg["resolution"]))
+    raise MapError(f"config 'map': field 'kind' must be one of {MAP_KINDS}, got {kind!r}")
+
+
+def plan_fields(occ_map: OccupancyMap, map_cfg: Mapping[str, Any], clearance: float) -> GoalFields:
+    """Geodesic fields for the map's routes (``clearance`` = the robot radius, m)."""
+    return build_goal_fields(
+        occ_map,
+        clearance=clearance,
+        resolution=float(map_cfg["planning_resolution"]),
+        num_goals=int(map_cfg["num_goals"]),
+        lookahead_steps=int(map_cfg["lookahead_steps"]),
+        seed=int(map_cfg.get("seed", 0)),
+    )
+
+
+def build_world(
+    map_cfg: Mapping[str, Any],
+    crowd_cfg: Mapping[str, Any],
+    robot_cfg: Mapping[str, Any],
+    lidar_cfg: Mapping[str, Any],
+    batch_size: int,
+    seed: int = 0,
+    device: torch.device | str = "cpu",
+    occ_map: OccupancyMap | None = None,
+    fields: GoalFields | None = None,
+) -> World:
+    """A :class:`World` of ``batch_size`` envs from config mappings (map and fields may be
+    passed in to share them between worlds)."""
+    robot = config_from_mapping(RobotConfig, robot_cfg, "robot")
+    occ_map = occ_map if occ_map is not None else load_map(map_cfg)
+    fields = fields if fields is not None else plan_fields(occ_map, map_cfg, robot.radius)
+    return World(
+        occ_map,
+        fields,
+        crowd=config_from_mapping(CrowdConfig, crowd_cfg, "crowd"),
+        robot=robot,
+        lidar=config_from_mapping(LidarConfig, lidar_cfg, "lidar"),
+        routes=RouteConfig(min_length=float(map_cfg["route_min_length"])),
+        batch_size=batch_size,
+        seed=seed,
+        device=device,
+    )

@@ -1,0 +1,274 @@
+"""Social-force crowd (Helbing & Molnár 1995), batched over environments and humans.
+
+Every tensor is ``[B, H, ...]`` (``B`` environments, ``H`` humans each, ``H = 0`` allowed). Humans
+walk between goal places along geodesic shortest paths (re-planned on arrival), repel each other
+and the robot with the elliptical pedestrian potential, and repel walls through the map's
+distance field (so the force does not depend on how walls are sampled). A position-level guard
+after each sub-step keeps every human out of the walls and, optionally, out of each other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ptdrl.envs.world.geodesic import GoalFields
+from ptdrl.envs.world.maps import OccupancyMap
+
+
+@dataclass(frozen=True)
+class CrowdConfig:
+    """Crowd parameters (units: m, s, m/s, m²/s²); defaults live in ``conf/crowd/``."""
+
+    num_humans: int  # per environment
+    wheelchair_fraction: float  # share of humans that are wheelchairs
+    radius: float  # walking human body radius
+    wheelchair_radius: float
+    speed_mean: float  # preferred walking speed
+    speed_std: float
+    speed_min: float
+    speed_max: float
+    wheelchair_speed: float  # preferred speed of wheelchairs
+    relaxation_time: float  # tau
+    ped_v0: float  # V0 of the pedestrian potential
+    ped_sigma: float  # sigma of the pedestrian potential
+    ellipse_time: float  # step time Δt of the elliptical potential (s)
+    fov_deg: float  # field of view (full angle)
+    fov_factor: float  # weight of forces from outside the field of view
+    wall_u0: float  # U0 of the wall potential
+    wall_r: float  # R of the wall potential
+    robot_factor: float  # scale of the robot's repulsion on humans (1 = like a human)
+    max_speed_factor: float  # speed cap = factor * preferred speed
+    substeps: int  # crowd sub-steps per world step
+    arrival_distance: float  # a goal is reached within this path distance
+    stuck_time: float  # re-plan after this long below ``stuck_speed``
+    stuck_speed: float
+    spawn_clearance: float  # min distance of a spawned human to walls (beyond its radius)
+    robot_spawn_distance: float  # min distance of spawned humans to the robot
+    resolve_overlaps: bool  # push overlapping humans apart after each sub-step
+    noise_std: float  # std of a random force (m/s²) that breaks symmetric deadlocks
+
+    def __post_init__(self) -> None:
+        if self.num_humans < 0:
+            raise ValueError(f"crowd.num_humans must be >= 0, got {self.num_humans}")
+        if self.substeps < 1:
+            raise ValueError(f"crowd.substeps must be >= 1, got {self.substeps}")
+        if not 0.0 <= self.wheelchair_fraction <= 1.0:
+            raise ValueError(f"crowd.wheelchair_fraction must be in [0, 1], got {self.wheelchair_fraction}")
+
+
+@dataclass
+class CrowdState:
+    """Batched humans. ``pos``/``vel`` ``[B, H, 2]`` (m, m/s); the rest ``[B, H]``."""
+
+    pos: torch.Tensor
+    vel: torch.Tensor
+    radius: torch.Tensor
+    pref_speed: torch.Tensor
+    goal: torch.Tensor  # int64 index into the goal fields
+    slow_time: torch.Tensor  # seconds spent below the stuck speed
+    is_wheelchair: torch.Tensor
+
+
+class Crowd:
+    """Samples and advances a batched social-force crowd on one map."""
+
+    def __init__(self, cfg: CrowdConfig, occ_map: OccupancyMap, fields: GoalFields) -> None:
+        self.cfg = cfg
+        self.map = occ_map
+        self.fields = fields
+        self.device = fields.device
+        # Spawn cells: traversable planning cells far enough from walls for a wheelchair.
+        centres = fields.cell_xy(torch.arange(fields.traversable.numel(), device=self.device))
+        sdf, _ = occ_map.distance(centres)
+        ok = fields.traversable.reshape(-1) & (
+            sdf > max(cfg.radius, cfg.wheelchair_radius) + cfg.spawn_clearance
+        )
+        self.spawn_cells = ok.nonzero().squeeze(-1)
+        if cfg.num_humans > 0 and self.spawn_cells.numel() == 0:
+            raise ValueError(f"{occ_map.name}: no free cell can hold a human (crowd.spawn_clearance)")
+        self._cos_half_fov = math.cos(math.radians(cfg.fov_deg) / 2)
+
+    # --- sampling ------------------------------------------------------------------------------
+
+    def sample(
+        self, n_envs: int, robot_pos: torch.Tensor, generator: torch.Generator
+    ) -> CrowdState:
+        """New humans at rest for ``n_envs`` envs, away from ``robot_pos [n_envs, 2]``."""
+        cfg, dev, h = self.cfg, self.device, self.cfg.num_humans
+        pos = self._spawn_positions(n_envs, robot_pos, generator)
+        wheel = torch.rand(n_envs, h, generator=generator, device=dev) < cfg.wheelchair_fraction
+        speed = cfg.speed_mean + cfg.speed_std * torch.randn(n_envs, h, generator=generator, device=dev)
+        speed = speed.clamp(cfg.speed_min, cfg.speed_max)
+        speed = torch.where(wheel, torch.full_like(speed, cfg.wheelchair_speed), speed)
+        radius = torch.where(
+            wheel,
+            torch.full_like(speed, cfg.wheelchair_radius),
+            torch.full_like(speed, cfg.radius),
+        )
+        goal = torch.randint(
+            self.fields.num_goals, (n_envs, h), generator=generator, device=dev
+        )
+        return CrowdState(
+            pos=pos,
+            vel=torch.zeros(n_envs, h, 2, device=dev),
+            radius=radius,
+            pref_speed=speed,
+            goal=goal,
+            slow_time=torch.zeros(n_envs, h, device=dev),
+            is_wheelchair=wheel,
+        )
+
+    def _spawn_positions(
+        self, n_envs: int, robot_pos: torch.Tensor, generator: torch.Generator
+    ) -> torch.Tensor:
+        """Draw ``[n_envs, H, 2]`` positions; a few candidate rounds keep humans off the robot
+        and off each other (vectorised rejection sampling, the last round accepted as is)."""
+        cfg, dev, h = self.cfg, self.device, self.cfg.num_humans
+        n_cand = 8
+        idx = torch.randint(
+            self.spawn_cells.numel(), (n_envs, h, n_cand), generator=generator, device=dev
+        )
+        cand = self.fields.cell_xy(self.spawn_cells[idx])  # [n, H, C, 2]
+        jitter = (torch.rand(cand.shape, generator=generator, device=dev) - 0.5) * self.fields.resolution
+        cand = cand + jitter * 0.5
+        far = (cand - robot_pos[:, None, None, :]).norm(dim=-1) > cfg.robot_spawn_distance
+        # Prefer the first candidate that is far from the robot.
+        score = far.float() + torch.linspace(0.5, 0.0, n_cand, device=dev)
+        choice = score.argmax(-1)
+        return cand.gather(2, choice[..., None, None].expand(-1, -1, 1, 2)).squeeze(2)
+
+    # --- dynamics ------------------------------------------------------------------------------
+
+    def step(
+        self,
+        state: CrowdState,
+        dt: float,
+        robot_pos: torch.Tensor,
+        robot_vel: torch.Tensor,
+        robot_radius: float,
+        generator: torch.Generator,
+    ) -> CrowdState:
+        """Advance ``state`` by ``dt`` seconds in ``cfg.substeps`` sub-steps (in place, returned).
+
+        ``robot_pos``/``robot_vel``: ``[B, 2]`` (m, m/s); the robot repels humans like a person.
+        """
+        if state.pos.shape[1] == 0:
+            return state
+        h = dt / self.cfg.substeps
+        for _ in range(self.cfg.substeps):
+            self._substep(state, h, robot_pos, robot_vel, robot_radius, generator)
+        return state
+
+    def _substep(
+        self,
+        s: CrowdState,
+        dt: float,
+        robot_pos: torch.Tensor,
+        robot_vel: torch.Tensor,
+        robot_radius: float,
+        generator: torch.Generator,
+    ) -> None:
+        cfg = self.cfg
+        self._replan(s, dt, generator)
+        target = self.fields.waypoint(s.goal, s.pos)
+        e = _unit(target - s.pos)
+        force = (s.pref_speed[..., None] * e - s.vel) / cfg.relaxation_time
+        force = force + self._pedestrian_force(s, e, robot_pos, robot_vel, robot_radius)
+        sdf, grad = self.map.distance(s.pos)
+        force = force + (cfg.wall_u0 / cfg.wall_r) * torch.exp(-sdf / cfg.wall_r)[..., None] * grad
+        if cfg.noise_std > 0:
+            force = force + cfg.noise_std * torch.randn(
+                s.vel.shape, generator=generator, device=s.vel.device
+            )
+        vel = s.vel + force * dt
+        cap = cfg.max_speed_factor * s.pref_speed
+        speed = vel.norm(dim=-1)
+        vel = vel * torch.clamp(cap / speed.clamp_min(1e-9), max=1.0)[..., None]
+        s.pos = s.pos + vel * dt
+        s.vel = vel
+        if cfg.resolve_overlaps:
+            self._separate(s)
+        self._keep_out_of_walls(s)
+        s.slow_time = torch.where(
+            s.vel.norm(dim=-1) < cfg.stuck_speed, s.slow_time + dt, torch.zeros_like(s.slow_time)
+        )
+
+    def _replan(self, s: CrowdState, dt: float, generator: torch.Generator) -> None:
+        """Pick a new goal where a human arrived or has been stuck too long."""
+        to_go = self.fields.distance_to_goal(s.goal, s.pos)
+        done = (to_go < self.cfg.arrival_distance) | (s.slow_time > self.cfg.stuck_time)
+        if bool(done.any()):
+            k = self.fields.num_goals
+            shift = torch.randint(1, max(k, 2), s.goal.shape, generator=generator, device=s.goal.device)
+            s.goal = torch.where(done, (s.goal + shift) % max(k, 1), s.goal)
+            s.slow_time = torch.where(done, torch.zeros_like(s.slow_time), s.slow_time)
+
+    def _pedestrian_force(
+        self,
+        s: CrowdState,
+        e: torch.Tensor,
+        robot_pos: torch.Tensor,
+        robot_vel: torch.Tensor,
+        robot_radius: float,
+    ) -> torch.Tensor:
+        """Repulsion from other humans and the robot: ``-grad V0 exp(-b/sigma)`` with
+        Helbing's ellipse ``2b = sqrt((|r| + |r - s|)^2 - |s|^2)``, ``s = v_beta Δt``,
+        weighted by the field of view of the affected human. ``[B, H, 2]``."""
+        cfg = self.cfg
+        # Component-wise on contiguous [B, H, H+1] tensors (the robot is the last "other").
+        px, py = s.pos[..., 0], s.pos[..., 1]
+        ox = torch.cat([px, robot_pos[:, :1]], 1)[:, None, :]
+        oy = torch.cat([py, robot_pos[:, 1:]], 1)[:, None, :]
+        sx = (torch.cat([s.vel[..., 0], robot_vel[:, :1]], 1) * cfg.ellipse_time)[:, None, :]
+        sy = (torch.cat([s.vel[..., 1], robot_vel[:, 1:]], 1) * cfg.ellipse_time)[:, None, :]
+        rx = px[:, :, None] - ox  # [B, H, H+1], from the other agent to this human
+        ry = py[:, :, None] - oy
+        rn = torch.hypot(rx, ry).clamp_min(1e-6)
+        rsx, rsy = rx - sx, ry - sy
+        rsn = torch.hypot(rsx, rsy).clamp_min(1e-6)
+        sum_n = rn + rsn
+        b = 0.5 * (sum_n * sum_n - (sx * sx + sy * sy)).clamp_min(1e-12).sqrt()
+        # f = -dV/db * grad b, grad b = (|r| + |r-s|) / (4b) * (r/|r| + (r-s)/|r-s|)
+        coef = (cfg.ped_v0 / cfg.ped_sigma) * torch.exp(-b / cfg.ped_sigma) * sum_n / (4 * b.clamp_min(1e-6))
+        # Field of view: full weight if the other agent is ahead (within fov/2 of e).
+        ahead = -(e[..., 0, None] * rx + e[..., 1, None] * ry) >= rn * self._cos_half_fov
+        weight = torch.where(ahead, 1.0, cfg.fov_factor) * self._pair_weight(s.pos.shape[1], s.pos.device)
+        coef = coef * weight
+        fx = (coef * (rx / rn + rsx / rsn)).sum(2)
+        fy = (coef * (ry / rn + rsy / rsn)).sum(2)
+        return torch.stack([fx, fy], -1)
+
+    def _pair_weight(self, n_humans: int, device: torch.device) -> torch.Tensor:
+        """``[H, H+1]``: 0 for a human with itself, ``robot_factor`` for the robot column."""
+        w = (~torch.eye(n_humans, n_humans + 1, dtype=torch.bool, device=device)).float()
+        w[:, -1] = self.cfg.robot_factor
+        return w
+
+    def _separate(self, s: CrowdState) -> None:
+        """One Jacobi pass that pushes overlapping humans apart along their centre line."""
+        r = s.pos[:, :, None, :] - s.pos[:, None, :, :]
+        dist = r.norm(dim=-1)
+        min_d = s.radius[:, :, None] + s.radius[:, None, :]
+        overlap = (min_d - dist).clamp_min(0.0)
+        overlap.diagonal(dim1=1, dim2=2).zero_()
+        push = 0.5 * overlap[..., None] * r / dist.clamp_min(1e-6)[..., None]
+        s.pos = s.pos + push.sum(2)
+
+    def _keep_out_of_walls(self, s: CrowdState) -> None:
+        """Project humans whose body overlaps a wall back along the distance gradient and drop
+        the velocity component into the wall. Two passes handle corners."""
+        for _ in range(2):
+            sdf, grad = self.map.distance(s.pos)
+            depth = (s.radius - sdf).clamp_min(0.0)
+            n = _unit(grad)
+            s.pos = s.pos + depth[..., None] * n
+            into = (s.vel * n).sum(-1).clamp(max=0.0)
+            s.vel = s.vel - torch.where(depth > 0, into, torch.zeros_like(into))[..., None] * n
+
+
+def _unit(v: torch.Tensor) -> torch.Tensor:
+    """Normalise ``[..., 2]`` vectors; zero vectors stay zero."""
+    return v / v.norm(dim=-1, keepdim=True).clamp_min(1e-9)

@@ -1,0 +1,203 @@
+"""Batched 2D lidar: exact ray casts against the static grid and the humans' disks.
+
+Static map: a hybrid of sphere tracing and grid traversal. Far from walls a ray jumps by a
+conservative lower bound of the distance to the nearest occupied cell (from the map's distance
+field); near walls it steps cell boundary by cell boundary (Amanatides & Woo), so it can never
+skip a cell: one-cell walls stop every ray, and the hit range is the exact entry point into the
+first occupied cell. Humans: analytic ray-circle intersection.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ptdrl.envs.world.maps import OccupancyMap
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Scanner parameters; defaults (TurtleBot3 LDS-like) live in ``conf/lidar/``."""
+
+    num_beams: int
+    max_range: float  # m; beams without a hit report max_range
+    angle_min: float  # rad, first beam relative to the heading
+    noise_std: float  # m, Gaussian range noise on hits (0 = exact)
+
+    def __post_init__(self) -> None:
+        if self.num_beams < 1 or self.max_range <= 0:
+            raise ValueError(f"lidar: need num_beams >= 1 and max_range > 0, got {self}")
+
+    def beam_angles(self, device: torch.device | str = "cpu") -> torch.Tensor:
+        """``[N]`` beam angles (rad) relative to the robot heading, counter-clockwise."""
+        return self.angle_min + torch.arange(self.num_beams, device=device) * (
+            2 * math.pi / self.num_beams
+        )
+
+
+def raycast_static(
+    occ_map: OccupancyMap,
+    origins: torch.Tensor,
+    directions: torch.Tensor,
+    max_range: float,
+    sphere_iters: int = 6,
+    chunk: int = 16,
+) -> torch.Tensor:
+    """Range (m) ``[R]`` to the first occupied cell along each ray, capped at ``max_range``.
+
+    ``origins``/``directions``: ``[R, 2]`` world points (m) and unit vectors. A ray whose origin
+    lies in an occupied cell returns 0; outside the map counts as occupied.
+
+    Phase 1 (``sphere_iters`` sphere-tracing steps) jumps each ray forward by a lower bound of
+    its distance to any occupied cell: ``EDT(cell centre) - sqrt(2) * res``. Phase 2 is a grid
+    traversal (Amanatides & Woo) from there that visits every cell the ray enters, up to ``chunk``
+    boundary crossings per iteration, until every ray has hit or passed ``max_range``; finished
+    rays are dropped so the work shrinks. Everything runs in grid units on a map padded with a
+    ring of occupied cells.
+    """
+    res = occ_map.resolution
+    h, w = occ_map.shape
+    pw = w + 2  # padded width
+    occ, safe = occ_map.ray_tables
+    dev, dt = origins.device, origins.dtype
+    u0 = ((origins[:, 0] - occ_map.origin[0]) / res + 1.0).clamp(0.0, w + 1.0)
+    v0 = ((origins[:, 1] - occ_map.origin[1]) / res + 1.0).clamp(0.0, h + 1.0)
+    dx = directions[:, 0].contiguous()
+    dy = directions[:, 1].contiguous()
+    t_end = max_range / res
+
+    # Phase 1: sphere tracing (never steps into an occupied cell).
+    t = torch.zeros(origins.shape[0], device=dev, dtype=dt)
+    for _ in range(sphere_iters):
+        u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
+        v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
+        t = t.add_(safe[v.long().mul_(pw).add_(u.long())]).clamp_(max=t_end)
+
+    # Phase 2: exact cell traversal from the phase-1 points (t in cells).
+    u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
+    v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
+    col, row = u.long(), v.long()
+    out = torch.full_like(t, t_end)
+    hit = occ[row * pw + col]
+    out = torch.where(hit, t, out)
+    keep = (~hit & (t < t_end)).nonzero().squeeze(-1)
+    step_col = torch.where(dx > 0, 1.0, -1.0)
+    step_row = torch.where(dy > 0, 1.0, -1.0)
+    inv_x = 1.0 / dx.abs().clamp_min(1e-9)
+    inv_y = 1.0 / dy.abs().clamp_min(1e-9)
+    t_max_x = t + (col + (dx > 0).long() - u).abs() * inv_x  # ray t of the next column boundary
+    t_max_y = t + (row + (dy > 0).long() - v).abs() * inv_y
+    # Per-ray traversal state as one [8, R] tensor so that dropping finished rays is one gather.
+    rays = torch.stack(
+        [col.to(dt), row.to(dt), t_max_x, t_max_y, inv_x, inv_y, step_col, step_row]
+    ).index_select(1, keep)
+    idx = keep
+    it = 0
+    while idx.numel() > 0:
+        col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row = rays
+        # Most rays hit within a cell or two of where sphere tracing stopped: small chunks
+        # first, doubled for the few rays that graze along walls.
+        n_ev = min(2 << it, chunk)
+        it += 1
+        k = torch.arange(n_ev, device=dev, dtype=dt)
+        # All crossings up to the horizon (the earlier of the last x and y crossing): x-crossing
+        # i enters column col + (i+1)*step_col in the row reached after the y-crossings that
+        # precede it (counted in closed form), and symmetrically for the y-crossings.
+        tx = t_max_x[:, None] + k * inv_x[:, None]
+        ty = t_max_y[:, None] + k * inv_y[:, None]
+        horizon = torch.minimum(tx[:, -1], ty[:, -1])[:, None]
+        y_before = ((tx - t_max_y[:, None]) / inv_y[:, None]).ceil_().clamp_(min=0)
+        x_before = ((ty - t_max_x[:, None]) / inv_x[:, None]).ceil_().clamp_(min=0)
+        steps = torch.cat([(k + 1).expand_as(tx), x_before], 1)
+        cols = torch.addcmul(col[:, None], steps, step_col[:, None])
+        steps = torch.cat([y_before, (k + 1).expand_as(ty)], 1)
+        rows = torch.addcmul(row[:, None], steps, step_row[:, None])
+        flat = rows.clamp_(0, h + 1).mul_(pw).add_(cols.clamp_(0, w + 1)).long()
+        t_ev = torch.cat([tx, ty], 1)
+        hit = occ[flat] & (t_ev <= horizon)
+        t_first = torch.where(hit, t_ev, torch.inf).amin(1)
+        any_hit = t_first < t_end
+        out[idx[any_hit]] = t_first[any_hit]
+        n_x = (tx <= horizon).sum(1).to(dt)
+        n_y = (ty <= horizon).sum(1).to(dt)
+        rays = torch.stack(
+            [
+                torch.addcmul(col, n_x, step_col),
+                torch.addcmul(row, n_y, step_row),
+                torch.addcmul(t_max_x, n_x, inv_x),
+                torch.addcmul(t_max_y, n_y, inv_y),
+                inv_x,
+                inv_y,
+                step_col,
+                step_row,
+            ]
+        )
+        keep = ((t_first == torch.inf) & (horizon[:, 0] < t_end)).nonzero().squeeze(-1)
+        idx = idx[keep]
+        rays = rays.index_select(1, keep)
+    return (out * res).clamp_(max=max_range)
+
+
+def raycast_disks(
+    origins: torch.Tensor,
+    angles: torch.Tensor,
+    centres: torch.Tensor,
+    radii: torch.Tensor,
+    max_range: float,
+) -> torch.Tensor:
+    """Range (m) ``[B, N]`` to the nearest disk along each ray, ``max_range`` if none.
+
+    ``origins [B, 2]``, ray ``angles [B, N]`` (rad, world frame), ``centres [B, H, 2]``, ``radii
+    [B, H]``. A ray starting inside a disk returns 0. Only the (env, disk) pairs within range are
+    intersected with the env's rays; their hits are reduced per env with a scatter-min.
+    """
+    b, n = angles.shape
+    out = torch.full((b, n), max_range, device=origins.device, dtype=origins.dtype)
+    if centres.shape[1] == 0:
+        return out
+    oc = centres - origins[:, None]  # [B, H, 2]
+    dist = torch.hypot(oc[..., 0], oc[..., 1])
+    env, disk = (dist < max_range + radii).nonzero(as_tuple=True)
+    if env.numel() == 0:
+        return out
+    ang = angles[env]  # [P, N]
+    ocx, ocy = oc[env, disk, 0][:, None], oc[env, disk, 1][:, None]
+    r2 = (radii[env, disk] ** 2)[:, None]
+    tca = ang.cos() * ocx + ang.sin() * ocy  # [P, N] distance to the closest approach
+    oc2 = dist[env, disk][:, None] ** 2
+    disc = r2 - (oc2 - tca * tca)
+    t_hit = tca - disc.clamp_min(0).sqrt()
+    t_hit = torch.where((disc >= 0) & (t_hit >= 0), t_hit, max_range)
+    t_hit = torch.where(oc2 <= r2, 0.0, t_hit)
+    return out.scatter_reduce_(0, env[:, None].expand(-1, n), t_hit.clamp(max=max_range), "amin")
+
+
+def scan(
+    cfg: LidarConfig,
+    occ_map: OccupancyMap,
+    pos: torch.Tensor,
+    heading: torch.Tensor,
+    humans: torch.Tensor,
+    human_radius: torch.Tensor,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
+    """One 360° scan per env: ranges ``[B, N]`` (m) from ``pos [B, 2]`` at ``heading [B]``.
+
+    Humans ``[B, H, 2]`` with radii ``[B, H]`` occlude the map. Noise (if any) is added to hits.
+    """
+    b = pos.shape[0]
+    angles = heading[:, None] + cfg.beam_angles(pos.device)[None]  # [B, N]
+    dirs = torch.stack([angles.cos(), angles.sin()], -1)  # [B, N, 2]
+    static = raycast_static(
+        occ_map,
+        pos[:, None, :].expand(b, cfg.num_beams, 2).reshape(-1, 2),
+        dirs.reshape(-1, 2),
+        cfg.max_range,
+    ).reshape(b, cfg.num_beams)
+    ranges = torch.minimum(static, raycast_disks(pos, angles, humans, human_radius, cfg.max_range))
+    if cfg.noise_std > 0:
+        noise = cfg.noise_std * torch.randn(ranges.shape, generator=generator, device=pos.device)
+        ranges = torch.where(ranges < cfg.max_range, (ranges + noise).clamp(0, cfg.max_range), ranges)
+    return ranges

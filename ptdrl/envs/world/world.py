@@ -1,0 +1,163 @@
+"""The batched simulated world: one static map, and per environment a robot, a crowd and a lidar.
+
+This is what Gazebo was in the paper. It knows nothing of the navigation stack: it takes a
+velocity command and gives back the scan, the odometry and ground truth (collisions, humans).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ptdrl.envs.world.crowd import Crowd, CrowdConfig, CrowdState
+from ptdrl.envs.world.geodesic import GoalFields
+from ptdrl.envs.world.lidar import LidarConfig, scan
+from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.robot import (
+    RobotConfig,
+    RobotState,
+    disk_hits_disks,
+    disk_hits_map,
+    integrate_unicycle,
+    limit_command,
+)
+
+
+@dataclass(frozen=True)
+class RouteConfig:
+    """How episode routes are drawn; defaults live in ``conf/map/``."""
+
+    min_length: float  # m, shortest-path length from start to goal
+
+
+class World:
+    """``B`` environments sharing one static map, stepped together.
+
+    State (all batch-first): ``robot`` (:class:`RobotState`), ``crowd`` (:class:`CrowdState`),
+    ``goal [B]`` index of the goal place in ``fields``, ``collided [B]`` bool, ``ranges [B, N]``.
+    """
+
+    def __init__(
+        self,
+        occ_map: OccupancyMap,
+        fields: GoalFields,
+        crowd: CrowdConfig,
+        robot: RobotConfig,
+        lidar: LidarConfig,
+        routes: RouteConfig,
+        batch_size: int,
+        seed: int = 0,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        self.device = torch.device(device)
+        self.map = occ_map.to(self.device)
+        self.fields = fields.to(self.device)
+        self.robot_cfg, self.lidar_cfg, self.route_cfg = robot, lidar, routes
+        self.crowd_model = Crowd(crowd, self.map, self.fields)
+        self.batch_size = batch_size
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(seed)
+        self.beam_angles = lidar.beam_angles(self.device)
+        self.robot: RobotState
+        self.crowd: CrowdState
+        self.reset()
+
+    def seed(self, seed: int) -> None:
+        """Re-seed the world's random generator (routes, crowd, noise)."""
+        self.generator.manual_seed(seed)
+
+    # --- reset ---------------------------------------------------------------------------------
+
+    def reset(self, mask: torch.Tensor | None = None) -> None:
+        """New routes, robots at rest facing their path, and fresh crowds for the envs in
+        ``mask [B]`` (all if None). Other envs are untouched."""
+        b = self.batch_size
+        if mask is None:
+            mask = torch.ones(b, dtype=torch.bool, device=self.device)
+        n = int(mask.sum())
+        if n == 0:
+            return
+        start, goal = self.fields.sample_routes(n, self.route_cfg.min_length, self.generator)
+        toward = self.fields.waypoint(goal, start) - start
+        heading = torch.atan2(toward[:, 1], toward[:, 0])
+        zeros = torch.zeros(n, device=self.device)
+        humans = self.crowd_model.sample(n, start, self.generator)
+        if not hasattr(self, "robot"):
+            self.robot = RobotState(start, heading, zeros, zeros.clone())
+            self.crowd = humans
+            self.goal = goal
+            self.collided = torch.zeros(b, dtype=torch.bool, device=self.device)
+        else:
+            for name, value in (("pos", start), ("heading", heading), ("v", zeros), ("w", zeros)):
+                getattr(self.robot, name)[mask] = value
+            for name in CrowdState.__dataclass_fields__:
+                getattr(self.crowd, name)[mask] = getattr(humans, name)
+            self.goal[mask] = goal
+            self.collided[mask] = False
+        self.ranges = self._scan()
+
+    # --- step ----------------------------------------------------------------------------------
+
+    def step(self, cmd_v: torch.Tensor, cmd_w: torch.Tensor, dt: float) -> None:
+        """Advance every env by ``dt`` s under velocity commands ``cmd_v, cmd_w [B]`` (m/s, rad/s).
+
+        The robot reaches the commanded twist within its acceleration limits and moves in
+        ``collision_substeps`` arcs; at the first sub-step whose pose overlaps a wall or a human
+        it stops there and ``collided`` is set. Then the crowd moves, reacting to the robot.
+        Collided robots stay put until their env is reset.
+        """
+        r, cfg = self.robot, self.robot_cfg
+        v, w = limit_command(r.v, r.w, cmd_v, cmd_w, cfg, dt)
+        moving = ~self.collided
+        v = torch.where(moving, v, 0.0)
+        w = torch.where(moving, w, 0.0)
+        pos, heading = r.pos, r.heading
+        sub = dt / cfg.collision_substeps
+        hit = self.collided.clone()
+        for _ in range(cfg.collision_substeps):
+            new_pos, new_heading = integrate_unicycle(pos, heading, v, w, sub)
+            now_hit = ~hit & (
+                disk_hits_map(self.map, new_pos, cfg.radius)
+                | disk_hits_disks(new_pos, cfg.radius, self.crowd.pos, self.crowd.radius)
+            )
+            pos = torch.where(hit[:, None], pos, new_pos)
+            heading = torch.where(hit, heading, new_heading)
+            hit = hit | now_hit
+        r.pos, r.heading = pos, heading
+        r.v = torch.where(hit, 0.0, v)
+        r.w = torch.where(hit, 0.0, w)
+        self.crowd_model.step(
+            self.crowd, dt, r.pos, r.velocity_xy, cfg.radius, self.generator
+        )
+        self.collided = hit | disk_hits_disks(r.pos, cfg.radius, self.crowd.pos, self.crowd.radius)
+        self.ranges = self._scan()
+
+    def _scan(self) -> torch.Tensor:
+        return scan(
+            self.lidar_cfg,
+            self.map,
+            self.robot.pos,
+            self.robot.heading,
+            self.crowd.pos,
+            self.crowd.radius,
+            self.generator,
+        )
+
+    # --- ground truth --------------------------------------------------------------------------
+
+    @property
+    def goal_xy(self) -> torch.Tensor:
+        """Goal positions ``[B, 2]`` (m)."""
+        return self.fields.goals[self.goal]
+
+    def distance_to_goal(self) -> torch.Tensor:
+        """Remaining shortest-path length (m) ``[B]`` from each robot to its goal."""
+        return self.fields.distance_to_goal(self.goal, self.robot.pos)
+
+    def nearest_human_distance(self) -> torch.Tensor:
+        """Gap (m) ``[B]`` between the robot's disk and the nearest human disk (inf if none)."""
+        if self.crowd.pos.shape[1] == 0:
+            return torch.full((self.batch_size,), torch.inf, device=self.device)
+        gap = (self.crowd.pos - self.robot.pos[:, None]).norm(dim=-1) - self.crowd.radius
+        return (gap - self.robot_cfg.radius).amin(-1)

@@ -1,0 +1,37 @@
+"""Shared fixtures: the project's default configs (composed from conf/ with Hydra) and maps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from ptdrl.envs.world.maps import OccupancyMap
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_MAPS = REPO.parent / "shared" / "maps"
+
+
+def compose_config(name: str = "world", overrides: list[str] | None = None) -> dict:
+    """The resolved config ``conf/<name>.yaml`` as a plain dict."""
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
+        cfg = compose(config_name=name, overrides=overrides or [])
+    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+
+
+@pytest.fixture(scope="session")
+def world_cfg() -> dict:
+    return compose_config("world")
+
+
+def box_map(
+    width_m: float, height_m: float, resolution: float = 0.05, places: dict | None = None
+) -> tuple[np.ndarray, OccupancyMap]:
+    """An empty rectangular room with one-cell outer walls; returns (grid, map)."""
+    h, w = round(height_m / resolution), round(width_m / resolution)
+    occ = np.zeros((h, w), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    return occ, OccupancyMap.from_occupancy(occ, resolution, (0.0, 0.0), "box", places)
