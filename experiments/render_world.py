@@ -1,7 +1,7 @@
 """Simulate a crowded world for a few seconds and write a PNG of it.
 
-    python experiments/render_world.py                       # procedural hospital, 20 humans
-    python experiments/render_world.py map=aws_hospital crowd.num_humans=40 output=aws.png
+python experiments/render_world.py                       # procedural hospital, 20 humans
+python experiments/render_world.py map=aws_hospital crowd.num_humans=40 output=aws.png
 """
 
 from __future__ import annotations
@@ -23,7 +23,9 @@ def main(cfg: DictConfig) -> None:
     c = OmegaConf.to_container(cfg, resolve=True)
     if c["map"].get("path"):
         c["map"]["path"] = to_absolute_path(c["map"]["path"])
-    world = build_world(c["map"], c["crowd"], c["robot"], c["lidar"], c["batch_size"], c["seed"], c["device"])
+    world = build_world(
+        c["map"], c["crowd"], c["robot"], c["lidar"], c["batch_size"], c["seed"], c["device"]
+    )
     costmap_cfg = config_from_mapping(CostmapConfig, c["costmap"], "costmap")
     plan = plan_paths(world.fields, world.goal, world.robot.pos)
     cmd_v = torch.full((world.batch_size,), float(c["command"][0]), device=world.device)
@@ -33,8 +35,13 @@ def main(cfg: DictConfig) -> None:
     plan.progress = update_progress(plan, world.robot.pos, horizon=50)
     radius = torch.full((world.batch_size,), float(c["inflation_radius"]), device=world.device)
     cmap = build_costmap(
-        world.robot.pos, world.robot.heading, world.ranges, world.beam_angles,
-        world.lidar_cfg.max_range, radius, costmap_cfg,
+        world.robot.pos,
+        world.robot.heading,
+        world.ranges,
+        world.beam_angles,
+        world.lidar_cfg.max_range,
+        radius,
+        costmap_cfg,
     )
     image = render_world(world, plan, cmap, local_goal(plan, cmap))
     out = save_png(image, c["output"])

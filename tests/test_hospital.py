@@ -28,7 +28,7 @@ SEEDS = list(range(10))
 RES = 0.05
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def layout(seed: int) -> HospitalLayout:
     return generate_hospital_layout(seed)
 
@@ -62,7 +62,8 @@ def free_run(lay: HospitalLayout, start, end) -> tuple[float, bool]:
     pts = p0 + (p1 - p0)[None, :] * (s / length)[:, None]
     cols = np.floor((pts[:, 0] - lay.origin[0]) / lay.resolution).astype(int)
     rows = np.floor((pts[:, 1] - lay.origin[1]) / lay.resolution).astype(int)
-    free = ~occ[rows, cols]
+    inside = (rows >= 0) & (rows < occ.shape[0]) & (cols >= 0) & (cols < occ.shape[1])
+    free = inside & ~occ[rows.clip(0, occ.shape[0] - 1), cols.clip(0, occ.shape[1] - 1)]
     mid = len(s) // 2
     assert free[mid], "scan line midpoint is not free"
     lo = mid
@@ -139,7 +140,7 @@ def test_hydra_style_ranges() -> None:
 
 def reachable_components(occ: np.ndarray, radius_cells: float) -> np.ndarray:
     """Component id per cell of the free space eroded by a disk (4-connected), -1 if blocked."""
-    k = int(math.ceil(radius_cells))
+    k = math.ceil(radius_cells)
     yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
     disk = yy**2 + xx**2 <= radius_cells**2
     blocked = ndimage.binary_dilation(np.pad(occ, k, constant_values=True), structure=disk)
@@ -263,9 +264,8 @@ def test_corridor_widths(seed: int) -> None:
         pts = np.linspace(sec.start, sec.end, 64)
         radii = [edt[to_cell(lay, x, y)] for x, y in pts]
         assert 2 * max(radii) <= 3.0 + 2 * res
-    for sec in lay.cart_sections:
-        width, open_end = free_run(lay, sec.start, sec.end)
-        assert not open_end
+    for sec in lay.cart_sections:  # (the far wall may have a door: the run is then longer)
+        width, _ = free_run(lay, sec.start, sec.end)
         assert width >= 1.4 - res, (sec.corridor, width)
 
 
@@ -300,8 +300,8 @@ def test_furniture_leaves_passages(seed: int) -> None:
     assert n == 1
 
 
-def test_generation_is_fast_enough_to_not_time_out() -> None:
-    # not a timing assertion: just exercise a few more seeds end to end
+def test_more_seeds_generate() -> None:
+    # (no timing assertion; generation takes ~0.05-0.1 s per map at the defaults)
     for seed in range(10, 16):
         lay = generate_hospital_layout(seed)
         assert len(lay.rooms) >= 12

@@ -11,7 +11,9 @@ from ptdrl.envs.world.lidar import LidarConfig, raycast_disks, raycast_static, s
 from ptdrl.envs.world.maps import OccupancyMap
 
 
-def reference_static(occ: np.ndarray, res: float, origin, org: np.ndarray, dirs: np.ndarray, max_range: float):
+def reference_static(
+    occ: np.ndarray, res: float, origin, org: np.ndarray, dirs: np.ndarray, max_range: float
+):
     """Exact entry distance into the union of occupied squares (slab test against every
     occupied cell, and the map border as occupied), brute force in numpy."""
     h, w = occ.shape
@@ -59,14 +61,20 @@ def test_static_ranges_match_exact_reference_on_random_scenes():
         rng, occ, m = random_scene(seed)
         free = np.argwhere(~occ)
         pick = free[rng.integers(len(free), size=60)]
-        org = np.stack([m.origin[0] + (pick[:, 1] + rng.random(60)) * m.resolution,
-                        m.origin[1] + (pick[:, 0] + rng.random(60)) * m.resolution], 1)
+        org = np.stack(
+            [
+                m.origin[0] + (pick[:, 1] + rng.random(60)) * m.resolution,
+                m.origin[1] + (pick[:, 0] + rng.random(60)) * m.resolution,
+            ],
+            1,
+        )
         org = np.repeat(org, 12, 0)
         ang = rng.uniform(0, 2 * np.pi, len(org))
         ang[::7] = np.pi / 2 * rng.integers(0, 4, len(ang[::7]))  # axis-aligned rays too
         dirs = np.stack([np.cos(ang), np.sin(ang)], 1)
-        got = raycast_static(m, torch.tensor(org, dtype=torch.float32),
-                             torch.tensor(dirs, dtype=torch.float32), 3.5).numpy()
+        got = raycast_static(
+            m, torch.tensor(org, dtype=torch.float32), torch.tensor(dirs, dtype=torch.float32), 3.5
+        ).numpy()
         ref = reference_static(occ, m.resolution, m.origin, org, dirs, 3.5)
         err = np.abs(got - ref)
         assert err.max() < m.resolution / 2, f"seed {seed}: max error {err.max():.4f} m"
@@ -92,8 +100,9 @@ def test_one_cell_wall_is_never_crossed():
             org = np.stack([x, x - rng.uniform(0.2, 0.4, n)], 1)
         ang = rng.uniform(0, 2 * np.pi, n)
         dirs = np.stack([np.cos(ang), np.sin(ang)], 1)
-        r = raycast_static(m, torch.tensor(org, dtype=torch.float32),
-                           torch.tensor(dirs, dtype=torch.float32), 10.0).numpy()
+        r = raycast_static(
+            m, torch.tensor(org, dtype=torch.float32), torch.tensor(dirs, dtype=torch.float32), 10.0
+        ).numpy()
         end = org + r[:, None] * dirs * 0.999
         if side == "vertical":
             assert (end[:, 0] <= 2.5 + 1e-4).all()
@@ -115,7 +124,9 @@ def test_disk_ranges_match_analytic_reference():
         for j in range(n):
             d = np.array([math.cos(angles[i, j]), math.sin(angles[i, j])])
             pts = origins[i].numpy() + t[:, None] * d
-            inside = (np.linalg.norm(pts[:, None] - centres[i].numpy()[None], axis=-1) <= radii[i].numpy()).any(1)
+            inside = (
+                np.linalg.norm(pts[:, None] - centres[i].numpy()[None], axis=-1) <= radii[i].numpy()
+            ).any(1)
             ref = t[np.argmax(inside)] if inside.any() else 3.5
             assert abs(got[i, j] - ref) < 1e-3
 

@@ -12,6 +12,8 @@ relaxation_time: 0.5      # tau
 ped_v0: 2.1               # pedestrian potential V0
 ped_sigma: 0.3            # pedestrian potential sigma
 ellipse_time: 1.0         # step time of the elliptical potential
+body_radius_factor: 1.0   # potential on the gap between bodies (0: point agents as in the 1995 paper)
+side_preference: 0.5      # keep-right evasion: this fraction of the braking repulsion pushes to the right
 fov_deg: 200.0
 fov_factor: 0.5           # weight of forces from behind
 wall_u0: 10.0             # wall potential U0

@@ -7,14 +7,14 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from matplotlib.patches import Circle
 
-from ptdrl.envs.navstack.costmap import LocalCostmap, to_occupancy_grid  # noqa: E402
-from ptdrl.envs.navstack.global_planner import GlobalPlan  # noqa: E402
-from ptdrl.envs.world.world import World  # noqa: E402
+from ptdrl.envs.navstack.costmap import LocalCostmap, to_occupancy_grid
+from ptdrl.envs.navstack.global_planner import GlobalPlan
+from ptdrl.envs.world.world import World
 
 
 def render_world(
@@ -59,7 +59,11 @@ def render_world(
     rng = world.ranges[env].cpu().numpy()
     hit = rng < world.lidar_cfg.max_range
     ax.scatter(
-        rx + rng[hit] * np.cos(ang[hit]), ry + rng[hit] * np.sin(ang[hit]), s=2, c="tab:red", label="scan"
+        rx + rng[hit] * np.cos(ang[hit]),
+        ry + rng[hit] * np.sin(ang[hit]),
+        s=2,
+        c="tab:red",
+        label="scan",
     )
     for (hx, hy), r, wc in zip(
         world.crowd.pos[env].tolist(),
@@ -71,14 +75,22 @@ def render_world(
     ax.add_patch(Circle((rx, ry), world.robot_cfg.radius, color="tab:orange", zorder=5))
     ax.arrow(rx, ry, 0.5 * np.cos(th), 0.5 * np.sin(th), width=0.05, color="k", zorder=6)
     if local_goal is not None:
-        ax.plot(*local_goal[env].tolist(), marker="x", ms=9, mew=2, color="tab:red", label="local goal")
+        ax.plot(
+            *local_goal[env].tolist(), marker="x", ms=9, mew=2, color="tab:red", label="local goal"
+        )
     if cmap is not None:
         corners = cmap.cell_centers_world()[env]
         s = cmap.costs.shape[-1]
         box = corners[[0, 0, s - 1, s - 1, 0], [0, s - 1, s - 1, 0, 0]].cpu().numpy()
         ax.plot(box[:, 0], box[:, 1], "--", color="tab:orange", lw=1)
         inset = fig.add_axes((0.70, 0.72, 0.25, 0.2))
-        inset.imshow(to_occupancy_grid(cmap.costs[env]).cpu().numpy(), origin="lower", cmap="magma", vmin=0, vmax=100)
+        inset.imshow(
+            to_occupancy_grid(cmap.costs[env]).cpu().numpy(),
+            origin="lower",
+            cmap="magma",
+            vmin=0,
+            vmax=100,
+        )
         inset.set_title("local cost-map (0-100)", fontsize=7)
         inset.set_xticks([])
         inset.set_yticks([])

@@ -69,8 +69,10 @@ class LocalCostmap:
 
     def cell_centers_world(self) -> torch.Tensor:
         """World ``(x, y)`` of every cell centre, ``[B, S, S, 2]``."""
-        b, s = self.costs.shape[0], self.costs.shape[-1]
-        ij = (torch.arange(s, device=self.costs.device, dtype=torch.float32) + 0.5) * self.resolution
+        s = self.costs.shape[-1]
+        ij = (
+            torch.arange(s, device=self.costs.device, dtype=torch.float32) + 0.5
+        ) * self.resolution
         gy, gx = torch.meshgrid(ij, ij, indexing="ij")
         local = torch.stack([gx, gy], -1)[None] - (self.center - self.origin)[:, None, None]
         c, sn = self.yaw.cos()[:, None, None], self.yaw.sin()[:, None, None]
@@ -192,4 +194,3 @@ OCCUPANCY_GRID_TABLE = _translation_table()
 def to_occupancy_grid(costs: torch.Tensor) -> torch.Tensor:
     """uint8 costs ``[...]`` -> ROS OccupancyGrid values 0..100 (int8, -1 for unknown)."""
     return OCCUPANCY_GRID_TABLE.to(costs.device)[costs.long()]
-

@@ -35,6 +35,8 @@ class CrowdConfig:
     ped_v0: float  # V0 of the pedestrian potential
     ped_sigma: float  # sigma of the pedestrian potential
     ellipse_time: float  # step time Δt of the elliptical potential (s)
+    side_preference: float  # keep-right evasion, as a fraction of the braking repulsion
+    body_radius_factor: float  # the potential sees b - factor * (r_a + r_b); 0 = point agents
     fov_deg: float  # field of view (full angle)
     fov_factor: float  # weight of forces from outside the field of view
     wall_u0: float  # U0 of the wall potential
@@ -56,7 +58,9 @@ class CrowdConfig:
         if self.substeps < 1:
             raise ValueError(f"crowd.substeps must be >= 1, got {self.substeps}")
         if not 0.0 <= self.wheelchair_fraction <= 1.0:
-            raise ValueError(f"crowd.wheelchair_fraction must be in [0, 1], got {self.wheelchair_fraction}")
+            raise ValueError(
+                f"crowd.wheelchair_fraction must be in [0, 1], got {self.wheelchair_fraction}"
+            )
 
 
 @dataclass
@@ -88,7 +92,9 @@ class Crowd:
         )
         self.spawn_cells = ok.nonzero().squeeze(-1)
         if cfg.num_humans > 0 and self.spawn_cells.numel() == 0:
-            raise ValueError(f"{occ_map.name}: no free cell can hold a human (crowd.spawn_clearance)")
+            raise ValueError(
+                f"{occ_map.name}: no free cell can hold a human (crowd.spawn_clearance)"
+            )
         self._cos_half_fov = math.cos(math.radians(cfg.fov_deg) / 2)
 
     # --- sampling ------------------------------------------------------------------------------
@@ -100,7 +106,9 @@ class Crowd:
         cfg, dev, h = self.cfg, self.device, self.cfg.num_humans
         pos = self._spawn_positions(n_envs, robot_pos, generator)
         wheel = torch.rand(n_envs, h, generator=generator, device=dev) < cfg.wheelchair_fraction
-        speed = cfg.speed_mean + cfg.speed_std * torch.randn(n_envs, h, generator=generator, device=dev)
+        speed = cfg.speed_mean + cfg.speed_std * torch.randn(
+            n_envs, h, generator=generator, device=dev
+        )
         speed = speed.clamp(cfg.speed_min, cfg.speed_max)
         speed = torch.where(wheel, torch.full_like(speed, cfg.wheelchair_speed), speed)
         radius = torch.where(
@@ -108,9 +116,7 @@ class Crowd:
             torch.full_like(speed, cfg.wheelchair_radius),
             torch.full_like(speed, cfg.radius),
         )
-        goal = torch.randint(
-            self.fields.num_goals, (n_envs, h), generator=generator, device=dev
-        )
+        goal = torch.randint(self.fields.num_goals, (n_envs, h), generator=generator, device=dev)
         return CrowdState(
             pos=pos,
             vel=torch.zeros(n_envs, h, 2, device=dev),
@@ -132,7 +138,9 @@ class Crowd:
             self.spawn_cells.numel(), (n_envs, h, n_cand), generator=generator, device=dev
         )
         cand = self.fields.cell_xy(self.spawn_cells[idx])  # [n, H, C, 2]
-        jitter = (torch.rand(cand.shape, generator=generator, device=dev) - 0.5) * self.fields.resolution
+        jitter = (
+            torch.rand(cand.shape, generator=generator, device=dev) - 0.5
+        ) * self.fields.resolution
         cand = cand + jitter * 0.5
         far = (cand - robot_pos[:, None, None, :]).norm(dim=-1) > cfg.robot_spawn_distance
         # Prefer the first candidate that is far from the robot.
@@ -202,7 +210,9 @@ class Crowd:
         done = (to_go < self.cfg.arrival_distance) | (s.slow_time > self.cfg.stuck_time)
         if bool(done.any()):
             k = self.fields.num_goals
-            shift = torch.randint(1, max(k, 2), s.goal.shape, generator=generator, device=s.goal.device)
+            shift = torch.randint(
+                1, max(k, 2), s.goal.shape, generator=generator, device=s.goal.device
+            )
             s.goal = torch.where(done, (s.goal + shift) % max(k, 1), s.goal)
             s.slow_time = torch.where(done, torch.zeros_like(s.slow_time), s.slow_time)
 
@@ -231,15 +241,30 @@ class Crowd:
         rsn = torch.hypot(rsx, rsy).clamp_min(1e-6)
         sum_n = rn + rsn
         b = 0.5 * (sum_n * sum_n - (sx * sx + sy * sy)).clamp_min(1e-12).sqrt()
+        # The potential acts on the gap between bodies: b minus the two radii (with point
+        # agents, V0 = 2.1 m²/s² cannot keep two 0.25 m bodies from overlapping head-on).
+        others_r = torch.cat([s.radius, torch.full_like(s.radius[:, :1], robot_radius)], 1)
+        gap = b - cfg.body_radius_factor * (s.radius[:, :, None] + others_r[:, None, :])
         # f = -dV/db * grad b, grad b = (|r| + |r-s|) / (4b) * (r/|r| + (r-s)/|r-s|)
-        coef = (cfg.ped_v0 / cfg.ped_sigma) * torch.exp(-b / cfg.ped_sigma) * sum_n / (4 * b.clamp_min(1e-6))
+        coef = (
+            (cfg.ped_v0 / cfg.ped_sigma)
+            * torch.exp(-gap / cfg.ped_sigma)
+            * sum_n
+            / (4 * b.clamp_min(1e-6))
+        )
         # Field of view: full weight if the other agent is ahead (within fov/2 of e).
         ahead = -(e[..., 0, None] * rx + e[..., 1, None] * ry) >= rn * self._cos_half_fov
-        weight = torch.where(ahead, 1.0, cfg.fov_factor) * self._pair_weight(s.pos.shape[1], s.pos.device)
+        weight = torch.where(ahead, 1.0, cfg.fov_factor) * self._pair_weight(
+            s.pos.shape[1], s.pos.device
+        )
         coef = coef * weight
         fx = (coef * (rx / rn + rsx / rsn)).sum(2)
         fy = (coef * (ry / rn + rsy / rsn)).sum(2)
-        return torch.stack([fx, fy], -1)
+        # Keep-right evasion: the part of the repulsion that brakes the walk (against e) is
+        # also applied to the right of e, which breaks the head-on deadlock of the pure model.
+        ex, ey = e[..., 0], e[..., 1]
+        brake = (-(fx * ex + fy * ey)).clamp_min(0.0) * cfg.side_preference
+        return torch.stack([fx + brake * ey, fy - brake * ex], -1)
 
     def _pair_weight(self, n_humans: int, device: torch.device) -> torch.Tensor:
         """``[H, H+1]``: 0 for a human with itself, ``robot_factor`` for the robot column."""

@@ -182,7 +182,7 @@ def build_goal_fields(
         )
     sizes = np.bincount(labels.ravel())[1:]
     trav = labels == (int(np.argmax(sizes)) + 1)
-    h, w = shape
+    w = shape[1]
     cell_idx = np.flatnonzero(trav.ravel())
     centres = np.stack(
         [

@@ -51,7 +51,19 @@ _OFFICE_NAMES = (
 
 @dataclass(frozen=True)
 class HospitalParams:
-    """Layout knobs (metres unless noted); ranges ``(low, high)`` are drawn per item by the seed."""
+    """Layout knobs (metres unless noted); ranges ``(low, high)`` are drawn per item by the seed.
+
+    ``margin_m``: occupied border outside the building. ``corridor_width``: per corridor (the two
+    ward corridors, the end corridor, each cross corridor). ``room_depth``: per row of rooms,
+    perpendicular to its corridor; ``room_width``: per room along the corridor. ``door_width``:
+    per door. ``lobby_depth``: lobby extent along the building. ``lobby_furniture``: number of
+    items (reception desk, rows of benches, tables, plants) kept ``furniture_gap`` apart and from
+    the walls (or flush against them). ``curve_radius``: centre-line radius of rounded corners.
+    ``cross_corridors``: ``(min, max)`` count of corridors joining the ward corridors.
+    ``nurses_station_length``: extent of the open hub holding the counter. ``carts``: number of
+    carts parked along corridor walls, each leaving ``cart_passage`` free. ``robot_radius`` and
+    ``place_clearance``: the generator's own reachability / clearance checks on the places.
+    """
 
     resolution: float = 0.05
     width_m: float = 25.0
@@ -108,7 +120,10 @@ class Section:
 
 @dataclass(frozen=True)
 class Furniture:
-    """An obstacle in an open area; parts of one piece (an L counter) share ``group``."""
+    """An obstacle: ``area`` is "lobby" / "nurses_station", a room (beds) or a corridor (carts).
+
+    Parts of one piece (the L-shaped counter) share ``group``.
+    """
 
     area: str
     kind: str
@@ -174,9 +189,9 @@ def make_params(**kwargs: object) -> HospitalParams:
     """``HospitalParams`` from plain values (lists / Hydra ListConfigs are accepted for ranges)."""
     out: dict[str, object] = {}
     for key, value in kwargs.items():
-        default = getattr(HospitalParams, key, None) if key in _PARAM_NAMES else None
         if key not in _PARAM_NAMES:
             raise TypeError(f"unknown hospital parameter {key!r}")
+        default = getattr(HospitalParams, key)
         if isinstance(default, tuple):
             lo, hi = (type(default[0])(v) for v in value)  # type: ignore[union-attr]
             if lo > hi:
@@ -965,7 +980,7 @@ class _Builder:
     def add_utility_rooms(self, mids: list[tuple[int, int, bool]], m0: int, m1: int) -> None:
         """Small store rooms in the core between back-to-back wards, opening onto a passage."""
         t, umin = self.t, self.cells(1.5)
-        umax = math.floor(self.p.room_width[1] / self.res + 1e-6)
+        umax = 2 * math.floor(self.p.room_width[1] / self.res + 1e-6)
         if m1 - m0 < umin:
             return
         n = 0
@@ -978,7 +993,7 @@ class _Builder:
                 l2 = min(umax, length - t - l1)
                 parts = [((b0, b0 + l1), "bottom"), ((b1 - l2, b1), "top")]
             else:  # one way in: a longer store room
-                parts = [((b0, b0 + min(2 * umax + t, length)), "bottom")]
+                parts = [((b0, b0 + min(umax, length)), "bottom")]
             for (r0, r1), side in parts:
                 rect = (r0, r1, m0, m1)
                 if self.add_room(f"utility_{n + 1}", "utility", None, rect, side, (m0, m1), False):
@@ -1013,9 +1028,12 @@ class _Builder:
         dy, dx = yy - cy, xx - cx
         s = dy * u[0] + dx * u[1]
         q = dy * tang[0] + dx * tang[1]
-        slot = (s >= r_in - 3) & (s <= r_out + 3) & (np.abs(q) <= dw / 2)
-        self.occ[q0:q1, p0:p1] &= ~slot
         rm = (r_in + r_out) / 2
+        # a short straight wall (door frame) along the tangent, then the opening through it
+        frame = (np.abs(s - rm) <= t / 2 + 0.5) & (np.abs(q) <= dw / 2 + self.cells(0.4))
+        slot = (s >= r_in - 3) & (s <= r_out + 3) & (np.abs(q) <= dw / 2)
+        self.occ[q0:q1, p0:p1] |= frame
+        self.occ[q0:q1, p0:p1] &= ~slot
         center = (cy + rm * u[0], cx + rm * u[1])
         name = f"day_room_{tag}"
         mask = ~self.occ[r0:r1, c0:c1] & region
@@ -1052,6 +1070,10 @@ class _Builder:
         def vec(dy: float, dx: float) -> Point:
             return (float(-dx if mx else dx), float(-dy if my else dy))
 
+        # free pockets cut off from every place (rasterisation slivers) become solid
+        labels, _ = ndimage.label(~self.occ)
+        keep = np.unique([labels[int(r), int(c)] for r, c in self.places.values()])
+        self.occ |= ~np.isin(labels, keep[keep > 0])
         grid = self.occ
         if my:
             grid = grid[::-1]

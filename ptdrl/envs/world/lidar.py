@@ -199,5 +199,7 @@ def scan(
     ranges = torch.minimum(static, raycast_disks(pos, angles, humans, human_radius, cfg.max_range))
     if cfg.noise_std > 0:
         noise = cfg.noise_std * torch.randn(ranges.shape, generator=generator, device=pos.device)
-        ranges = torch.where(ranges < cfg.max_range, (ranges + noise).clamp(0, cfg.max_range), ranges)
+        ranges = torch.where(
+            ranges < cfg.max_range, (ranges + noise).clamp(0, cfg.max_range), ranges
+        )
     return ranges

@@ -41,7 +41,12 @@ class RobotState:
 
 
 def limit_command(
-    v: torch.Tensor, w: torch.Tensor, cmd_v: torch.Tensor, cmd_w: torch.Tensor, cfg: RobotConfig, dt: float
+    v: torch.Tensor,
+    w: torch.Tensor,
+    cmd_v: torch.Tensor,
+    cmd_w: torch.Tensor,
+    cfg: RobotConfig,
+    dt: float,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The velocities reached after ``dt`` s when commanding ``(cmd_v, cmd_w)`` from ``(v, w)``."""
     dv = cfg.acc_lim_x * dt
@@ -53,7 +58,11 @@ def limit_command(
 
 
 def integrate_unicycle(
-    pos: torch.Tensor, heading: torch.Tensor, v: torch.Tensor, w: torch.Tensor, dt: float | torch.Tensor
+    pos: torch.Tensor,
+    heading: torch.Tensor,
+    v: torch.Tensor,
+    w: torch.Tensor,
+    dt: float | torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Exact constant-twist (arc) motion over ``dt``: returns ``(pos [..., 2], heading [...])``."""
     dtheta = w * dt

@@ -95,26 +95,37 @@ class World:
                 getattr(self.crowd, name)[mask] = getattr(humans, name)
             self.goal[mask] = goal
             self.collided[mask] = False
-        self.ranges = self._scan()
+        if hasattr(self, "ranges"):
+            self.ranges[mask] = self._scan(mask)
+        else:
+            self.ranges = self._scan()
 
     # --- step ----------------------------------------------------------------------------------
 
     def step(self, cmd_v: torch.Tensor, cmd_w: torch.Tensor, dt: float) -> None:
-        """Advance every env by ``dt`` s under velocity commands ``cmd_v, cmd_w [B]`` (m/s, rad/s).
+        """Advance every env by ``dt`` s under velocity commands ``cmd_v, cmd_w [B]`` (m/s, rad/s):
+        the robot moves, the crowd moves (reacting to the robot), the lidar scans."""
+        self.step_robot(cmd_v, cmd_w, dt)
+        r = self.robot
+        self.crowd_model.step(
+            self.crowd, dt, r.pos, r.velocity_xy, self.robot_cfg.radius, self.generator
+        )
+        self.collided |= disk_hits_disks(
+            r.pos, self.robot_cfg.radius, self.crowd.pos, self.crowd.radius
+        )
+        self.update_scan()
 
-        The robot reaches the commanded twist within its acceleration limits and moves in
-        ``collision_substeps`` arcs; at the first sub-step whose pose overlaps a wall or a human
-        it stops there and ``collided`` is set. Then the crowd moves, reacting to the robot.
-        Collided robots stay put until their env is reset.
-        """
+    def step_robot(self, cmd_v: torch.Tensor, cmd_w: torch.Tensor, dt: float) -> None:
+        """Move the robots: they reach the commanded twist within their acceleration limits and
+        move in ``collision_substeps`` arcs; at the first sub-step whose pose overlaps a wall or a
+        human a robot stops there and ``collided`` is set. Collided robots stay put until reset."""
         r, cfg = self.robot, self.robot_cfg
         v, w = limit_command(r.v, r.w, cmd_v, cmd_w, cfg, dt)
-        moving = ~self.collided
-        v = torch.where(moving, v, 0.0)
-        w = torch.where(moving, w, 0.0)
+        hit = self.collided.clone()
+        v = torch.where(hit, 0.0, v)
+        w = torch.where(hit, 0.0, w)
         pos, heading = r.pos, r.heading
         sub = dt / cfg.collision_substeps
-        hit = self.collided.clone()
         for _ in range(cfg.collision_substeps):
             new_pos, new_heading = integrate_unicycle(pos, heading, v, w, sub)
             now_hit = ~hit & (
@@ -127,20 +138,24 @@ class World:
         r.pos, r.heading = pos, heading
         r.v = torch.where(hit, 0.0, v)
         r.w = torch.where(hit, 0.0, w)
-        self.crowd_model.step(
-            self.crowd, dt, r.pos, r.velocity_xy, cfg.radius, self.generator
-        )
-        self.collided = hit | disk_hits_disks(r.pos, cfg.radius, self.crowd.pos, self.crowd.radius)
+        self.collided = hit
+
+    def update_scan(self) -> None:
+        """Scan from every robot's current pose (``ranges [B, N]``)."""
         self.ranges = self._scan()
 
-    def _scan(self) -> torch.Tensor:
+    def _scan(self, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Lidar ranges ``[B, N]`` (or ``[mask.sum(), N]`` for the envs in ``mask``)."""
+        r, c = self.robot, self.crowd
+        if mask is None:
+            return scan(self.lidar_cfg, self.map, r.pos, r.heading, c.pos, c.radius, self.generator)
         return scan(
             self.lidar_cfg,
             self.map,
-            self.robot.pos,
-            self.robot.heading,
-            self.crowd.pos,
-            self.crowd.radius,
+            r.pos[mask],
+            r.heading[mask],
+            c.pos[mask],
+            c.radius[mask],
             self.generator,
         )
 

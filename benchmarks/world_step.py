@@ -1,0 +1,117 @@
+"""Throughput of the batched world: crowd, lidar and cost-map per step, for several batch sizes.
+
+    python benchmarks/world_step.py [--batch 1 16 64 256] [--steps 60] [--threads 1] [--device cpu]
+
+Prints the median milliseconds per batched step of each component and the world-steps/s of
+crowd + lidar + cost-map together (robot kinematics and collision checks included in "robot").
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+
+from conftest import compose_config  # noqa: E402
+
+from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap  # noqa: E402
+from ptdrl.envs.world.build import build_world, config_from_mapping, load_map, plan_fields  # noqa: E402
+
+
+def timed(fn, device: torch.device) -> float:
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+    t = time.perf_counter()
+    fn()
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--batch", type=int, nargs="+", default=[1, 16, 64, 256])
+    ap.add_argument("--steps", type=int, default=60, help="timed steps per batch size")
+    ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of conf/world.yaml")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    dev = torch.device(args.device)
+    cfg = compose_config("world", args.overrides)
+    occ = load_map(cfg["map"])
+    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    cm_cfg = config_from_mapping(CostmapConfig, cfg["costmap"], "costmap")
+    print(
+        f"map {occ.name} {occ.shape}, {cfg['crowd']['num_humans']} humans/env, "
+        f"{cfg['lidar']['num_beams']} beams, threads {args.threads}, device {dev}"
+    )
+    print(
+        f"{'B':>5} {'robot ms':>9} {'crowd ms':>9} {'lidar ms':>9} {'costmap ms':>11} "
+        f"{'total ms':>9} {'world-steps/s':>14}"
+    )
+    for b in args.batch:
+        med = bench_batch(cfg, occ, fields, cm_cfg, b, args.steps, dev)
+        total = sum(med.values())
+        print(
+            f"{b:>5} {med['robot']:>9.2f} {med['crowd']:>9.2f} {med['lidar']:>9.2f} "
+            f"{med['costmap']:>11.2f} {total:>9.2f} {b / total * 1e3:>14.0f}"
+        )
+
+
+def bench_batch(
+    cfg, occ, fields, cm_cfg, b: int, steps: int, dev: torch.device
+) -> dict[str, float]:
+    """Median ms per batched step of each piece of ``World.step`` plus the cost-map."""
+    world = build_world(
+        cfg["map"], cfg["crowd"], cfg["robot"], cfg["lidar"], b, 0, dev, occ_map=occ, fields=fields
+    )
+    radius = torch.full((b,), float(cfg["inflation_radius"]), device=dev)
+    cmd_v = torch.full((b,), 0.4, device=dev)
+    cmd_w = torch.full((b,), 0.2, device=dev)
+    dt = 0.1
+    r = world.robot
+
+    def crowd() -> None:
+        world.crowd_model.step(
+            world.crowd, dt, r.pos, r.velocity_xy, world.robot_cfg.radius, world.generator
+        )
+
+    def costmap() -> None:
+        build_costmap(
+            r.pos,
+            r.heading,
+            world.ranges,
+            world.beam_angles,
+            world.lidar_cfg.max_range,
+            radius,
+            cm_cfg,
+        )
+
+    parts: dict[str, list[float]] = {"robot": [], "crowd": [], "lidar": [], "costmap": []}
+    for k in range(steps + 5):
+        times = (
+            timed(lambda: world.step_robot(cmd_v, cmd_w, dt), dev),
+            timed(crowd, dev),
+            timed(world.update_scan, dev),
+            timed(costmap, dev),
+        )
+        if k >= 5:  # warm-up
+            for name, t in zip(parts, times, strict=True):
+                parts[name].append(t)
+        if k % 20 == 19:
+            world.reset(world.collided)
+    return {k: statistics.median(v) * 1e3 for k, v in parts.items()}
+
+
+if __name__ == "__main__":
+    main()

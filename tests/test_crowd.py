@@ -1,0 +1,128 @@
+"""Social-force crowd: passing, wall safety, starting from rest, wheelchairs."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+from conftest import box_map
+
+from ptdrl.envs.world.build import config_from_mapping, load_map, plan_fields
+from ptdrl.envs.world.crowd import Crowd, CrowdConfig, CrowdState
+from ptdrl.envs.world.geodesic import build_goal_fields
+from ptdrl.envs.world.maps import OccupancyMap
+
+
+def corridor(width: float = 2.0, length: float = 14.0) -> OccupancyMap:
+    res = 0.05
+    h, w = round((width + 0.2) / res), round(length / res)
+    occ = np.zeros((h, w), bool)
+    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = True, True, True, True
+    mid = (h * res) / 2
+    return OccupancyMap.from_occupancy(
+        occ, res, (0.0, 0.0), "corridor", {"west": (0.8, mid), "east": (length - 0.8, mid)}
+    )
+
+
+def two_humans(crowd: Crowd, y0: float, y1: float, length: float) -> CrowdState:
+    pos = torch.tensor([[[1.5, y0], [length - 1.5, y1]]])
+    return CrowdState(
+        pos=pos,
+        vel=torch.zeros(1, 2, 2),
+        radius=torch.full((1, 2), 0.25),
+        pref_speed=torch.full((1, 2), 1.1),
+        goal=torch.tensor([[1, 0]]),  # walk to the far end
+        slow_time=torch.zeros(1, 2),
+        is_wheelchair=torch.zeros(1, 2, dtype=torch.bool),
+    )
+
+
+def test_head_on_humans_pass_without_overlapping(world_cfg):
+    base = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    # The social force alone must do it: no overlap resolution, a little noise to break symmetry.
+    c = dataclasses.replace(base, num_humans=2, resolve_overlaps=False, arrival_distance=0.2)
+    occ = corridor()
+    fields = build_goal_fields(occ, clearance=0.2, num_goals=2)
+    assert fields.goal_names == ["west", "east"]
+    crowd = Crowd(c, occ, fields)
+    mid = occ.size_m[1] / 2
+    for offset in (0.0, 0.05, 0.2):
+        s = two_humans(crowd, mid, mid + offset, 14.0)
+        g = torch.Generator().manual_seed(1)
+        far = torch.tensor([[100.0, 100.0]])
+        min_gap, passed = np.inf, False
+        for _ in range(200):
+            crowd.step(s, 0.1, far, torch.zeros(1, 2), 0.2, g)
+            gap = float((s.pos[0, 0] - s.pos[0, 1]).norm()) - 0.5
+            min_gap = min(min_gap, gap)
+            passed |= bool(s.pos[0, 0, 0] > 11.0) and bool(s.pos[0, 1, 0] < 3.0)
+        assert min_gap > 0.0, f"offset {offset}: bodies overlapped (gap {min_gap:.3f} m)"
+        assert passed, f"offset {offset}: they did not get past each other"
+
+
+def test_humans_start_from_rest_and_walk(world_cfg):
+    c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    _, occ = box_map(12.0, 8.0)
+    fields = build_goal_fields(occ, clearance=0.2, num_goals=8)
+    crowd = Crowd(dataclasses.replace(c, num_humans=10), occ, fields)
+    g = torch.Generator().manual_seed(0)
+    s = crowd.sample(4, torch.tensor([[6.0, 4.0]] * 4), g)
+    assert torch.all(s.vel == 0)
+    for _ in range(20):
+        crowd.step(s, 0.1, torch.tensor([[50.0, 50.0]] * 4), torch.zeros(4, 2), 0.2, g)
+    speed = s.vel.norm(dim=-1)
+    assert float(speed.median()) > 0.5 * float(c.speed_mean)
+
+
+def test_64_humans_never_enter_a_wall_in_10000_steps(world_cfg):
+    mcfg = world_cfg["map"]
+    occ = load_map(mcfg)
+    fields = plan_fields(occ, mcfg, clearance=0.2)
+    c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    crowd = Crowd(dataclasses.replace(c, num_humans=64), occ, fields)
+    g = torch.Generator().manual_seed(0)
+    robot = fields.goals[:1].clone()
+    s = crowd.sample(1, robot, g)
+    worst = np.inf
+    start = s.pos.clone()
+    for _ in range(10_000):
+        crowd.step(s, 0.1, robot, torch.zeros(1, 2), 0.2, g)
+        sdf, _ = occ.distance(s.pos)
+        worst = min(worst, float((sdf - s.radius).min()))
+    # Bodies may touch a wall (to the distance field's accuracy) but never penetrate it.
+    assert worst > -0.5 * occ.resolution, f"a human entered a wall by {-worst:.3f} m"
+    assert not bool(occ.is_occupied(s.pos).any())
+    assert float((s.pos - start).norm(dim=-1).median()) > 2.0  # they did walk around
+
+
+def test_wheelchairs_are_bigger_and_slower(world_cfg):
+    c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    c = dataclasses.replace(c, num_humans=64, wheelchair_fraction=0.25)
+    _, occ = box_map(20.0, 20.0)
+    crowd = Crowd(c, occ, build_goal_fields(occ, clearance=0.2, num_goals=8))
+    s = crowd.sample(8, torch.zeros(8, 2), torch.Generator().manual_seed(0))
+    wc = s.is_wheelchair
+    assert 0.15 < float(wc.float().mean()) < 0.35
+    assert torch.all(s.radius[wc] == c.wheelchair_radius) and torch.all(s.radius[~wc] == c.radius)
+    assert float(s.pref_speed[wc].max()) < float(s.pref_speed[~wc].mean())
+
+
+def test_humans_keep_away_from_the_robot(world_cfg):
+    """A human walking at a robot standing in a corridor deviates around it (the robot
+    repels like a person) instead of walking through."""
+    c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    c = dataclasses.replace(c, num_humans=1, resolve_overlaps=False)
+    occ = corridor(width=2.5)
+    crowd = Crowd(c, occ, build_goal_fields(occ, clearance=0.2, num_goals=2))
+    mid = occ.size_m[1] / 2
+    s = two_humans(crowd, mid, mid, 14.0)
+    s = CrowdState(*(getattr(s, f.name)[:, :1] for f in dataclasses.fields(CrowdState)))
+    robot = torch.tensor([[7.0, mid]])
+    g = torch.Generator().manual_seed(0)
+    gaps, passed = [], False
+    for _ in range(200):
+        crowd.step(s, 0.1, robot, torch.zeros(1, 2), 0.2, g)
+        gaps.append(float((s.pos[0, 0] - robot[0]).norm()) - 0.45)
+        passed |= bool(s.pos[0, 0, 0] > 11.0)
+    assert min(gaps) > 0.0 and passed

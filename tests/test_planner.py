@@ -1,0 +1,148 @@
+"""Global planner, geodesic fields and route sampling against independent references."""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import box_map
+
+from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
+from ptdrl.envs.navstack.global_planner import local_goal, plan_paths, update_progress
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.geodesic import build_goal_fields
+from ptdrl.envs.world.maps import MapError, OccupancyMap
+
+
+def reference_shortest(
+    free: np.ndarray, res: float, start: tuple[int, int], goal: tuple[int, int]
+) -> float:
+    """Plain heapq Dijkstra on an 8-connected grid (no corner cutting), lengths in m."""
+    h, w = free.shape
+    dist = {start: 0.0}
+    heap = [(0.0, start)]
+    while heap:
+        d, (r, c) = heapq.heappop(heap)
+        if (r, c) == goal:
+            return d
+        if d > dist[(r, c)]:
+            continue
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if not (dr or dc):
+                    continue
+                nr, nc = r + dr, c + dc
+                if not (0 <= nr < h and 0 <= nc < w and free[nr, nc]):
+                    continue
+                if dr and dc and not (free[r + dr, c] and free[r, c + dc]):
+                    continue
+                nd = d + res * math.hypot(dr, dc)
+                if nd < dist.get((nr, nc), math.inf):
+                    dist[(nr, nc)] = nd
+                    heapq.heappush(heap, (nd, (nr, nc)))
+    return math.inf
+
+
+def to_cell(m: OccupancyMap, xy: list[float]) -> tuple[int, int]:
+    return (
+        int((xy[1] - m.origin[1]) / m.resolution),
+        int((xy[0] - m.origin[0]) / m.resolution),
+    )
+
+
+def maze() -> OccupancyMap:
+    occ = np.zeros((200, 240), bool)  # 12 m x 10 m at 0.05
+    occ[0], occ[-1], occ[:, 0], occ[:, -1] = True, True, True, True
+    occ[:150, 60:63] = True
+    occ[50:, 120:123] = True
+    occ[:150, 180:183] = True
+    occ[90:110, 20:50] = True  # a block
+    return OccupancyMap.from_occupancy(
+        occ, 0.05, (0.0, 0.0), "maze", {"left": (0.8, 1.0), "right": (11.2, 1.0)}
+    )
+
+
+def test_paths_are_collision_free_and_near_shortest():
+    m = maze()
+    fields = build_goal_fields(m, clearance=0.2, num_goals=6)
+    g = torch.Generator().manual_seed(0)
+    start, goal = fields.sample_routes(6, 5.0, g)
+    plan = plan_paths(fields, goal, start)
+    # The robot's disk never touches the map along the path (dense check between points).
+    for b in range(6):
+        pts = plan.points[b, : int(plan.lengths[b])]
+        seg = torch.linspace(0, 1, 11)[:, None, None]
+        dense = (pts[:-1][None] * (1 - seg) + pts[1:][None] * seg).reshape(-1, 2)
+        sdf, _ = m.distance(dense)
+        assert float(sdf.min()) > 0.2
+        assert torch.allclose(pts[-1], fields.goals[goal[b]])
+        length = float((pts[1:] - pts[:-1]).norm(dim=-1).sum())
+        # Independent reference at the simulation resolution on the same inflated free space.
+        free = (m.signed_distance > 0.2).numpy()
+        ref = reference_shortest(
+            free, m.resolution, to_cell(m, pts[0].tolist()), to_cell(m, pts[-1].tolist())
+        )
+        assert length <= 1.1 * ref, (length, ref)
+        assert length >= 0.9 * ref
+        # The field's distance is the path's length.
+        assert abs(float(fields.distance_to_goal(goal[b : b + 1], pts[:1])) - length) < 1e-3
+
+
+def test_route_sampling_respects_min_length_and_clearance():
+    m = maze()
+    fields = build_goal_fields(m, clearance=0.2, num_goals=8)
+    start, goal = fields.sample_routes(200, 8.0, torch.Generator().manual_seed(3))
+    assert float(fields.distance_to_goal(goal, start).min()) >= 8.0
+    sdf, _ = m.distance(start)
+    assert float(sdf.min()) > 0.2
+    assert len(set(goal.tolist())) > 1
+
+
+def test_route_that_cannot_be_sampled_is_a_clear_error():
+    _, m = box_map(4.0, 3.0)
+    fields = build_goal_fields(m, clearance=0.2, num_goals=4)
+    with pytest.raises(MapError, match=r"box: a route cannot be sampled.*route_min_length"):
+        fields.sample_routes(1, 15.0, torch.Generator())
+
+
+def test_map_without_room_for_the_robot_is_a_clear_error():
+    occ = np.ones((20, 20), bool)
+    occ[10, 5:15] = False  # a one-cell slit: free, but narrower than the robot
+    m = OccupancyMap.from_occupancy(occ, 0.05, (0.0, 0.0), "slit.yaml")
+    with pytest.raises(MapError, match=r"slit.yaml: no free space .*clearance"):
+        build_goal_fields(m, clearance=0.2)
+
+
+def test_local_goal_is_the_furthest_path_point_inside_the_window():
+    _, m = box_map(12.0, 4.0, places={"w": (1.0, 2.0), "e": (11.0, 2.0)})
+    fields = build_goal_fields(m, clearance=0.2, num_goals=2)
+    plan = plan_paths(fields, torch.tensor([1]), torch.tensor([[1.0, 2.0]]))
+    robot = torch.tensor([[3.0, 2.0]])
+    plan.progress = update_progress(plan, robot, horizon=100)
+    cfg = CostmapConfig(60, 0.05, 10.0, 0.2, 3.5, False)
+    cmap = build_costmap(
+        robot,
+        torch.zeros(1),
+        torch.full((1, 8), 3.5),
+        torch.zeros(8),
+        3.5,
+        torch.tensor([0.42]),
+        cfg,
+    )
+    goal = local_goal(plan, cmap)
+    # Straight path along y = 2: the window spans x in [1.5, 4.5); one cell of margin.
+    assert 4.3 <= float(goal[0, 0]) <= 4.45 and abs(float(goal[0, 1]) - 2.0) < 0.1
+    assert abs(float(plan.points[0, plan.progress[0], 0]) - 3.0) < 0.1
+
+
+def test_procedural_hospital_routes_are_long_enough(world_cfg):
+    m = load_map(world_cfg["map"])
+    fields = plan_fields(m, world_cfg["map"], 0.2)
+    start, goal = fields.sample_routes(64, 15.0, torch.Generator().manual_seed(0))
+    plan = plan_paths(fields, goal, start)
+    lengths = ((plan.points[:, 1:] - plan.points[:, :-1]).norm(dim=-1)).sum(1)
+    assert float(lengths.min()) >= 15.0 - 1e-3
+    assert len(set(fields.goal_names) & set(m.places)) >= 10  # named rooms are goals
