@@ -6,8 +6,11 @@ python experiments/render_world.py map=aws_hospital crowd.num_humans=40 output=a
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import hydra
 import torch
+from hydra.core.hydra_config import HydraConfig
 from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 from tqdm import trange
@@ -44,7 +47,10 @@ def main(cfg: DictConfig) -> None:
         costmap_cfg,
     )
     image = render_world(world, plan, cmap, local_goal(plan, cmap))
-    out = save_png(image, c["output"])
+    out = Path(c["output"])
+    if not out.is_absolute():  # relative to this run's Hydra output folder
+        out = Path(HydraConfig.get().runtime.output_dir) / out
+    out = save_png(image, out)
     print(f"wrote {out.resolve()}")
 
 

@@ -135,26 +135,43 @@ def mark_cells(points_cells: torch.Tensor, valid: torch.Tensor, size: int) -> to
     return grid.reshape(b, size, size)
 
 
-def obstacle_distance_cells(obstacles: torch.Tensor, max_cells: int) -> torch.Tensor:
-    """Exact Euclidean distance (in cells) from each cell centre to the nearest obstacle cell
-    centre, ``[B, S, S]`` float; values beyond ``max_cells`` are only guaranteed ``> max_cells``.
+def obstacle_distance_sq(obstacles: torch.Tensor, max_cells: int) -> torch.Tensor:
+    """Exact squared Euclidean distance (in cells², int16) from each cell centre to the nearest
+    obstacle cell centre, ``[B, S, S]``; values beyond ``max_cells²`` are only guaranteed to be
+    larger than ``max_cells²``.
 
     Separable: exact 1D distances along rows (running max/min of obstacle indices), then
-    ``min over |dy| <= max_cells of g(y + dy)^2 + dy^2`` along columns.
+    ``min over |dy| <= max_cells of g(y + dy)² + dy²`` along columns.
     """
     b, s, _ = obstacles.shape
-    big = float((max_cells + 1) ** 2 + 1)
-    idx = torch.arange(s, device=obstacles.device, dtype=torch.float32).expand(b, s, s)
-    left = torch.where(obstacles, idx, -1e4).cummax(-1).values
-    right = torch.where(obstacles, idx, 1e4).flip(-1).cummin(-1).values.flip(-1)
-    g = torch.minimum(idx - left, right - idx).clamp(max=max_cells + 1)
+    idx = torch.arange(s, device=obstacles.device, dtype=torch.int16).expand(b, s, s)
+    left = torch.where(obstacles, idx, -1000).cummax(-1).values
+    right = torch.where(obstacles, idx, 1000).flip(-1).cummin(-1).values.flip(-1)
+    g = torch.minimum(idx - left, right - idx).clamp_(max=max_cells + 1)
+    # int16 keeps the column pass cheap: g² + dy² <= 2 * (max_cells + 1)² fits easily.
     g2 = g * g
     best = g2.clone()
-    padded = torch.nn.functional.pad(g2, (0, 0, max_cells, max_cells), value=big)
+    padded = torch.nn.functional.pad(g2, (0, 0, max_cells, max_cells), value=(max_cells + 1) ** 2)
     for dy in range(1, max_cells + 1):
         best = torch.minimum(best, padded[:, max_cells + dy : max_cells + dy + s] + dy * dy)
         best = torch.minimum(best, padded[:, max_cells - dy : max_cells - dy + s] + dy * dy)
-    return best.sqrt()
+    return best
+
+
+def inflation_lut(inflation_radius: torch.Tensor, cfg: CostmapConfig, max_sq: int) -> torch.Tensor:
+    """Cost per squared cell distance, ``[B, max_sq + 1]`` uint8 (ROS caches the same table):
+    254 at 0, 253 within the inscribed radius, ``floor(252 exp(-k (d - r_in)))`` up to
+    ``ceil(inflation_radius / res)`` cells, 0 beyond."""
+    res = cfg.resolution
+    d_sq = torch.arange(max_sq + 1, device=inflation_radius.device, dtype=torch.float32)
+    d_m = d_sq.sqrt() * res
+    decay = 252.0 * torch.exp(-cfg.cost_scaling_factor * (d_m - cfg.inscribed_radius))
+    cost = torch.floor(decay.clamp(max=252.0))
+    cost = torch.where(d_m <= cfg.inscribed_radius, float(INSCRIBED), cost)
+    cost[0] = float(LETHAL)
+    cell_radius = torch.ceil(inflation_radius / res - 1e-6)  # ROS cellDistance(): ceil(r / res)
+    reach = d_sq[None] <= (cell_radius**2)[:, None]
+    return torch.where(reach, cost[None], 0.0).to(torch.uint8)
 
 
 def inflate(
@@ -164,17 +181,12 @@ def inflate(
 
     Returns uint8 costs ``[B, S, S]``.
     """
-    res = cfg.resolution
-    cell_radius = torch.ceil(inflation_radius / res - 1e-6)  # ROS cellDistance(): ceil(r / res)
-    max_cells = int(cell_radius.max().item()) if cell_radius.numel() else 0
-    dist = obstacle_distance_cells(obstacles, max(max_cells, 1))
-    dist_m = dist * res
-    decay = 252.0 * torch.exp(-cfg.cost_scaling_factor * (dist_m - cfg.inscribed_radius))
-    cost = torch.floor(decay.clamp(max=252.0))
-    cost = torch.where(dist_m <= cfg.inscribed_radius, float(INSCRIBED), cost)
-    cost = torch.where(dist == 0, float(LETHAL), cost)
-    cost = torch.where(dist <= cell_radius[:, None, None], cost, 0.0)
-    return cost.to(torch.uint8)
+    cells = torch.ceil(inflation_radius / cfg.resolution - 1e-6)
+    max_cells = max(int(cells.max().item()) if cells.numel() else 0, 1)
+    d_sq = obstacle_distance_sq(obstacles, max_cells)
+    lut = inflation_lut(inflation_radius, cfg, (max_cells + 1) ** 2)
+    b = obstacles.shape[0]
+    return lut.gather(1, d_sq.reshape(b, -1).long()).reshape(obstacles.shape)
 
 
 def _translation_table() -> torch.Tensor:

@@ -110,14 +110,28 @@ def raycast_static(
         horizon = torch.minimum(tx[:, -1], ty[:, -1])[:, None]
         y_before = ((tx - t_max_y[:, None]) / inv_y[:, None]).ceil_().clamp_(min=0)
         x_before = ((ty - t_max_x[:, None]) / inv_x[:, None]).ceil_().clamp_(min=0)
-        steps = torch.cat([(k + 1).expand_as(tx), x_before], 1)
-        cols = torch.addcmul(col[:, None], steps, step_col[:, None])
-        steps = torch.cat([y_before, (k + 1).expand_as(ty)], 1)
-        rows = torch.addcmul(row[:, None], steps, step_row[:, None])
-        flat = rows.clamp_(0, h + 1).mul_(pw).add_(cols.clamp_(0, w + 1)).long()
-        t_ev = torch.cat([tx, ty], 1)
-        hit = occ[flat] & (t_ev <= horizon)
-        t_first = torch.where(hit, t_ev, torch.inf).amin(1)
+        t_first = torch.minimum(
+            _first_hit(
+                occ,
+                col[:, None] + (k + 1) * step_col[:, None],
+                torch.addcmul(row[:, None], y_before, step_row[:, None]),
+                tx,
+                horizon,
+                pw,
+                w,
+                h,
+            ),
+            _first_hit(
+                occ,
+                torch.addcmul(col[:, None], x_before, step_col[:, None]),
+                row[:, None] + (k + 1) * step_row[:, None],
+                ty,
+                horizon,
+                pw,
+                w,
+                h,
+            ),
+        )
         any_hit = t_first < t_end
         out[idx[any_hit]] = t_first[any_hit]
         n_x = (tx <= horizon).sum(1).to(dt)
@@ -138,6 +152,23 @@ def raycast_static(
         idx = idx[keep]
         rays = rays.index_select(1, keep)
     return (out * res).clamp_(max=max_range)
+
+
+def _first_hit(
+    occ: torch.Tensor,
+    cols: torch.Tensor,
+    rows: torch.Tensor,
+    t_enter: torch.Tensor,
+    horizon: torch.Tensor,
+    pw: int,
+    w: int,
+    h: int,
+) -> torch.Tensor:
+    """Smallest entry distance ``[R]`` among the cells ``(rows, cols) [R, n]`` (float cell
+    indices on the padded map) that are occupied and entered before ``horizon``; inf if none."""
+    flat = rows.clamp_(0, h + 1).mul_(pw).add_(cols.clamp_(0, w + 1)).long()
+    hit = occ[flat] & (t_enter <= horizon)
+    return torch.where(hit, t_enter, torch.inf).amin(1)
 
 
 def raycast_disks(
