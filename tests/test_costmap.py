@@ -22,6 +22,7 @@ def cfg(**kw) -> CostmapConfig:
         resolution=0.05,
         cost_scaling_factor=10.0,
         inscribed_radius=0.2,
+        footprint_padding=0.0,
         obstacle_range=3.5,
         egocentric=False,
     )

@@ -65,9 +65,18 @@ def maze() -> OccupancyMap:
     )
 
 
-def test_paths_are_collision_free_and_near_shortest():
+@pytest.mark.parametrize("wall_cost", [False, True])
+def test_paths_are_collision_free_and_near_shortest(world_cfg, wall_cost):
     m = maze()
-    fields = build_goal_fields(m, clearance=0.2, num_goals=6)
+    mc = world_cfg["map"]
+    extra = {}
+    if wall_cost:  # the configured planner, which keeps away from walls
+        extra = dict(
+            wall_cost_distance=mc["wall_cost_distance"],
+            wall_cost_weight=mc["wall_cost_weight"],
+            start_clearance=mc["start_clearance"],
+        )
+    fields = build_goal_fields(m, clearance=0.2, num_goals=6, **extra)
     g = torch.Generator().manual_seed(0)
     start, goal = fields.sample_routes(6, 5.0, g)
     plan = plan_paths(fields, goal, start)
@@ -122,7 +131,7 @@ def test_local_goal_is_the_furthest_path_point_inside_the_window():
     plan = plan_paths(fields, torch.tensor([1]), torch.tensor([[1.0, 2.0]]))
     robot = torch.tensor([[3.0, 2.0]])
     plan.progress = update_progress(plan, robot, horizon=100)
-    cfg = CostmapConfig(60, 0.05, 10.0, 0.2, 3.5, False)
+    cfg = CostmapConfig(60, 0.05, 10.0, 0.2, 0.035, 3.5, False)
     cmap = build_costmap(
         robot,
         torch.zeros(1),

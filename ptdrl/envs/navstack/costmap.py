@@ -31,6 +31,7 @@ class CostmapConfig:
     resolution: float  # m / cell
     cost_scaling_factor: float  # k of the inflation decay (1/m)
     inscribed_radius: float  # m, the robot's inscribed radius
+    footprint_padding: float  # m added to it: obstacles are cell centres, bodies touch cell edges
     obstacle_range: float  # m, hits farther than this are not marked
     egocentric: bool  # False: world-aligned rolling window (ROS); True: rotated with the heading
 
@@ -165,9 +166,10 @@ def inflation_lut(inflation_radius: torch.Tensor, cfg: CostmapConfig, max_sq: in
     res = cfg.resolution
     d_sq = torch.arange(max_sq + 1, device=inflation_radius.device, dtype=torch.float32)
     d_m = d_sq.sqrt() * res
-    decay = 252.0 * torch.exp(-cfg.cost_scaling_factor * (d_m - cfg.inscribed_radius))
+    inscribed = cfg.inscribed_radius + cfg.footprint_padding
+    decay = 252.0 * torch.exp(-cfg.cost_scaling_factor * (d_m - inscribed))
     cost = torch.floor(decay.clamp(max=252.0))
-    cost = torch.where(d_m <= cfg.inscribed_radius, float(INSCRIBED), cost)
+    cost = torch.where(d_m <= inscribed, float(INSCRIBED), cost)
     cost[0] = float(LETHAL)
     cell_radius = torch.ceil(inflation_radius / res - 1e-6)  # ROS cellDistance(): ceil(r / res)
     reach = d_sq[None] <= (cell_radius**2)[:, None]

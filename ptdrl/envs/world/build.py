@@ -59,6 +59,9 @@ def plan_fields(occ_map: OccupancyMap, map_cfg: Mapping[str, Any], clearance: fl
         num_goals=int(map_cfg["num_goals"]),
         lookahead_steps=int(map_cfg["lookahead_steps"]),
         seed=int(map_cfg.get("seed", 0)),
+        wall_cost_distance=float(map_cfg["wall_cost_distance"]),
+        wall_cost_weight=float(map_cfg["wall_cost_weight"]),
+        start_clearance=float(map_cfg["start_clearance"]),
     )
 
 

@@ -35,8 +35,9 @@ class GoalFields:
         traversable: ``[h, w]`` bool, cells of the connected free space (with clearance).
         goals: ``[K, 2]`` world positions (m) of the goal places (planning-cell centres).
         goal_names: ``K`` names.
-        distance: ``[K, h*w]`` float32 path length (m) from each cell to each goal, inf if none.
-        next_cell: ``[K, h*w]`` int64 flat index of the next cell towards the goal.
+        distance: ``[K, h*w]`` float32 length (m) of the planned path from each cell to each
+            goal, inf if none.
+        next_cell: ``[K, h*w]`` int64 flat index of the next cell towards the goal (least cost).
         lookahead: ``[K, h*w]`` int64 flat index ``lookahead_steps`` cells further along.
         map_name: the source map's name, for error messages.
     """
@@ -51,6 +52,7 @@ class GoalFields:
     next_cell: torch.Tensor
     lookahead: torch.Tensor
     map_name: str
+    start_cells: torch.Tensor | None = None  # [h*w] bool, cells roomy enough to start a route
     _route_cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -74,6 +76,7 @@ class GoalFields:
             next_cell=self.next_cell.to(device),
             lookahead=self.lookahead.to(device),
             map_name=self.map_name,
+            start_cells=None if self.start_cells is None else self.start_cells.to(device),
         )
 
     # --- batched lookups ---------------------------------------------------------------------
@@ -109,6 +112,8 @@ class GoalFields:
         key = float(min_length)
         if key not in self._route_cache:
             ok = torch.isfinite(self.distance) & (self.distance >= min_length)
+            if self.start_cells is not None:
+                ok &= self.start_cells[None]
             goal_idx, cells = ok.nonzero(as_tuple=True)  # row-major: grouped by goal
             counts = torch.bincount(goal_idx, minlength=self.num_goals)
             offsets = torch.cumsum(counts, 0) - counts
@@ -166,14 +171,21 @@ def build_goal_fields(
     lookahead_steps: int = 8,
     seed: int = 0,
     include_places: bool = True,
+    wall_cost_distance: float = 0.0,
+    wall_cost_weight: float = 0.0,
+    start_clearance: float = 0.0,
 ) -> GoalFields:
     """Plan geodesic fields on ``occ_map`` for a disk of radius ``clearance`` (m).
 
-    Goals are the map's named places that lie in the largest connected free component
-    (snapped to the nearest traversable cell), then farthest-point samples of that component
-    until there are ``num_goals``. Raises ``MapError`` naming the map when nothing is traversable.
+    Like a ROS global planner on an inflated cost-map, a move within ``wall_cost_distance`` m of
+    a wall costs up to ``1 + wall_cost_weight`` times its length (linearly from the clearance), so
+    paths keep to the middle of corridors and doors; ``distance`` is still the path's length in m.
+    Goals are the map's named places that lie in the largest connected free component (snapped
+    to the nearest traversable cell), then farthest-point samples of that component at least
+    ``start_clearance`` m from walls until there are ``num_goals``; routes start there too.
+    Raises ``MapError`` naming the map when nothing is traversable.
     """
-    trav, origin, shape = _traversable_grid(occ_map, clearance, resolution)
+    trav, sdf, origin, shape = _traversable_grid(occ_map, clearance, resolution)
     labels, n = ndimage.label(trav, structure=np.ones((3, 3), dtype=bool))
     if n == 0:
         raise MapError(
@@ -183,7 +195,10 @@ def build_goal_fields(
     sizes = np.bincount(labels.ravel())[1:]
     trav = labels == (int(np.argmax(sizes)) + 1)
     w = shape[1]
-    cell_idx = np.flatnonzero(trav.ravel())
+    roomy = trav & (sdf >= max(start_clearance, clearance))
+    if not roomy.any():
+        roomy = trav
+    cell_idx = np.flatnonzero(roomy.ravel())
     centres = np.stack(
         [
             origin[0] + (cell_idx % w + 0.5) * resolution,
@@ -202,8 +217,11 @@ def build_goal_fields(
     goal_cells = _farthest_points(cell_idx, centres, goal_cells, num_goals, seed)
     names += [f"sample_{i}" for i in range(len(names), len(goal_cells))]
 
-    dist = _dijkstra_fields(trav, resolution, goal_cells)  # [K, h*w]
-    next_cell = _descent(dist, trav, resolution)
+    span = max(wall_cost_distance - clearance, 1e-6)
+    factor = 1.0 + wall_cost_weight * np.clip((wall_cost_distance - sdf) / span, 0.0, 1.0)
+    cost = _dijkstra_fields(trav, factor, resolution, goal_cells)  # [K, h*w]
+    next_cell = _descent(cost, trav, factor, resolution)
+    dist = _path_lengths(next_cell, cost, shape, resolution)
     look = next_cell
     for _ in range(max(lookahead_steps, 1) - 1):
         look = np.take_along_axis(next_cell, look, axis=1)
@@ -225,13 +243,15 @@ def build_goal_fields(
         next_cell=torch.from_numpy(next_cell),
         lookahead=torch.from_numpy(look),
         map_name=occ_map.name,
+        start_cells=torch.from_numpy(roomy.ravel()),
     )
 
 
 def _traversable_grid(
     occ_map: OccupancyMap, clearance: float, resolution: float
-) -> tuple[np.ndarray, tuple[float, float], tuple[int, int]]:
-    """Planning cells whose centre is more than ``clearance`` from obstacles, cropped to free space."""
+) -> tuple[np.ndarray, np.ndarray, tuple[float, float], tuple[int, int]]:
+    """Planning cells whose centre is more than ``clearance`` from obstacles (and their distance
+    to obstacles, m), on a grid cropped to the map's free space."""
     free = (occ_map.signed_distance > clearance).numpy()
     if not free.any():
         raise MapError(
@@ -249,8 +269,8 @@ def _traversable_grid(
     gx = x0 + (np.arange(w) + 0.5) * resolution
     gy = y0 + (np.arange(h) + 0.5) * resolution
     pts = torch.from_numpy(np.stack(np.meshgrid(gx, gy), -1).astype(np.float32))
-    sdf, _ = occ_map.distance(pts)
-    return (sdf > clearance).numpy(), (float(x0), float(y0)), (h, w)
+    sdf = occ_map.distance(pts)[0].numpy()
+    return sdf > clearance, sdf, (float(x0), float(y0)), (h, w)
 
 
 def _farthest_points(
@@ -288,26 +308,40 @@ def _neighbour_pairs(trav: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return np.concatenate(src), np.concatenate(dst), np.concatenate(lens)
 
 
-def _dijkstra_fields(trav: np.ndarray, resolution: float, goal_cells: list[int]) -> np.ndarray:
-    """``[K, h*w]`` shortest path lengths (m) from every cell to each goal cell."""
+def _dijkstra_fields(
+    trav: np.ndarray, factor: np.ndarray, resolution: float, goal_cells: list[int]
+) -> np.ndarray:
+    """``[K, h*w]`` least path costs from every cell to each goal cell: an edge costs its length
+    (m) times the mean of its end cells' ``factor``."""
     n = trav.size
     src, dst, lens = _neighbour_pairs(trav)
-    graph = coo_matrix((lens * resolution, (src, dst)), shape=(n, n)).tocsr()
+    f = factor.ravel()
+    weights = lens * resolution * 0.5 * (f[src] + f[dst])
+    graph = coo_matrix((weights, (src, dst)), shape=(n, n)).tocsr()
     return dijkstra(graph, directed=True, indices=np.asarray(goal_cells))
 
 
-def _descent(dist: np.ndarray, trav: np.ndarray, resolution: float) -> np.ndarray:
-    """``[K, h*w]`` next cell on a shortest path: argmin over neighbours of ``d(n) + |c - n|``."""
-    k = dist.shape[0]
+def _descent(
+    cost: np.ndarray, trav: np.ndarray, factor: np.ndarray, resolution: float
+) -> np.ndarray:
+    """``[K, h*w]`` next cell on a least-cost path: argmin over neighbours of ``c(n) + w(c, n)``."""
+    k = cost.shape[0]
     h, w = trav.shape
-    grid = dist.reshape(k, h, w)
+    grid = cost.reshape(k, h, w)
     pad = np.pad(grid, ((0, 0), (1, 1), (1, 1)), constant_values=np.inf)
+    fpad = np.pad(factor, 1, constant_values=np.inf)
     tpad = np.pad(trav, 1)
     idx = np.arange(h * w).reshape(h, w)
     best = np.full_like(grid, np.inf)
     nxt = np.broadcast_to(idx, (k, h, w)).copy()
     for dr, dc in _MOVES:
-        cand = pad[:, 1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w] + math.hypot(dr, dc) * resolution
+        edge = (
+            math.hypot(dr, dc)
+            * resolution
+            * 0.5
+            * (factor + fpad[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w])
+        )
+        cand = pad[:, 1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w] + edge
         if dr and dc:
             side = tpad[1 + dr : 1 + dr + h, 1 : 1 + w] & tpad[1 : 1 + h, 1 + dc : 1 + dc + w]
             cand = np.where(side, cand, np.inf)
@@ -317,3 +351,22 @@ def _descent(dist: np.ndarray, trav: np.ndarray, resolution: float) -> np.ndarra
     stay = (grid == 0) | ~np.isfinite(grid)  # goals and unreachable cells point to themselves
     nxt = np.where(stay, idx, nxt)
     return nxt.reshape(k, h * w).astype(np.int64)
+
+
+def _path_lengths(
+    next_cell: np.ndarray, cost: np.ndarray, shape: tuple[int, int], resolution: float
+) -> np.ndarray:
+    """``[K, h*w]`` metric length (m) of the descent path from each cell (inf if unreachable),
+    summed by pointer doubling: after round ``j`` each cell holds the length of its next ``2^j``
+    steps."""
+    w = shape[1]
+    idx = np.arange(next_cell.shape[1])
+    step = np.hypot((next_cell % w) - (idx % w), (next_cell // w) - (idx // w)) * resolution
+    acc, ptr = step, next_cell
+    while True:
+        nxt = np.take_along_axis(ptr, ptr, axis=1)
+        acc = acc + np.take_along_axis(acc, ptr, axis=1)
+        if np.array_equal(nxt, ptr):
+            break
+        ptr = nxt
+    return np.where(np.isfinite(cost), acc, np.inf)

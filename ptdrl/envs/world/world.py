@@ -100,6 +100,19 @@ class World:
         else:
             self.ranges = self._scan()
 
+    def new_goals(self, mask: torch.Tensor) -> None:
+        """Send the robots in ``mask [B]`` on to another goal place, at least the route length
+        away along a path if one is (else any reachable place): multi-goal episodes."""
+        n = int(mask.sum())
+        if n == 0:
+            return
+        dist = self.fields.distance[:, self.fields.flat_cell(self.robot.pos[mask])].T  # [n, K]
+        far = torch.isfinite(dist) & (dist >= self.route_cfg.min_length)
+        weights = torch.where(far.any(1, keepdim=True), far, torch.isfinite(dist) & (dist > 0))
+        self.goal[mask] = torch.multinomial(weights.float() + 1e-12, 1, generator=self.generator)[
+            :, 0
+        ]
+
     # --- step ----------------------------------------------------------------------------------
 
     def step(self, cmd_v: torch.Tensor, cmd_w: torch.Tensor, dt: float) -> None:

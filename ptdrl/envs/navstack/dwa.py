@@ -1,0 +1,299 @@
+"""DWA local planner with ROS ``dwa_local_planner`` semantics, batched over environments AND
+trajectory samples, each environment with its own parameter set.
+
+Per control step and env:
+
+1. velocity samples inside the dynamic window ``v ± acc_lim * sim_period`` clipped to the set's
+   limits: ``vx_samples`` evenly spaced linear and ``vtheta_samples`` angular velocities (plus 0
+   when the angular window straddles it, as ROS's ``VelocityIterator``); samples that neither
+   translate by ``min_vel_trans`` nor rotate by ``min_vel_theta`` are dropped;
+2. constant-twist rollouts over ``sim_time`` (exact arcs), points at most ``sim_granularity`` m /
+   ``angular_sim_granularity`` rad apart;
+3. cost ``res * (path_distance_bias * path_cells + goal_distance_bias * goal_cells) +
+   occdist_scale * max_cell_cost`` (DESIGN.md; ROS's ``DWAPlanner::reconfigure`` also multiplies
+   occdist_scale by the resolution, config ``occdist_scale_by_resolution``, which makes the
+   obstacle term negligible and the robot hug walls), where path/goal cells are 4-connected
+   wavefront distances on the local cost-map seeded at the global path and the local goal, taken
+   at the trajectory's end point. A trajectory
+   touching a cell >= 253 (inscribed) or ending where the wavefront does not reach is rejected;
+4. the cheapest trajectory wins (first sample on ties, ROS order: vx outer, vtheta inner); if none
+   is valid the ROS-like recovery rotates in place for ``recovery_rotate_steps`` control steps,
+   then stops, and the env's planner-failure counter grows.
+
+Samples differ in number per env: all valid (env, sample) pairs are laid out flat (ragged
+batching: no padding to the largest set, no loop over envs) and reduced per env by scatter.
+As in ROS, a rollout that leaves the rolling window is rejected: with the 3 m window and
+sim_time 1.7 s this caps straight driving at about 0.85 m/s whatever ``max_vel_x`` says (a
+larger ``costmap.size_cells`` lifts the cap).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ptdrl.envs.navstack.costmap import INSCRIBED, LocalCostmap, mark_cells
+from ptdrl.params import (
+    GOAL_DISTANCE_BIAS,
+    MAX_VEL_THETA,
+    MAX_VEL_X,
+    OCCDIST_SCALE,
+    PATH_DISTANCE_BIAS,
+    VTHETA_SAMPLES,
+    VX_SAMPLES,
+)
+
+UNREACHABLE = 10_000  # wavefront value of cells the wavefront does not reach (cells)
+
+
+@dataclass(frozen=True)
+class DWAConfig:
+    """DWA parameters that are not part of a parameter set; defaults in ``conf/dwa/``."""
+
+    sim_time: float  # s, rollout horizon (ROS 1.7)
+    sim_period: float  # s, control period used for the dynamic window (10 Hz: 0.1)
+    sim_granularity: float  # m, max distance between rollout points
+    angular_sim_granularity: float  # rad, max rotation between rollout points
+    acc_lim_x: float  # m/s²
+    acc_lim_theta: float  # rad/s²
+    min_vel_x: float  # m/s, lowest linear velocity sample (0: no reversing)
+    min_vel_trans: float  # m/s, a sample must translate at least this ...
+    min_vel_theta: float  # rad/s, ... or rotate at least this
+    occdist_scale_by_resolution: bool  # ROS also multiplies occdist_scale by the resolution
+    recovery_rotate_vel: float  # rad/s, in-place rotation when no trajectory is valid
+    recovery_rotate_steps: int  # control steps of rotation before the recovery stops the robot
+    wavefront_rounds: int  # sweep rounds of the wavefront (exact for paths with 2r - 1 turns)
+
+    def __post_init__(self) -> None:
+        if self.sim_time <= 0 or self.sim_granularity <= 0 or self.angular_sim_granularity <= 0:
+            raise ValueError(f"dwa: sim_time and granularities must be positive, got {self}")
+
+
+@dataclass
+class DWAResult:
+    """One planning step. ``cmd_v, cmd_w [B]`` (m/s, rad/s); ``valid [B]`` False where no
+    trajectory was valid (recovery in force); ``trajectory [B, T, 2]`` world points of the chosen
+    rollout (the recovery's rotation: the robot's position); ``cost [B]`` its cost (inf if none);
+    ``num_samples [B]`` samples scored; ``fail_streak [B]`` consecutive failed steps."""
+
+    cmd_v: torch.Tensor
+    cmd_w: torch.Tensor
+    valid: torch.Tensor
+    trajectory: torch.Tensor
+    cost: torch.Tensor
+    num_samples: torch.Tensor
+    fail_streak: torch.Tensor
+
+
+def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 4) -> torch.Tensor:
+    """4-connected BFS distance (cells, int16) from ``seeds`` through ``traversable`` cells, both
+    ``[B, S, S]`` bool; ``UNREACHABLE`` where not reached. Seeds on blocked cells are ignored
+    (ROS ``MapGrid``).
+
+    Instead of one BFS ring per iteration (tens of passes over the grid), each round runs exact
+    1D min-plus sweeps along rows and columns in both directions: a running minimum of
+    ``d(x') - x'`` within each free run of cells, so a round carries distances along whole
+    straight runs and a path with ``k`` turns is exact after ``ceil((k + 1) / 2)`` rounds. Rounds
+    stop when nothing changes or after ``max_rounds``; cells that would need more turns keep an
+    upper bound (or ``UNREACHABLE``), which only makes the DWA more cautious.
+    """
+    blocked = ~traversable
+    dist = torch.where(seeds & traversable, 0, UNREACHABLE).to(torch.int32)
+    sweeps = [_SweepKeys(blocked, dim, rev) for dim in (2, 1) for rev in (False, True)]
+    for _ in range(max_rounds):
+        before = dist
+        for keys in sweeps:
+            dist = keys.sweep(dist)
+        if torch.equal(dist, before):
+            break
+    return dist.masked_fill_(blocked, UNREACHABLE).clamp_(max=UNREACHABLE).to(torch.int16)
+
+
+class _SweepKeys:
+    """Precomputed keys of one sweep direction: along ``dim`` (reversed if ``rev``), cell ``x``
+    of free run ``r`` gets ``key = x + r * BIG`` so that ``cummin(d - key) + key`` is the min-plus
+    transform ``min over x' <= x in the run of d(x') + x - x'`` (earlier runs lose by ``BIG``)."""
+
+    BIG = 1 << 15  # > UNREACHABLE + S
+
+    def __init__(self, blocked: torch.Tensor, dim: int, rev: bool) -> None:
+        self.dim, self.rev = dim, rev
+        blk = blocked.flip(dim) if rev else blocked
+        s = blk.shape[dim]
+        shape = [1, 1, 1]
+        shape[dim] = s
+        x = torch.arange(s, device=blk.device, dtype=torch.int32).reshape(shape)
+        self.key = x + blk.to(torch.int32).cumsum(dim, dtype=torch.int32) * self.BIG
+        self.mask = blk.to(torch.int32) * (1 << 28)  # blocked cells never propagate
+
+    def sweep(self, dist: torch.Tensor) -> torch.Tensor:
+        d = dist.flip(self.dim) if self.rev else dist
+        best = (d - self.key + self.mask).cummin(self.dim).values + self.key
+        out = torch.minimum(d, best)
+        return out.flip(self.dim) if self.rev else out
+
+
+def velocity_samples(
+    lo: torch.Tensor, hi: torch.Tensor, count: torch.Tensor, with_zero: bool
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """ROS ``VelocityIterator`` per env: ``count`` evenly spaced values from ``lo`` to ``hi``
+    (both included; one value if ``lo == hi``), plus 0 if ``with_zero`` and the range straddles
+    0. Returns ``(values [B, C], valid [B, C])`` with ``C = max(count) + 1``."""
+    b = lo.shape[0]
+    c = int(count.max().item()) + 1
+    n = torch.where(hi > lo, count.clamp_min(2), torch.ones_like(count))
+    i = torch.arange(c, device=lo.device, dtype=lo.dtype)[None].expand(b, c)
+    step = (hi - lo) / (n - 1).clamp_min(1).to(lo.dtype)
+    values = lo[:, None] + i * step[:, None]
+    valid = i < n[:, None]
+    values = torch.where(i == (n - 1)[:, None], hi[:, None], values)  # exact upper bound
+    if with_zero:
+        has_zero = (values.abs() < 1e-9) & valid
+        straddle = (lo < 0) & (hi > 0) & ~has_zero.any(1)
+        slot = torch.full_like(n, c - 1)  # the spare column holds the inserted 0
+        values = values.scatter(1, slot[:, None], torch.zeros_like(lo)[:, None])
+        valid = valid.scatter(1, slot[:, None], straddle[:, None] | valid.gather(1, slot[:, None]))
+    return values, valid
+
+
+class DWAPlanner:
+    """Batched DWA (see the module docstring). Stateless but for the recovery's failure streaks."""
+
+    def __init__(self, cfg: DWAConfig) -> None:
+        """``cfg``: the planner's fixed parameters."""
+        self.cfg = cfg
+
+    def plan(
+        self,
+        cmap: LocalCostmap,
+        pos: torch.Tensor,
+        heading: torch.Tensor,
+        v: torch.Tensor,
+        w: torch.Tensor,
+        path_points: torch.Tensor,
+        path_valid: torch.Tensor,
+        goal: torch.Tensor,
+        params: torch.Tensor,
+        fail_streak: torch.Tensor,
+    ) -> DWAResult:
+        """Choose ``(v, ω)`` for every env.
+
+        ``pos [B, 2]`` m, ``heading [B]`` rad, measured ``v, w [B]``; ``path_points [B, L, 2]``
+        with ``path_valid [B, L]`` the global-path points to seed the path wavefront; ``goal [B, 2]``
+        the local goal; ``params [B, 8]`` each env's parameter set (``ptdrl.params`` order);
+        ``fail_streak [B]`` consecutive failed steps so far (int).
+        """
+        cfg = self.cfg
+        b, s = cmap.costs.shape[0], cmap.costs.shape[-1]
+        dev = pos.device
+        # 1. Wavefronts (path and goal fields stacked in one batch).
+        traversable = cmap.costs < INSCRIBED
+        path_seed = mark_cells(cmap.world_to_window(path_points), path_valid, s)
+        goal_seed = mark_cells(
+            cmap.world_to_window(goal[:, None]), torch.ones(b, 1, dtype=torch.bool, device=dev), s
+        )
+        fields = wavefront(
+            torch.cat([traversable, traversable]),
+            torch.cat([path_seed, goal_seed]),
+            cfg.wavefront_rounds,
+        )
+        path_dist, goal_dist = fields[:b], fields[b:]
+
+        # 2. Velocity samples in the dynamic window, laid out flat over (env, sample).
+        dv, dw = cfg.acc_lim_x * cfg.sim_period, cfg.acc_lim_theta * cfg.sim_period
+        max_v, max_w = params[:, MAX_VEL_X], params[:, MAX_VEL_THETA]
+        v_hi = torch.minimum(max_v, v + dv)
+        v_lo = torch.maximum(torch.full_like(v, cfg.min_vel_x), v - dv).clamp(max=v_hi)
+        w_hi = torch.minimum(max_w, w + dw)
+        w_lo = torch.maximum(-max_w, w - dw).clamp(max=w_hi)
+        vx, vx_ok = velocity_samples(v_lo, v_hi, params[:, VX_SAMPLES].long(), with_zero=False)
+        vt, vt_ok = velocity_samples(w_lo, w_hi, params[:, VTHETA_SAMPLES].long(), with_zero=True)
+        grid_v = vx[:, :, None].expand(-1, -1, vt.shape[1])
+        grid_w = vt[:, None, :].expand(-1, vx.shape[1], -1)
+        ok = vx_ok[:, :, None] & vt_ok[:, None, :]
+        eps = 1e-4
+        moves = (grid_v.abs() + eps >= cfg.min_vel_trans) | (
+            grid_w.abs() + eps >= cfg.min_vel_theta
+        )
+        ok = (ok & moves).reshape(b, -1)
+        env, sample = ok.nonzero(as_tuple=True)  # ragged: [M] pairs, vx-major per env
+        sv = grid_v.reshape(b, -1)[env, sample]
+        sw = grid_w.reshape(b, -1)[env, sample]
+        num_samples = ok.sum(1)
+
+        # 3. Rollouts: exact constant-twist arcs, T + 1 points from now to sim_time.
+        steps = 1
+        if sv.numel():
+            steps = max(
+                1,
+                math.ceil(float(sv.abs().max()) * cfg.sim_time / cfg.sim_granularity),
+                math.ceil(float(sw.abs().max()) * cfg.sim_time / cfg.angular_sim_granularity),
+            )
+        t = torch.linspace(0.0, cfg.sim_time, steps + 1, device=dev)  # [T+1]
+        # Rollouts in the window frame, in cells: robot pose there, then arc offsets.
+        start = cmap.world_to_window(pos[:, None])[:, 0]  # [B, 2]
+        fwd, side = _arc_offsets(sv, sw, t)  # [M, T+1] m
+        hw = heading - cmap.yaw
+        c, sn = hw.cos()[env, None] / cmap.resolution, hw.sin()[env, None] / cmap.resolution
+        col = (start[env, :1] + c * fwd - sn * side).floor().long()
+        row = (start[env, 1:] + sn * fwd + c * side).floor().long()
+        inside = ((col >= 0) & (col < s) & (row >= 0) & (row < s)).all(1)  # ROS: off the map = invalid
+        flat = env[:, None] * (s * s) + row.clamp(0, s - 1) * s + col.clamp(0, s - 1)
+        # The current pose (point 0) is not scored: it is the same for every sample, and a robot
+        # whose own cell became inscribed (a person stepped close) could otherwise never leave.
+        obstacle = cmap.costs.reshape(-1)[flat[:, 1:]].amax(1) if flat.shape[1] > 1 else flat[:, 0] * 0
+        end = flat[:, -1]
+        path_cells = path_dist.reshape(-1)[end].float()
+        goal_cells = goal_dist.reshape(-1)[end].float()
+        res = cmap.resolution
+        occ_scale = res if cfg.occdist_scale_by_resolution else 1.0
+        p = params[env]
+        total = (
+            res * (p[:, PATH_DISTANCE_BIAS] * path_cells + p[:, GOAL_DISTANCE_BIAS] * goal_cells)
+            + occ_scale * p[:, OCCDIST_SCALE] * obstacle.float()
+        )
+        valid = inside & (obstacle < INSCRIBED) & (path_cells < UNREACHABLE) & (goal_cells < UNREACHABLE)
+        total = torch.where(valid, total, torch.inf)
+
+        # 4. Best per env (first sample on ties), recovery where none is valid.
+        best_cost = torch.full((b,), torch.inf, device=dev).scatter_reduce(0, env, total, "amin")
+        is_best = (total == best_cost[env]) & valid
+        big = torch.full((b,), sv.numel(), device=dev, dtype=torch.long)
+        order = torch.arange(sv.numel(), device=dev)
+        best = big.scatter_reduce(0, env[is_best], order[is_best], "amin")
+        found = best < sv.numel()
+        pick = best.clamp(max=max(sv.numel() - 1, 0))
+        streak = torch.where(found, 0, fail_streak + 1)
+        rotate = ~found & (streak <= cfg.recovery_rotate_steps)
+        cmd_v = torch.where(found, sv[pick] if sv.numel() else 0.0, 0.0)
+        cmd_w = torch.where(
+            found,
+            sw[pick] if sv.numel() else 0.0,
+            torch.where(rotate, cfg.recovery_rotate_vel, 0.0),
+        )
+        traj = arc_points(pos, heading, cmd_v, torch.where(found, cmd_w, 0.0), t)
+        traj = torch.where(found[:, None, None], traj, pos[:, None])
+        return DWAResult(cmd_v, cmd_w, found, traj, best_cost, num_samples, streak)
+
+
+def _arc_offsets(
+    v: torch.Tensor, w: torch.Tensor, t: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Forward and left offsets (m) ``[M, T]`` after times ``t [T]`` at constant twists ``v, w [M]``."""
+    wt = w[:, None] * t[None]
+    straight = w.abs() < 1e-6
+    safe_w = torch.where(straight, 1.0, w)[:, None]
+    fwd = torch.where(straight[:, None], v[:, None] * t[None], v[:, None] * wt.sin() / safe_w)
+    side = torch.where(straight[:, None], 0.0, v[:, None] * (1 - wt.cos()) / safe_w)
+    return fwd, side
+
+
+def arc_points(
+    pos: torch.Tensor, heading: torch.Tensor, v: torch.Tensor, w: torch.Tensor, t: torch.Tensor
+) -> torch.Tensor:
+    """World points ``[M, T, 2]`` of constant twists ``v, w [M]`` from ``pos [M, 2]``, ``heading [M]``."""
+    fwd, side = _arc_offsets(v, w, t)
+    c, s = heading.cos()[:, None], heading.sin()[:, None]
+    return torch.stack([pos[:, :1] + c * fwd - s * side, pos[:, 1:] + s * fwd + c * side], -1)

@@ -1,0 +1,84 @@
+"""The Gymnasium adapter of NavEnv (``PTDRL/Nav-v0``)."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from conftest import compose_config
+from gymnasium.utils.env_checker import check_env
+
+from ptdrl.envs.contexts import CONTEXTS
+from ptdrl.envs.gym_adapter import ENV_ID, NavGymEnv
+
+SMALL = ["crowd.num_humans=4"]
+
+
+@pytest.fixture(scope="module")
+def cfg() -> dict:
+    return compose_config("nav", SMALL)
+
+
+def test_check_env_through_make(cfg):
+    env = gymnasium.make(ENV_ID, cfg=cfg)
+    assert isinstance(env.unwrapped, NavGymEnv)
+    assert env.action_space == gymnasium.spaces.Discrete(len(cfg["params"]["sets"]))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    # The only expected advice: distance_to_goal / progress are unbounded on one side.
+    other = [str(w.message) for w in caught if "infinity" not in str(w.message)]
+    assert other == []
+    env.close()
+
+
+def test_make_step_and_info(cfg):
+    env = gymnasium.make(ENV_ID, cfg=cfg)
+    obs, info = env.reset(seed=0)
+    space = env.observation_space
+    assert obs in space
+    assert obs["costmap"].shape == (1, 64, 64) and obs["costmap"].dtype == np.float32
+    assert space["context"] == gymnasium.spaces.Discrete(4)
+    obs, reward, terminated, truncated, info = env.step(3)
+    assert obs in space
+    assert isinstance(reward, float) and isinstance(terminated, bool)
+    assert isinstance(truncated, bool)
+    assert info["param_set"] == 3 and info["param_set_name"] == cfg["params"]["sets"][3]["name"]
+    assert info["context"] in CONTEXTS
+    assert info["context"] == CONTEXTS[int(obs["context"])]
+    for key in ("step_reward", "collision", "success"):
+        assert key in info
+    with pytest.raises(ValueError):
+        env.unwrapped.step(len(cfg["params"]["sets"]))
+    env.close()
+
+
+def test_same_seed_same_observations(cfg):
+    def rollout(env: NavGymEnv, seed: int) -> list[dict]:
+        obs, _ = env.reset(seed=seed)
+        frames = [obs]
+        for t in range(10):
+            obs, *_ = env.step(t % env.action_space.n)
+            frames.append(obs)
+        return frames
+
+    a, b = NavGymEnv(cfg), NavGymEnv(cfg, seed=99)  # different initial seeds ...
+    first, second = rollout(a, 7), rollout(b, 7)  # ... but the same reset seed
+    again = rollout(a, 7)  # and the same env re-seeded after an episode
+    for x, y, z in zip(first, second, again, strict=True):
+        for key in x:
+            np.testing.assert_array_equal(x[key], y[key], err_msg=key)
+            np.testing.assert_array_equal(x[key], z[key], err_msg=key)
+    other = rollout(a, 8)
+    assert not np.array_equal(first[0]["scan"], other[0]["scan"])
+
+
+def test_default_config_and_render():
+    env = NavGymEnv(render_mode="rgb_array", overrides=SMALL)
+    env.reset(seed=1)
+    env.step(0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    env.close()
