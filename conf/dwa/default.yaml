@@ -9,8 +9,8 @@ acc_lim_theta: ${robot.acc_lim_theta}
 min_vel_x: 0.0                # m/s, no reversing
 min_vel_trans: 0.1            # m/s, a sample must translate at least this ...
 min_vel_theta: 0.4            # rad/s, ... or rotate at least this (ROS semantics)
-occdist_scale_by_resolution: false  # true: ROS (occdist x resolution: the obstacle term becomes
-                                    # negligible); false: DESIGN.md's cost
+occdist_scale_by_resolution: true   # ROS (APPLD tuned its sets this way); false: DESIGN.md's cost,
+                                    # where the obstacle term outweighs progress ~20x
 recovery_rotate_vel: 1.0      # rad/s, rotate in place when no trajectory is valid ...
 recovery_rotate_steps: 30     # ... for this many control steps, then stop
 wavefront_rounds: 2           # row+column sweep rounds: exact for local paths with up to 3 turns

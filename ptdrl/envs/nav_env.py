@@ -294,7 +294,7 @@ class NavEnv(EnvBase):
         if mask is None or not hasattr(self, "costmap"):
             self.costmap = cmap
             return
-        for name in ("costs", "origin", "yaw", "center"):
+        for name in ("costs", "origin", "yaw", "center", "distance_sq"):
             getattr(self.costmap, name)[mask] = getattr(cmap, name)[mask]
 
     def _observation(self, **extra: torch.Tensor) -> TensorDict:

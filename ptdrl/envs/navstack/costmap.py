@@ -55,6 +55,7 @@ class LocalCostmap:
     yaw: torch.Tensor
     center: torch.Tensor
     resolution: float
+    distance_sq: torch.Tensor | None = None  # [B, S, S] int16 cells² to the nearest obstacle cell
 
     def world_to_window(self, xy: torch.Tensor) -> torch.Tensor:
         """World points ``[B, ..., 2]`` -> window-frame coordinates in cells ``[B, ..., 2]``
@@ -119,7 +120,7 @@ def build_costmap(
     hits = robot_xy[:, None] + ranges[..., None] * torch.stack([angles.cos(), angles.sin()], -1)
     valid = (ranges < max_range) & (ranges <= cfg.obstacle_range)
     obstacles = mark_cells(cmap.world_to_window(hits), valid, s)
-    cmap.costs = inflate(obstacles, inflation_radius, cfg)
+    cmap.costs, cmap.distance_sq = inflate(obstacles, inflation_radius, cfg, with_distance=True)
     return cmap
 
 
@@ -177,18 +178,22 @@ def inflation_lut(inflation_radius: torch.Tensor, cfg: CostmapConfig, max_sq: in
 
 
 def inflate(
-    obstacles: torch.Tensor, inflation_radius: torch.Tensor, cfg: CostmapConfig
-) -> torch.Tensor:
+    obstacles: torch.Tensor,
+    inflation_radius: torch.Tensor,
+    cfg: CostmapConfig,
+    with_distance: bool = False,
+) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """ROS inflation of an obstacle grid ``[B, S, S]`` with per-env ``inflation_radius [B]`` (m).
 
-    Returns uint8 costs ``[B, S, S]``.
+    Returns uint8 costs ``[B, S, S]`` (and the int16 squared cell distances if ``with_distance``).
     """
     cells = torch.ceil(inflation_radius / cfg.resolution - 1e-6)
     max_cells = max(int(cells.max().item()) if cells.numel() else 0, 1)
     d_sq = obstacle_distance_sq(obstacles, max_cells)
     lut = inflation_lut(inflation_radius, cfg, (max_cells + 1) ** 2)
     b = obstacles.shape[0]
-    return lut.gather(1, d_sq.reshape(b, -1).long()).reshape(obstacles.shape)
+    costs = lut.gather(1, d_sq.reshape(b, -1).long()).reshape(obstacles.shape)
+    return (costs, d_sq) if with_distance else costs
 
 
 def _translation_table() -> torch.Tensor:

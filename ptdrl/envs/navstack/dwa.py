@@ -15,7 +15,10 @@ Per control step and env:
    obstacle term negligible and the robot hug walls), where path/goal cells are 4-connected
    wavefront distances on the local cost-map seeded at the global path and the local goal, taken
    at the trajectory's end point. A trajectory
-   touching a cell >= 253 (inscribed) or ending where the wavefront does not reach is rejected;
+   touching a cell >= 253 (inscribed) or ending where the wavefront does not reach is rejected,
+   except, for a robot already inside the inscribed zone, rollouts that leave it without touching
+   an obstacle cell (254) or getting closer to one — otherwise a person stepping close would
+   freeze the robot for good;
 4. the cheapest trajectory wins (first sample on ties, ROS order: vx outer, vtheta inner); if none
    is valid the ROS-like recovery rotates in place for ``recovery_rotate_steps`` control steps,
    then stops, and the env's planner-failure counter grows.
@@ -34,7 +37,7 @@ from dataclasses import dataclass
 
 import torch
 
-from ptdrl.envs.navstack.costmap import INSCRIBED, LocalCostmap, mark_cells
+from ptdrl.envs.navstack.costmap import INSCRIBED, LETHAL, LocalCostmap, mark_cells
 from ptdrl.params import (
     GOAL_DISTANCE_BIAS,
     MAX_VEL_THETA,
@@ -239,11 +242,21 @@ class DWAPlanner:
         c, sn = hw.cos()[env, None] / cmap.resolution, hw.sin()[env, None] / cmap.resolution
         col = (start[env, :1] + c * fwd - sn * side).floor().long()
         row = (start[env, 1:] + sn * fwd + c * side).floor().long()
-        inside = ((col >= 0) & (col < s) & (row >= 0) & (row < s)).all(1)  # ROS: off the map = invalid
+        inside = ((col >= 0) & (col < s) & (row >= 0) & (row < s)).all(
+            1
+        )  # ROS: off the map = invalid
         flat = env[:, None] * (s * s) + row.clamp(0, s - 1) * s + col.clamp(0, s - 1)
         # The current pose (point 0) is not scored: it is the same for every sample, and a robot
         # whose own cell became inscribed (a person stepped close) could otherwise never leave.
-        obstacle = cmap.costs.reshape(-1)[flat[:, 1:]].amax(1) if flat.shape[1] > 1 else flat[:, 0] * 0
+        costs = cmap.costs.reshape(-1)[flat]  # [M, T+1] uint8
+        obstacle = costs[:, 1:].amax(1) if flat.shape[1] > 1 else costs[:, 0] * 0
+        # A robot already in the inscribed zone (a person stepped close, a door jamb) may take a
+        # rollout that ends outside it without touching an obstacle cell: the escape.
+        # It must never get closer to the obstacles than it starts.
+        escape = (costs[:, 0] >= INSCRIBED) & (costs[:, -1] < INSCRIBED) & (obstacle < LETHAL)
+        if cmap.distance_sq is not None:
+            d_sq = cmap.distance_sq.reshape(-1)[flat]
+            escape &= d_sq[:, 1:].amin(1) >= d_sq[:, 0]
         end = flat[:, -1]
         path_cells = path_dist.reshape(-1)[end].float()
         goal_cells = goal_dist.reshape(-1)[end].float()
@@ -254,7 +267,8 @@ class DWAPlanner:
             res * (p[:, PATH_DISTANCE_BIAS] * path_cells + p[:, GOAL_DISTANCE_BIAS] * goal_cells)
             + occ_scale * p[:, OCCDIST_SCALE] * obstacle.float()
         )
-        valid = inside & (obstacle < INSCRIBED) & (path_cells < UNREACHABLE) & (goal_cells < UNREACHABLE)
+        valid = inside & ((obstacle < INSCRIBED) | escape)
+        valid &= (path_cells < UNREACHABLE) & (goal_cells < UNREACHABLE)
         total = torch.where(valid, total, torch.inf)
 
         # 4. Best per env (first sample on ties), recovery where none is valid.

@@ -53,6 +53,7 @@ class GoalFields:
     lookahead: torch.Tensor
     map_name: str
     start_cells: torch.Tensor | None = None  # [h*w] bool, cells roomy enough to start a route
+    nearest_traversable: torch.Tensor | None = None  # [h*w] int64, nearest traversable cell
     _route_cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -77,16 +78,21 @@ class GoalFields:
             lookahead=self.lookahead.to(device),
             map_name=self.map_name,
             start_cells=None if self.start_cells is None else self.start_cells.to(device),
+            nearest_traversable=None
+            if self.nearest_traversable is None
+            else self.nearest_traversable.to(device),
         )
 
     # --- batched lookups ---------------------------------------------------------------------
 
     def flat_cell(self, xy: torch.Tensor) -> torch.Tensor:
-        """World points ``[..., 2]`` -> flat planning-cell index ``[...]`` (clamped to the grid)."""
+        """World points ``[..., 2]`` -> flat index ``[...]`` of the nearest traversable planning
+        cell (a robot hugging a wall is slightly outside the traversable grid)."""
         h, w = self.shape
         col = ((xy[..., 0] - self.origin[0]) / self.resolution).floor().long().clamp(0, w - 1)
         row = ((xy[..., 1] - self.origin[1]) / self.resolution).floor().long().clamp(0, h - 1)
-        return row * w + col
+        flat = row * w + col
+        return flat if self.nearest_traversable is None else self.nearest_traversable[flat]
 
     def cell_xy(self, flat: torch.Tensor) -> torch.Tensor:
         """Flat planning-cell index ``[...]`` -> world centre ``[..., 2]`` (m)."""
@@ -244,6 +250,7 @@ def build_goal_fields(
         lookahead=torch.from_numpy(look),
         map_name=occ_map.name,
         start_cells=torch.from_numpy(roomy.ravel()),
+        nearest_traversable=torch.from_numpy(_nearest_cells(trav)),
     )
 
 
@@ -271,6 +278,12 @@ def _traversable_grid(
     pts = torch.from_numpy(np.stack(np.meshgrid(gx, gy), -1).astype(np.float32))
     sdf = occ_map.distance(pts)[0].numpy()
     return sdf > clearance, sdf, (float(x0), float(y0)), (h, w)
+
+
+def _nearest_cells(trav: np.ndarray) -> np.ndarray:
+    """``[h*w]`` flat index of the nearest ``trav`` cell of every cell (itself if traversable)."""
+    _, (rows, cols) = ndimage.distance_transform_edt(~trav, return_indices=True)
+    return (rows * trav.shape[1] + cols).ravel().astype(np.int64)
 
 
 def _farthest_points(
