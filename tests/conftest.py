@@ -39,3 +39,15 @@ def box_map(
     occ = np.zeros((h, w), dtype=bool)
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
     return occ, OccupancyMap.from_occupancy(occ, resolution, (0.0, 0.0), "box", places)
+
+
+def corridor_map(
+    width: float = 2.0, length: float = 14.0, resolution: float = 0.05
+) -> OccupancyMap:
+    """A straight corridor along x with 2-cell walls and places 'west' and 'east' at its ends."""
+    h, w = round((width + 0.2) / resolution), round(length / resolution)
+    occ = np.zeros((h, w), bool)
+    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = True, True, True, True
+    mid = (h * resolution) / 2
+    places = {"west": (0.8, mid), "east": (length - 0.8, mid)}
+    return OccupancyMap.from_occupancy(occ, resolution, (0.0, 0.0), "corridor", places)

@@ -6,23 +6,11 @@ import dataclasses
 
 import numpy as np
 import torch
-from conftest import box_map
+from conftest import box_map, corridor_map
 
 from ptdrl.envs.world.build import config_from_mapping, load_map, plan_fields
 from ptdrl.envs.world.crowd import Crowd, CrowdConfig, CrowdState
 from ptdrl.envs.world.geodesic import build_goal_fields
-from ptdrl.envs.world.maps import OccupancyMap
-
-
-def corridor(width: float = 2.0, length: float = 14.0) -> OccupancyMap:
-    res = 0.05
-    h, w = round((width + 0.2) / res), round(length / res)
-    occ = np.zeros((h, w), bool)
-    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = True, True, True, True
-    mid = (h * res) / 2
-    return OccupancyMap.from_occupancy(
-        occ, res, (0.0, 0.0), "corridor", {"west": (0.8, mid), "east": (length - 0.8, mid)}
-    )
 
 
 def two_humans(crowd: Crowd, y0: float, y1: float, length: float) -> CrowdState:
@@ -42,7 +30,7 @@ def test_head_on_humans_pass_without_overlapping(world_cfg):
     base = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
     # The social force alone must do it: no overlap resolution, a little noise to break symmetry.
     c = dataclasses.replace(base, num_humans=2, resolve_overlaps=False, arrival_distance=0.2)
-    occ = corridor()
+    occ = corridor_map()
     fields = build_goal_fields(occ, clearance=0.2, num_goals=2)
     assert fields.goal_names == ["west", "east"]
     crowd = Crowd(c, occ, fields)
@@ -113,7 +101,7 @@ def test_humans_keep_away_from_the_robot(world_cfg):
     repels like a person) instead of walking through."""
     c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
     c = dataclasses.replace(c, num_humans=1, resolve_overlaps=False)
-    occ = corridor(width=2.5)
+    occ = corridor_map(width=2.5)
     crowd = Crowd(c, occ, build_goal_fields(occ, clearance=0.2, num_goals=2))
     mid = occ.size_m[1] / 2
     s = two_humans(crowd, mid, mid, 14.0)

@@ -1,0 +1,145 @@
+"""Throughput of NavEnv: one batched step with random parameter sets, for several batch sizes.
+
+    python benchmarks/env_step.py [--batch 1 16 64 256] [--steps 100] [--threads 1] [--device cpu]
+        [hydra overrides of conf/nav.yaml, e.g. crowd.num_humans=40 params=ptdrl4]
+
+Each step is TorchRL's ``step_and_maybe_reset`` (``env.step`` + partial resets of the done envs)
+with actions drawn uniformly over the sets (seeded). Prints the median ms per batched step of each
+piece of ``NavEnv._step`` (timed by wrapping the calls it makes, on the env's own objects):
+
+* ``dwa``: local goal + ``DWAPlanner.plan`` (trajectory sampling and scoring),
+* ``world``: ``World.step`` (robot, crowd, collisions, lidar),
+* ``costmap``: the rolling cost-map rebuild with the chosen inflation radius,
+* ``obs``: ``NavEnv._observation`` (occupancy grid, contexts, ...),
+* ``reset``: partial resets (mean per step: most steps reset nothing),
+* ``rest``: the remainder (TorchRL step bookkeeping, progress, arrival, reward, re-plans),
+
+and ``step`` (median of the whole) with env-steps/s = B / step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+
+from conftest import compose_config  # noqa: E402
+
+import ptdrl.envs.nav_env as nav_env_module  # noqa: E402
+from ptdrl.envs.factory import make_nav_env  # noqa: E402
+from ptdrl.envs.world.build import load_map, plan_fields  # noqa: E402
+
+PARTS = ("dwa", "world", "costmap", "obs")
+
+
+def sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--batch", type=int, nargs="+", default=[1, 16, 64, 256])
+    ap.add_argument("--steps", type=int, default=100, help="timed steps per batch size")
+    ap.add_argument("--warmup", type=int, default=10, help="untimed steps first")
+    ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--seed", type=int, default=0, help="world and action seed")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of conf/nav.yaml")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    dev = torch.device(args.device)
+    cfg = compose_config("nav", args.overrides)
+    occ = load_map(cfg["map"])
+    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    print(
+        f"map {occ.name} {occ.shape}, {cfg['crowd']['num_humans']} humans/env, "
+        f"{cfg['lidar']['num_beams']} beams, {len(cfg['params']['sets'])} sets (random), "
+        f"threads {args.threads}, device {dev}"
+    )
+    print(
+        f"{'B':>5} {'dwa ms':>8} {'world ms':>9} {'costmap ms':>11} {'obs ms':>7} "
+        f"{'reset ms':>9} {'rest ms':>8} {'step ms':>8} {'env-steps/s':>12}"
+    )
+    for b in args.batch:
+        med = bench_batch(cfg, occ, fields, b, args.steps, args.warmup, dev, args.seed)
+        print(
+            f"{b:>5} {med['dwa']:>8.2f} {med['world']:>9.2f} {med['costmap']:>11.2f} "
+            f"{med['obs']:>7.2f} {med['reset']:>9.2f} {med['rest']:>8.2f} {med['step']:>8.2f} "
+            f"{b / med['step'] * 1e3:>12.0f}"
+        )
+
+
+def bench_batch(
+    cfg, occ, fields, b: int, steps: int, warmup: int, dev: torch.device, seed: int
+) -> dict[str, float]:
+    """Median ms per batched ``step_and_maybe_reset`` and of each piece of ``NavEnv._step``."""
+    env = make_nav_env(cfg, batch_size=b, device=dev, seed=seed, occ_map=occ, fields=fields)
+    current: dict[str, float] = {}
+    in_reset = [False]  # calls made by _reset are counted in "reset", not in their own part
+
+    def wrap(fn: Callable, key: str) -> Callable:
+        def timed_fn(*args, **kwargs):
+            if in_reset[0] and key != "reset":
+                return fn(*args, **kwargs)
+            if key == "reset":
+                in_reset[0] = True
+            sync(dev)
+            t = time.perf_counter()
+            try:
+                out = fn(*args, **kwargs)
+                sync(dev)
+            finally:
+                in_reset[0] = False if key == "reset" else in_reset[0]
+            current[key] = current.get(key, 0.0) + time.perf_counter() - t
+            return out
+
+        return timed_fn
+
+    # Instance attributes shadow the methods that NavEnv._step calls through ``self``.
+    env.planner.plan = wrap(env.planner.plan, "dwa")
+    env.world.step = wrap(env.world.step, "world")
+    env._rebuild_costmap = wrap(env._rebuild_costmap, "costmap")
+    env._observation = wrap(env._observation, "obs")
+    env._reset = wrap(env._reset, "reset")
+    original_local_goal = nav_env_module.local_goal
+    nav_env_module.local_goal = wrap(original_local_goal, "dwa")  # the DWA's goal, in _step
+
+    generator = torch.Generator().manual_seed(seed)
+    n_sets = len(env.param_sets)
+    samples: dict[str, list[float]] = {k: [] for k in (*PARTS, "reset", "rest", "step")}
+    try:
+        td = env.reset()
+        for k in range(warmup + steps):
+            td["action"] = torch.randint(0, n_sets, (b,), generator=generator).to(dev)
+            current.clear()
+            sync(dev)
+            t = time.perf_counter()
+            _, td = env.step_and_maybe_reset(td)
+            sync(dev)
+            total = time.perf_counter() - t
+            if k < warmup:
+                continue
+            for key in (*PARTS, "reset"):
+                samples[key].append(current.get(key, 0.0))
+            samples["step"].append(total)
+            samples["rest"].append(total - sum(current.values()))
+    finally:
+        nav_env_module.local_goal = original_local_goal
+    out = {k: statistics.median(v) * 1e3 for k, v in samples.items()}
+    out["reset"] = statistics.fmean(samples["reset"]) * 1e3
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,24 @@
+# Fixed-set baselines: every parameter set (default and 0..7) held fixed for a whole episode,
+# on paired episodes (same seed and batch size: same routes and crowds at reset).
+#   python experiments/fixed_sets.py [episodes=20] [max_steps=2000] [num_humans=20] [seed=1234]
+defaults:
+  - nav
+  - override params: all
+  - _self_
+
+episodes: 20           # paired episodes per set (the batch size of each set's NavEnv)
+seed: 1234             # world seed shared by all sets (pairing)
+max_steps: 2000        # time-out of an episode (env.episode.max_steps)
+num_humans: 20         # humans per env (crowd.num_humans)
+w_values: [1.0, 2.0]   # proximity weights w of the paper's reward, recomputed per episode
+output: fixed_sets     # folder under the Hydra run dir: episodes.csv, table.md, time_vs_reward.png
+
+env:
+  episode:
+    max_steps: ${max_steps}
+crowd:
+  num_humans: ${num_humans}
+
+hydra:
+  run:
+    dir: outputs/fixed_sets/${now:%Y-%m-%d_%H-%M-%S}

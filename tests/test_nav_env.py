@@ -1,0 +1,229 @@
+"""NavEnv: specs, the task on a corridor, the speed/safety trade-off, reward, resets, seeds."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from conftest import compose_config, corridor_map
+from torchrl.envs.utils import check_env_specs
+
+from ptdrl.envs.factory import make_nav_env
+from ptdrl.envs.world.build import load_map, plan_fields
+
+
+@pytest.fixture(scope="module")
+def nav_cfg():
+    return compose_config("nav", ["params=all"])
+
+
+@pytest.fixture(scope="module")
+def hospital(nav_cfg):
+    m = load_map(nav_cfg["map"])
+    return m, plan_fields(m, nav_cfg["map"], nav_cfg["robot"]["radius"])
+
+
+@pytest.fixture(scope="module")
+def corridor(nav_cfg):
+    """A 2.4 m x 20 m corridor: routes run 15+ m from one end to the other."""
+    m = corridor_map(width=2.4, length=20.0)
+    mc = dict(nav_cfg["map"], num_goals=2, route_min_length=15.0)
+    return m, plan_fields(m, mc, nav_cfg["robot"]["radius"]), mc
+
+
+def set_index(env, name: str) -> int:
+    return env.param_sets.names.index(name)
+
+
+def run_fixed(env, name: str, steps: int):
+    """Hold one set; return (first-done step per env or -1, td of the last step, min human gap)."""
+    b = env.batch_size[0]
+    td = env.reset()
+    end = torch.full((b,), -1)
+    gap = torch.full((b,), math.inf)
+    for i in range(steps):
+        td["action"] = torch.full((b,), set_index(env, name))
+        td = env.step(td)["next"]
+        alive = end < 0
+        gap = torch.where(alive, torch.minimum(gap, env.world.nearest_human_distance()), gap)
+        end = torch.where(alive & td["done"][:, 0], i + 1, end)
+        if bool((end >= 0).all()):
+            break
+    return end, td, gap
+
+
+def corridor_env(nav_cfg, corridor, batch=2, humans=0, seed=0):
+    m, f, mc = corridor
+    cfg = dict(nav_cfg, map=mc, crowd=dict(nav_cfg["crowd"], num_humans=humans))
+    return make_nav_env(cfg, batch_size=batch, seed=seed, occ_map=m, fields=f)
+
+
+@pytest.mark.parametrize("batch", [1, 16])
+def test_check_env_specs(nav_cfg, hospital, batch):
+    m, f = hospital
+    env = make_nav_env(nav_cfg, batch_size=batch, seed=0, occ_map=m, fields=f)
+    check_env_specs(env, seed=0)
+
+
+def test_default_set_reaches_a_goal_15_m_down_an_empty_corridor(nav_cfg, corridor):
+    env = corridor_env(nav_cfg, corridor)
+    assert float(env.world.distance_to_goal().min()) >= 15.0
+    end, td, _ = run_fixed(env, "default", 900)
+    assert torch.all(end > 0) and torch.all(td["success"]), (end, td["collision"])
+    assert env.planner_failures.sum() <= 5
+
+
+def test_fast_set_is_faster_on_an_empty_route(nav_cfg, corridor):
+    fast, _, _ = run_fixed(corridor_env(nav_cfg, corridor), "0", 900)
+    slow, _, _ = run_fixed(corridor_env(nav_cfg, corridor), "3", 900)
+    slow = torch.where(slow < 0, 10_000, slow)  # a time-out counts as slow
+    assert torch.all(fast > 0) and torch.all(fast < 0.6 * slow), (fast, slow)
+
+
+def test_slow_set_keeps_more_distance_near_a_crowd(nav_cfg, hospital):
+    """The trade-off PTDRL exploits: on the same routes among 20 people, the slow careful set
+    (3) keeps a larger minimum distance to people than the fast one (0)."""
+    m, f = hospital
+
+    def gaps(name):
+        env = make_nav_env(nav_cfg, batch_size=16, seed=5, occ_map=m, fields=f)
+        _, _, gap = run_fixed(env, name, 150)
+        return gap
+
+    fast, slow = gaps("0"), gaps("3")
+    assert float(slow.mean()) > float(fast.mean()), (slow, fast)
+
+
+def test_inflation_radius_of_the_chosen_set_changes_the_costmap(nav_cfg, hospital):
+    m, f = hospital
+    counts = {}
+    for name in ("4", "7"):  # inflation 0.15 m vs 0.60 m, same state
+        env = make_nav_env(nav_cfg, batch_size=4, seed=3, occ_map=m, fields=f)
+        td = env.reset()
+        td["action"] = torch.full((4,), set_index(env, name))
+        td = env.step(td)["next"]
+        assert torch.allclose(
+            td["inflation_radius"], torch.tensor(float(name == "7") * 0.45 + 0.15)
+        )
+        counts[name] = int((td["costmap"] > 0).sum())
+    assert counts["7"] > 1.5 * counts["4"]
+
+
+def test_reward_matches_hand_computation(nav_cfg, hospital):
+    m, f = hospital
+    env = make_nav_env(nav_cfg, batch_size=8, seed=2, occ_map=m, fields=f)
+    td = env.reset()
+    w, d, gamma = nav_cfg["reward"]["w"], nav_cfg["reward"]["d"], nav_cfg["reward"]["gamma"]
+    v_max = max(float(s["max_vel_x"]) for s in nav_cfg["params"]["sets"])
+    assert env.v_max == pytest.approx(v_max)
+    for _ in range(30):
+        td["action"] = torch.randint(0, 9, (8,))
+        td = env.step(td)["next"]
+        v = td["velocity"][:, 0].abs()
+        close = td["scan"].min(1).values < d
+        expect = torch.where(close, -w * v, v) - v_max
+        assert torch.allclose(td["step_reward"][:, 0], expect, atol=1e-5)
+        penalty = v_max * (1 + w) / (1 - gamma) * td["collision"][:, 0].float()
+        assert torch.allclose(td["reward"][:, 0], expect - penalty, atol=1e-4)
+        assert torch.all(td["step_reward"] <= 1e-6)  # every step costs, as the paper says
+        td = env.reset(td.clone().set("_reset", td["done"].clone())) if td["done"].any() else td
+
+
+def test_collision_ends_the_episode_with_the_penalty(nav_cfg, corridor):
+    env = corridor_env(nav_cfg, corridor, batch=1)
+    td = env.reset()
+    world = env.world
+    world.robot.pos[:] = torch.tensor([[10.0, 0.35]])  # 0.25 m from the lower wall's face
+    world.robot.heading[:] = -math.pi / 2
+    world.robot.v[:] = 0.5
+    world.step(torch.tensor([0.5]), torch.tensor([0.0]), 0.1)
+    assert bool(world.collided[0])
+    td["action"] = torch.tensor([0])
+    td = env.step(td)["next"]
+    assert bool(td["terminated"][0]) and bool(td["collision"][0]) and not bool(td["truncated"][0])
+    assert float(td["reward"][0]) < -300
+
+
+def test_timeout_is_a_truncation(nav_cfg, corridor):
+    cfg = dict(
+        nav_cfg, env=dict(nav_cfg["env"], episode=dict(nav_cfg["env"]["episode"], max_steps=5))
+    )
+    m, f, mc = corridor
+    env = make_nav_env(
+        dict(cfg, map=mc, crowd=dict(cfg["crowd"], num_humans=0)), 2, occ_map=m, fields=f
+    )
+    td = env.reset()
+    for _ in range(5):
+        td["action"] = torch.zeros(2, dtype=torch.long)
+        td = env.step(td)["next"]
+    assert torch.all(td["truncated"]) and not torch.any(td["terminated"]) and torch.all(td["done"])
+
+
+def test_partial_reset_leaves_the_other_envs_untouched(nav_cfg, hospital):
+    m, f = hospital
+    env = make_nav_env(nav_cfg, batch_size=6, seed=4, occ_map=m, fields=f)
+    td = env.reset()
+    for _ in range(5):
+        td["action"] = torch.randint(0, 9, (6,))
+        td = env.step(td)["next"]
+    mask = torch.tensor([False, True, False, False, True, False])
+    # TorchRL's contract: the input holds the current data; only the masked envs are replaced.
+    after = env.reset(td.clone().set("_reset", mask[:, None]))
+    keys = [
+        "costmap",
+        "scan",
+        "velocity",
+        "cmd_vel",
+        "distance_to_goal",
+        "inflation_radius",
+        "episode_step",
+    ]
+    for k in keys:
+        assert torch.equal(after[k][~mask], td[k][~mask]), k
+    assert torch.all(after["episode_step"][mask] == 0)
+    assert not torch.equal(after["scan"][mask], td["scan"][mask])
+
+
+def test_same_seed_and_actions_give_identical_trajectories(nav_cfg, hospital):
+    m, f = hospital
+
+    def rollout(seed):
+        env = make_nav_env(nav_cfg, batch_size=4, seed=seed, occ_map=m, fields=f)
+        env.set_seed(seed)
+        g = torch.Generator().manual_seed(0)
+        td, poses = env.reset(), []
+        for _ in range(25):
+            td["action"] = torch.randint(0, 9, (4,), generator=g)
+            td = env.step(td)["next"]
+            poses.append(torch.cat([env.world.robot.pos, td["scan"]], 1))
+        return torch.stack(poses)
+
+    a, b = rollout(11), rollout(11)
+    assert torch.equal(a, b)
+    assert not torch.equal(a, rollout(12))
+
+
+def test_several_goals_per_episode(nav_cfg, corridor):
+    m, f, mc = corridor
+    episode = dict(nav_cfg["env"]["episode"], goals_per_episode=2)
+    cfg = dict(
+        nav_cfg,
+        map=mc,
+        crowd=dict(nav_cfg["crowd"], num_humans=0),
+        env=dict(nav_cfg["env"], episode=episode),
+    )
+    env = make_nav_env(cfg, batch_size=1, seed=0, occ_map=m, fields=f)
+    td = env.reset()
+    first_goal = env.plan.goal.clone()
+    arrived = False
+    for _ in range(900):
+        td["action"] = torch.tensor([set_index(env, "0")])
+        td = env.step(td)["next"]
+        if int(env.goals_done[0]) == 1 and not arrived:
+            arrived = True
+            assert not bool(td["done"][0])
+            assert float((env.plan.goal - first_goal).norm()) > 10.0  # sent back down the corridor
+        if bool(td["done"][0]):
+            break
+    assert arrived and bool(td["success"][0])
