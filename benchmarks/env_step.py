@@ -90,17 +90,16 @@ def bench_batch(
 
     def wrap(fn: Callable, key: str) -> Callable:
         def timed_fn(*args, **kwargs):
-            if in_reset[0] and key != "reset":
+            if in_reset[0]:  # inside _reset: part of its time
                 return fn(*args, **kwargs)
-            if key == "reset":
-                in_reset[0] = True
+            in_reset[0] = key == "reset"
             sync(dev)
             t = time.perf_counter()
             try:
                 out = fn(*args, **kwargs)
                 sync(dev)
             finally:
-                in_reset[0] = False if key == "reset" else in_reset[0]
+                in_reset[0] = False
             current[key] = current.get(key, 0.0) + time.perf_counter() - t
             return out
 

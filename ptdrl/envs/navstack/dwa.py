@@ -254,9 +254,13 @@ class DWAPlanner:
         # rollout that ends outside it without touching an obstacle cell: the escape.
         # It must never get closer to the obstacles than it starts.
         escape = (costs[:, 0] >= INSCRIBED) & (costs[:, -1] < INSCRIBED) & (obstacle < LETHAL)
+        # Between two rollout points (at most sim_granularity apart) the distance to an obstacle
+        # cell centre can dip by half the spacing, and a point lies up to sqrt(2)/2 cells from
+        # its cell's centre: staying this far at the points keeps the whole arc off lethal cells.
         if cmap.distance_sq is not None:
             d_sq = cmap.distance_sq.reshape(-1)[flat]
-            escape &= d_sq[:, 1:].amin(1) >= d_sq[:, 0]
+            safe = (math.sqrt(2) + 0.5 * cfg.sim_granularity / cmap.resolution) ** 2
+            escape &= (d_sq[:, 1:].amin(1) >= d_sq[:, 0]) & (d_sq[:, 1:].amin(1) >= safe)
         end = flat[:, -1]
         path_cells = path_dist.reshape(-1)[end].float()
         goal_cells = goal_dist.reshape(-1)[end].float()

@@ -1,0 +1,47 @@
+"""Ground-truth context labels: the documented rule on hand-made situations."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from conftest import corridor_map
+
+from ptdrl.envs.contexts import CONTEXTS, ContextConfig, context_labels, corridor_width, path_turn
+
+CFG = ContextConfig(
+    human_distance=1.5,
+    corridor_width=2.5,
+    curve_angle_deg=45.0,
+    curve_lookahead=2.0,
+    curve_chord=0.5,
+)
+
+
+def test_corridor_width_is_wall_to_wall():
+    m = corridor_map(width=2.0, length=10.0)  # 40 free rows of 0.05 m between the walls
+    width = corridor_width(m, torch.tensor([[5.0, 1.1], [5.0, 0.6]]), torch.tensor([0.0, math.pi]))
+    assert torch.allclose(width, torch.tensor([2.0, 2.0]), atol=1e-4)
+
+
+def test_path_turn_sees_a_corner_within_the_lookahead():
+    xs = torch.arange(0, 3.0, 0.1)
+    straight = torch.stack([xs, torch.zeros_like(xs)], -1)
+    corner = torch.cat(
+        [straight[:15], torch.stack([torch.full((15,), 1.4), torch.arange(1, 16) * 0.1], -1)]
+    )
+    pts = torch.stack([straight, corner])
+    lengths = torch.tensor([30, 30])
+    turn = path_turn(pts, lengths, torch.tensor([0, 0]), lookahead=2.0, chord=0.5)
+    assert float(turn[0]) < 1e-4
+    assert abs(float(turn[1]) - math.pi / 2) < 0.05
+    far = path_turn(pts, lengths, torch.tensor([0, 0]), lookahead=0.5, chord=0.5)
+    assert float(far[1]) < math.radians(45)  # the corner is 1.4 m ahead: beyond a 0.5 m lookahead
+
+
+def test_labels_follow_the_priority_of_the_rule():
+    gap = torch.tensor([3.0, 3.0, 3.0, 1.0, 1.0, 2.0])
+    width = torch.tensor([5.0, 2.0, 2.0, 2.0, 5.0, 5.0])
+    turn = torch.tensor([0.0, 0.0, 1.0, 1.0, 0.0, 0.5])
+    got = [CONTEXTS[i] for i in context_labels(CFG, gap, width, turn).tolist()]
+    assert got == ["open", "corridor", "curve", "obstacles", "obstacles", "open"]

@@ -1,0 +1,239 @@
+"""DWA local planner against independent references."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+import torch
+from conftest import compose_config
+
+from ptdrl.envs.navstack.costmap import CostmapConfig, LocalCostmap, inflate
+from ptdrl.envs.navstack.dwa import UNREACHABLE, DWAConfig, DWAPlanner, velocity_samples, wavefront
+from ptdrl.envs.world.build import config_from_mapping
+from ptdrl.params import parse_parameter_sets
+
+
+@pytest.fixture(scope="module")
+def cfgs():
+    c = compose_config("nav", ["params=all"])
+    dwa = config_from_mapping(DWAConfig, c["dwa"], "dwa")
+    cm = config_from_mapping(CostmapConfig, c["costmap"], "costmap")
+    sets = parse_parameter_sets(c["params"]["sets"])
+    return dwa, cm, sets
+
+
+def bfs(trav: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """Textbook 4-connected BFS."""
+    h, w = trav.shape
+    dist = np.full((h, w), UNREACHABLE)
+    q = deque()
+    for r, c in zip(*np.nonzero(seeds & trav), strict=True):
+        dist[r, c] = 0
+        q.append((r, c))
+    while q:
+        r, c = q.popleft()
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nr, nc = r + dr, c + dc
+            if 0 <= nr < h and 0 <= nc < w and trav[nr, nc] and dist[nr, nc] > dist[r, c] + 1:
+                dist[nr, nc] = dist[r, c] + 1
+                q.append((nr, nc))
+    return dist
+
+
+def test_wavefront_equals_bfs():
+    rng = np.random.default_rng(0)
+    trav = rng.random((6, 40, 40)) > 0.25
+    seeds = rng.random((6, 40, 40)) > 0.997
+    seeds[:, 20, 20] = True
+    got = wavefront(torch.tensor(trav), torch.tensor(seeds), max_rounds=200).numpy()
+    for b in range(6):
+        assert (got[b] == bfs(trav[b], seeds[b])).all()
+    # With few rounds, values are upper bounds of the exact distance (never optimistic).
+    few = wavefront(torch.tensor(trav), torch.tensor(seeds), max_rounds=2).numpy()
+    assert (few >= got).all()
+    # Open space with one wall: two rounds are exact.
+    open_ = np.ones((2, 40, 40), bool)
+    open_[:, 10, 5:35] = False
+    s = np.zeros_like(open_)
+    s[:, 30, 20] = True
+    two = wavefront(torch.tensor(open_), torch.tensor(s), max_rounds=2).numpy()
+    assert (two[0] == bfs(open_[0], s[0])).all()
+
+
+def test_velocity_samples_follow_ros_velocity_iterator():
+    lo = torch.tensor([-0.5, 0.0, 0.3, -1.0])
+    hi = torch.tensor([0.5, 1.0, 0.3, -0.2])
+    n = torch.tensor([4, 3, 5, 1])
+    vals, ok = velocity_samples(lo, hi, n, with_zero=True)
+    got = [sorted(vals[i][ok[i]].tolist()) for i in range(4)]
+    assert got[0] == pytest.approx([-0.5, -1 / 6, 0.0, 1 / 6, 0.5])  # 0 inserted when straddled
+    assert got[1] == pytest.approx([0.0, 0.5, 1.0])
+    assert got[2] == pytest.approx([0.3])  # min == max: one sample
+    assert got[3] == pytest.approx([-1.0, -0.2])  # at least 2 samples when min < max
+
+
+def random_costmap(cm: CostmapConfig, b: int, seed: int, radius: float = 0.42) -> LocalCostmap:
+    rng = np.random.default_rng(seed)
+    s = cm.size_cells
+    obstacles = torch.tensor(rng.random((b, s, s)) < 0.004)
+    obstacles[:, 30, 36:46] = True  # a wall segment ahead of the robot
+    costs, d_sq = inflate(obstacles, torch.full((b,), radius), cm, with_distance=True)
+    centre = torch.full((b, 2), 1.5)
+    return LocalCostmap(costs, torch.zeros(b, 2), torch.zeros(b), centre, cm.resolution, d_sq)
+
+
+def independent_rollout(x, y, th, v, w, sim_time, n=2000):
+    """Fine Euler integration of a constant twist (independent of the planner's arcs)."""
+    pts = []
+    dt = sim_time / n
+    for _ in range(n + 1):
+        pts.append((x, y))
+        x, y, th = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt, th + w * dt
+    return np.array(pts)
+
+
+def test_dwa_never_commands_a_rollout_through_a_lethal_cell(cfgs):
+    dwa_cfg, cm, sets = cfgs
+    planner = DWAPlanner(dwa_cfg)
+    b = 24
+    checked = 0
+    for seed in range(4):
+        cmap = random_costmap(cm, b, seed)
+        rng = np.random.default_rng(100 + seed)
+        pos = torch.full((b, 2), 1.5)
+        heading = torch.tensor(rng.uniform(-math.pi, math.pi, b), dtype=torch.float32)
+        v = torch.tensor(rng.uniform(0.0, 0.6, b), dtype=torch.float32)
+        w = torch.tensor(rng.uniform(-0.5, 0.5, b), dtype=torch.float32)
+        goal = torch.tensor(rng.uniform(0.2, 2.8, (b, 2)), dtype=torch.float32)
+        path = torch.linspace(0, 1, 20)[None, :, None] * (goal - pos)[:, None] + pos[:, None]
+        params = sets.table[torch.tensor(rng.integers(0, len(sets), b))]
+        res = planner.plan(
+            cmap,
+            pos,
+            heading,
+            v,
+            w,
+            path,
+            torch.ones(b, 20, dtype=torch.bool),
+            goal,
+            params,
+            torch.zeros(b, dtype=torch.long),
+        )
+        for i in np.nonzero(res.valid.numpy())[0]:
+            pts = independent_rollout(
+                1.5,
+                1.5,
+                float(heading[i]),
+                float(res.cmd_v[i]),
+                float(res.cmd_w[i]),
+                dwa_cfg.sim_time,
+            )
+            cells = np.floor(pts / cm.resolution).astype(int)
+            inside = ((cells >= 0) & (cells < cm.size_cells)).all(1)
+            assert inside.all(), "a chosen rollout leaves the window"
+            c = cmap.costs[i].numpy()[cells[:, 1], cells[:, 0]]
+            assert (c < 254).all(), f"env {i}: rollout crosses a lethal cell"
+            checked += 1
+    assert checked > 50
+
+
+def test_batched_planning_equals_planning_each_env_alone(cfgs):
+    """Ragged batching: each env's choice does not depend on the others' parameter sets."""
+    dwa_cfg, cm, sets = cfgs
+    planner = DWAPlanner(dwa_cfg)
+    b = 9
+    cmap = random_costmap(cm, b, 7)
+    pos = torch.full((b, 2), 1.5)
+    heading = torch.linspace(-3, 3, b)
+    v = torch.linspace(0, 0.5, b)
+    w = torch.zeros(b)
+    goal = torch.tensor([[2.8, 1.5]]).repeat(b, 1)
+    path = torch.stack([torch.linspace(1.5, 2.8, 10), torch.full((10,), 1.5)], -1)[None].repeat(
+        b, 1, 1
+    )
+    valid = torch.ones(b, 10, dtype=torch.bool)
+    params = sets.table  # one of each of the 9 sets
+    fail = torch.zeros(b, dtype=torch.long)
+    batched = planner.plan(cmap, pos, heading, v, w, path, valid, goal, params, fail)
+    for i in range(b):
+        one = LocalCostmap(
+            cmap.costs[i : i + 1],
+            cmap.origin[i : i + 1],
+            cmap.yaw[i : i + 1],
+            cmap.center[i : i + 1],
+            cmap.resolution,
+            cmap.distance_sq[i : i + 1],
+        )
+        alone = planner.plan(
+            one,
+            pos[i : i + 1],
+            heading[i : i + 1],
+            v[i : i + 1],
+            w[i : i + 1],
+            path[i : i + 1],
+            valid[i : i + 1],
+            goal[i : i + 1],
+            params[i : i + 1],
+            fail[:1],
+        )
+        assert float(alone.cmd_v[0]) == pytest.approx(float(batched.cmd_v[i]))
+        assert float(alone.cmd_w[0]) == pytest.approx(float(batched.cmd_w[i]))
+        assert int(alone.num_samples[0]) == int(batched.num_samples[i])
+
+
+def test_recovery_rotates_then_stops(cfgs):
+    dwa_cfg, cm, sets = cfgs
+    planner = DWAPlanner(dwa_cfg)
+    # Robot boxed in: every cell around it is inscribed.
+    costs = torch.full((1, cm.size_cells, cm.size_cells), 253, dtype=torch.uint8)
+    cmap = LocalCostmap(
+        costs, torch.zeros(1, 2), torch.zeros(1), torch.full((1, 2), 1.5), cm.resolution
+    )
+    args = (
+        torch.full((1, 2), 1.5),
+        torch.zeros(1),
+        torch.zeros(1),
+        torch.zeros(1),
+        torch.full((1, 3, 2), 1.5),
+        torch.ones(1, 3, dtype=torch.bool),
+        torch.tensor([[2.5, 1.5]]),
+        sets.table[:1],
+    )
+    streak = torch.zeros(1, dtype=torch.long)
+    cmds = []
+    for _ in range(dwa_cfg.recovery_rotate_steps + 3):
+        res = planner.plan(cmap, *args, streak)
+        streak = res.fail_streak
+        assert not bool(res.valid[0])
+        cmds.append((float(res.cmd_v[0]), float(res.cmd_w[0])))
+    assert cmds[0] == (0.0, dwa_cfg.recovery_rotate_vel)
+    assert cmds[dwa_cfg.recovery_rotate_steps - 1] == (0.0, dwa_cfg.recovery_rotate_vel)
+    assert cmds[-1] == (0.0, 0.0)
+    assert int(streak[0]) == dwa_cfg.recovery_rotate_steps + 3
+
+
+def test_open_space_goal_ahead_drives_forward(cfgs):
+    dwa_cfg, cm, sets = cfgs
+    planner = DWAPlanner(dwa_cfg)
+    costs = torch.zeros(1, cm.size_cells, cm.size_cells, dtype=torch.uint8)
+    cmap = LocalCostmap(
+        costs, torch.zeros(1, 2), torch.zeros(1), torch.full((1, 2), 1.5), cm.resolution
+    )
+    path = torch.stack([torch.linspace(1.5, 2.9, 15), torch.full((15,), 1.5)], -1)[None]
+    res = planner.plan(
+        cmap,
+        torch.full((1, 2), 1.5),
+        torch.zeros(1),
+        torch.tensor([0.5]),
+        torch.zeros(1),
+        path,
+        torch.ones(1, 15, dtype=torch.bool),
+        torch.tensor([[2.85, 1.5]]),
+        sets.table[sets.names.index("default")][None],
+        torch.zeros(1, dtype=torch.long),
+    )
+    assert bool(res.valid[0])
+    assert float(res.cmd_v[0]) >= 0.5 - 1e-6 and abs(float(res.cmd_w[0])) < 0.2
