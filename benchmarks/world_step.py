@@ -10,19 +10,13 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import torch
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests"))
-
-from conftest import compose_config  # noqa: E402
-
-from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap  # noqa: E402
-from ptdrl.envs.world.build import build_world, config_from_mapping, load_map, plan_fields  # noqa: E402
+from ptdrl.config import compose_config
+from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
+from ptdrl.envs.world.build import build_world, config_from_mapping, load_map, plan_fields
 
 
 def timed(fn, device: torch.device) -> float:

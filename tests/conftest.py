@@ -7,23 +7,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
+from ptdrl.config import compose_config
 from ptdrl.envs.world.maps import OccupancyMap
+
+__all__ = ["compose_config"]
 
 # The simulator's tensors are small: one intra-op thread avoids waiting on a busy second core.
 torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_MAPS = REPO.parent / "shared" / "maps"
-
-
-def compose_config(name: str = "world", overrides: list[str] | None = None) -> dict:
-    """The resolved config ``conf/<name>.yaml`` as a plain dict."""
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
-        cfg = compose(config_name=name, overrides=overrides or [])
-    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
 
 
 @pytest.fixture(scope="session")

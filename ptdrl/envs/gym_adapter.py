@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import gymnasium
@@ -29,7 +28,7 @@ import torch
 from gymnasium import spaces
 from tensordict import TensorDict, TensorDictBase
 
-import ptdrl
+from ptdrl.config import compose_config
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.nav_env import NavEnv
@@ -39,7 +38,6 @@ from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.params import INFLATION_RADIUS, MAX_VEL_THETA, MAX_VEL_X
 
 ENV_ID = "PTDRL/Nav-v0"
-CONF_DIR = Path(ptdrl.__file__).resolve().parents[1] / "conf"
 
 # Observation keys passed through as float32 Boxes (plus ``context``, a Discrete).
 BOX_KEYS = (
@@ -59,21 +57,8 @@ _STATIC_CACHE_SIZE = 4
 
 
 def default_nav_config(overrides: Sequence[str] | None = None, config_name: str = "nav") -> dict:
-    """The resolved ``conf/<config_name>.yaml`` of this repository (``hydra.compose``) as a plain
-    dict. Works inside a running Hydra app too (its global state is restored afterwards)."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.initialize import get_gh_backup, restore_gh_from_backup
-    from omegaconf import OmegaConf
-
-    backup = get_gh_backup()
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            cfg = compose(config_name=config_name, overrides=list(overrides or []))
-    finally:
-        restore_gh_from_backup(backup)
-    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+    """The resolved ``conf/<config_name>.yaml`` of this repository as a plain dict."""
+    return compose_config(config_name, overrides)
 
 
 def _static_world(cfg: Mapping[str, Any]) -> tuple[OccupancyMap, GoalFields]:
