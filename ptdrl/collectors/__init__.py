@@ -1,0 +1,1 @@
+"""Data collection: TorchRL collectors over NavEnv, datasets on disk."""

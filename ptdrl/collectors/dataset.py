@@ -1,0 +1,147 @@
+"""Collect NavEnv transitions with a TorchRL ``Collector`` into a memory-mapped TensorDict.
+
+One row per control step ``t`` of some env: the observation before acting (``costmap`` as
+uint8 on ROS's 0-100 scale, ``velocity``, ``context``), the action (parameter-set index), what
+the step produced (``cmd_vel`` executed, ``inflation_radius`` of the chosen set, ``reward``,
+``done`` / ``terminated`` / ``truncated``), and ``episode`` (a global id) with ``step`` (index in
+the episode). Rows are in collection order; sort by ``(episode, step)`` for sequences.
+
+The dataset is resumable: rows are written in place into a file preallocated for the total,
+and ``meta.json`` (written atomically after each batch) records how many rows are valid; a
+killed collection restarts from there with fresh episodes (new episode ids, a new seed).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase
+from tqdm import tqdm
+
+META = "meta.json"
+DATA = "data"
+
+# Root keys copied from the observation at t, and keys taken from the step's "next" entry.
+OBS_KEYS = ("velocity", "context")
+NEXT_KEYS = ("cmd_vel", "inflation_radius", "reward", "done", "terminated", "truncated")
+
+
+def read_meta(path: str | Path) -> dict:
+    """The dataset's ``meta.json`` (raises ``FileNotFoundError`` naming it)."""
+    meta = Path(path) / META
+    if not meta.is_file():
+        raise FileNotFoundError(f"{meta}: not a collected dataset (no {META})")
+    return json.loads(meta.read_text())
+
+
+def load_dataset(path: str | Path) -> TensorDictBase:
+    """The valid rows of a collected dataset, memory-mapped ``[N]``."""
+    meta = read_meta(path)
+    data = TensorDict.load_memmap(Path(path) / DATA)
+    return data[: meta["rows"]]
+
+
+def _write_meta(path: Path, meta: dict) -> None:
+    tmp = path / (META + ".tmp")
+    tmp.write_text(json.dumps(meta, indent=1))
+    os.replace(tmp, path / META)
+
+
+def rows_from_batch(batch: TensorDictBase, episode_offset: int) -> TensorDict:
+    """Flatten a collector batch ``[B, T]`` into dataset rows ``[B*T]``."""
+    flat = batch.reshape(-1)
+    nxt = flat.get("next")
+    rows = {
+        "costmap": (flat.get("costmap") * 100).round().to(torch.uint8),
+        "action": flat.get("action").long(),
+        "episode": flat.get(("collector", "traj_ids")).long() + episode_offset,
+        "step": flat.get("episode_step")[..., 0].long(),
+    }
+    rows.update({k: flat.get(k) for k in OBS_KEYS})
+    rows.update({k: nxt.get(k) for k in NEXT_KEYS})
+    return TensorDict(rows, batch_size=flat.batch_size).cpu()
+
+
+def collect_dataset(
+    make_env: Callable[[int], EnvBase],
+    make_policy: Callable[[EnvBase, int], Callable],
+    path: str | Path,
+    total_frames: int,
+    frames_per_batch: int,
+    seed: int = 0,
+    progress: bool = True,
+) -> TensorDictBase:
+    """Collect ``total_frames`` rows into ``path`` (resuming if part of them exist).
+
+    ``make_env(seed)`` builds the (batched) NavEnv and ``make_policy(env, seed)`` the policy;
+    both get a seed that changes with each resume so resumed episodes are new ones.
+    """
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    meta = read_meta(path) if (path / META).is_file() else None
+    if meta is not None and meta["total_frames"] != total_frames:
+        raise ValueError(
+            f"{path}: holds a collection of {meta['total_frames']} frames, asked for {total_frames}; "
+            "use another output folder"
+        )
+    done_rows = meta["rows"] if meta else 0
+    episode_offset = meta["next_episode"] if meta else 0
+    if done_rows >= total_frames:
+        return load_dataset(path)
+    run_seed = seed + 7919 * (meta["resumes"] + 1 if meta else 0)
+    env = make_env(run_seed)
+    policy = make_policy(env, run_seed)
+    remaining = total_frames - done_rows
+    b = env.batch_size[0] if env.batch_size else 1
+    fpb = max(b, (frames_per_batch // b) * b)
+    collector = Collector(
+        env,
+        policy,
+        frames_per_batch=fpb,
+        total_frames=-1,
+        split_trajs=False,
+        auto_register_policy_transforms=False,
+    )
+    storage = None
+    bar = tqdm(
+        total=total_frames, initial=done_rows, desc="collecting", unit="step", disable=not progress
+    )
+    try:
+        for batch in collector:
+            rows = rows_from_batch(batch, episode_offset)
+            if storage is None:
+                storage = _open_storage(path, rows, total_frames)
+            n = min(rows.shape[0], total_frames - done_rows)
+            storage[done_rows : done_rows + n] = rows[:n]
+            done_rows += n
+            next_episode = max(episode_offset, int(rows["episode"].max()) + 1)
+            _write_meta(
+                path,
+                {
+                    "rows": done_rows,
+                    "total_frames": total_frames,
+                    "next_episode": next_episode,
+                    "resumes": (meta["resumes"] + 1) if meta else 0,
+                },
+            )
+            bar.update(n)
+            if done_rows >= total_frames or n >= remaining:
+                break
+    finally:
+        bar.close()
+        collector.shutdown()
+    return load_dataset(path)
+
+
+def _open_storage(path: Path, rows: TensorDict, total: int) -> TensorDictBase:
+    """The preallocated memmap of ``total`` rows (created on first use)."""
+    data = path / DATA
+    if (data / "meta.json").is_file():
+        return TensorDict.load_memmap(data)
+    return rows[:1].expand(total).memmap_like(data)

@@ -1,0 +1,95 @@
+"""The World-Models state of PTDRL as a TorchRL ``Transform``: ``state = [z, h, v]``.
+
+At every step of the wrapped NavEnv:
+
+* ``z_t`` = the VAE's mean encoding of the cost-map observation (``costmap / 1``, already 0-1);
+* ``h_t`` (and the LSTM cell ``c_t``) = the MDN-RNN memory after reading ``[z_{t-1}, a_{t-1}]``,
+  ``a = [cmd_vel (v, ω), inflation_radius]`` of the previous step (the paper's ``[i_t, a_{t-1}]``);
+  zero where an episode (re)starts;
+* ``state = [z_t, h_t, v_t]`` with ``v_t`` the measured ``velocity`` (v, ω): 32 + 256 + 2 = 290.
+
+``h`` and ``c`` ride in the tensordict (so partial resets and collectors handle them like any
+observation). Both networks are frozen (no gradients, eval mode).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import Transform
+
+
+class WorldModelTransform(Transform):
+    """Adds ``z``, ``h``, ``c`` and ``state`` to a NavEnv's observations (see module docstring).
+
+    ``vae`` must provide ``encode(x [B,1,64,64]) -> (mu, logvar)``; ``mdnrnn`` must provide
+    ``step(z [B,L], a [B,3], (h, c)) -> (pi, mu, log_sigma, (h, c))`` and ``hidden`` (int).
+    """
+
+    def __init__(self, vae: nn.Module, mdnrnn: nn.Module, latent_dim: int, hidden: int) -> None:
+        super().__init__(
+            in_keys=["costmap", "velocity", "cmd_vel", "inflation_radius"],
+            out_keys=["z", "h", "c", "state"],
+        )
+        self.vae, self.mdnrnn = vae.eval(), mdnrnn.eval()
+        for p in list(self.vae.parameters()) + list(self.mdnrnn.parameters()):
+            p.requires_grad_(False)
+        self.latent_dim, self.hidden = latent_dim, hidden
+
+    @property
+    def state_dim(self) -> int:
+        return self.latent_dim + self.hidden + 2
+
+    @torch.no_grad()
+    def _encode(self, costmap: torch.Tensor) -> torch.Tensor:
+        return self.vae.encode(costmap.float())[0]
+
+    def _write(
+        self, td: TensorDictBase, z: torch.Tensor, h: torch.Tensor, c: torch.Tensor
+    ) -> TensorDictBase:
+        td.set("z", z)
+        td.set("h", h)
+        td.set("c", c)
+        return td.set("state", torch.cat([z, h, td.get("velocity")], -1))
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        z = self._encode(tensordict_reset.get("costmap"))
+        shape = (*tensordict_reset.batch_size, self.hidden)
+        h = torch.zeros(shape, device=z.device)
+        c = torch.zeros(shape, device=z.device)
+        reset = None if tensordict is None else tensordict.get("_reset", None)
+        if reset is not None and "h" in tensordict.keys():  # keep the memory of envs not reset
+            keep = ~reset.reshape(*tensordict_reset.batch_size, 1)
+            h = torch.where(keep, tensordict.get("h"), h)
+            c = torch.where(keep, tensordict.get("c"), c)
+        return self._write(tensordict_reset, z, h, c)
+
+    @torch.no_grad()
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        action = torch.cat(
+            [next_tensordict.get("cmd_vel"), next_tensordict.get("inflation_radius")], -1
+        )
+        state = (tensordict.get("h"), tensordict.get("c"))
+        _, _, _, (h, c) = self.mdnrnn.step(tensordict.get("z"), action, state)
+        return self._write(next_tensordict, self._encode(next_tensordict.get("costmap")), h, c)
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        raise RuntimeError(
+            "WorldModelTransform needs the previous step: use it inside a TransformedEnv"
+        )
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        batch = observation_spec.shape
+        dev = observation_spec.device
+        for key, dim in (
+            ("z", self.latent_dim),
+            ("h", self.hidden),
+            ("c", self.hidden),
+            ("state", self.state_dim),
+        ):
+            observation_spec[key] = Unbounded(shape=(*batch, dim), device=dev)
+        return observation_spec
