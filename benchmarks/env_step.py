@@ -21,20 +21,15 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import torch
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests"))
-
-import ptdrl.envs.nav_env as nav_env_module  # noqa: E402
-from ptdrl.config import compose_config  # noqa: E402
-from ptdrl.envs.factory import make_nav_env  # noqa: E402
-from ptdrl.envs.world.build import load_map, plan_fields  # noqa: E402
+import ptdrl.envs.nav_env as nav_env_module
+from ptdrl.config import compose_config
+from ptdrl.envs.factory import make_nav_env
+from ptdrl.envs.world.build import load_map, plan_fields
 
 PARTS = ("dwa", "world", "costmap", "obs")
 

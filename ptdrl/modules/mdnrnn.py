@@ -111,7 +111,9 @@ class MDNRNN(nn.Module):
             final ``(h, c)`` each ``[B, H]``.
         """
         if z.ndim != 3 or a.shape[:-1] != z.shape[:-1]:
-            raise ValueError(f"need z [B, T, L] and a [B, T, A], got {tuple(z.shape)}, {tuple(a.shape)}")
+            raise ValueError(
+                f"need z [B, T, L] and a [B, T, A], got {tuple(z.shape)}, {tuple(a.shape)}"
+            )
         x = torch.cat([z, a.to(z.dtype)], dim=-1)
         lstm_state = None if state is None else (state[0].unsqueeze(0), state[1].unsqueeze(0))
         out, (h, c) = self.lstm(x, lstm_state)

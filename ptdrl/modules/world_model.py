@@ -20,6 +20,8 @@ from torch import nn
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
+from ptdrl.modules.vae import costmap_to_unit
+
 
 class WorldModelTransform(Transform):
     """Adds ``z``, ``h``, ``c`` and ``state`` to a NavEnv's observations (see module docstring).
@@ -44,7 +46,7 @@ class WorldModelTransform(Transform):
 
     @torch.no_grad()
     def _encode(self, costmap: torch.Tensor) -> torch.Tensor:
-        return self.vae.encode(costmap.float())[0]
+        return self.vae.encode(costmap_to_unit(costmap))[0]
 
     def _write(
         self, td: TensorDictBase, z: torch.Tensor, h: torch.Tensor, c: torch.Tensor

@@ -1,0 +1,1 @@
+"""Networks of PTDRL: ConvVAE, MDN-RNN, Q-network, context classifier, the world-model transform."""

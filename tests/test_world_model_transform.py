@@ -1,0 +1,74 @@
+"""The world-model transform: state = [z, h, v], memory reset only where episodes restart."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from conftest import compose_config
+from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from ptdrl.envs.factory import make_nav_env
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.modules.mdnrnn import MDNRNN, action_features
+from ptdrl.modules.vae import ConvVAE
+from ptdrl.modules.world_model import WorldModelTransform
+
+
+@pytest.fixture(scope="module")
+def env_parts():
+    cfg = compose_config("nav", ["crowd.num_humans=6"])
+    m = load_map(cfg["map"])
+    return cfg, m, plan_fields(m, cfg["map"], cfg["robot"]["radius"])
+
+
+def make(env_parts, batch):
+    cfg, m, f = env_parts
+    torch.manual_seed(0)
+    vae, rnn = ConvVAE(latent_dim=32), MDNRNN(latent_dim=32, action_dim=3, hidden=256, gaussians=5)
+    base = make_nav_env(cfg, batch_size=batch, seed=1, occ_map=m, fields=f)
+    return TransformedEnv(base, WorldModelTransform(vae, rnn, latent_dim=32, hidden=256)), vae, rnn
+
+
+@pytest.mark.parametrize("batch", [1, 4])
+def test_transformed_env_specs(env_parts, batch):
+    env, _, _ = make(env_parts, batch)
+    check_env_specs(env, seed=0)
+    assert env.observation_spec["state"].shape == (batch, 290)
+
+
+def test_state_is_z_h_v_and_h_follows_the_mdnrnn(env_parts):
+    env, vae, rnn = make(env_parts, 3)
+    td = env.reset()
+    assert torch.all(td["h"] == 0) and torch.all(td["c"] == 0)
+    for _ in range(4):
+        prev = td
+        td = env.rand_step(td.clone())
+        nxt = td["next"]
+        with torch.no_grad():
+            z_ref = vae.encode(nxt["costmap"])[0]
+            a = action_features(nxt["cmd_vel"], nxt["inflation_radius"])
+            _, _, _, (h_ref, c_ref) = rnn.step(prev["z"], a, (prev["h"], prev["c"]))
+        assert torch.allclose(nxt["z"], z_ref, atol=1e-5)
+        assert torch.allclose(nxt["h"], h_ref, atol=1e-5) and torch.allclose(
+            nxt["c"], c_ref, atol=1e-5
+        )
+        assert torch.equal(nxt["state"], torch.cat([nxt["z"], nxt["h"], nxt["velocity"]], -1))
+        td = env.step_mdp(td)
+    assert float(td["h"].abs().sum()) > 0
+
+
+def test_partial_reset_zeroes_memory_only_where_reset(env_parts):
+    env, _, _ = make(env_parts, 4)
+    td = env.reset()
+    for _ in range(3):
+        td = env.step_mdp(env.rand_step(td))
+    mask = torch.tensor([False, True, False, True])[:, None]
+    before = td.clone()
+    after = env.reset(td.clone().set("_reset", mask))
+    keep = ~mask[:, 0]
+    assert torch.equal(after["h"][keep], before["h"][keep]) and torch.equal(
+        after["c"][keep], before["c"][keep]
+    )
+    assert torch.all(after["h"][~keep] == 0) and torch.all(after["c"][~keep] == 0)
+    assert torch.equal(after["state"][:, 32:288], after["h"])
