@@ -490,10 +490,16 @@ def plot_losses(history: list[dict], kl_floor: float, baseline: dict, path: Path
 
 @torch.no_grad()
 def plot_reconstructions(vae: ConvVAE, val: _Maps, n: int, path: Path) -> None:
-    """``n`` held-out cost-maps, evenly spread over the held-out rows (top) above their
-    reconstructions from ``z = mu`` (bottom); black = lethal (1.0), white = free."""
+    """``n`` held-out cost-maps (top) above their reconstructions from ``z = mu`` (bottom);
+    black = lethal (1.0), white = free. The maps are evenly spread over the held-out rows that
+    have some cost (over all rows if fewer than ``n`` do)."""
     n = max(1, min(n, len(val)))
-    positions = torch.linspace(0, len(val) - 1, n).round().long()
+    batch = 256
+    occupied = torch.cat([x.flatten(1).amax(1).cpu() > 0 for x in val.batches(batch)])
+    pool = (
+        torch.nonzero(occupied).squeeze(1) if int(occupied.sum()) >= n else torch.arange(len(val))
+    )
+    positions = pool[torch.linspace(0, pool.numel() - 1, n).round().long()]
     x = val.batch(positions)
     recon = vae.decode(vae.encode(x)[0])
     mse = (recon - x).square().mean((1, 2, 3))
