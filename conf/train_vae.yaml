@@ -9,6 +9,8 @@ synthetic:             # the dataset of data=synthetic (ptdrl/collectors/synthet
   n_episodes: 64
   steps_per_episode: 50
   seed: 0
+frame_stride: 4         # train on every 4th control step (at 10 Hz neighbours are near-duplicates)
+num_threads: 2         # torch intra-op threads
 max_episodes: null     # train on the first N episode ids only (null: all)
 val_fraction: 0.1      # held-out fraction of the episodes (split by episode id, seeded)
 seed: 0                # model init, shuffling, split
@@ -22,7 +24,7 @@ loss:                  # ptdrl.losses.vae_loss.VAELoss; objective = loss_reconst
   kl_weight: 1.0
 batch_size: 64
 lr: 1.0e-3             # Adam
-max_epochs: 50
+max_epochs: 8          # early stopping usually ends it first; ~1 min/epoch on 2 cores
 early_stopping:        # stop after `patience` epochs without a val loss below best - min_delta
   patience: 8
   min_delta: 0.0

@@ -312,6 +312,9 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     if cfg.get("max_episodes") is not None:
         keep = torch.unique(episode)[: int(cfg["max_episodes"])]
         rows = torch.nonzero(torch.isin(episode, keep)).squeeze(1)
+    stride = int(cfg.get("frame_stride") or 1)
+    if stride > 1 and "step" in data.keys():  # 10 Hz frames are near-duplicates: thin them out
+        rows = rows[data.get("step").reshape(-1)[rows] % stride == 0]
     train_pos, val_pos = split_by_episode(episode[rows], float(cfg["val_fraction"]), seed)
     train_rows, val_rows = rows[train_pos], rows[val_pos]
     split = {
@@ -521,8 +524,8 @@ def plot_reconstructions(vae: ConvVAE, val: _Maps, n: int, path: Path) -> None:
 
 @hydra.main(version_base=None, config_path="../conf", config_name="train_vae")
 def main(cfg: DictConfig) -> None:
-    torch.set_num_threads(1)
     c = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)  # 'data' is required
+    torch.set_num_threads(int(c.get("num_threads", 1)))
     if str(c["data"]) != "synthetic":
         c["data"] = to_absolute_path(str(c["data"]))
     out = Path(HydraConfig.get().runtime.output_dir)
