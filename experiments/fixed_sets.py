@@ -235,8 +235,10 @@ def plot(records: list[dict], names: list[str], w: float, path: Path) -> None:
             continue
         t, t_ci = mean_ci(times)
         g, g_ci = mean_ci([r[f"reward_w{w:g}"] for r in rs])
-        ax.errorbar(t, g, xerr=np.nan_to_num(t_ci), yerr=np.nan_to_num(g_ci), fmt="o", capsize=3)
-        ax.annotate(name, (t, g), textcoords="offset points", xytext=(5, 5))
+        ax.errorbar(
+            t, g, xerr=np.nan_to_num(t_ci), yerr=np.nan_to_num(g_ci), fmt="o", capsize=3, label=name
+        )
+        ax.annotate(name, (t, g), textcoords="offset points", xytext=(4, 4), fontsize=8)
     ax.set_xlabel("mean time of successful episodes (s)")
     ax.set_ylabel(f"mean cumulative reward (w={w:g})")
     title = "fixed parameter sets (95% CI)"
@@ -244,6 +246,8 @@ def plot(records: list[dict], names: list[str], w: float, path: Path) -> None:
         title += f"; no success: {', '.join(skipped)}"
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
+    if len(names) > len(skipped):
+        ax.legend(title="set", fontsize=8, loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
