@@ -114,6 +114,19 @@ def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 
     return dist.masked_fill_(blocked, UNREACHABLE).clamp_(max=UNREACHABLE).to(torch.int16)
 
 
+def _running_min(x: torch.Tensor, dim: int) -> torch.Tensor:
+    """Inclusive running minimum along ``dim`` by doubling (Hillis-Steele, ``log2(n)`` passes):
+    ``torch.cummin`` also computes int64 indices, which costs several times more here."""
+    n, k = x.shape[dim], 1
+    while k < n:
+        x = torch.cat(
+            [x.narrow(dim, 0, k), torch.minimum(x.narrow(dim, k, n - k), x.narrow(dim, 0, n - k))],
+            dim,
+        )
+        k *= 2
+    return x
+
+
 class _SweepKeys:
     """Precomputed keys of one sweep direction: along ``dim`` (reversed if ``rev``), cell ``x``
     of free run ``r`` gets ``key = x + r * BIG`` so that ``cummin(d - key) + key`` is the min-plus
@@ -133,7 +146,7 @@ class _SweepKeys:
 
     def sweep(self, dist: torch.Tensor) -> torch.Tensor:
         d = dist.flip(self.dim) if self.rev else dist
-        best = (d - self.key + self.mask).cummin(self.dim).values + self.key
+        best = _running_min(d - self.key + self.mask, self.dim) + self.key
         out = torch.minimum(d, best)
         return out.flip(self.dim) if self.rev else out
 
