@@ -38,6 +38,7 @@ num_preview: 8         # held-out cost-maps in reconstructions.png
 progress: true         # tqdm progress bars
 smoke: false           # true: apply smoke_overrides (a CI run in seconds)
 smoke_overrides:
+  frame_stride: 1
   max_epochs: 2
   batch_size: 32
   max_episodes: 8

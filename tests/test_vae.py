@@ -243,6 +243,7 @@ def test_training_halves_the_held_out_reconstruction_error(dataset, tmp_path):
         "train_vae",
         [
             f"data={dataset}",
+            "frame_stride=1",
             "vae.latent_dim=8",
             f"vae.channels=[{','.join(map(str, TINY))}]",
             "max_epochs=8",
@@ -346,3 +347,24 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     torch.save(ckpt, bad_config)
     with pytest.raises(ValueError, match=r"bad_config\.pt.*'config'"):
         load_vae(bad_config)
+
+
+def test_frame_stride_keeps_every_kth_step(dataset, tmp_path):
+    from ptdrl.collectors.dataset import load_dataset
+
+    cfg = compose_config(
+        "train_vae",
+        [
+            f"data={dataset}",
+            "frame_stride=4",
+            "vae.latent_dim=8",
+            f"vae.channels=[{','.join(map(str, TINY))}]",
+            "max_epochs=1",
+            "batch_size=8",
+            "progress=false",
+            "device=cpu",
+        ],
+    )
+    result = train_vae_script.train_vae(cfg, tmp_path)
+    steps = load_dataset(dataset)["step"]
+    assert result["n_train"] + result["n_val"] == int((steps % 4 == 0).sum())
