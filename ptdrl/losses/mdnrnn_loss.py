@@ -68,7 +68,8 @@ class MDNRNNLoss(LossModule):
         return False
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
-        pass
+        """TorchRL ``LossModule`` hook for value-estimator keys: this loss has no value estimator."""
+        return None
 
     def per_transition(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         """NLL per latent dim ``[B, T, L]`` and the mask ``[B, T]`` (all ``True`` if absent)."""

@@ -76,7 +76,8 @@ class VAELoss(LossModule):
         return False
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
-        pass
+        """TorchRL ``LossModule`` hook for value-estimator keys: this loss has no value estimator."""
+        return None
 
     @property
     def kl_floor(self) -> float:
