@@ -9,7 +9,8 @@ from conftest import compose_config
 from ptdrl.collectors.dataset import collect_dataset, load_dataset, read_meta
 from ptdrl.collectors.random_switch import RandomSwitchPolicy
 from ptdrl.envs.factory import make_nav_env
-from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.build import load_map, plan_fields, planning_clearance
+from ptdrl.envs.world.robot import RobotConfig
 
 
 def test_random_switch_holds_each_set_for_1_to_20_steps():
@@ -38,7 +39,11 @@ class Interrupt(Exception):
 def small():
     cfg = compose_config("nav", ["crowd.num_humans=4"])
     m = load_map(cfg["map"])
-    return cfg, m, plan_fields(m, cfg["map"], cfg["robot"]["radius"])
+    return (
+        cfg,
+        m,
+        plan_fields(m, cfg["map"], planning_clearance(cfg["map"], RobotConfig(**cfg["robot"]))),
+    )
 
 
 def test_collection_resumes_after_a_kill(tmp_path, small):

@@ -10,7 +10,8 @@ from conftest import compose_config, corridor_map
 from torchrl.envs.utils import check_env_specs
 
 from ptdrl.envs.factory import make_nav_env
-from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.build import load_map, plan_fields, planning_clearance
+from ptdrl.envs.world.robot import RobotConfig
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +22,9 @@ def nav_cfg():
 @pytest.fixture(scope="module")
 def hospital(nav_cfg):
     m = load_map(nav_cfg["map"])
-    return m, plan_fields(m, nav_cfg["map"], nav_cfg["robot"]["radius"])
+    return m, plan_fields(
+        m, nav_cfg["map"], planning_clearance(nav_cfg["map"], RobotConfig(**nav_cfg["robot"]))
+    )
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +32,7 @@ def corridor(nav_cfg):
     """A 2.4 m x 20 m corridor: routes run 15+ m from one end to the other."""
     m = corridor_map(width=2.4, length=20.0)
     mc = dict(nav_cfg["map"], num_goals=2, route_min_length=15.0)
-    return m, plan_fields(m, mc, nav_cfg["robot"]["radius"]), mc
+    return m, plan_fields(m, mc, planning_clearance(mc, RobotConfig(**nav_cfg["robot"]))), mc
 
 
 def set_index(env, name: str) -> int:

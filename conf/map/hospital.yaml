@@ -7,6 +7,8 @@ planning_resolution: 0.1   # m / cell of the geodesic fields (routes, global pla
 num_goals: 48              # goal places: named rooms first, then farthest-point samples
 lookahead_steps: 8         # planning cells between a human and the waypoint it walks to
 route_min_length: 15.0     # m, planned-path length of a sampled route
+planning_clearance: 0.3    # m: global paths keep out of the cost-map's inscribed zone (radius +
+                           # padding = 0.235 m), else the DWA's path term pulls the robot into it
 start_clearance: 0.5       # m from walls for route starts and sampled goal places
 wall_cost_distance: 0.8    # m: like a ROS global planner on an inflated cost-map, moves closer
 wall_cost_weight: 0.3      # than this to a wall cost up to (1 + weight) x their length

@@ -50,6 +50,13 @@ def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
     raise MapError(f"config 'map': field 'kind' must be one of {MAP_KINDS}, got {kind!r}")
 
 
+def planning_clearance(map_cfg: Mapping[str, Any], robot: RobotConfig) -> float:
+    """Clearance (m) of global paths from walls: ``map.planning_clearance``, at least the robot
+    radius (null: the radius)."""
+    value = map_cfg.get("planning_clearance")
+    return robot.radius if value is None else max(float(value), robot.radius)
+
+
 def plan_fields(occ_map: OccupancyMap, map_cfg: Mapping[str, Any], clearance: float) -> GoalFields:
     """Geodesic fields for the map's routes (``clearance`` = the robot radius, m)."""
     return build_goal_fields(
@@ -80,7 +87,11 @@ def build_world(
     passed in to share them between worlds)."""
     robot = config_from_mapping(RobotConfig, robot_cfg, "robot")
     occ_map = occ_map if occ_map is not None else load_map(map_cfg)
-    fields = fields if fields is not None else plan_fields(occ_map, map_cfg, robot.radius)
+    fields = (
+        fields
+        if fields is not None
+        else plan_fields(occ_map, map_cfg, planning_clearance(map_cfg, robot))
+    )
     return World(
         occ_map,
         fields,
