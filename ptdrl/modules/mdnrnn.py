@@ -14,11 +14,12 @@ the cost-map moves little in 0.1 s.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import torch
 from torch import nn
+
+from ptdrl.modules.checkpoint import build_model, read_checkpoint, save_model
 
 LSTMState = tuple[torch.Tensor, torch.Tensor]
 
@@ -139,28 +140,10 @@ class MDNRNN(nn.Module):
 
 def save_mdnrnn(model: MDNRNN, path: str | Path, extra: dict | None = None) -> None:
     """Write ``{"config", "state_dict", **extra}`` to ``path`` atomically (tmp + ``os.replace``)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({"config": model.config(), "state_dict": model.state_dict(), **(extra or {})}, tmp)
-    os.replace(tmp, path)
+    save_model(model, path, extra)
 
 
 def load_mdnrnn(path: str | Path, map_location: str | torch.device = "cpu") -> MDNRNN:
     """An :class:`MDNRNN` from a checkpoint of :func:`save_mdnrnn` (eval mode). A missing or
     corrupt file raises an error that names it."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no MDN-RNN checkpoint")
-    try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as err:
-        raise ValueError(f"{path}: not a readable MDN-RNN checkpoint ({err})") from err
-    for field in ("config", "state_dict"):
-        if not isinstance(ckpt, dict) or field not in ckpt:
-            raise ValueError(f"{path}: MDN-RNN checkpoint lacks the field '{field}'")
-    model = MDNRNN(**ckpt["config"])
-    try:
-        model.load_state_dict(ckpt["state_dict"])
-    except RuntimeError as err:
-        raise ValueError(f"{path}: field 'state_dict' does not fit the MDN-RNN: {err}") from err
-    return model.eval()
+    return build_model(MDNRNN, read_checkpoint(path, "MDN-RNN", map_location), path, "MDN-RNN")

@@ -15,12 +15,13 @@ divided by 100, see :func:`costmap_to_unit`); output: its reconstruction, same s
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
 import torch
 from torch import nn
+
+from ptdrl.modules.checkpoint import build_model, read_checkpoint, save_model
 
 COSTMAP_SCALE = 100.0  # ROS OccupancyGrid cost of a lethal cell: the VAE sees costmap / 100
 _DECODER_KERNELS = (5, 5, 6, 6)
@@ -117,48 +118,20 @@ class ConvVAE(nn.Module):
 
 
 def save_vae(model: ConvVAE, path: str | Path, extra: dict | None = None) -> None:
-    """Write ``{"config": model.config(), "state_dict", **extra}`` to ``path`` atomically (a
-    temporary file in the same folder, then ``os.replace``). ``extra`` must hold only plain
-    Python values and tensors (the checkpoint is read back with ``weights_only=True``)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({"config": model.config(), "state_dict": model.state_dict(), **(extra or {})}, tmp)
-    os.replace(tmp, path)
+    """Write ``{"config", "state_dict", **extra}`` to ``path`` atomically; ``extra`` must hold only
+    plain Python values and tensors (the checkpoint is read back with ``weights_only=True``)."""
+    save_model(model, path, extra)
 
 
 def read_vae_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
-    """The checkpoint dict written by :func:`save_vae`, checked for its ``config`` and
-    ``state_dict`` fields. Raises ``FileNotFoundError`` / ``ValueError`` naming the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such VAE checkpoint")
-    try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as err:
-        raise ValueError(f"{path}: not a readable VAE checkpoint ({err})") from err
-    if not isinstance(ckpt, dict):
-        raise ValueError(f"{path}: a VAE checkpoint is a dict, got {type(ckpt).__name__}")
-    for field in ("config", "state_dict"):
-        if field not in ckpt:
-            raise ValueError(f"{path}: VAE checkpoint has no field '{field}'")
-    if not isinstance(ckpt["config"], dict):
-        raise ValueError(f"{path}: field 'config' of the VAE checkpoint must be a dict")
-    return ckpt
+    """The checkpoint dict written by :func:`save_vae` (errors name the file and the field)."""
+    return read_checkpoint(path, "VAE", map_location)
 
 
 def load_vae(path: str | Path, map_location: str | torch.device = "cpu") -> ConvVAE:
     """A :class:`ConvVAE` from a checkpoint of :func:`save_vae`, in eval mode. A missing or
     corrupt file, or weights that do not fit the stored config, raise an error naming the file
     (and the field)."""
-    ckpt = read_vae_checkpoint(path, map_location)
-    try:
-        model = ConvVAE(**ckpt["config"])
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{path}: invalid field 'config' of the VAE checkpoint ({err})") from err
-    try:
-        model.load_state_dict(ckpt["state_dict"])
-    except (RuntimeError, TypeError, AttributeError) as err:
-        raise ValueError(
-            f"{path}: field 'state_dict' does not fit ConvVAE({ckpt['config']}) ({err})"
-        ) from err
-    return model.to(map_location).eval()
+    return build_model(ConvVAE, read_vae_checkpoint(path, map_location), path, "VAE").to(
+        map_location
+    )
