@@ -1,0 +1,27 @@
+# The DDQN tuner (ptdrl.training.ddqn.DDQNConfig). Frames = env steps summed over all envs.
+total_frames: 300000
+steps_per_batch: 10          # env steps per env between update phases (frames_per_batch = B x this)
+learning_starts: 5000        # frames of ε-greedy data before the first update
+updates_per_frame: 0.0625    # gradient updates per frame (1 per 16 frames: 4 per step of 64 envs)
+batch_size: 128
+lr: 5.0e-4                   # Adam
+grad_clip: 10.0
+gamma: 0.99
+loss_function: smooth_l1     # l2 | smooth_l1 | l1
+target_update: hard          # hard (copy every hard_update_interval updates; reference 1000) | soft
+hard_update_interval: 1000
+soft_update_tau: 0.005
+buffer_capacity: 100000      # transitions (PER, TorchRL TensorDictPrioritizedReplayBuffer)
+alpha: 0.6                   # priority exponent; priority = |TD error| + priority_eps
+beta_start: 0.4              # importance-sampling exponent, annealed linearly to beta_end
+beta_end: 1.0
+priority_eps: 1.0e-6
+qnet_hidden: [128, 128]      # 290 -> 128 -> 128 -> N
+qnet_activation: relu
+exploration:                 # ε-greedy (ptdrl.training.schedules.EpsilonSchedule)
+  kind: exp_frames           # exp_episodes (reference: 0.01 + 0.99 exp(-episode/500)) | exp_frames | linear_frames
+  start: 1.0
+  end: 0.01
+  decay: 50000               # episodes (exp_episodes) or frames
+checkpoint_every: 50000      # frames between checkpoints (resume=true continues from the last)
+seed: 0

@@ -1,0 +1,1 @@
+"""Evaluation: paired rollouts of policies on NavEnv, statistics (confidence intervals), tables."""

@@ -1,0 +1,75 @@
+"""The DDQN stage's closing report: the greedy tuner against a fixed baseline set on paired routes
+(the full evaluation with APPLD and confidence tables is ``experiments/evaluate.py``)."""
+
+from __future__ import annotations
+
+import copy
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ptdrl.envs.factory import make_nav_env
+from ptdrl.envs.world.geodesic import GoalFields
+from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.evaluation.rollout import FixedSetPolicy, nav_env_of, rollout_episodes
+from ptdrl.evaluation.tables import outcome_table
+from ptdrl.modules.world_model import WorldModelTransform
+from ptdrl.params import ParameterSets
+from ptdrl.training.tuner_env import make_tuner_env
+
+
+def greedy_report(
+    cfg: Mapping[str, Any],
+    world_model: WorldModelTransform,
+    actor: torch.nn.Module,
+    baseline: ParameterSets,
+    out_dir: str | Path,
+    episodes: int,
+    seed: int,
+    occ_map: OccupancyMap | None = None,
+    fields: GoalFields | None = None,
+    w_values: Sequence[float] = (1.0, 2.0),
+    progress: bool = True,
+) -> str:
+    """Roll out the greedy ``actor`` and each set of ``baseline`` on the same ``episodes`` routes
+    (seed ``seed``); write ``report.md`` / ``report.json`` to ``out_dir``; return the table.
+
+    The baseline envs get the tuner env's ``v_max``, so every reward is on the same scale."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tuner = make_tuner_env(cfg, world_model, episodes, seed, occ_map, fields)
+    nav = nav_env_of(tuner)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        records, start = rollout_episodes(tuner, actor, "ptdrl", w_values, progress)
+    base_cfg = copy.deepcopy(dict(cfg))
+    base_cfg["reward"] = {**base_cfg["reward"], "v_max": nav.v_max}
+    methods = ["ptdrl"]
+    for i, name in enumerate(baseline.names):
+        env = make_nav_env(
+            base_cfg,
+            batch_size=episodes,
+            seed=seed,
+            occ_map=nav.world.map,
+            fields=nav.world.fields,
+            param_sets=baseline,
+        )
+        recs, base_start = rollout_episodes(env, FixedSetPolicy(i), name, w_values, progress)
+        for key, value in start.items():
+            if not torch.equal(value, base_start[key]):
+                raise AssertionError(f"baseline {name}: episodes are not paired ({key} differs)")
+        records += recs
+        methods.append(name)
+    table = outcome_table(records, methods, w_values)
+    usage = np.mean([r["set_usage"] for r in records if r["method"] == "ptdrl"], axis=0)
+    usage_line = ", ".join(
+        f"{n}: {u:.2f}" for n, u in zip(nav.param_sets.names, usage, strict=True)
+    )
+    text = f"{table}\n\nPTDRL set usage (fraction of steps): {usage_line}\n"
+    (out / "report.md").write_text(text)
+    (out / "report.json").write_text(json.dumps(records, indent=1))
+    return text

@@ -1,0 +1,144 @@
+"""Roll out the first episode of every env of a batched NavEnv under a policy: one record each.
+
+Envs built with the same seed and batch size start from the same routes and crowds, so the
+records of two policies are paired episode by episode (``start_state`` lets callers check it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import EnvBase
+from tqdm import tqdm
+
+from ptdrl.envs.nav_env import NavEnv
+
+OUTCOMES = ("success", "collision", "timeout")
+Policy = Callable[[TensorDictBase], TensorDictBase]
+
+
+class FixedSetPolicy(TensorDictModuleBase):
+    """Always parameter set ``index`` (the Default and fixed-set baselines)."""
+
+    def __init__(self, index: int) -> None:
+        super().__init__()
+        self.index = int(index)
+        self.in_keys: list[str] = []
+        self.out_keys = ["action"]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = torch.full(
+            tensordict.batch_size, self.index, dtype=torch.long, device=tensordict.device
+        )
+        return tensordict.set("action", action)
+
+
+def nav_env_of(env: EnvBase) -> NavEnv:
+    """The NavEnv inside ``env`` (itself, or the base env of a ``TransformedEnv``)."""
+    base = getattr(env, "base_env", env)
+    if not isinstance(base, NavEnv):
+        raise TypeError(
+            f"expected a NavEnv (or a TransformedEnv of one), got {type(base).__name__}"
+        )
+    return base
+
+
+def start_state(nav: NavEnv) -> dict[str, torch.Tensor]:
+    """Robot start, goal and human positions right after reset (for pairing checks)."""
+    w = nav.world
+    return {"robot_pos": w.robot.pos.clone(), "goal": w.goal.clone(), "humans": w.crowd.pos.clone()}
+
+
+@torch.no_grad()
+def rollout_episodes(
+    env: EnvBase,
+    policy: Policy,
+    name: str,
+    w_values: Sequence[float] = (1.0, 2.0),
+    progress: bool = True,
+) -> tuple[list[dict], dict[str, torch.Tensor]]:
+    """Every env's first episode under ``policy``; returns one record per env and the start state.
+
+    Per record: ``outcome`` (success / collision / timeout), ``steps``, ``time_s``, the paper's
+    cumulative reward ``sum_t |v_t| (-w if min_dist_t < d else 1) - v_max`` for each ``w`` of
+    ``w_values`` (``reward_w1`` ...; collisions are not in it), ``min_human_dist`` (smallest
+    body-to-body gap, m), ``near_frac`` (steps with ``min_dist < d``), ``mean_speed`` (m/s),
+    ``planner_fail_frac`` and ``set_usage`` (fraction of steps each parameter set was in force).
+    The env's own ``step_reward`` is checked against the recomputation for its configured ``w``.
+    """
+    nav = nav_env_of(env)
+    b, dev = nav.batch_size[0], nav.device
+    rcfg, dt, num_sets = nav.reward_cfg, nav.episode_cfg.dt, len(nav.param_sets.names)
+    check_w = float(rcfg.w)
+    ws = sorted({float(x) for x in w_values} | {check_w})
+    td = env.reset()
+    start = start_state(nav)
+    active = torch.ones(b, dtype=torch.bool, device=dev)
+    steps = torch.zeros(b, dtype=torch.long, device=dev)
+    near = torch.zeros(b, dtype=torch.long, device=dev)
+    failed = torch.zeros(b, dtype=torch.long, device=dev)
+    usage = torch.zeros(b, num_sets, dtype=torch.long, device=dev)
+    speed_sum = torch.zeros(b, dtype=torch.float64, device=dev)
+    step_reward_sum = torch.zeros(b, dtype=torch.float64, device=dev)
+    reward_sum = {x: torch.zeros(b, dtype=torch.float64, device=dev) for x in ws}
+    min_gap = torch.full((b,), math.inf, device=dev)
+    outcome = torch.full((b,), -1, dtype=torch.long, device=dev)  # index into OUTCOMES
+    max_steps = nav.episode_cfg.max_steps
+    with tqdm(
+        total=max_steps, desc=f"{name:>9}", unit="step", leave=False, disable=not progress
+    ) as bar:
+        while bool(active.any()):
+            td = policy(td)
+            action = td.get("action").reshape(b).long()
+            td = env.step(td)
+            nxt = td.get("next")
+            a = active
+            speed = nxt["velocity"][:, 0].abs()
+            close = nxt["min_dist"][:, 0] < rcfg.d
+            for x in ws:  # the paper's per-step reward, as NavEnv computes it
+                r = speed * torch.where(close, -x, 1.0) - nav.v_max
+                reward_sum[x] += torch.where(a, r.double(), 0.0)
+            step_reward_sum += torch.where(a, nxt["step_reward"][:, 0].double(), 0.0)
+            speed_sum += torch.where(a, speed.double(), 0.0)
+            steps += a.long()
+            near += (a & close).long()
+            failed += (a & nxt["planner_failed"][:, 0]).long()
+            usage[torch.arange(b, device=dev), action] += a.long()
+            gap = nav.world.nearest_human_distance()
+            min_gap = torch.where(a, torch.minimum(min_gap, gap), min_gap)
+            done = nxt["done"][:, 0]
+            kind = torch.where(nxt["collision"][:, 0], 1, torch.where(nxt["success"][:, 0], 0, 2))
+            outcome = torch.where(a & done, kind, outcome)
+            active = a & ~done
+            td = nxt  # no auto-reset: finished envs keep stepping but no longer count
+            bar.update(1)
+            bar.set_postfix(running=int(active.sum()), refresh=False)
+            if int(steps.max()) > max_steps:
+                raise AssertionError(f"{name}: episodes ran past max_steps {max_steps}")
+    if not torch.allclose(reward_sum[check_w], step_reward_sum, rtol=1e-9, atol=1e-6):
+        raise AssertionError(
+            f"{name}: recomputed reward (w={check_w}) differs from the sum of step_reward"
+        )
+    records = []
+    for i in range(b):
+        n = int(steps[i])
+        records.append(
+            {
+                "method": name,
+                "episode": i,
+                "outcome": OUTCOMES[int(outcome[i])],
+                "steps": n,
+                "time_s": n * dt,
+                **{f"reward_w{x:g}": float(reward_sum[x][i]) for x in w_values},
+                "min_human_dist": float(min_gap[i]),
+                "near_frac": int(near[i]) / n,
+                "mean_speed": float(speed_sum[i]) / n,
+                "planner_fail_frac": int(failed[i]) / n,
+                "set_usage": (usage[i].double() / n).tolist(),
+            }
+        )
+    return records, start

@@ -1,0 +1,507 @@
+"""The DDQN parameter tuner: TorchRL collector -> prioritized replay -> Double-DQN updates.
+
+Everything is TorchRL's except the loop itself: a :class:`~torchrl.collectors.Collector` over a
+batched env whose observations hold ``state`` (e.g. NavEnv + ``WorldModelTransform``),
+:class:`~torchrl.objectives.DQNLoss` with ``double_dqn=True, delay_value=True`` (online argmax,
+target evaluation), :class:`~torchrl.objectives.HardUpdate` / ``SoftUpdate``, a
+:class:`~torchrl.data.TensorDictPrioritizedReplayBuffer` and a TorchRL logger. The loop is ours
+(not ``torchrl.trainers.Trainer``) because resuming a SIGKILLed run to the same frame and update
+counts needs the counters, the replay buffer, the target updater's counter and the RNG states in
+one atomic checkpoint, which the generic trainer does not keep together.
+
+Counting, chosen so that a resumed run ends where an uninterrupted one does:
+
+* frames = env steps over all ``B`` envs; a run collects ``ceil(total_frames / frames_per_batch)``
+  batches of ``frames_per_batch = B * steps_per_batch``;
+* after each batch the run has done ``floor(updates_per_frame * (frames - learning_starts))``
+  gradient updates in total (none before ``learning_starts``), each on ``batch_size`` transitions;
+* priorities are ``|δ| + priority_eps`` (TorchRL's ``td_error`` is ``δ²``; Schaul et al. use
+  ``|δ|``), raised to ``alpha`` by the sampler; β is annealed linearly over the run's frames.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import math
+import os
+import random
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+from torchrl.record.loggers import Logger, get_logger
+from tqdm import tqdm
+
+from ptdrl.modules.qnet import make_exploration_policy, make_q_actor, set_epsilon
+from ptdrl.training.schedules import EpsilonSchedule, linear_anneal
+
+CHECKPOINT = "checkpoint.pt"
+CHECKPOINT_VERSION = 1
+TRANSITION_KEYS = (
+    "state",
+    "action",
+    ("next", "state"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+)
+EPISODE_FIELDS = ("frames", "reward", "steps", "success", "collision")
+
+
+@dataclass(frozen=True)
+class DDQNConfig:
+    """The DDQN stage's hyper-parameters (``conf/ddqn/*.yaml``); frames count env steps over all
+    envs."""
+
+    total_frames: int = 100_000
+    steps_per_batch: int = 10  # env steps per env between update phases
+    learning_starts: int = 1_000  # frames before the first update (ε-greedy data only)
+    updates_per_frame: float = 0.0625  # gradient updates per collected frame (may be < 1)
+    batch_size: int = 128  # transitions per update
+    lr: float = 1.0e-3  # Adam
+    grad_clip: float = 10.0  # max global gradient norm
+    gamma: float = 0.99
+    loss_function: str = "l2"  # l2 | smooth_l1 | l1 (TorchRL's names)
+    target_update: str = "hard"  # hard: copy every hard_update_interval updates; soft: Polyak
+    hard_update_interval: int = 1000
+    soft_update_tau: float = 0.005
+    buffer_capacity: int = 100_000
+    alpha: float = 0.6
+    beta_start: float = 0.4
+    beta_end: float = 1.0
+    priority_eps: float = 1.0e-6
+    qnet_hidden: tuple[int, ...] = (128, 128)
+    qnet_activation: str = "relu"
+    exploration: EpsilonSchedule = field(default_factory=EpsilonSchedule)
+    checkpoint_every: int = 50_000  # frames between checkpoints (and one at the end)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "total_frames": self.total_frames > 0,
+            "steps_per_batch": self.steps_per_batch > 0,
+            "learning_starts": self.learning_starts >= 0,
+            "updates_per_frame": self.updates_per_frame >= 0,
+            "batch_size": self.batch_size > 0,
+            "lr": self.lr > 0,
+            "grad_clip": self.grad_clip > 0,
+            "gamma": 0.0 <= self.gamma < 1.0,
+            "hard_update_interval": self.hard_update_interval > 0,
+            "soft_update_tau": 0.0 < self.soft_update_tau <= 1.0,
+            "buffer_capacity": self.buffer_capacity >= self.batch_size,
+            "alpha": self.alpha >= 0,
+            "beta_start": 0.0 <= self.beta_start <= 1.0,
+            "beta_end": 0.0 <= self.beta_end <= 1.0,
+            "priority_eps": self.priority_eps > 0,
+            "checkpoint_every": self.checkpoint_every > 0,
+            "target_update": self.target_update in ("hard", "soft"),
+            "loss_function": self.loss_function in ("l2", "smooth_l1", "l1"),
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            values = {name: getattr(self, name) for name in bad}
+            raise ValueError(f"config 'ddqn': invalid values {values}")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> DDQNConfig:
+        """From a ``conf/ddqn`` mapping; unknown keys are an error that names them."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f"config 'ddqn': unknown keys {unknown}")
+        kw = dict(values)
+        if "exploration" in kw:
+            kw["exploration"] = EpsilonSchedule(**dict(kw["exploration"]))
+        if "qnet_hidden" in kw:
+            kw["qnet_hidden"] = tuple(int(h) for h in kw["qnet_hidden"])
+        return cls(**kw)
+
+
+@dataclass
+class Counters:
+    """Progress of a run; saved in every checkpoint."""
+
+    frames: int = 0
+    updates: int = 0
+    batches: int = 0
+    episodes: int = 0
+    elapsed_s: float = 0.0  # wall-clock of collection + updates, over all resumes
+
+
+@dataclass
+class DDQNResult:
+    counters: Counters
+    out_dir: Path
+    episodes: list[dict]  # one row per finished training episode (EPISODE_FIELDS)
+    history: list[dict]  # one row per batch
+    loss_module: DQNLoss
+
+
+class CheckpointError(RuntimeError):
+    """A missing, unreadable or mismatched DDQN checkpoint (the message names file and field)."""
+
+
+class DDQNTrainer:
+    """Builds the policy, loss, target updater, optimizer and replay buffer for ``env``'s specs.
+
+    ``make_env(seed)`` must return a batched env (batch ``[B]``) whose observation spec holds
+    ``state`` ``[B, S]`` and whose action spec is ``Categorical(N)``; ``RewardSum``'s
+    ``episode_reward`` and NavEnv's ``success`` / ``collision`` / ``episode_step`` are logged
+    per finished episode when present.
+    """
+
+    def __init__(
+        self,
+        make_env: Callable[[int], EnvBase],
+        cfg: DDQNConfig,
+        out_dir: str | Path,
+        *,
+        logger: str = "csv",
+        progress: bool = True,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        self.make_env, self.cfg, self.out_dir = make_env, cfg, Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.device = torch.device(device)
+        self.progress = progress
+        self.logger_kind = logger
+        _seed_everything(cfg.seed)
+        probe = make_env(cfg.seed)
+        self.num_envs = int(probe.batch_size.numel())
+        self.state_dim = int(probe.observation_spec["state"].shape[-1])
+        self.num_actions = int(probe.action_spec.space.n)
+        probe.close()
+        self.frames_per_batch = self.num_envs * cfg.steps_per_batch
+        self.total_batches = math.ceil(cfg.total_frames / self.frames_per_batch)
+        self.total_frames = self.total_batches * self.frames_per_batch
+
+        self.actor = make_q_actor(
+            self.state_dim, self.num_actions, cfg.qnet_hidden, cfg.qnet_activation
+        ).to(self.device)
+        self.policy = make_exploration_policy(self.actor, self.num_actions).to(self.device)
+        self.loss = DQNLoss(
+            self.actor,
+            loss_function=cfg.loss_function,
+            delay_value=True,
+            double_dqn=True,
+            action_space="categorical",
+        )
+        self.loss.make_value_estimator(gamma=cfg.gamma)
+        if cfg.target_update == "hard":
+            self.updater = HardUpdate(
+                self.loss, value_network_update_interval=cfg.hard_update_interval
+            )
+        else:
+            self.updater = SoftUpdate(self.loss, tau=cfg.soft_update_tau)
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        self.buffer = TensorDictPrioritizedReplayBuffer(
+            alpha=cfg.alpha,
+            beta=cfg.beta_start,
+            eps=cfg.priority_eps,
+            priority_key="priority",
+            storage=LazyTensorStorage(cfg.buffer_capacity, device=self.device),
+            batch_size=cfg.batch_size,
+        )
+        self.counters = Counters()
+        self.episodes: list[dict] = []
+        self.history: list[dict] = []
+
+    # ------------------------------------------------------------------ schedules
+    def target_updates(self, frames: int) -> int:
+        """Total gradient updates due after ``frames`` collected frames."""
+        return max(0, math.floor(self.cfg.updates_per_frame * (frames - self.cfg.learning_starts)))
+
+    def epsilon(self) -> float:
+        return self.cfg.exploration(self.counters.episodes, self.counters.frames)
+
+    # ------------------------------------------------------------------ the loop
+    def train(self, resume: bool = False) -> DDQNResult:
+        """Run (or, with ``resume``, continue from ``out_dir/checkpoint.pt``) to the end."""
+        ckpt_path = self.out_dir / CHECKPOINT
+        if resume:
+            self.load_checkpoint(ckpt_path)
+        elif ckpt_path.exists():
+            raise CheckpointError(
+                f"{ckpt_path} exists: pass resume=true to continue that run, or use a new folder"
+            )
+        logger = self._logger()
+        remaining = self.total_batches - self.counters.batches
+        if remaining <= 0:
+            return self._finish()
+        # A resumed run gets fresh env seeds (the episodes in flight at the kill are lost).
+        env = self.make_env(self.cfg.seed + 1 + self.counters.batches)
+        set_epsilon(self.policy, self.epsilon())
+        collector = Collector(
+            env,
+            self.policy,
+            frames_per_batch=self.frames_per_batch,
+            total_frames=remaining * self.frames_per_batch,
+            device=self.device,
+            storing_device=self.device,
+            exploration_type=ExplorationType.RANDOM,
+            auto_register_policy_transforms=False,
+        )
+        bar = tqdm(
+            total=self.total_frames,
+            initial=self.counters.frames,
+            unit="frame",
+            desc="ddqn",
+            disable=not self.progress,
+            dynamic_ncols=True,
+        )
+        last_ckpt = self.counters.frames
+        t_batch = time.perf_counter()
+        try:
+            for batch in collector:
+                t_collected = time.perf_counter()
+                row = self._consume(batch)
+                row["collect_s"] = t_collected - t_batch
+                row["update_s"] = time.perf_counter() - t_collected
+                wall = row["collect_s"] + row["update_s"]
+                row["fps"] = self.frames_per_batch / max(wall, 1e-9)
+                self.counters.elapsed_s += wall
+                self.history.append(row)
+                self._log(logger, row)
+                bar.update(self.frames_per_batch)
+                bar.set_postfix(
+                    eps=f"{row['epsilon']:.2f}",
+                    ret=f"{row['episode_reward']:.0f}" if row["episodes"] else "-",
+                    fps=f"{row['fps']:.0f}",
+                )
+                set_epsilon(self.policy, self.epsilon())
+                if self.counters.frames - last_ckpt >= self.cfg.checkpoint_every:
+                    self.save_checkpoint(ckpt_path)
+                    last_ckpt = self.counters.frames
+                t_batch = time.perf_counter()
+        finally:
+            bar.close()
+            collector.shutdown()
+        self.save_checkpoint(ckpt_path)
+        return self._finish()
+
+    def _consume(self, batch: TensorDictBase) -> dict:
+        """Store one collector batch ``[B, T]``, record its episodes, run the updates due."""
+        flat = batch.reshape(-1)
+        self.buffer.extend(flat.select(*TRANSITION_KEYS).to(self.device))
+        self.counters.frames += flat.numel()
+        self.counters.batches += 1
+        finished = self._record_episodes(flat)
+
+        losses = []
+        due = self.target_updates(self.counters.frames) - self.counters.updates
+        if due > 0 and len(self.buffer) >= self.cfg.batch_size:
+            progress = self.counters.frames / self.total_frames
+            self.buffer.sampler.beta = linear_anneal(
+                self.cfg.beta_start, self.cfg.beta_end, progress
+            )
+            for _ in range(due):
+                losses.append(self._update())
+        row = {
+            "frames": self.counters.frames,
+            "updates": self.counters.updates,
+            "episodes_total": self.counters.episodes,
+            "epsilon": float(self.policy[-1].eps),
+            "beta": float(self.buffer.sampler.beta),
+            "loss": float(np.mean(losses)) if losses else float("nan"),
+            "episodes": len(finished),
+        }
+        for key in ("reward", "steps", "success", "collision"):
+            row[f"episode_{key}"] = (
+                float(np.mean([e[key] for e in finished])) if finished else float("nan")
+            )
+        return row
+
+    def _update(self) -> float:
+        sample = self.buffer.sample()
+        loss = self.loss(sample)["loss"]
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.grad_clip)
+        self.optimizer.step()
+        sample.set("priority", sample.get("td_error").sqrt())  # |δ|, see the module docstring
+        self.buffer.update_tensordict_priority(sample)
+        self.updater.step()
+        self.counters.updates += 1
+        return float(loss.detach())
+
+    def _record_episodes(self, flat: TensorDictBase) -> list[dict]:
+        nxt = flat.get("next")
+        done = nxt.get("done").reshape(-1)
+        if not done.any():
+            return []
+        cols: dict[str, torch.Tensor] = {}
+        for name, key in (
+            ("reward", "episode_reward"),
+            ("steps", "episode_step"),
+            ("success", "success"),
+            ("collision", "collision"),
+        ):
+            if key in nxt.keys():
+                cols[name] = nxt.get(key).reshape(-1)[done].float().cpu()
+        n = int(done.sum())
+        rows = []
+        for i in range(n):
+            row = {"frames": self.counters.frames}
+            for name in EPISODE_FIELDS[1:]:
+                row[name] = float(cols[name][i]) if name in cols else float("nan")
+            rows.append(row)
+        self.counters.episodes += n
+        self.episodes.extend(rows)
+        return rows
+
+    # ------------------------------------------------------------------ checkpoints
+    def save_checkpoint(self, path: str | Path) -> None:
+        """Everything to resume, in one file written atomically (tmp + ``os.replace``)."""
+        path = Path(path)
+        state = {
+            "version": CHECKPOINT_VERSION,
+            "config": dataclasses.asdict(self.cfg),
+            "shape": {"state_dim": self.state_dim, "num_actions": self.num_actions},
+            "counters": dataclasses.asdict(self.counters),
+            "actor": self.actor.state_dict(),  # the online network alone (for load_q_actor)
+            "loss_module": self.loss.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "updater_counter": getattr(self.updater, "counter", 0),
+            "buffer": self.buffer.state_dict(),
+            "episodes": self.episodes,
+            "history": self.history,
+            "rng": {
+                "torch": torch.get_rng_state(),
+                "numpy": np.random.get_state(),  # noqa: NPY002 (PER samples with it)
+                "python": random.getstate(),
+            },
+        }
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, path)
+        self._write_tables()
+
+    def load_checkpoint(self, path: str | Path) -> None:
+        """Restore a run from :meth:`save_checkpoint`'s file (errors name the file and field)."""
+        state = read_ddqn_checkpoint(path)
+        saved_cfg = state["config"]
+        saved_cfg = {**saved_cfg, "exploration": EpsilonSchedule(**saved_cfg["exploration"])}
+        saved_cfg["qnet_hidden"] = tuple(saved_cfg["qnet_hidden"])
+        if saved_cfg != dataclasses.asdict(self.cfg) | {"exploration": self.cfg.exploration}:
+            mine = dataclasses.asdict(self.cfg) | {"exploration": self.cfg.exploration}
+            diff = sorted(k for k in mine if mine[k] != saved_cfg.get(k))
+            raise CheckpointError(f"{path}: field 'config' differs from this run's in {diff}")
+        shape = {"state_dim": self.state_dim, "num_actions": self.num_actions}
+        if state["shape"] != shape:
+            raise CheckpointError(f"{path}: field 'shape' is {state['shape']}, this env {shape}")
+        try:
+            self.loss.load_state_dict(state["loss_module"])
+            self.optimizer.load_state_dict(state["optimizer"])
+            self.buffer.load_state_dict(state["buffer"])
+        except (RuntimeError, KeyError, ValueError, TypeError) as err:
+            raise CheckpointError(f"{path}: networks or replay buffer do not load: {err}") from err
+        if hasattr(self.updater, "counter"):
+            self.updater.counter = int(state["updater_counter"])
+        self.counters = Counters(**state["counters"])
+        self.episodes, self.history = list(state["episodes"]), list(state["history"])
+        torch.set_rng_state(state["rng"]["torch"])
+        np.random.set_state(state["rng"]["numpy"])  # noqa: NPY002
+        random.setstate(state["rng"]["python"])
+        _truncate_scalar_logs(self.out_dir / "logs", self.counters.frames)
+
+    # ------------------------------------------------------------------ outputs
+    def _logger(self) -> Logger | None:
+        if not self.logger_kind:
+            return None
+        return get_logger(
+            self.logger_kind, logger_name=str(self.out_dir / "logs"), experiment_name="ddqn"
+        )
+
+    def _log(self, logger: Logger | None, row: dict) -> None:
+        if logger is None:
+            return
+        for key, value in row.items():
+            if key != "frames" and not (isinstance(value, float) and math.isnan(value)):
+                logger.log_scalar(key, value, step=row["frames"])
+
+    def _write_tables(self) -> None:
+        _write_csv(self.out_dir / "episodes.csv", self.episodes, EPISODE_FIELDS)
+        if self.history:
+            _write_csv(self.out_dir / "metrics.csv", self.history, tuple(self.history[0]))
+
+    def _finish(self) -> DDQNResult:
+        self._write_tables()
+        return DDQNResult(self.counters, self.out_dir, self.episodes, self.history, self.loss)
+
+
+def read_ddqn_checkpoint(path: str | Path) -> dict:
+    """The raw checkpoint dict of :meth:`DDQNTrainer.save_checkpoint`, checked field by field."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no DDQN checkpoint to resume from")
+    try:
+        # Our own file: it pickles the replay buffer's sum trees and RNG states, which
+        # weights_only loading refuses.
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:
+        raise CheckpointError(f"{path}: not a readable DDQN checkpoint ({err})") from err
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: a DDQN checkpoint is a dict, got {type(state).__name__}")
+    fields = ("version", "config", "shape", "counters", "actor", "loss_module", "optimizer")
+    for name in (*fields, "buffer", "episodes", "history", "rng"):
+        if name not in state:
+            raise CheckpointError(f"{path}: DDQN checkpoint has no field '{name}'")
+    if state["version"] != CHECKPOINT_VERSION:
+        raise CheckpointError(
+            f"{path}: field 'version' is {state['version']}, this code reads {CHECKPOINT_VERSION}"
+        )
+    return state
+
+
+def load_q_actor(path: str | Path, device: str | torch.device = "cpu"):
+    """The greedy Q-value actor (online network) of a DDQN checkpoint, in eval mode."""
+    state = read_ddqn_checkpoint(path)
+    cfg = state["config"]
+    actor = make_q_actor(
+        state["shape"]["state_dim"],
+        state["shape"]["num_actions"],
+        tuple(cfg["qnet_hidden"]),
+        cfg["qnet_activation"],
+    )
+    try:
+        actor.load_state_dict(state["actor"])
+    except (RuntimeError, KeyError, TypeError) as err:
+        raise CheckpointError(f"{path}: field 'actor' does not fit the Q-network: {err}") from err
+    return actor.to(device).eval()
+
+
+def _seed_everything(seed: int) -> None:
+    torch.manual_seed(seed)
+    np.random.seed(seed % 2**32)  # noqa: NPY002 (TorchRL PER draws from it)
+    random.seed(seed)
+
+
+def _write_csv(path: Path, rows: list[dict], fields: tuple) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(fields), extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)
+
+
+def _truncate_scalar_logs(log_dir: Path, max_step: int) -> None:
+    """Drop rows logged after the checkpoint (a killed run logged them; the resume redoes them)
+    from TorchRL CSVLogger's ``step,value`` files."""
+    for file in log_dir.glob("**/scalars/*.csv"):
+        with contextlib.suppress(OSError):
+            lines = file.read_text().splitlines()
+            kept = [ln for ln in lines if ln and int(float(ln.split(",")[0])) <= max_step]
+            file.write_text("".join(ln + "\n" for ln in kept))
