@@ -4,7 +4,6 @@ training that beats persistence on latents with known action-driven dynamics."""
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import math
 import subprocess
@@ -33,11 +32,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _train_module():
-    spec = importlib.util.spec_from_file_location(
-        "train_mdnrnn", REPO / "experiments" / "train_mdnrnn.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    import ptdrl.training.mdnrnn as module
+
     return module
 
 

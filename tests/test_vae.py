@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 import torch
 import torch.nn.functional as F
-from conftest import REPO, compose_config
+from conftest import compose_config
 from tensordict import TensorDict
 from torch import nn
 from torch.distributions import Normal, kl_divergence
@@ -23,14 +22,7 @@ from ptdrl.modules.vae import ConvVAE, costmap_to_unit, load_vae, read_vae_check
 torch.set_num_threads(1)
 
 
-def _import_train_vae():
-    spec = importlib.util.spec_from_file_location("train_vae", REPO / "experiments/train_vae.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-train_vae_script = _import_train_vae()
+import ptdrl.training.vae as train_vae_script  # noqa: E402
 
 SMALL = (16, 32, 64, 128)  # channels of the quick models (the architecture is the same)
 TINY = (8, 16, 32, 64)

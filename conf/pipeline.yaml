@@ -1,0 +1,28 @@
+# The whole method, one command: collect -> vae -> mdnrnn -> ddqn (evaluation: issue 6).
+#   python experiments/pipeline.py                      # the default preset (~45 min, 2 cores)
+#   python experiments/pipeline.py preset=smoke         # end to end in a few minutes (CI)
+#   python experiments/pipeline.py preset=paper         # the paper's scale (1e6 frames, 1 update/frame)
+#   python experiments/pipeline.py -m reward.w=1,2 reward.d=0.5,0.75,1.0   # sweeps share the world model
+# Stage outputs live in stages_dir/<stage>-<config hash>/ and are reused when their config (and
+# the stages they read) are unchanged; the run folder links to them and holds pipeline.json.
+defaults:
+  - nav
+  - ddqn: default
+  - stage/collect@collect       # stage 1 (conf/stage/collect.yaml)
+  - stage/vae@vae               # stage 2 (conf/stage/vae.yaml)
+  - stage/mdnrnn@mdnrnn         # stage 3 (conf/stage/mdnrnn.yaml)
+  - stage/tuner@train_ddqn      # stage 4 around the algorithm (conf/stage/tuner.yaml; ddqn group)
+  - _self_
+  - preset: default
+
+stages_dir: runs/stages     # relative to the launch directory
+num_threads: 2              # torch intra-op threads for every stage
+progress: true              # tqdm bars
+
+
+hydra:
+  run:
+    dir: outputs/pipeline/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/pipeline/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}   # the overrides of each job: <subdir>/.hydra/overrides.yaml

@@ -1,0 +1,30 @@
+# @package _global_
+# End to end in a few minutes (CI): few humans, short episodes, tiny stages.
+crowd:
+  num_humans: 4
+env:
+  episode:
+    max_steps: 150
+collect:
+  total_frames: 480
+  batch_size: 4
+  frames_per_batch: 240
+vae:
+  smoke: true
+mdnrnn:
+  train:
+    max_steps: 40
+    eval_every: 20
+    batch_size: 8
+    seq_len: 16
+ddqn:
+  total_frames: 1600
+  learning_starts: 400
+  updates_per_frame: 0.05
+  batch_size: 32
+  buffer_capacity: 2000
+  checkpoint_every: 800
+train_ddqn:
+  num_envs: 8
+  report:
+    episodes: 2

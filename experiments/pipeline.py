@@ -1,0 +1,36 @@
+"""The whole PTDRL method in one command: collect -> vae -> mdnrnn -> ddqn (-> evaluate).
+
+    python experiments/pipeline.py                    # default preset on the procedural hospital
+    python experiments/pipeline.py preset=smoke       # minutes (CI)
+    python experiments/pipeline.py -m reward.w=1,2 reward.d=0.5,0.75,1.0
+
+See ``conf/pipeline.yaml`` and :mod:`ptdrl.pipeline` (stage folders keyed by config, reuse).
+"""
+
+from __future__ import annotations
+
+import json
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import to_absolute_path
+from omegaconf import DictConfig, OmegaConf
+
+from ptdrl.pipeline import run_pipeline
+
+
+@hydra.main(version_base=None, config_path="../conf", config_name="pipeline")
+def main(cfg: DictConfig) -> None:
+    c = OmegaConf.to_container(cfg, resolve=True)
+    c["stages_dir"] = to_absolute_path(c["stages_dir"])
+    if c["map"].get("path"):
+        c["map"]["path"] = to_absolute_path(c["map"]["path"])
+    torch.set_num_threads(int(c["num_threads"]))
+    results = run_pipeline(c, HydraConfig.get().runtime.output_dir)
+    walls = {name: round(r["wall_s"], 1) for name, r in results.items()}
+    print(json.dumps({"wall_s": walls, "total_s": round(sum(walls.values()), 1)}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,254 @@
+"""DDQN stage: learning on toy MDPs with known optima, the Double-DQN target and PER priorities
+against hand computations, checkpoints (corrupt, missing, mismatched)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs import RewardSum, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from ptdrl.envs.toy import ChainEnv, ContextEnv
+from ptdrl.training.ddqn import (
+    CHECKPOINT,
+    CheckpointError,
+    DDQNConfig,
+    DDQNTrainer,
+    load_q_actor,
+    read_ddqn_checkpoint,
+)
+from ptdrl.training.schedules import EpsilonSchedule, linear_anneal
+
+
+def _context_env(seed: int) -> TransformedEnv:
+    return TransformedEnv(ContextEnv(batch_size=8, seed=seed), RewardSum())
+
+
+def _chain_env(seed: int) -> TransformedEnv:
+    return TransformedEnv(ChainEnv(batch_size=8, length=5, max_steps=25, seed=seed), RewardSum())
+
+
+def _quick_cfg(**kw) -> DDQNConfig:
+    base = {
+        "total_frames": 4000,
+        "steps_per_batch": 10,
+        "learning_starts": 200,
+        "updates_per_frame": 0.25,
+        "batch_size": 64,
+        "lr": 1e-3,
+        "hard_update_interval": 100,
+        "qnet_hidden": (32, 32),
+        "exploration": EpsilonSchedule("linear_frames", 1.0, 0.05, 2000),
+        "checkpoint_every": 10**9,
+    }
+    return DDQNConfig(**(base | kw))
+
+
+def _q_values(actor, states: torch.Tensor) -> torch.Tensor:
+    with torch.no_grad():
+        return actor(TensorDict(state=states, batch_size=[states.shape[0]]))["action_value"]
+
+
+def test_toy_envs_pass_spec_checks():
+    check_env_specs(ContextEnv(batch_size=3))
+    check_env_specs(ChainEnv(batch_size=3))
+
+
+def test_learns_the_best_set_per_context(tmp_path):
+    cfg = _quick_cfg(seed=1)
+    result = DDQNTrainer(_context_env, cfg, tmp_path, progress=False, logger="").train()
+    actor = load_q_actor(tmp_path / CHECKPOINT)
+    states = torch.tensor([[1.0, 0, 0, 0], [0, 1.0, 0, 0]])
+    q = _q_values(actor, states)
+    assert q.argmax(-1).tolist() == [0, 1]  # the right "parameter set" in each context
+    # Under the optimal policy the reward is 0 every step: Q*(c, best) = 0 and
+    # Q*(c, a) = r(c, a) for the others (one bad step, then optimal again).
+    expected = torch.tensor([[0.0, -1.0, -0.4], [-1.0, 0.0, -0.4]])
+    assert torch.allclose(q, expected, atol=0.15), q
+    late = result.episodes[-20:]
+    assert np.mean([e["reward"] for e in late]) > -3.0  # ε = 0.05 costs ~0.4 per episode
+
+
+def _chain_values(length: int, gamma: float) -> torch.Tensor:
+    """Q* of ChainEnv by value iteration (brute force over the 2 actions)."""
+    q = torch.zeros(length, 2)
+    for _ in range(500):
+        v = q.max(-1).values
+        new = torch.zeros_like(q)
+        for s in range(length - 1):
+            for a, move in ((0, -1), (1, 1)):
+                s2 = min(max(s + move, 0), length - 1)
+                terminal = s2 == length - 1
+                new[s, a] = (1.0 if terminal else 0.0) + (0.0 if terminal else gamma * v[s2])
+        q = new
+    return q
+
+
+def test_chain_values_match_value_iteration(tmp_path):
+    gamma = 0.9
+    cfg = _quick_cfg(gamma=gamma, total_frames=6000, seed=2)
+    DDQNTrainer(_chain_env, cfg, tmp_path, progress=False, logger="").train()
+    actor = load_q_actor(tmp_path / CHECKPOINT)
+    length = 5
+    q = _q_values(actor, torch.eye(length)[: length - 1])
+    ref = _chain_values(length, gamma)[: length - 1]
+    assert q.argmax(-1).tolist() == [1] * (length - 1)
+    assert torch.allclose(q, ref, atol=0.08), (q, ref)
+
+
+def _filled_trainer(tmp_path, n: int = 256, **kw) -> DDQNTrainer:
+    trainer = DDQNTrainer(
+        _context_env, _quick_cfg(batch_size=32, **kw), tmp_path, progress=False, logger=""
+    )
+    g = torch.Generator().manual_seed(0)
+    done = torch.rand(n, 1, generator=g) < 0.2
+    data = TensorDict(
+        {
+            "state": torch.randn(n, 4, generator=g),
+            "action": torch.randint(3, (n,), generator=g),
+            "next": {
+                "state": torch.randn(n, 4, generator=g),
+                "reward": torch.randn(n, 1, generator=g),
+                "done": done,
+                "terminated": done,
+            },
+        },
+        batch_size=[n],
+    )
+    trainer.buffer.extend(data)
+    return trainer
+
+
+def test_update_uses_double_dqn_target_and_abs_td_priorities(tmp_path):
+    trainer = _filled_trainer(tmp_path)
+    # Make the target network differ from the online one, as it does between hard updates.
+    with torch.no_grad():
+        for p in trainer.loss.target_value_network_params.values(True, True):
+            p.add_(0.3 * torch.randn_like(p))
+    online = {k: v.detach().clone() for k, v in trainer.actor.state_dict().items()}
+    target_actor = load_q_actor_from_params(trainer)
+    torch.manual_seed(5)
+    np.random.seed(5)  # noqa: NPY002 (the sampler draws from numpy's global RNG)
+    sample = trainer.buffer.sample()
+    index = sample["index"]
+    # Hand-computed Double-DQN target with the pre-update networks.
+    online_actor = load_state(trainer, online)
+    q = _q_values(online_actor, sample["state"])
+    q_next_online = _q_values(online_actor, sample["next", "state"])
+    q_next_target = _q_values(target_actor, sample["next", "state"])
+    a_star = q_next_online.argmax(-1, keepdim=True)
+    not_term = (~sample["next", "terminated"]).float()
+    target = sample["next", "reward"] + 0.99 * not_term * q_next_target.gather(-1, a_star)
+    delta = q.gather(-1, sample["action"][:, None]) - target
+    # Replay the same draw inside the update.
+    torch.manual_seed(5)
+    np.random.seed(5)  # noqa: NPY002
+    trainer._update()
+    cfg = trainer.cfg
+    expected = (delta.abs().squeeze(-1) + cfg.priority_eps) ** cfg.alpha
+    stored = torch.as_tensor(trainer.buffer.sampler._sum_tree[index])
+    assert torch.allclose(stored.float(), expected.float(), rtol=1e-4, atol=1e-6)
+    untouched = torch.ones(len(trainer.buffer), dtype=torch.bool)
+    untouched[index] = False
+    others = torch.as_tensor(trainer.buffer.sampler._sum_tree[torch.nonzero(untouched)[:, 0]])
+    assert torch.allclose(others.float(), torch.ones_like(others).float())  # max priority (1)
+
+
+def load_q_actor_from_params(trainer: DDQNTrainer):
+    """A copy of the Q-actor carrying the loss module's target parameters."""
+    import copy
+
+    actor = copy.deepcopy(trainer.actor)
+    trainer.loss.target_value_network_params.to_module(actor)
+    return actor
+
+
+def load_state(trainer: DDQNTrainer, state: dict):
+    import copy
+
+    actor = copy.deepcopy(trainer.actor)
+    actor.load_state_dict(state)
+    return actor
+
+
+def test_sampling_follows_priorities(tmp_path):
+    trainer = _filled_trainer(tmp_path, n=8, alpha=0.6)
+    priorities = torch.tensor([0.01, 0.1, 0.5, 1.0, 2.0, 4.0, 0.2, 3.0])
+    trainer.buffer.update_priority(torch.arange(8), priorities)
+    np.random.seed(0)  # noqa: NPY002
+    counts = torch.zeros(8)
+    for _ in range(400):
+        counts += torch.bincount(trainer.buffer.sample()["index"], minlength=8)
+    expected = (priorities + trainer.cfg.priority_eps) ** 0.6
+    expected = expected / expected.sum()
+    freq = counts / counts.sum()
+    assert torch.allclose(freq, expected, atol=0.01), (freq, expected)
+    # Importance weights: (p_i / p_min)^-beta, the sampler's normalisation.
+    trainer.buffer.sampler.beta = 0.7
+    s = trainer.buffer.sample()
+    p = expected[s["index"]]
+    assert torch.allclose(s["priority_weight"], (p / expected.min()) ** -0.7, rtol=1e-4)
+
+
+def test_counts_follow_the_schedule(tmp_path):
+    cfg = _quick_cfg(total_frames=1000, learning_starts=300, updates_per_frame=0.3)
+    result = DDQNTrainer(_context_env, cfg, tmp_path, progress=False, logger="").train()
+    frames_per_batch = 8 * 10
+    batches = math.ceil(1000 / frames_per_batch)
+    assert result.counters.frames == batches * frames_per_batch
+    assert result.counters.updates == math.floor(0.3 * (batches * frames_per_batch - 300))
+    assert len(result.history) == batches
+    # episodes of 20 steps in 8 envs: every 20th step ends 8 of them
+    assert result.counters.episodes == 8 * (batches * 10 // 20)
+
+
+def test_epsilon_and_beta_schedules():
+    ref = EpsilonSchedule("exp_episodes", 1.0, 0.01, 500)
+    assert ref(0, 0) == pytest.approx(1.0)
+    assert ref(500, 123) == pytest.approx(0.01 + 0.99 * math.exp(-1))
+    lin = EpsilonSchedule("linear_frames", 1.0, 0.1, 1000)
+    assert lin(7, 500) == pytest.approx(0.55)
+    assert lin(7, 5000) == pytest.approx(0.1)
+    assert linear_anneal(0.4, 1.0, 0.5) == pytest.approx(0.7)
+    assert linear_anneal(0.4, 1.0, 2.0) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match=r"exploration\.schedule"):
+        EpsilonSchedule("cosine")
+
+
+def test_config_errors_name_the_field():
+    with pytest.raises(ValueError, match="batch_size"):
+        DDQNConfig(batch_size=0)
+    with pytest.raises(ValueError, match="unknown keys \\['bogus'\\]"):
+        DDQNConfig.from_mapping({"bogus": 1})
+    with pytest.raises(ValueError, match="target_update"):
+        DDQNConfig(target_update="polyak")
+
+
+def test_missing_and_corrupt_checkpoints_fail_clearly(tmp_path):
+    cfg = _quick_cfg(total_frames=400, learning_starts=100)
+    trainer = DDQNTrainer(_context_env, cfg, tmp_path, progress=False, logger="")
+    with pytest.raises(CheckpointError, match="no DDQN checkpoint"):
+        trainer.train(resume=True)
+    trainer.train()
+    path = tmp_path / CHECKPOINT
+    assert read_ddqn_checkpoint(path)["counters"]["frames"] == 400
+    # A second start in the same folder without resume must not overwrite the run.
+    with pytest.raises(CheckpointError, match="resume=true"):
+        DDQNTrainer(_context_env, cfg, tmp_path, progress=False, logger="").train()
+    # A checkpoint of another configuration is refused, naming what differs.
+    other = dataclasses.replace(cfg, lr=0.5)
+    with pytest.raises(CheckpointError, match=r"'config' differs.*lr"):
+        DDQNTrainer(_context_env, other, tmp_path, progress=False, logger="").train(resume=True)
+    state = torch.load(path, weights_only=False)
+    del state["buffer"]
+    torch.save(state, path)
+    with pytest.raises(CheckpointError, match="no field 'buffer'"):
+        read_ddqn_checkpoint(path)
+    path.write_bytes(b"\x00garbage" * 10)
+    with pytest.raises(CheckpointError, match="not a readable DDQN checkpoint"):
+        load_q_actor(path)
