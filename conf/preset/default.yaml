@@ -1,7 +1,15 @@
 # @package _global_
 # The default run: the best result we expect within about an hour on a 2-core machine.
-# World model as the paper (36k frames); DDQN 800k frames over 64 envs with 1 update per 8 frames
-# (100k updates of 128 transitions), ~35 min at the ~450 frames/s measured here.
+# World model as the paper (36k frames of random switching). DDQN: 800k frames over 64 envs with
+# one update of 128 transitions per 8 frames (100k updates), ε decaying per frame (1/e every 100k
+# frames). On this machine collection costs ~1.4 ms a frame and an update ~5 ms, so this is
+# ~30 min of DDQN; more frames buy more episodes (each env finishes one every ~1000 steps), which
+# a 300k-frame trial showed to be the scarce thing (292 episodes).
 ddqn:
   total_frames: 800000
   updates_per_frame: 0.125
+  exploration:
+    kind: exp_frames
+    start: 1.0
+    end: 0.01
+    decay: 100000
