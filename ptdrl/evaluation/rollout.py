@@ -15,9 +15,19 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from tqdm import tqdm
 
+from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.nav_env import NavEnv
 
 OUTCOMES = ("success", "collision", "timeout")
+TRACE_KEYS = (
+    "trace_pos",
+    "trace_action",
+    "trace_speed",
+    "trace_min_dist",
+    "trace_context_gt",
+    "trace_context_cls",
+    "trace_active",
+)
 Policy = Callable[[TensorDictBase], TensorDictBase]
 
 
@@ -60,15 +70,25 @@ def rollout_episodes(
     name: str,
     w_values: Sequence[float] = (1.0, 2.0),
     progress: bool = True,
+    classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
+    trace: bool = False,
 ) -> tuple[list[dict], dict[str, torch.Tensor]]:
-    """Every env's first episode under ``policy``; returns one record per env and the start state.
+    """Every env's first episode under ``policy``; returns one record per env and the start state
+    (with ``trace``, also ``trace_*`` tensors ``[T, B, ...]`` of every step, see below).
 
     Per record: ``outcome`` (success / collision / timeout), ``steps``, ``time_s``, the paper's
     cumulative reward ``sum_t |v_t| (-w if min_dist_t < d else 1) - v_max`` for each ``w`` of
     ``w_values`` (``reward_w1`` ...; collisions are not in it), ``min_human_dist`` (smallest
     body-to-body gap, m), ``near_frac`` (steps with ``min_dist < d``), ``mean_speed`` (m/s),
     ``planner_fail_frac`` and ``set_usage`` (fraction of steps each parameter set was in force).
-    The env's own ``step_reward`` is checked against the recomputation for its configured ``w``.
+    Per context (``CONTEXTS`` order; a step counts in the context of the state it acted in):
+    ``reward_w1_gt`` [4] (ground-truth labels), ``steps_gt`` [4], ``usage_gt`` [4][N] (steps per
+    set), and with a ``classifier`` (``scan [B, beams] -> context [B]``, the paper's attribution)
+    ``reward_w1_cls``, ``steps_cls``. The env's own ``step_reward`` is checked against the
+    recomputation for its configured ``w``. ``trace`` adds, per step, ``trace_pos`` (robot x, y
+    after the step), ``trace_action``, ``trace_speed``, ``trace_min_dist``, ``trace_context_gt``,
+    ``trace_context_cls`` and ``trace_active`` (the episode was still running) to the second
+    return value.
     """
     nav = nav_env_of(env)
     b, dev = nav.batch_size[0], nav.device
@@ -86,6 +106,16 @@ def rollout_episodes(
     step_reward_sum = torch.zeros(b, dtype=torch.float64, device=dev)
     reward_sum = {x: torch.zeros(b, dtype=torch.float64, device=dev) for x in ws}
     min_gap = torch.full((b,), math.inf, device=dev)
+    nc = len(CONTEXTS)
+    ctx_reward = {
+        (kind, x): torch.zeros(b, nc, dtype=torch.float64, device=dev)
+        for kind in ("gt", "cls")
+        for x in w_values
+    }
+    ctx_steps = {kind: torch.zeros(b, nc, dtype=torch.long, device=dev) for kind in ("gt", "cls")}
+    usage_ctx = torch.zeros(b, nc, num_sets, dtype=torch.long, device=dev)
+    rows = torch.arange(b, device=dev)
+    traces: dict[str, list[torch.Tensor]] = {k: [] for k in TRACE_KEYS} if trace else {}
     outcome = torch.full((b,), -1, dtype=torch.long, device=dev)  # index into OUTCOMES
     max_steps = nav.episode_cfg.max_steps
     with tqdm(
@@ -94,6 +124,9 @@ def rollout_episodes(
         while bool(active.any()):
             td = policy(td)
             action = td.get("action").reshape(b).long()
+            context = {"gt": td.get("context").reshape(b).long()}
+            if classifier is not None:
+                context["cls"] = classifier(td.get("scan")).reshape(b).long()
             td = env.step(td)
             nxt = td.get("next")
             a = active
@@ -107,12 +140,30 @@ def rollout_episodes(
             steps += a.long()
             near += (a & close).long()
             failed += (a & nxt["planner_failed"][:, 0]).long()
-            usage[torch.arange(b, device=dev), action] += a.long()
+            usage[rows, action] += a.long()
+            usage_ctx[rows, context["gt"], action] += a.long()
+            for kind, ctx in context.items():
+                ctx_steps[kind][rows, ctx] += a.long()
+                for x in w_values:
+                    r = speed * torch.where(close, -float(x), 1.0) - nav.v_max
+                    ctx_reward[kind, x][rows, ctx] += torch.where(a, r.double(), 0.0)
             gap = nav.world.nearest_human_distance()
             min_gap = torch.where(a, torch.minimum(min_gap, gap), min_gap)
             done = nxt["done"][:, 0]
             kind = torch.where(nxt["collision"][:, 0], 1, torch.where(nxt["success"][:, 0], 0, 2))
             outcome = torch.where(a & done, kind, outcome)
+            if trace:
+                step = {
+                    "trace_pos": nav.world.robot.pos.clone(),
+                    "trace_action": action,
+                    "trace_speed": speed,
+                    "trace_min_dist": nxt["min_dist"][:, 0],
+                    "trace_context_gt": context["gt"],
+                    "trace_context_cls": context.get("cls", torch.full_like(action, -1)),
+                    "trace_active": a.clone(),
+                }
+                for key, value in step.items():
+                    traces[key].append(value)
             active = a & ~done
             td = nxt  # no auto-reset: finished envs keep stepping but no longer count
             bar.update(1)
@@ -139,6 +190,15 @@ def rollout_episodes(
                 "mean_speed": float(speed_sum[i]) / n,
                 "planner_fail_frac": int(failed[i]) / n,
                 "set_usage": (usage[i].double() / n).tolist(),
+                "steps_gt": ctx_steps["gt"][i].tolist(),
+                "usage_gt": usage_ctx[i].tolist(),
+                **{f"reward_w{x:g}_gt": ctx_reward["gt", x][i].tolist() for x in w_values},
             }
         )
+        if classifier is not None:
+            records[-1]["steps_cls"] = ctx_steps["cls"][i].tolist()
+            for x in w_values:
+                records[-1][f"reward_w{x:g}_cls"] = ctx_reward["cls", x][i].tolist()
+    if trace:
+        start = start | {k: torch.stack(v) for k, v in traces.items()}
     return records, start

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
+from scipy import stats
 
+from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.evaluation.rollout import OUTCOMES
 from ptdrl.evaluation.stats import fmt, mean_ci
 
@@ -36,4 +39,108 @@ def outcome_table(
             fmt(float(np.mean([r["mean_speed"] for r in rs])), digits=2),
         ]
         lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def table_ii(
+    records: list[dict], methods: Sequence[str], w: float, attribution: str = "cls"
+) -> str:
+    """The paper's Table II layout: rows Time (s, successful episodes), the reward earned in each
+    context (steps attributed by the APPLD classifier, ``attribution="cls"``, as the paper did,
+    or by ground truth, ``"gt"``) and Total; one column per method; mean ± 95% CI over episodes
+    (a context's reward is 0 in an episode that never met it)."""
+    key = f"reward_w{w:g}"
+    head = ["", *methods]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    by_method = {m: [r for r in records if r["method"] == m] for m in methods}
+    times = [fmt(*mean_ci(_success_times(by_method[m]))) for m in methods]
+    lines.append("| Time (s) | " + " | ".join(times) + " |")
+    for c, ctx in enumerate(CONTEXTS):
+        cells = []
+        for m in methods:
+            values = [
+                r[f"{key}_{attribution}"][c] for r in by_method[m] if f"{key}_{attribution}" in r
+            ]
+            cells.append(fmt(*mean_ci(values)))
+        lines.append(f"| {ctx.capitalize()} | " + " | ".join(cells) + " |")
+    totals = [fmt(*mean_ci([r[key] for r in by_method[m]])) for m in methods]
+    lines.append("| Total | " + " | ".join(totals) + " |")
+    return "\n".join(lines)
+
+
+def _success_times(records: list[dict]) -> list[float]:
+    return [r["time_s"] for r in records if r["outcome"] == "success"]
+
+
+def paired_difference(
+    records: list[dict], method: str, baseline: str, w: float
+) -> dict[str, float | int]:
+    """``method - baseline`` on paired episodes: total reward (all episodes) and time (episodes
+    both finished successfully), each mean, 95% CI half-width and a two-sided paired t-test p."""
+    a = {r["episode"]: r for r in records if r["method"] == method}
+    b = {r["episode"]: r for r in records if r["method"] == baseline}
+    if set(a) != set(b):
+        raise ValueError(f"{method} and {baseline} were not run on the same episodes")
+    eps = sorted(a)
+    key = f"reward_w{w:g}"
+    dr = [a[e][key] - b[e][key] for e in eps]
+    both = [e for e in eps if a[e]["outcome"] == "success" and b[e]["outcome"] == "success"]
+    dt = [a[e]["time_s"] - b[e]["time_s"] for e in both]
+    out: dict[str, float | int] = {"n": len(eps), "n_time": len(both)}
+    for name, diff in (("reward", dr), ("time", dt)):
+        mean, half = mean_ci(diff)
+        out[f"{name}_diff"], out[f"{name}_ci"] = mean, half
+        out[f"{name}_p"] = _paired_p(diff)
+    return out
+
+
+def _paired_p(diff: Sequence[float]) -> float:
+    x = np.asarray(diff, dtype=float)
+    if x.size < 2 or np.allclose(x, x[0]):
+        return math.nan
+    return float(stats.ttest_1samp(x, 0.0).pvalue)
+
+
+def paired_table(
+    records: list[dict], methods: Sequence[str], baselines: Sequence[str], w: float
+) -> str:
+    """Markdown rows ``method - baseline``: reward and time differences with CI and p."""
+    head = [
+        "comparison",
+        "n",
+        f"Δ total reward (w={w:g})",
+        "p",
+        "n (both succeeded)",
+        "Δ time (s)",
+        "p",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for m in methods:
+        for base in baselines:
+            if base == m:
+                continue
+            d = paired_difference(records, m, base, w)
+            lines.append(
+                f"| {m} − {base} | {d['n']} | {fmt(d['reward_diff'], d['reward_ci'])} | "
+                f"{_fmt_p(d['reward_p'])} | {d['n_time']} | {fmt(d['time_diff'], d['time_ci'])} | "
+                f"{_fmt_p(d['time_p'])} |"
+            )
+    return "\n".join(lines)
+
+
+def _fmt_p(p: float) -> str:
+    return "—" if math.isnan(p) else (f"{p:.3f}" if p >= 1e-3 else f"{p:.1e}")
+
+
+def usage_table(records: list[dict], methods: Sequence[str], set_names: Sequence[str]) -> str:
+    """Per method and ground-truth context: the fraction of steps each parameter set was used."""
+    head = ["method", "context", "steps", *set_names]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for m in methods:
+        counts = np.sum([r["usage_gt"] for r in records if r["method"] == m], axis=0)  # [4, N]
+        for c, ctx in enumerate(CONTEXTS):
+            total = counts[c].sum()
+            fr = counts[c] / total if total else np.full(len(set_names), np.nan)
+            cells = ["—" if np.isnan(f) else f"{f:.2f}" for f in fr]
+            lines.append(f"| {m} | {ctx} | {int(total)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -1,0 +1,17 @@
+# Evaluation: Default, APPLD (+ oracle), random, fixed sets and PTDRL on paired routes.
+#   python experiments/evaluate.py classifier=RUN/context_classifier.pt \
+#       'ptdrl=[{name: PTDRL-8, ddqn: RUN/checkpoint.pt, vae: RUN/vae.pt, mdnrnn: RUN/mdnrnn.pt, params: ptdrl8}]'
+#   python experiments/evaluate.py ... map=aws_hospital            # any map, routes sampled there
+# Writes results.md (outcomes, the paper's Table II per w, paired differences, set usage per
+# context), records.csv / results.json, value_function_w*.png, trajectories.png, episode.gif.
+defaults:
+  - nav
+  - stage/evaluate@_here_
+  - override params: all   # every set any method uses (0..7 and default), v_max = 1.59
+  - _self_
+
+classifier: null         # APPLD context classifier checkpoint (null: no APPLD, no classifier attribution)
+ptdrl: []                # PTDRL policies: {name, ddqn, vae, mdnrnn, params (the sets it was trained on)}
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}

@@ -1,0 +1,20 @@
+# Stage settings of evaluate (conf/evaluate.yaml and the pipeline's `evaluate:` section).
+episodes: 70             # paired routes per method (the paper: 70)
+seed: 4321               # routes and crowds: unseen in training (seeds 1, 2, ...) and the report (1234)
+w_values: [1.0, 2.0]     # proximity weights of the reported reward (d: reward.d)
+baselines: [default, appld, appld_oracle, random, fixed]   # families to run beside PTDRL
+default_set: default     # the Default method's set (a name among the env's sets)
+fixed_sets: ["0", "1", "2", "3", "4", "5", "6", "7"]       # the "fixed" family: one method each
+random:                  # random switching among these sets, each held U{min_hold..max_hold} steps
+  sets: ["0", "1", "2", "3", "4", "5", "6", "7"]
+  min_hold: 1
+  max_hold: 20
+appld:                   # APPLD's set per context (the paper's appendix)
+  context_sets: {open: "0", curve: "1", obstacles: "2", corridor: "3"}
+plots:
+  methods: null          # rows of the value-function figure (null: Default, APPLD, every PTDRL)
+  trajectory_episodes: [0, 1, 2]
+  gif_method: null       # episode GIF of this method (null: the first PTDRL; "" for none)
+  gif_episode: 0
+  gif_max_frames: 600
+progress: true

@@ -1,0 +1,197 @@
+"""The evaluation protocol: every method on the same seeded routes and crowds (paired episodes).
+
+All methods act in NavEnvs built from one config whose parameter sets hold every set a method
+may use (``conf/params/all.yaml``: 0..7 and default), with the same seed and batch size, so env
+``i`` of every method starts from the same route and crowd (checked). A PTDRL policy chooses
+among the sets it was trained on; its indices are mapped onto the evaluation env's sets by name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ptdrl.collectors.random_switch import RandomSwitchPolicy
+from ptdrl.envs.factory import make_nav_env
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.geodesic import GoalFields
+from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.evaluation.policies import APPLD_SETS, ContextSetPolicy, context_set_table
+from ptdrl.evaluation.rollout import FixedSetPolicy, nav_env_of, rollout_episodes
+from ptdrl.params import ParameterSets
+from ptdrl.training.ddqn import load_q_actor
+from ptdrl.training.tuner_env import load_world_model, make_tuner_env
+
+KINDS = ("fixed", "appld", "appld_oracle", "random", "ptdrl")
+START_KEYS = ("robot_pos", "goal", "humans")
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One evaluated method. ``fixed``: ``set_name``; ``random``: switches among ``sets`` (names,
+    held ``U{min_hold..max_hold}`` steps); ``appld`` / ``appld_oracle``: ``context_sets``
+    (``{context: set name}``); ``ptdrl``: ``ddqn`` / ``vae`` / ``mdnrnn`` checkpoints and
+    ``sets``, the set names it was trained on, in its action order."""
+
+    name: str
+    kind: str
+    set_name: str | None = None
+    sets: tuple[str, ...] = ()
+    context_sets: Mapping[str, str] | None = None
+    ddqn: str | None = None
+    vae: str | None = None
+    mdnrnn: str | None = None
+    min_hold: int = 1
+    max_hold: int = 20
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(
+                f"method {self.name!r}: kind must be one of {KINDS}, got {self.kind!r}"
+            )
+        if self.kind == "fixed" and self.set_name is None:
+            raise ValueError(f"method {self.name!r}: a fixed method needs 'set_name'")
+        if self.kind == "ptdrl" and not (self.ddqn and self.vae and self.mdnrnn and self.sets):
+            raise ValueError(f"method {self.name!r}: ptdrl needs 'ddqn', 'vae', 'mdnrnn', 'sets'")
+
+
+@dataclass
+class EvaluationResult:
+    """Per-episode ``records``, each method's step ``traces`` (``trace_*`` ``[T, episodes, ...]``),
+    the evaluation env's parameter sets, ``v_max`` (m/s) and map."""
+
+    records: list[dict]
+    traces: dict[str, dict[str, torch.Tensor]]
+    param_sets: ParameterSets
+    v_max: float
+    occ_map: OccupancyMap
+
+
+class MappedActionPolicy(TensorDictModuleBase):
+    """Runs ``policy`` and maps its ``action`` (an index into its own sets) through ``table``."""
+
+    def __init__(self, policy: Callable[[TensorDictBase], TensorDictBase], table: torch.Tensor):
+        super().__init__()
+        self.policy, self.table = policy, table.long()
+        self.in_keys, self.out_keys = [], ["action"]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        td = self.policy(tensordict)
+        action = td.get("action").long()
+        return td.set("action", self.table.to(action.device)[action])
+
+
+def set_indices(names: Sequence[str], env_sets: ParameterSets, method: str) -> torch.Tensor:
+    """Indices of ``names`` among the evaluation env's sets (an unknown name is an error)."""
+    have = list(env_sets.names)
+    missing = [n for n in names if n not in have]
+    if missing:
+        raise ValueError(f"method {method!r}: sets {missing} are not among the env's sets {have}")
+    return torch.tensor([have.index(n) for n in names], dtype=torch.long)
+
+
+def run_evaluation(
+    cfg: Mapping[str, Any],
+    methods: Sequence[MethodSpec],
+    episodes: int,
+    seed: int,
+    w_values: Sequence[float] = (1.0, 2.0),
+    classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
+    progress: bool = True,
+) -> EvaluationResult:
+    """Roll out every method's first episode in ``episodes`` paired envs (seed ``seed``); the
+    records' ``method`` is the method's name (fields: ``rollout_episodes``).
+    ``classifier`` (scan -> context) attributes each step to a context for every method and is
+    APPLD's context source; without it APPLD cannot run."""
+    if episodes < 1 or not methods:
+        raise ValueError("evaluation needs episodes >= 1 and at least one method")
+    names = [m.name for m in methods]
+    if len(set(names)) != len(names):
+        raise ValueError(f"evaluation method names must be unique, got {names}")
+    occ = load_map(cfg["map"])
+    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    records: list[dict] = []
+    traces: dict[str, dict[str, torch.Tensor]] = {}
+    reference: dict[str, torch.Tensor] | None = None
+    nav = None
+    for spec in methods:
+        env, policy = build_env_and_policy(cfg, spec, episodes, seed, occ, fields, classifier)
+        nav = nav_env_of(env)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            recs, extra = rollout_episodes(
+                env, policy, spec.name, w_values, progress, classifier=classifier, trace=True
+            )
+        if reference is None:
+            reference = {k: extra[k] for k in START_KEYS}
+        for key in START_KEYS:
+            if not torch.equal(extra[key], reference[key]):
+                raise AssertionError(f"method {spec.name}: episodes are not paired ({key} differs)")
+        records += recs
+        traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
+        env.close()
+    assert nav is not None
+    return EvaluationResult(records, traces, nav.param_sets, float(nav.v_max), occ)
+
+
+def build_env_and_policy(
+    cfg: Mapping[str, Any],
+    spec: MethodSpec,
+    episodes: int,
+    seed: int,
+    occ: OccupancyMap,
+    fields: GoalFields,
+    classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
+) -> tuple[EnvBase, Callable[[TensorDictBase], TensorDictBase]]:
+    """The env (``episodes`` envs, seed ``seed``) and the policy of one method."""
+    if spec.kind == "ptdrl":
+        wm = load_world_model(spec.vae, spec.mdnrnn, cfg["env"]["device"])
+        env = make_tuner_env(cfg, wm, episodes, seed, occ, fields)
+        sets = env.base_env.param_sets
+        actor = load_q_actor(spec.ddqn, cfg["env"]["device"])
+        return env, MappedActionPolicy(actor, set_indices(spec.sets, sets, spec.name))
+    env = make_nav_env(cfg, batch_size=episodes, seed=seed, occ_map=occ, fields=fields)
+    sets = env.param_sets
+    if spec.kind == "fixed":
+        return env, FixedSetPolicy(int(set_indices([str(spec.set_name)], sets, spec.name)[0]))
+    if spec.kind == "random":
+        table = set_indices(spec.sets, sets, spec.name)
+        inner = RandomSwitchPolicy(len(table), episodes, spec.min_hold, spec.max_hold, seed)
+        return env, MappedActionPolicy(inner, table)
+    table = context_set_table(spec.context_sets or APPLD_SETS, sets.names)
+    if spec.kind == "appld":
+        if classifier is None:
+            raise ValueError(f"method {spec.name!r}: APPLD needs a context classifier")
+        return env, ContextSetPolicy(table, classifier)
+    return env, ContextSetPolicy(table, None)
+
+
+def methods_from_config(
+    entries: Sequence[Mapping[str, Any]], base_dir: str | Path | None = None
+) -> list[MethodSpec]:
+    """``MethodSpec`` list from ``conf/stage/evaluate.yaml``'s ``methods`` (relative checkpoint
+    paths resolved against ``base_dir``)."""
+    out = []
+    for i, entry in enumerate(entries):
+        e = dict(entry)
+        if "name" not in e or "kind" not in e:
+            raise ValueError(f"config 'methods[{i}]': needs 'name' and 'kind', got {sorted(e)}")
+        for key in ("ddqn", "vae", "mdnrnn"):
+            if e.get(key) and base_dir is not None and not Path(e[key]).is_absolute():
+                e[key] = str(Path(base_dir) / e[key])
+        if "sets" in e:
+            e["sets"] = tuple(str(s) for s in e["sets"])
+        if e.get("set_name") is not None:
+            e["set_name"] = str(e["set_name"])
+        try:
+            out.append(MethodSpec(**e))
+        except TypeError as err:
+            raise ValueError(f"config 'methods[{i}]': {err}") from err
+    return out
