@@ -1,0 +1,153 @@
+"""Evaluation: confidence intervals against scipy and hand values, paired differences, the Table II
+builder on a fixed fake result, pairing of methods' episodes, the APPLD policies."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import compose_config
+from scipy import stats
+from tensordict import TensorDict
+
+from ptdrl.evaluation.policies import APPLD_SETS, ContextSetPolicy, context_set_table
+from ptdrl.evaluation.protocol import MappedActionPolicy, MethodSpec, run_evaluation
+from ptdrl.evaluation.rollout import FixedSetPolicy
+from ptdrl.evaluation.stats import fmt, mean_ci
+from ptdrl.evaluation.tables import paired_difference, table_ii, usage_table
+
+
+def test_mean_ci_matches_scipy_and_a_hand_value():
+    x = [1.0, 2.0, 3.0, 4.0, 5.0]
+    mean, half = mean_ci(x)
+    # hand: s = sqrt(2.5), t_{0.975, 4} = 2.776445, half = t s / sqrt(5)
+    assert mean == 3.0
+    assert half == pytest.approx(2.776445 * math.sqrt(2.5) / math.sqrt(5), rel=1e-6)
+    rng = np.random.default_rng(0)
+    y = rng.normal(3.0, 2.0, size=23)
+    lo, hi = stats.t.interval(0.95, len(y) - 1, loc=y.mean(), scale=stats.sem(y))
+    m, h = mean_ci(y)
+    assert (m - h, m + h) == pytest.approx((lo, hi), rel=1e-9)
+    assert math.isnan(mean_ci([4.0])[1]) and math.isnan(mean_ci([])[0])
+    assert fmt(*mean_ci(x)) == "3.0 ± 2.0"
+
+
+def _record(method, episode, outcome, time_s, reward, ctx_reward, usage=None):
+    return {
+        "method": method,
+        "episode": episode,
+        "outcome": outcome,
+        "steps": int(time_s * 10),
+        "time_s": time_s,
+        "reward_w1": reward,
+        "reward_w1_cls": ctx_reward,
+        "reward_w1_gt": ctx_reward,
+        "min_human_dist": 1.0,
+        "near_frac": 0.1,
+        "mean_speed": 0.5,
+        "usage_gt": usage or [[1, 0], [0, 1], [0, 0], [2, 2]],
+    }
+
+
+FAKE = [
+    _record("A", 0, "success", 50.0, -100.0, [-40.0, -30.0, -20.0, -10.0]),
+    _record("A", 1, "success", 70.0, -140.0, [-60.0, -40.0, -20.0, -20.0]),
+    _record("A", 2, "timeout", 200.0, -300.0, [-100.0, -100.0, -50.0, -50.0]),
+    _record("B", 0, "success", 60.0, -120.0, [-50.0, -30.0, -30.0, -10.0]),
+    _record("B", 1, "collision", 10.0, -20.0, [-20.0, 0.0, 0.0, 0.0]),
+    _record("B", 2, "success", 90.0, -180.0, [-80.0, -50.0, -30.0, -20.0]),
+]
+
+
+def _cell(values):
+    return fmt(*mean_ci(values))
+
+
+def test_table_ii_on_a_fixed_result():
+    got = table_ii(FAKE, ["A", "B"], 1.0, "cls")
+    expected = "\n".join(
+        [
+            "|  | A | B |",
+            "|---|---|---|",
+            f"| Time (s) | {_cell([50, 70])} | {_cell([60, 90])} |",
+            f"| Open | {_cell([-40, -60, -100])} | {_cell([-50, -20, -80])} |",
+            f"| Corridor | {_cell([-30, -40, -100])} | {_cell([-30, 0, -50])} |",
+            f"| Curve | {_cell([-20, -20, -50])} | {_cell([-30, 0, -30])} |",
+            f"| Obstacles | {_cell([-10, -20, -50])} | {_cell([-10, 0, -20])} |",
+            f"| Total | {_cell([-100, -140, -300])} | {_cell([-120, -20, -180])} |",
+        ]
+    )
+    assert got == expected
+    # hand check of one cell: Time of A = 60 ± t(0.975,1) * 14.142 / sqrt(2) = 60 ± 127.1
+    assert "60.0 ± 127.1" in got
+
+
+def test_paired_difference_matches_scipy_ttest_rel():
+    d = paired_difference(FAKE, "A", "B", 1.0)
+    a, b = [-100.0, -140.0, -300.0], [-120.0, -20.0, -180.0]
+    assert d["n"] == 3 and d["n_time"] == 1  # only episode 0: both succeeded
+    assert d["reward_diff"] == pytest.approx(np.mean(np.subtract(a, b)))
+    assert d["reward_p"] == pytest.approx(stats.ttest_rel(a, b).pvalue)
+    half = stats.t.ppf(0.975, 2) * np.std(np.subtract(a, b), ddof=1) / math.sqrt(3)
+    assert d["reward_ci"] == pytest.approx(half)
+    assert d["time_diff"] == pytest.approx(-10.0) and math.isnan(d["time_ci"])
+    with pytest.raises(ValueError, match="same episodes"):
+        paired_difference([*FAKE, _record("A", 3, "success", 1, -1, [0, 0, 0, 0])], "A", "B", 1.0)
+
+
+def test_usage_table_normalises_per_context():
+    text = usage_table(FAKE[:3], ["A"], ["x", "y"])
+    assert "| A | open | 3 | 1.00 | 0.00 |" in text
+    assert "| A | curve | 0 | — | — |" in text
+    assert "| A | obstacles | 12 | 0.50 | 0.50 |" in text
+
+
+def test_context_set_table_and_policies():
+    names = ("0", "1", "2", "3", "default")
+    table = context_set_table(APPLD_SETS, names)  # CONTEXTS order: open, corridor, curve, obstacles
+    assert table.tolist() == [0, 3, 1, 2]
+    with pytest.raises(ValueError, match="missing \\['curve'\\]"):
+        context_set_table({"open": 0, "corridor": 3, "obstacles": 2}, names)
+    with pytest.raises(ValueError, match="'9'"):
+        context_set_table({**APPLD_SETS, "open": 9}, names)
+    td = TensorDict(context=torch.tensor([0, 1, 2, 3]), batch_size=[4])
+    assert ContextSetPolicy(table)(td)["action"].tolist() == [0, 3, 1, 2]
+    scan = torch.rand(4, 10)
+    by_classifier = ContextSetPolicy(table, classifier=lambda s: torch.tensor([3, 3, 0, 0]))
+    assert by_classifier(TensorDict(scan=scan, batch_size=[4]))["action"].tolist() == [2, 2, 0, 0]
+    mapped = MappedActionPolicy(FixedSetPolicy(1), torch.tensor([4, 2]))
+    assert mapped(TensorDict({}, batch_size=[3]))["action"].tolist() == [2, 2, 2]
+
+
+def test_methods_run_on_the_same_routes_and_the_oracle_follows_its_table():
+    cfg = compose_config(
+        "evaluate", ["crowd.num_humans=3", "env.episode.max_steps=40", "map.route_min_length=6"]
+    )
+    methods = [
+        MethodSpec("Default", "fixed", set_name="default"),
+        MethodSpec(
+            "oracle", "appld_oracle", context_sets={k: str(v) for k, v in APPLD_SETS.items()}
+        ),
+        MethodSpec("Random", "random", sets=("0", "7"), min_hold=1, max_hold=1),
+    ]
+    res = run_evaluation(cfg, methods, episodes=3, seed=11, w_values=(1.0,), progress=False)
+    # run_evaluation compares every method's start state with the first's; check its records too
+    assert sorted((r["method"], r["episode"]) for r in res.records) == sorted(
+        (m, e) for m in ("Default", "oracle", "Random") for e in range(3)
+    )
+    names = list(res.param_sets.names)
+    tr = res.traces["oracle"]
+    active = tr["trace_active"]
+    table = context_set_table(APPLD_SETS, names)
+    assert torch.equal(tr["trace_action"][active], table[tr["trace_context_gt"][active]])
+    assert set(
+        res.traces["Default"]["trace_action"][res.traces["Default"]["trace_active"]].tolist()
+    ) == {names.index("default")}
+    rnd = res.traces["Random"]["trace_action"][res.traces["Random"]["trace_active"]]
+    assert set(rnd.tolist()) <= {names.index("0"), names.index("7")}
+    # the per-context rewards add up to the total for every record
+    for r in res.records:
+        assert sum(r["reward_w1_gt"]) == pytest.approx(r["reward_w1"], abs=1e-6)
+        assert sum(r["steps_gt"]) == r["steps"]
