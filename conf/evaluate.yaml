@@ -7,11 +7,11 @@
 defaults:
   - nav
   - stage/evaluate@_here_
-  - override params: all   # every set any method uses (0..7 and default), v_max = 1.59
   - _self_
 
 classifier: null         # APPLD context classifier checkpoint (null: no APPLD, no classifier attribution)
-ptdrl: []                # PTDRL policies: {name, ddqn, vae, mdnrnn, params (the sets it was trained on)}
+ptdrl: []                # PTDRL policies: {name, ddqn, vae, mdnrnn, params (the conf/params file it
+                         # was trained with; or sets: [names])}. The envs' sets are env_params.
 hydra:
   run:
     dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}

@@ -1,4 +1,4 @@
-# The whole method, one command: collect -> vae -> mdnrnn -> ddqn (evaluation: issue 6).
+# The whole method, one command: collect -> vae -> mdnrnn -> ddqn -> appld -> evaluate.
 #   python experiments/pipeline.py                      # the default preset (~45 min, 2 cores)
 #   python experiments/pipeline.py preset=smoke         # end to end in a few minutes (CI)
 #   python experiments/pipeline.py preset=paper         # the paper's scale (1e6 frames, 1 update/frame)
@@ -12,6 +12,8 @@ defaults:
   - stage/vae@vae               # stage 2 (conf/stage/vae.yaml)
   - stage/mdnrnn@mdnrnn         # stage 3 (conf/stage/mdnrnn.yaml)
   - stage/tuner@train_ddqn      # stage 4 around the algorithm (conf/stage/tuner.yaml; ddqn group)
+  - stage/appld@appld           # stage 5: APPLD's context classifier (conf/stage/appld.yaml)
+  - stage/evaluate@evaluate     # stage 6: paired evaluation (conf/stage/evaluate.yaml)
   - _self_
   - preset: default
 

@@ -1,4 +1,5 @@
-"""The staged PTDRL pipeline: collect -> vae -> mdnrnn -> ddqn, with stage outputs reused.
+"""The staged PTDRL pipeline: collect -> vae -> mdnrnn -> ddqn -> appld -> evaluate, with stage
+outputs reused.
 
 Each stage writes into ``stages_dir/<stage>-<key>/``, where ``key`` hashes the stage's own
 config together with the keys of the stages it reads. So a rerun with an unchanged config reuses
@@ -19,6 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from ptdrl.collectors.stage import run_collect
+from ptdrl.evaluation.stage import run_evaluate
+from ptdrl.training.context_classifier import CHECKPOINT as CLASSIFIER_CHECKPOINT
+from ptdrl.training.context_classifier import collect_context_data, train_context_classifier
 from ptdrl.training.ddqn import CHECKPOINT as DDQN_CHECKPOINT
 from ptdrl.training.ddqn_stage import run_ddqn
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
@@ -87,7 +91,21 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
         "ddqn": cfg["ddqn"],
         "train_ddqn": cfg["train_ddqn"],
     }
-    return {"collect": collect, "vae": vae, "mdnrnn": mdnrnn, "ddqn": ddqn}
+    appld = {"world": world, "appld": cfg["appld"]}
+    evaluate = {
+        "ddqn": config_key(ddqn),
+        "appld": config_key(appld),
+        "nav": {g: cfg[g] for g in NAV_GROUPS},
+        "evaluate": cfg["evaluate"],
+    }
+    return {
+        "collect": collect,
+        "vae": vae,
+        "mdnrnn": mdnrnn,
+        "ddqn": ddqn,
+        "appld": appld,
+        "evaluate": evaluate,
+    }
 
 
 def run_pipeline(
@@ -164,10 +182,42 @@ def run_pipeline(
             log(f"[pipeline] ddqn: resuming {folder / DDQN_CHECKPOINT}")
         return run_ddqn(dcfg, folder)
 
+    def appld(folder: Path) -> dict:
+        acfg = dict(cfg["appld"]) | {"lidar": cfg["lidar"], "progress": bool(cfg["progress"])}
+        data = collect_context_data(
+            cfg,
+            int(acfg["total_frames"]),
+            int(acfg["batch_size"]),
+            int(acfg["seed"]),
+            int(acfg["min_hold"]),
+            int(acfg["max_hold"]),
+            progress=bool(cfg["progress"]),
+        )
+        res = train_context_classifier(acfg, data, folder)
+        return {k: v for k, v in res.items() if isinstance(v, int | float | str)}
+
+    def evaluate(folder: Path) -> dict:
+        ecfg = {g: cfg[g] for g in NAV_GROUPS} | dict(cfg["evaluate"])
+        sets = [str(s["name"]) for s in cfg["params"]["sets"]]
+        ecfg["classifier"] = str(folders["appld"] / CLASSIFIER_CHECKPOINT)
+        ecfg["ptdrl"] = [
+            {
+                "name": f"PTDRL-{len(sets)}",
+                "ddqn": str(folders["ddqn"] / DDQN_CHECKPOINT),
+                "vae": str(folders["vae"] / VAE_CHECKPOINT),
+                "mdnrnn": str(folders["mdnrnn"] / MDNRNN_CHECKPOINT),
+                "sets": sets,
+            }
+        ]
+        ecfg["progress"] = bool(cfg["progress"])
+        return run_evaluate(ecfg, folder)
+
     stage("collect", collect)
     stage("vae", vae)
     stage("mdnrnn", mdnrnn)
     stage("ddqn", ddqn)
+    stage("appld", appld)
+    stage("evaluate", evaluate)
     return results
 
 

@@ -123,7 +123,8 @@ def test_context_set_table_and_policies():
 
 def test_methods_run_on_the_same_routes_and_the_oracle_follows_its_table():
     cfg = compose_config(
-        "evaluate", ["crowd.num_humans=3", "env.episode.max_steps=40", "map.route_min_length=6"]
+        "evaluate",
+        ["params=all", "crowd.num_humans=3", "env.episode.max_steps=40", "map.route_min_length=6"],
     )
     methods = [
         MethodSpec("Default", "fixed", set_name="default"),

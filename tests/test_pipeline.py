@@ -28,13 +28,17 @@ def test_reward_sweeps_share_the_world_model_and_world_changes_do_not():
         "vae": True,
         "mdnrnn": True,
         "ddqn": False,
+        "appld": True,
+        "evaluate": False,
     }
     crowd = _keys("crowd.num_humans=7")
     assert all(crowd[k] != base[k] for k in base)  # new data -> every stage again
     vae = _keys("vae.lr=0.01")
-    assert [vae[k] == base[k] for k in base] == [True, False, False, False]
+    assert [vae[k] == base[k] for k in base] == [True, False, False, False, True, False]
     ddqn = _keys("ddqn.lr=0.01")
-    assert [ddqn[k] == base[k] for k in base] == [True, True, True, False]
+    assert [ddqn[k] == base[k] for k in base] == [True, True, True, False, True, False]
+    evaluate = _keys("evaluate.episodes=5")
+    assert [evaluate[k] == base[k] for k in base] == [True] * 5 + [False]
 
 
 def test_config_key_is_canonical():
@@ -69,7 +73,7 @@ def test_smoke_pipeline_multirun_over_reward(tmp_path):
     out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-4000:]
     jobs = [json.loads((sweep / str(i) / "pipeline.json").read_text()) for i in (0, 1)]
-    for name in ("collect", "vae", "mdnrnn"):
+    for name in ("collect", "vae", "mdnrnn", "appld"):
         assert jobs[0][name]["folder"] == jobs[1][name]["folder"]
         assert not jobs[0][name]["reused"] and jobs[1][name]["reused"]
     assert jobs[0]["ddqn"]["folder"] != jobs[1]["ddqn"]["folder"]
@@ -79,10 +83,17 @@ def test_smoke_pipeline_multirun_over_reward(tmp_path):
             assert (ddqn / name).is_file(), name
         assert job["ddqn"]["summary"]["frames"] == 1600
         assert "| ptdrl |" in job["ddqn"]["summary"]["report"]
+        evaluation = Path(job["evaluate"]["folder"])
+        for name in ("results.md", "records.csv", "value_function_w1.png", "episode.gif"):
+            assert (evaluation / name).is_file(), name
+        assert "| Total |" in (evaluation / "results.md").read_text()
     assert sorted(p.name.split("-")[0] for p in stages.iterdir()) == [
+        "appld",
         "collect",
         "ddqn",
         "ddqn",
+        "evaluate",
+        "evaluate",
         "mdnrnn",
         "vae",
     ]
@@ -105,4 +116,4 @@ def test_smoke_pipeline_multirun_over_reward(tmp_path):
     assert again.returncode == 0, again.stderr[-4000:]
     result = json.loads((tmp_path / "again" / "pipeline.json").read_text())
     assert all(stage["reused"] for stage in result.values())
-    assert result["ddqn"]["folder"] == jobs[1]["ddqn"]["folder"]
+    assert result["evaluate"]["folder"] == jobs[1]["evaluate"]["folder"]

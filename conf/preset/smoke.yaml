@@ -28,3 +28,14 @@ train_ddqn:
   num_envs: 8
   report:
     episodes: 2
+appld:
+  total_frames: 240
+  batch_size: 4
+  train:
+    epochs: 2
+evaluate:
+  episodes: 2
+  baselines: [default, appld, appld_oracle]
+  plots:
+    trajectory_episodes: [0]
+    gif_max_frames: 20

@@ -1,6 +1,8 @@
 # Stage settings of evaluate (conf/evaluate.yaml and the pipeline's `evaluate:` section).
 episodes: 70             # paired routes per method (the paper: 70)
 seed: 4321               # routes and crowds: unseen in training (seeds 1, 2, ...) and the report (1234)
+env_params: all         # conf/params/<name>.yaml: the sets of every evaluation env (all a method
+                         # may use: 0..7 and default; v_max = 1.59 as in training)
 w_values: [1.0, 2.0]     # proximity weights of the reported reward (d: reward.d)
 baselines: [default, appld, appld_oracle, random, fixed]   # families to run beside PTDRL
 default_set: default     # the Default method's set (a name among the env's sets)

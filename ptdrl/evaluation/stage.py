@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+import yaml
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm import tqdm
 
@@ -43,10 +44,13 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
     if "appld_oracle" in families:
         methods.append(MethodSpec("APPLD-oracle", "appld_oracle", context_sets=ctx_sets))
     for i, entry in enumerate(cfg.get("ptdrl") or []):
-        missing = [k for k in ("name", "ddqn", "vae", "mdnrnn", "params") if not entry.get(k)]
-        if missing:
-            raise ValueError(f"config 'ptdrl[{i}]': missing {missing}")
-        sets = load_parameter_sets(CONF_DIR / "params" / f"{entry['params']}.yaml").names
+        missing = [k for k in ("name", "ddqn", "vae", "mdnrnn") if not entry.get(k)]
+        if missing or not (entry.get("params") or entry.get("sets")):
+            raise ValueError(f"config 'ptdrl[{i}]': missing {missing or ['params (or sets)']}")
+        if entry.get("sets"):
+            sets = tuple(str(s) for s in entry["sets"])
+        else:
+            sets = load_parameter_sets(CONF_DIR / "params" / f"{entry['params']}.yaml").names
         methods.append(
             MethodSpec(
                 str(entry["name"]),
@@ -73,11 +77,21 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
     return methods
 
 
+def env_parameter_config(name: str) -> dict:
+    """The ``conf/params/<name>.yaml`` entry: the sets of every evaluation env."""
+    path = CONF_DIR / "params" / f"{name}.yaml"
+    if not path.is_file():
+        raise ValueError(f"config 'env_params': no parameter-set file {path}")
+    data = yaml.safe_load(path.read_text())
+    return {"file": None, "sets": data["sets"]}
+
+
 def run_evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     """Evaluate every method of ``cfg`` (resolved ``conf/evaluate.yaml``, absolute paths) and
     write the outputs listed there into ``out_dir``; returns the summary (tables as text)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    cfg = dict(cfg) | {"params": env_parameter_config(str(cfg["env_params"]))}
     methods = build_methods(cfg)
     classifier = None
     if cfg.get("classifier"):
