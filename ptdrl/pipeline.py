@@ -164,6 +164,7 @@ def run_pipeline(
             folders["collect"] / "dataset",
             folders["vae"] / VAE_CHECKPOINT,
             folder / "latents.pt",
+            progress=bool(cfg["progress"]),
         )
         res = train_mdnrnn(mcfg, latents, folder, progress=bool(cfg["progress"]))
         return {k: v for k, v in res.items() if isinstance(v, int | float | str)}

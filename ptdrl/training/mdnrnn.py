@@ -336,7 +336,11 @@ def print_results(results: dict) -> None:
 
 
 def encode_dataset(
-    cfg: dict, dataset: str | Path, vae_path: str | Path, latents_path: str | Path
+    cfg: dict,
+    dataset: str | Path,
+    vae_path: str | Path,
+    latents_path: str | Path,
+    progress: bool = True,
 ) -> TensorDict:
     """Encode a collected dataset with a VAE checkpoint (``cfg``: ``action_keys``,
     ``encode_batch``, ``device``) and cache the latents at ``latents_path``."""
@@ -345,7 +349,12 @@ def encode_dataset(
     rows = load_rows(dataset)
     vae = load_vae(vae_path)
     latents = encode_latents(
-        rows, vae, list(cfg["action_keys"]), int(cfg["encode_batch"]), _device(cfg["device"])
+        rows,
+        vae,
+        list(cfg["action_keys"]),
+        int(cfg["encode_batch"]),
+        _device(cfg["device"]),
+        progress=progress,
     )
     meta = {"dataset": str(dataset), "vae": str(vae_path), "action_keys": list(cfg["action_keys"])}
     save_latents(latents, latents_path, meta)
