@@ -1,0 +1,82 @@
+"""Throughput of the DDQN stage: collector frames (NavEnv + world model + ε-greedy Q-policy) and
+gradient updates (PER sample + Double-DQN loss + Adam + priority update), per frame.
+
+    python benchmarks/ddqn_throughput.py [--batch 16 64] [--batches 8] [--updates-per-frame 0.125]
+        [--threads 2] [hydra overrides of conf/train_ddqn.yaml, e.g. crowd.num_humans=40]
+
+The world model has the default sizes (ConvVAE 32-64-128-256 -> 32, MDN-RNN 256) with random
+weights: its cost does not depend on the weights. Runs ``DDQNTrainer`` for ``--batches``
+collector batches of ``B x 10`` frames after one warm-up batch, updates from the first batch on,
+and prints the medians over batches of: collection ms per frame, update ms per update, and
+frames/s including the updates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+from pathlib import Path
+
+import torch
+
+from ptdrl.config import compose_config
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.modules.mdnrnn import MDNRNN
+from ptdrl.modules.vae import ConvVAE
+from ptdrl.modules.world_model import WorldModelTransform
+from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
+from ptdrl.training.tuner_env import make_tuner_env
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batch", type=int, nargs="+", default=[16, 64])
+    parser.add_argument("--batches", type=int, default=8)
+    parser.add_argument("--updates-per-frame", type=float, default=0.125)
+    parser.add_argument("--threads", type=int, default=2)
+    args, overrides = parser.parse_known_args()
+    torch.set_num_threads(args.threads)
+    cfg = compose_config("train_ddqn", ["vae=unused", "mdnrnn=unused", *overrides])
+    occ = load_map(cfg["map"])
+    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    torch.manual_seed(0)
+    vae, rnn = ConvVAE(), MDNRNN()
+    world_model = WorldModelTransform(vae, rnn, vae.latent_dim, rnn.hidden)
+    print(
+        f"{args.threads} threads, {cfg['crowd']['num_humans']} humans, "
+        f"{args.updates_per_frame} updates/frame of {cfg['ddqn']['batch_size']} transitions"
+    )
+    print("    B | collect ms/frame | update ms | frames/s (incl. updates) | collect-only frames/s")
+    for b in args.batch:
+        steps = 10
+        algo = dict(cfg["ddqn"]) | {
+            "total_frames": b * steps * (args.batches + 1),
+            "steps_per_batch": steps,
+            "learning_starts": 0,
+            "updates_per_frame": args.updates_per_frame,
+            "checkpoint_every": 10**12,
+        }
+
+        def make_env(seed: int, b: int = b):
+            return make_tuner_env(cfg, world_model, b, seed, occ, fields)
+
+        with tempfile.TemporaryDirectory() as tmp:
+            trainer = DDQNTrainer(
+                make_env, DDQNConfig.from_mapping(algo), Path(tmp), logger="", progress=False
+            )
+            history = trainer.train().history
+        rows = history[1:]  # drop the warm-up batch
+        frames = b * steps
+        collect = statistics.median(r["collect_s"] for r in rows) / frames * 1e3
+        done = [r["updates"] - p["updates"] for p, r in zip(history, rows, strict=False)]
+        updates = [r["update_s"] / n for r, n in zip(rows, done, strict=True) if n > 0] or [0.0]
+        fps = statistics.median(r["fps"] for r in rows)
+        print(
+            f"{b:5d} | {collect:16.2f} | {statistics.median(updates) * 1e3:9.2f} | "
+            f"{fps:24.0f} | {1e3 / collect:21.0f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
