@@ -4,7 +4,8 @@ seed: 4321               # routes and crowds: unseen in training (seeds 1, 2, ..
 env_params: all         # conf/params/<name>.yaml: the sets of every evaluation env (all a method
                          # may use: 0..7 and default; v_max = 1.59 as in training)
 w_values: [1.0, 2.0]     # proximity weights of the reported reward (d: reward.d)
-baselines: [default, appld, appld_oracle, random, fixed]   # families to run beside PTDRL
+baselines: [default, appld, appld_oracle, random]   # families beside PTDRL; add "fixed" for one
+                         # method per fixed_sets entry (~2-3 min each at 70 episodes on 2 cores)
 default_set: default     # the Default method's set (a name among the env's sets)
 fixed_sets: ["0", "1", "2", "3", "4", "5", "6", "7"]       # the "fixed" family: one method each
 random:                  # random switching among these sets, each held U{min_hold..max_hold} steps
