@@ -30,6 +30,9 @@ from ptdrl.training.mdnrnn import encode_dataset, train_mdnrnn
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 from ptdrl.training.vae import train_vae
 
+# Bump when the simulator's or a stage's behaviour changes under an unchanged config, so that old
+# stage folders are not reused (2: global paths keep map.planning_clearance from walls everywhere).
+DATA_VERSION = 2
 DONE = "done.json"
 STAGE_CONFIG = "stage.json"
 # NavEnv groups that shape the collected data (everything but the reward).
@@ -82,7 +85,7 @@ def _write_json(path: Path, payload: Any) -> None:
 def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     """The payload (hashed config) of every stage from the resolved ``conf/pipeline.yaml``."""
     world = {g: cfg[g] for g in WORLD_GROUPS}
-    collect = {"world": world, "collect": cfg["collect"]}
+    collect = {"version": DATA_VERSION, "world": world, "collect": cfg["collect"]}
     vae = {"collect": config_key(collect), "vae": cfg["vae"]}
     mdnrnn = {"vae": config_key(vae), "mdnrnn": cfg["mdnrnn"]}
     ddqn = {
@@ -91,7 +94,7 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
         "ddqn": cfg["ddqn"],
         "train_ddqn": cfg["train_ddqn"],
     }
-    appld = {"world": world, "appld": cfg["appld"]}
+    appld = {"version": DATA_VERSION, "world": world, "appld": cfg["appld"]}
     evaluate = {
         "ddqn": config_key(ddqn),
         "appld": config_key(appld),

@@ -66,7 +66,7 @@ def test_humans_start_from_rest_and_walk(world_cfg):
 def test_64_humans_never_enter_a_wall_in_10000_steps(world_cfg):
     mcfg = world_cfg["map"]
     occ = load_map(mcfg)
-    fields = plan_fields(occ, mcfg, clearance=0.2)
+    fields = plan_fields(occ, mcfg, robot_radius=0.2)
     c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
     crowd = Crowd(dataclasses.replace(c, num_humans=64), occ, fields)
     g = torch.Generator().manual_seed(0)

@@ -50,18 +50,22 @@ def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
     raise MapError(f"config 'map': field 'kind' must be one of {MAP_KINDS}, got {kind!r}")
 
 
-def planning_clearance(map_cfg: Mapping[str, Any], robot: RobotConfig) -> float:
+def planning_clearance(map_cfg: Mapping[str, Any], robot: RobotConfig | float) -> float:
     """Clearance (m) of global paths from walls: ``map.planning_clearance``, at least the robot
-    radius (null: the radius)."""
+    radius (null: the radius). ``robot``: its config or its radius (m)."""
+    radius = float(robot.radius if isinstance(robot, RobotConfig) else robot)
     value = map_cfg.get("planning_clearance")
-    return robot.radius if value is None else max(float(value), robot.radius)
+    return radius if value is None else max(float(value), radius)
 
 
-def plan_fields(occ_map: OccupancyMap, map_cfg: Mapping[str, Any], clearance: float) -> GoalFields:
-    """Geodesic fields for the map's routes (``clearance`` = the robot radius, m)."""
+def plan_fields(
+    occ_map: OccupancyMap, map_cfg: Mapping[str, Any], robot_radius: float
+) -> GoalFields:
+    """Geodesic fields for the map's routes, keeping :func:`planning_clearance` (m) from walls:
+    ``map.planning_clearance``, at least ``robot_radius`` (m)."""
     return build_goal_fields(
         occ_map,
-        clearance=clearance,
+        clearance=planning_clearance(map_cfg, robot_radius),
         resolution=float(map_cfg["planning_resolution"]),
         num_goals=int(map_cfg["num_goals"]),
         lookahead_steps=int(map_cfg["lookahead_steps"]),
@@ -87,11 +91,7 @@ def build_world(
     passed in to share them between worlds)."""
     robot = config_from_mapping(RobotConfig, robot_cfg, "robot")
     occ_map = occ_map if occ_map is not None else load_map(map_cfg)
-    fields = (
-        fields
-        if fields is not None
-        else plan_fields(occ_map, map_cfg, planning_clearance(map_cfg, robot))
-    )
+    fields = fields if fields is not None else plan_fields(occ_map, map_cfg, robot.radius)
     return World(
         occ_map,
         fields,
