@@ -230,3 +230,18 @@ def test_several_goals_per_episode(nav_cfg, corridor):
         if bool(td["done"][0]):
             break
     assert arrived and bool(td["success"][0])
+
+
+def test_shared_fields_plan_the_same_routes_as_the_env_alone(nav_cfg, hospital):
+    """Stages plan the map once and pass it in: with the same seed they must get the routes the
+    env plans for itself (global paths keep map.planning_clearance, not just the robot radius)."""
+    m, _ = hospital
+    shared = plan_fields(m, nav_cfg["map"], nav_cfg["robot"]["radius"])
+    assert nav_cfg["map"]["planning_clearance"] > nav_cfg["robot"]["radius"]
+    alone = make_nav_env(nav_cfg, batch_size=3, seed=17)
+    given = make_nav_env(nav_cfg, batch_size=3, seed=17, occ_map=m, fields=shared)
+    alone.reset()
+    given.reset()
+    assert torch.equal(alone.world.robot.pos, given.world.robot.pos)
+    assert torch.equal(alone.world.goal, given.world.goal)
+    assert torch.equal(alone.plan.points, given.plan.points)
