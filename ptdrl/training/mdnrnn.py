@@ -1,20 +1,7 @@
-"""Train the MDN-RNN on VAE latents of a collected dataset, against a persistence baseline.
+"""Stage 3: train the MDN-RNN on VAE latents of a collected dataset, against a persistence baseline.
 
-    python experiments/train_mdnrnn.py dataset=DIR vae=VAE.pt          # encode, cache, train
-    python experiments/train_mdnrnn.py latents=RUN/latents.pt          # reuse encoded latents
-    python experiments/train_mdnrnn.py latents=... train.max_steps=500 # smoke run
-
-Options: ``conf/train_mdnrnn.yaml``. The cost-maps (uint8, 0-100) are encoded once to the VAE
-mean (``costmap / 100``, batched, no grad) and cached with the action features
-(``action_keys``, default ``[cmd_vel, inflation_radius]``: the ``a_t`` that
-``WorldModelTransform`` feeds the MDN-RNN) in ``latents.pt`` in the run dir. Episodes are split
-into train / validation (early stopping) / test (the reported numbers). Row ``t`` gives
-``(z_t, a_t)``, row ``t + 1`` of the same episode the target ``z_{t+1}``.
-
-Writes in the run dir: ``mdnrnn.pt`` (best validation checkpoint, written atomically),
-``metrics.csv`` (one row per evaluation), ``loss_curve.png``, ``results.json``, and prints the
-test NLL per latent dim of the MDN-RNN and of the persistence baseline
-``z_{t+1} ~ N(z_t, diag(sigma^2))`` (``sigma^2`` per dim, closed form on the training split).
+The entry point, its options and the files it writes: ``experiments/train_mdnrnn.py``; the
+functions here run the same without Hydra (the pipeline and the tests call them).
 """
 
 from __future__ import annotations

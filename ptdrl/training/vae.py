@@ -1,26 +1,7 @@
-"""Train the ConvVAE of the world model on collected cost-maps.
+"""Stage 2: train the ConvVAE of the world model on collected cost-maps.
 
-    python experiments/train_vae.py data=outputs/collect/<run>/dataset   # a collected dataset
-    python experiments/train_vae.py data=synthetic                        # a generated one
-    python experiments/train_vae.py data=synthetic smoke=true             # CI: seconds
-
-Options (``conf/train_vae.yaml``): ``data`` (required: the folder written by
-``experiments/collect.py``, or a bare memory-mapped TensorDict with ``costmap`` uint8
-``[N, 1, 64, 64]`` on ROS's 0-100 scale and ``episode`` ``[N]``; ``synthetic`` generates
-:func:`~ptdrl.collectors.synthetic.make_synthetic_costmap_dataset` in the run folder), the model
-(``vae``), the loss (``loss``), Adam (``lr``, ``batch_size``), ReduceLROnPlateau
-(``scheduler``), ``early_stopping``, ``max_epochs``, the held-out split (``val_fraction`` of the
-episode ids, seeded: no episode is in both sets), ``device``, ``seed``; ``smoke=true`` applies
-``smoke_overrides``.
-
-Writes to the Hydra run folder: ``vae.pt`` (the best checkpoint by val loss, written atomically:
-``config`` (the model's), ``state_dict``, ``train_config``, ``epoch``, ``val_metrics``,
-``val_episodes``, ``data``; load it with :func:`ptdrl.modules.vae.load_vae`), ``metrics.csv`` (per
-epoch; epoch 0 is the untrained model), ``loss_curves.png``, ``reconstructions.png`` (held-out
-cost-maps above their reconstructions from ``z = mu``) and ``split.json`` (episode ids). Prints
-the held-out per-pixel reconstruction error (0-1 scale) of the best checkpoint at the end.
-
-:func:`train_vae` runs the same without Hydra (the pipeline and the tests call it).
+The entry point, its options and the files it writes: ``experiments/train_vae.py``; the
+functions here run the same without Hydra (the pipeline and the tests call them).
 """
 
 from __future__ import annotations
