@@ -66,13 +66,14 @@ class MethodSpec:
 @dataclass
 class EvaluationResult:
     """Per-episode ``records``, each method's step ``traces`` (``trace_*`` ``[T, episodes, ...]``),
-    the evaluation env's parameter sets, ``v_max`` (m/s) and map."""
+    the evaluation env's parameter sets, ``v_max`` (m/s), map and route fields (for re-runs)."""
 
     records: list[dict]
     traces: dict[str, dict[str, torch.Tensor]]
     param_sets: ParameterSets
     v_max: float
     occ_map: OccupancyMap
+    fields: GoalFields
 
 
 class MappedActionPolicy(TensorDictModuleBase):
@@ -138,7 +139,7 @@ def run_evaluation(
         traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
         env.close()
     assert nav is not None
-    return EvaluationResult(records, traces, nav.param_sets, float(nav.v_max), occ)
+    return EvaluationResult(records, traces, nav.param_sets, float(nav.v_max), occ, fields)
 
 
 def build_env_and_policy(

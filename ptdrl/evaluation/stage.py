@@ -19,10 +19,13 @@ from tqdm import tqdm
 
 from ptdrl.config import CONF_DIR
 from ptdrl.envs.render import render_env, save_episode
-from ptdrl.envs.world.build import plan_fields
-from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.evaluation.plots import plot_trajectories, plot_value_function
-from ptdrl.evaluation.protocol import MethodSpec, build_env_and_policy, run_evaluation
+from ptdrl.evaluation.protocol import (
+    EvaluationResult,
+    MethodSpec,
+    build_env_and_policy,
+    run_evaluation,
+)
 from ptdrl.evaluation.rollout import nav_env_of
 from ptdrl.evaluation.tables import outcome_table, paired_table, table_ii, usage_table
 from ptdrl.params import load_parameter_sets
@@ -171,19 +174,20 @@ def run_evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         spec = next((m for m in methods if m.name == gif_method), None)
         if spec is None:
             raise ValueError(f"config 'plots.gif_method': {gif_method!r} is not one of {names}")
-        record_episode_gif(cfg, spec, res.occ_map, classifier, out / "episode.gif")
+        record_episode_gif(cfg, spec, res, classifier, out / "episode.gif")
     summary["report"] = text
     print(text)
     return summary
 
 
 def record_episode_gif(
-    cfg: Mapping[str, Any], spec: MethodSpec, occ: OccupancyMap, classifier, path: Path
+    cfg: Mapping[str, Any], spec: MethodSpec, res: EvaluationResult, classifier, path: Path
 ) -> Path:
-    """Re-run ``spec`` on the evaluation routes and write env ``plots.gif_episode`` as a GIF."""
+    """Re-run ``spec`` on the evaluation routes (map and fields of ``res``) and write env
+    ``plots.gif_episode`` as a GIF."""
     p = cfg["plots"]
     index, max_frames = int(p["gif_episode"]), int(p["gif_max_frames"])
-    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    occ, fields = res.occ_map, res.fields
     episodes = int(cfg["episodes"])
     env, policy = build_env_and_policy(
         cfg, spec, episodes, int(cfg["seed"]), occ, fields, classifier
