@@ -91,9 +91,10 @@ class DWAResult:
 
 
 def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 4) -> torch.Tensor:
-    """4-connected BFS distance (cells, int16) from ``seeds`` through ``traversable`` cells, both
-    ``[B, S, S]`` bool; ``UNREACHABLE`` where not reached. Seeds on blocked cells are ignored
-    (ROS ``MapGrid``).
+    """4-connected BFS distance (cells, int16) from ``seeds`` through ``traversable`` cells;
+    ``UNREACHABLE`` where not reached. ``traversable [B, S, S]`` bool, ``seeds [..., B, S, S]``
+    bool (leading dims: several fields on the same grids, e.g. path and goal). Seeds on blocked
+    cells are ignored (ROS ``MapGrid``).
 
     Instead of one BFS ring per iteration (tens of passes over the grid), each round runs exact
     1D min-plus sweeps along rows and columns in both directions: a running minimum of
@@ -101,54 +102,88 @@ def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 
     straight runs and a path with ``k`` turns is exact after ``ceil((k + 1) / 2)`` rounds. Rounds
     stop when nothing changes or after ``max_rounds``; cells that would need more turns keep an
     upper bound (or ``UNREACHABLE``), which only makes the DWA more cautious.
+
+    Layout: each grid is flattened row-major to ``S * S`` cells and the row ends count as run
+    boundaries, so the row sweeps scan contiguous memory; the column sweeps scan the transposed
+    copy. (Written here because no library offers a batched grid distance transform on torch.)
     """
+    b, s = traversable.shape[0], traversable.shape[-1]
     blocked = ~traversable
+    lead = seeds.shape[:-3]
     dist = torch.where(seeds & traversable, 0, UNREACHABLE).to(torch.int32)
-    sweeps = [_SweepKeys(blocked, dim, rev) for dim in (2, 1) for rev in (False, True)]
-    for _ in range(max_rounds):
-        before = dist
-        for keys in sweeps:
-            dist = keys.sweep(dist)
-        if torch.equal(dist, before):
+    rows = _sweep_keys(blocked.reshape(b, s * s), s)
+    cols = _sweep_keys(blocked.transpose(1, 2).reshape(b, s * s), s)
+    flat = dist.reshape(*lead, b, s * s)
+    flat_t = torch.empty_like(flat)  # the transposed grids for the column sweeps
+    bufs = (torch.empty_like(flat), torch.empty_like(flat))
+    grid, grid_t = flat.view(*lead, b, s, s), flat_t.view(*lead, b, s, s)
+    for r in range(max_rounds):
+        before = flat.clone() if r < max_rounds - 1 else None
+        bufs = _sweep_(flat, rows, bufs, s)
+        grid_t.copy_(grid.transpose(-1, -2))
+        bufs = _sweep_(flat_t, cols, bufs, s)
+        grid.copy_(grid_t.transpose(-1, -2))
+        if before is not None and torch.equal(flat, before):
             break
-    return dist.masked_fill_(blocked, UNREACHABLE).clamp_(max=UNREACHABLE).to(torch.int16)
+    return grid.masked_fill_(blocked, UNREACHABLE).clamp_(max=UNREACHABLE).to(torch.int16)
 
 
-def _running_min(x: torch.Tensor, dim: int) -> torch.Tensor:
-    """Inclusive running minimum along ``dim`` by doubling (Hillis-Steele, ``log2(n)`` passes):
-    ``torch.cummin`` also computes int64 indices, which costs several times more here."""
-    n, k = x.shape[dim], 1
-    while k < n:
-        x = torch.cat(
-            [x.narrow(dim, 0, k), torch.minimum(x.narrow(dim, k, n - k), x.narrow(dim, 0, n - k))],
-            dim,
-        )
+_BIG = 1 << 15  # > UNREACHABLE + S * S: a cell of an earlier run always loses the running min
+
+
+def _sweep_keys(
+    blocked: torch.Tensor, s: int
+) -> tuple[tuple[torch.Tensor, torch.Tensor, bool], ...]:
+    """Keys of the forward and backward sweeps along the rows of ``blocked [B, S * S]`` (grids
+    flattened row-major). Forward: cell ``x`` of free run ``r`` (runs end at blocked cells and
+    row ends) gets ``key = x + r * BIG``, so ``running_min(d - key) + key`` is the min-plus
+    transform ``min over x' <= x in the run of d(x') + x - x'``. Backward: ``key = r' * BIG - x``
+    with runs counted from the end. Each entry: ``(key, key - mask, reverse)``, where ``mask``
+    (2^28 on blocked cells) keeps blocked cells from propagating."""
+    x = torch.arange(blocked.shape[-1], device=blocked.device, dtype=torch.int32)
+    blk = blocked.to(torch.int32)
+    run_fwd = (blk | (x % s == 0)).cumsum(-1, dtype=torch.int32)
+    run_bwd = (blk | (x % s == s - 1)).flip(-1).cumsum(-1, dtype=torch.int32).flip(-1)
+    mask = blk << 28
+    key_fwd = x + run_fwd * _BIG
+    key_bwd = run_bwd * _BIG - x
+    return ((key_fwd, key_fwd - mask, False), (key_bwd, key_bwd - mask, True))
+
+
+def _sweep_(
+    dist: torch.Tensor,
+    keys: tuple[tuple[torch.Tensor, torch.Tensor, bool], ...],
+    bufs: tuple[torch.Tensor, torch.Tensor],
+    reach: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Both min-plus sweeps of ``keys`` applied to ``dist [..., B, S * S]`` in place; returns the
+    two scratch buffers (same shape) for the next call."""
+    a, b = bufs
+    for key, key_masked, reverse in keys:
+        torch.sub(dist, key_masked, out=a)
+        a, b = _running_min_(a, b, reach, reverse)
+        torch.minimum(dist, a.add_(key), out=dist)
+    return a, b
+
+
+def _running_min_(
+    x: torch.Tensor, buf: torch.Tensor, reach: int, reverse: bool
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Running minimum along the last dim over windows of at least ``reach`` cells (forward, or
+    backward if ``reverse``) by doubling (Hillis-Steele, ``log2(reach)`` passes), ping-ponging
+    between ``x`` and ``buf`` (both overwritten). Returns ``(result, scratch)``. ``torch.cummin``
+    also computes int64 indices, which costs several times more here."""
+    n, k = x.shape[-1], 1
+    while k < reach:
+        if reverse:
+            buf[..., n - k :] = x[..., n - k :]
+            torch.minimum(x[..., : n - k], x[..., k:], out=buf[..., : n - k])
+        else:
+            buf[..., :k] = x[..., :k]
+            torch.minimum(x[..., k:], x[..., : n - k], out=buf[..., k:])
+        x, buf = buf, x
         k *= 2
-    return x
-
-
-class _SweepKeys:
-    """Precomputed keys of one sweep direction: along ``dim`` (reversed if ``rev``), cell ``x``
-    of free run ``r`` gets ``key = x + r * BIG`` so that ``cummin(d - key) + key`` is the min-plus
-    transform ``min over x' <= x in the run of d(x') + x - x'`` (earlier runs lose by ``BIG``)."""
-
-    BIG = 1 << 15  # > UNREACHABLE + S
-
-    def __init__(self, blocked: torch.Tensor, dim: int, rev: bool) -> None:
-        self.dim, self.rev = dim, rev
-        blk = blocked.flip(dim) if rev else blocked
-        s = blk.shape[dim]
-        shape = [1, 1, 1]
-        shape[dim] = s
-        x = torch.arange(s, device=blk.device, dtype=torch.int32).reshape(shape)
-        self.key = x + blk.to(torch.int32).cumsum(dim, dtype=torch.int32) * self.BIG
-        self.mask = blk.to(torch.int32) * (1 << 28)  # blocked cells never propagate
-
-    def sweep(self, dist: torch.Tensor) -> torch.Tensor:
-        d = dist.flip(self.dim) if self.rev else dist
-        best = _running_min(d - self.key + self.mask, self.dim) + self.key
-        out = torch.minimum(d, best)
-        return out.flip(self.dim) if self.rev else out
+    return x, buf
 
 
 def velocity_samples(
@@ -210,12 +245,9 @@ class DWAPlanner:
         goal_seed = mark_cells(
             cmap.world_to_window(goal[:, None]), torch.ones(b, 1, dtype=torch.bool, device=dev), s
         )
-        fields = wavefront(
-            torch.cat([traversable, traversable]),
-            torch.cat([path_seed, goal_seed]),
-            cfg.wavefront_rounds,
+        path_dist, goal_dist = wavefront(
+            traversable, torch.stack([path_seed, goal_seed]), cfg.wavefront_rounds
         )
-        path_dist, goal_dist = fields[:b], fields[b:]
 
         # 2. Velocity samples in the dynamic window, laid out flat over (env, sample).
         dv, dw = cfg.acc_lim_x * cfg.sim_period, cfg.acc_lim_theta * cfg.sim_period
@@ -248,17 +280,27 @@ class DWAPlanner:
                 math.ceil(float(sw.abs().max()) * cfg.sim_time / cfg.angular_sim_granularity),
             )
         t = torch.linspace(0.0, cfg.sim_time, steps + 1, device=dev)  # [T+1]
-        # Rollouts in the window frame, in cells: robot pose there, then arc offsets.
+        # Rollouts in the window frame, in cells. A point of the arc (v, w) is
+        # start + v * (F(w, t), G(w, t)) rotated into the window: the rotated unit-speed offsets
+        # depend on the env and w only, so they are computed per (env, w sample) [B, Cw, T+1] and
+        # gathered per (env, sample) row (M >> B * Cw), then scaled by v.
         start = cmap.world_to_window(pos[:, None])[:, 0]  # [B, 2]
-        fwd, side = _arc_offsets(sv, sw, t)  # [M, T+1] m
-        hw = heading - cmap.yaw
-        c, sn = hw.cos()[env, None] / cmap.resolution, hw.sin()[env, None] / cmap.resolution
-        col = (start[env, :1] + c * fwd - sn * side).floor().long()
-        row = (start[env, 1:] + sn * fwd + c * side).floor().long()
-        inside = ((col >= 0) & (col < s) & (row >= 0) & (row < s)).all(
-            1
-        )  # ROS: off the map = invalid
-        flat = env[:, None] * (s * s) + row.clamp(0, s - 1) * s + col.clamp(0, s - 1)
+        fwd, side = _arc_offsets(torch.ones_like(vt).reshape(-1), vt.reshape(-1), t)
+        hw = (heading - cmap.yaw)[:, None, None]
+        c, sn = hw.cos() / cmap.resolution, hw.sin() / cmap.resolution
+        fwd, side = fwd.reshape(b, -1, t.numel()), side.reshape(b, -1, t.numel())
+        unit_col = (c * fwd - sn * side).reshape(-1, t.numel())  # [B * Cw, T+1] cells per m/s
+        unit_row = (sn * fwd + c * side).reshape(-1, t.numel())
+        arc = env * vt.shape[1] + sample % vt.shape[1]
+        col = torch.addcmul(start[env, :1], unit_col.index_select(0, arc), sv[:, None]).floor_()
+        row = torch.addcmul(start[env, 1:], unit_row.index_select(0, arc), sv[:, None]).floor_()
+        col_min, col_max = torch.aminmax(col, dim=1)
+        row_min, row_max = torch.aminmax(row, dim=1)
+        inside = (
+            (col_min >= 0) & (col_max < s) & (row_min >= 0) & (row_max < s)
+        )  # ROS: off = invalid
+        flat = torch.addcmul(col.clamp_(0, s - 1), row.clamp_(0, s - 1), torch.tensor(float(s)))
+        flat = flat.long().add_(env[:, None] * (s * s))  # [M, T+1] into costs [B * S * S]
         # The current pose (point 0) is not scored: it is the same for every sample, and a robot
         # whose own cell became inscribed (a person stepped close) could otherwise never leave.
         costs = cmap.costs.reshape(-1)[flat]  # [M, T+1] uint8
@@ -271,9 +313,11 @@ class DWAPlanner:
         # cell centre can dip by half the spacing, and a point lies up to sqrt(2)/2 cells from
         # its cell's centre: staying this far at the points keeps the whole arc off lethal cells.
         if cmap.distance_sq is not None:
-            d_sq = cmap.distance_sq.reshape(-1)[flat]
+            cand = escape.nonzero().squeeze(1)  # few: only robots inside the inscribed zone
+            d_sq = cmap.distance_sq.reshape(-1)[flat[cand]]
             safe = (math.sqrt(2) + 0.5 * cfg.sim_granularity / cmap.resolution) ** 2
-            escape &= (d_sq[:, 1:].amin(1) >= d_sq[:, 0]) & (d_sq[:, 1:].amin(1) >= safe)
+            nearest = d_sq[:, 1:].amin(1)
+            escape[cand] = (nearest >= d_sq[:, 0]) & (nearest >= safe)
         end = flat[:, -1]
         path_cells = path_dist.reshape(-1)[end].float()
         goal_cells = goal_dist.reshape(-1)[end].float()
