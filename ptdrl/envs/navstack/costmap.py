@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import torch
 
+from ptdrl.envs.lookup import take
+
 LETHAL = 254
 INSCRIBED = 253
 
@@ -132,9 +134,11 @@ def mark_cells(points_cells: torch.Tensor, valid: torch.Tensor, size: int) -> to
     row = points_cells[..., 1].floor().long()
     ok = valid & (col >= 0) & (col < size) & (row >= 0) & (row < size)
     flat = torch.arange(b, device=col.device)[:, None] * size * size + row * size + col
-    grid = torch.zeros(b * size * size, dtype=torch.bool, device=col.device)
-    grid[flat[ok]] = True
-    return grid.reshape(b, size, size)
+    # Points that are not marked go to a spare last cell (cheaper than compressing the index).
+    spare = b * size * size
+    grid = torch.zeros(spare + 1, dtype=torch.bool, device=col.device)
+    grid.index_fill_(0, torch.where(ok, flat, spare).reshape(-1), True)
+    return grid[:spare].reshape(b, size, size)
 
 
 def obstacle_distance_sq(obstacles: torch.Tensor, max_cells: int) -> torch.Tensor:
@@ -212,4 +216,4 @@ OCCUPANCY_GRID_TABLE = _translation_table()
 
 def to_occupancy_grid(costs: torch.Tensor) -> torch.Tensor:
     """uint8 costs ``[...]`` -> ROS OccupancyGrid values 0..100 (int8, -1 for unknown)."""
-    return OCCUPANCY_GRID_TABLE.to(costs.device)[costs.long()]
+    return take(OCCUPANCY_GRID_TABLE.to(costs.device), costs.long())

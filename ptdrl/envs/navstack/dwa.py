@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ptdrl.envs.lookup import take
 from ptdrl.envs.navstack.costmap import INSCRIBED, LETHAL, LocalCostmap, mark_cells
 from ptdrl.params import (
     GOAL_DISTANCE_BIAS,
@@ -303,7 +304,7 @@ class DWAPlanner:
         flat = flat.long().add_(env[:, None] * (s * s))  # [M, T+1] into costs [B * S * S]
         # The current pose (point 0) is not scored: it is the same for every sample, and a robot
         # whose own cell became inscribed (a person stepped close) could otherwise never leave.
-        costs = cmap.costs.reshape(-1)[flat]  # [M, T+1] uint8
+        costs = take(cmap.costs, flat)  # [M, T+1] uint8
         obstacle = costs[:, 1:].amax(1) if flat.shape[1] > 1 else costs[:, 0] * 0
         # A robot already in the inscribed zone (a person stepped close, a door jamb) may take a
         # rollout that ends outside it without touching an obstacle cell: the escape.
@@ -314,13 +315,13 @@ class DWAPlanner:
         # its cell's centre: staying this far at the points keeps the whole arc off lethal cells.
         if cmap.distance_sq is not None:
             cand = escape.nonzero().squeeze(1)  # few: only robots inside the inscribed zone
-            d_sq = cmap.distance_sq.reshape(-1)[flat[cand]]
+            d_sq = take(cmap.distance_sq, flat[cand])
             safe = (math.sqrt(2) + 0.5 * cfg.sim_granularity / cmap.resolution) ** 2
             nearest = d_sq[:, 1:].amin(1)
             escape[cand] = (nearest >= d_sq[:, 0]) & (nearest >= safe)
         end = flat[:, -1]
-        path_cells = path_dist.reshape(-1)[end].float()
-        goal_cells = goal_dist.reshape(-1)[end].float()
+        path_cells = take(path_dist, end).float()
+        goal_cells = take(goal_dist, end).float()
         res = cmap.resolution
         occ_scale = res if cfg.occdist_scale_by_resolution else 1.0
         p = params[env]

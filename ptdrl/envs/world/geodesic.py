@@ -18,6 +18,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from ptdrl.envs.lookup import take
 from ptdrl.envs.world.maps import MapError, OccupancyMap
 
 # 8-connected moves (d_row, d_col) and their lengths in cells.
@@ -92,7 +93,7 @@ class GoalFields:
         col = ((xy[..., 0] - self.origin[0]) / self.resolution).floor().long().clamp(0, w - 1)
         row = ((xy[..., 1] - self.origin[1]) / self.resolution).floor().long().clamp(0, h - 1)
         flat = row * w + col
-        return flat if self.nearest_traversable is None else self.nearest_traversable[flat]
+        return flat if self.nearest_traversable is None else take(self.nearest_traversable, flat)
 
     def cell_xy(self, flat: torch.Tensor) -> torch.Tensor:
         """Flat planning-cell index ``[...]`` -> world centre ``[..., 2]`` (m)."""
@@ -103,11 +104,13 @@ class GoalFields:
 
     def distance_to_goal(self, goal: torch.Tensor, xy: torch.Tensor) -> torch.Tensor:
         """Path length (m) ``[...]`` from points ``[..., 2]`` to goal indices ``[...]``."""
-        return self.distance[goal, self.flat_cell(xy)]
+        return take(self.distance, goal * self.distance.shape[1] + self.flat_cell(xy))
 
     def waypoint(self, goal: torch.Tensor, xy: torch.Tensor) -> torch.Tensor:
         """Look-ahead point ``[..., 2]`` (m) along the shortest path from ``xy`` to ``goal``."""
-        return self.cell_xy(self.lookahead[goal, self.flat_cell(xy)])
+        return self.cell_xy(
+            take(self.lookahead, goal * self.lookahead.shape[1] + self.flat_cell(xy))
+        )
 
     def route_starts(self, min_length: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Cells from which each goal is at least ``min_length`` m away along a path.

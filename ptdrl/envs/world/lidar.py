@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ptdrl.envs.lookup import take
 from ptdrl.envs.world.maps import OccupancyMap
 
 
@@ -73,14 +74,14 @@ def raycast_static(
     for _ in range(sphere_iters):
         u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
         v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
-        t = t.add_(safe[v.long().mul_(pw).add_(u.long())]).clamp_(max=t_end)
+        t = t.add_(take(safe, v.long().mul_(pw).add_(u.long()))).clamp_(max=t_end)
 
     # Phase 2: exact cell traversal from the phase-1 points (t in cells).
     u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
     v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
     col, row = u.long(), v.long()
     out = torch.full_like(t, t_end)
-    hit = occ[row * pw + col]
+    hit = take(occ, row * pw + col)
     out = torch.where(hit, t, out)
     keep = (~hit & (t < t_end)).nonzero().squeeze(-1)
     step_col = torch.where(dx > 0, 1.0, -1.0)
@@ -167,7 +168,7 @@ def _first_hit(
     """Smallest entry distance ``[R]`` among the cells ``(rows, cols) [R, n]`` (float cell
     indices on the padded map) that are occupied and entered before ``horizon``; inf if none."""
     flat = rows.clamp_(0, h + 1).mul_(pw).add_(cols.clamp_(0, w + 1)).long()
-    hit = occ[flat] & (t_enter <= horizon)
+    hit = take(occ, flat) & (t_enter <= horizon)
     return torch.where(hit, t_enter, torch.inf).amin(1)
 
 

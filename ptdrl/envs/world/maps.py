@@ -15,6 +15,8 @@ import numpy as np
 import torch
 from scipy import ndimage
 
+from ptdrl.envs.lookup import take, take_rows
+
 
 class MapError(ValueError):
     """A map could not be loaded or used; the message names the file and the field."""
@@ -138,7 +140,7 @@ class OccupancyMap:
         h, w = self.shape
         inside = (rc[..., 0] >= 0) & (rc[..., 0] < h) & (rc[..., 1] >= 0) & (rc[..., 1] < w)
         flat = rc[..., 0].clamp(0, h - 1) * w + rc[..., 1].clamp(0, w - 1)
-        return torch.where(inside, self.occupied.reshape(-1)[flat], torch.ones_like(inside))
+        return torch.where(inside, take(self.occupied, flat), torch.ones_like(inside))
 
     def distance(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Bilinear signed distance (m) ``[...]`` and its gradient ``[..., 2]`` at points ``[..., 2]``.
@@ -159,7 +161,7 @@ class OccupancyMap:
         flat = self._distance_table
 
         def at(i: torch.Tensor, j: torch.Tensor) -> torch.Tensor:
-            return flat[i * w + j]
+            return take_rows(flat, i * w + j)
 
         val = (at(i0, j0) * (1 - fu) + at(i0, j1) * fu) * (1 - fv) + (
             at(i1, j0) * (1 - fu) + at(i1, j1) * fu
