@@ -186,7 +186,8 @@ class Crowd:
         force = (s.pref_speed[..., None] * e - s.vel) / cfg.relaxation_time
         force = force + self._pedestrian_force(s, e, robot_pos, robot_vel, robot_radius)
         sdf, grad = self.map.distance(s.pos)
-        force = force + (cfg.wall_u0 / cfg.wall_r) * torch.exp(-sdf / cfg.wall_r)[..., None] * grad
+        wall = torch.exp((-sdf / cfg.wall_r).clamp_min(_MIN_EXPONENT))
+        force = force + (cfg.wall_u0 / cfg.wall_r) * wall[..., None] * grad
         if cfg.noise_std > 0:
             force = force + cfg.noise_std * torch.randn(
                 s.vel.shape, generator=generator, device=s.vel.device
@@ -248,7 +249,7 @@ class Crowd:
         # f = -dV/db * grad b, grad b = (|r| + |r-s|) / (4b) * (r/|r| + (r-s)/|r-s|)
         coef = (
             (cfg.ped_v0 / cfg.ped_sigma)
-            * torch.exp(-gap / cfg.ped_sigma)
+            * torch.exp((-gap / cfg.ped_sigma).clamp_min(_MIN_EXPONENT))
             * sum_n
             / (4 * b.clamp_min(1e-6))
         )
@@ -274,13 +275,16 @@ class Crowd:
 
     def _separate(self, s: CrowdState) -> None:
         """One Jacobi pass that pushes overlapping humans apart along their centre line."""
-        r = s.pos[:, :, None, :] - s.pos[:, None, :, :]
-        dist = r.norm(dim=-1)
+        # Component-wise on contiguous [B, H, H] tensors (a trailing dim of 2 is slow on CPU).
+        px, py = s.pos[..., 0], s.pos[..., 1]
+        rx = px[:, :, None] - px[:, None, :]
+        ry = py[:, :, None] - py[:, None, :]
+        dist = (rx * rx + ry * ry).sqrt()
         min_d = s.radius[:, :, None] + s.radius[:, None, :]
         overlap = (min_d - dist).clamp_min(0.0)
         overlap.diagonal(dim1=1, dim2=2).zero_()
-        push = 0.5 * overlap[..., None] * r / dist.clamp_min(1e-6)[..., None]
-        s.pos = s.pos + push.sum(2)
+        scale = 0.5 * overlap / dist.clamp_min(1e-6)
+        s.pos = s.pos + torch.stack([(scale * rx).sum(2), (scale * ry).sum(2)], -1)
 
     def _keep_out_of_walls(self, s: CrowdState) -> None:
         """Project humans whose body overlaps a wall back along the distance gradient and drop
@@ -288,10 +292,17 @@ class Crowd:
         for _ in range(2):
             sdf, grad = self.map.distance(s.pos)
             depth = (s.radius - sdf).clamp_min(0.0)
+            if not bool((depth > 0).any()):
+                return  # nobody touches a wall: this pass and the next would change nothing
             n = _unit(grad)
             s.pos = s.pos + depth[..., None] * n
             into = (s.vel * n).sum(-1).clamp(max=0.0)
             s.vel = s.vel - torch.where(depth > 0, into, torch.zeros_like(into))[..., None] * n
+
+
+# Exponents of the repulsions are clamped here: exp(-80) ~ 2e-35 is already nothing next to the
+# other forces, and results below float32's normal range (exp(-88)) make torch.exp ~10x slower.
+_MIN_EXPONENT = -80.0
 
 
 def _unit(v: torch.Tensor) -> torch.Tensor:

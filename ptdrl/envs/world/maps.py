@@ -106,9 +106,16 @@ class OccupancyMap:
 
     @cached_property
     def _distance_table(self) -> torch.Tensor:
-        """``[H*W, 3]``: signed distance and its gradient per cell, for one-gather lookups."""
-        sdf = self.signed_distance.reshape(1, -1)
-        return torch.cat([sdf, self.distance_gradient.reshape(2, -1)], 0).T.contiguous()
+        """``[H*W, 12]``: signed distance and its gradient (3 values) at the cell and at its
+        neighbours ``(+0, +1)``, ``(+1, +0)``, ``(+1, +1)`` (row, col; clamped at the border), so
+        that a bilinear lookup is one gather. Used by :meth:`distance`."""
+        h, w = self.shape
+        field = torch.cat([self.signed_distance[None], self.distance_gradient], 0)  # [3, H, W]
+        rows = torch.arange(h, device=field.device)
+        cols = torch.arange(w, device=field.device)
+        r1, c1 = (rows + 1).clamp(max=h - 1), (cols + 1).clamp(max=w - 1)
+        corners = [field, field[:, :, c1], field[:, r1], field[:, r1][:, :, c1]]
+        return torch.cat(corners, 0).reshape(12, -1).T.contiguous()
 
     @cached_property
     def ray_tables(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -156,16 +163,14 @@ class OccupancyMap:
         i0 = v.floor().long().clamp(max=h - 2) if h > 1 else v.floor().long()
         fu = (u - j0).unsqueeze(-1)
         fv = (v - i0).unsqueeze(-1)
-        j1 = (j0 + 1).clamp(max=w - 1)
-        i1 = (i0 + 1).clamp(max=h - 1)
-        flat = self._distance_table
-
-        def at(i: torch.Tensor, j: torch.Tensor) -> torch.Tensor:
-            return take_rows(flat, i * w + j)
-
-        val = (at(i0, j0) * (1 - fu) + at(i0, j1) * fu) * (1 - fv) + (
-            at(i1, j0) * (1 - fu) + at(i1, j1) * fu
-        ) * fv
+        corners = take_rows(self._distance_table, i0 * w + j0)
+        c00, c01, c10, c11 = (
+            corners[..., 0:3],
+            corners[..., 3:6],
+            corners[..., 6:9],
+            corners[..., 9:],
+        )
+        val = (c00 * (1 - fu) + c01 * fu) * (1 - fv) + (c10 * (1 - fu) + c11 * fu) * fv
         return val[..., 0], val[..., 1:]
 
 
