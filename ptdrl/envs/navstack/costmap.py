@@ -146,21 +146,28 @@ def obstacle_distance_sq(obstacles: torch.Tensor, max_cells: int) -> torch.Tenso
     obstacle cell centre, ``[B, S, S]``; values beyond ``max_cells²`` are only guaranteed to be
     larger than ``max_cells²``.
 
-    Separable: exact 1D distances along rows (running max/min of obstacle indices), then
-    ``min over |dy| <= max_cells of g(y + dy)² + dy²`` along columns.
+    Separable: exact 1D distances along rows, capped at ``max_cells + 1`` (min-plus doubling:
+    after the shifts 1, 2, 4, ... every offset up to their sum has been tried at its exact cost),
+    then ``min over |dy| <= max_cells of g(y + dy)² + dy²`` along columns. int16 throughout:
+    g² + dy² <= 2 * (max_cells + 1)² fits easily.
     """
-    b, s, _ = obstacles.shape
-    idx = torch.arange(s, device=obstacles.device, dtype=torch.int16).expand(b, s, s)
-    left = torch.where(obstacles, idx, -1000).cummax(-1).values
-    right = torch.where(obstacles, idx, 1000).flip(-1).cummin(-1).values.flip(-1)
-    g = torch.minimum(idx - left, right - idx).clamp_(max=max_cells + 1)
-    # int16 keeps the column pass cheap: g² + dy² <= 2 * (max_cells + 1)² fits easily.
+    s = obstacles.shape[-1]
+    cap = max_cells + 1
+    g = torch.where(obstacles, 0, cap).to(torch.int16)
+    k = 1
+    while k < cap:  # shifts 1, 2, ..., k sum to 2k - 1 >= cap when the loop ends
+        torch.minimum(g[..., k:], g[..., :-k] + k, out=g[..., k:])
+        torch.minimum(g[..., :-k], g[..., k:] + k, out=g[..., :-k])
+        k *= 2
     g2 = g * g
     best = g2.clone()
-    padded = torch.nn.functional.pad(g2, (0, 0, max_cells, max_cells), value=(max_cells + 1) ** 2)
+    padded = torch.nn.functional.pad(g2, (0, 0, max_cells, max_cells), value=cap**2)
     for dy in range(1, max_cells + 1):
-        best = torch.minimum(best, padded[:, max_cells + dy : max_cells + dy + s] + dy * dy)
-        best = torch.minimum(best, padded[:, max_cells - dy : max_cells - dy + s] + dy * dy)
+        nearer = torch.minimum(
+            padded[:, max_cells + dy : max_cells + dy + s],
+            padded[:, max_cells - dy : max_cells - dy + s],
+        )
+        torch.minimum(best, nearer.add_(dy * dy), out=best)
     return best
 
 
