@@ -38,6 +38,9 @@ class LidarConfig:
         )
 
 
+_LAST_CHUNK_BUDGET = 1 << 15  # (ray, crossing) pairs of a final chunk that finishes every ray
+
+
 def raycast_static(
     occ_map: OccupancyMap,
     origins: torch.Tensor,
@@ -99,8 +102,13 @@ def raycast_static(
     while idx.numel() > 0:
         col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row = rays
         # Most rays hit within a cell or two of where sphere tracing stopped: small chunks
-        # first, doubled for the few rays that graze along walls.
+        # first, doubled for the few rays that graze along walls; once those few could finish in
+        # one chunk of at most ``_LAST_CHUNK_BUDGET`` crossings in all, they do.
         n_ev = min(2 << it, chunk)
+        if idx.numel() * 2 * n_ev <= _LAST_CHUNK_BUDGET:
+            left = torch.maximum((t_end - t_max_x) / inv_x, (t_end - t_max_y) / inv_y)
+            n_ev = max(n_ev, int(left.max().clamp_min(0).ceil()) + 1)
+            n_ev = n_ev if idx.numel() * n_ev <= _LAST_CHUNK_BUDGET else min(2 << it, chunk)
         it += 1
         k = torch.arange(n_ev, device=dev, dtype=dt)
         # All crossings up to the horizon (the earlier of the last x and y crossing): x-crossing
