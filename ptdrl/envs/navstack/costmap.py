@@ -153,7 +153,7 @@ def obstacle_distance_sq(obstacles: torch.Tensor, max_cells: int) -> torch.Tenso
     """
     s = obstacles.shape[-1]
     cap = max_cells + 1
-    g = torch.where(obstacles, 0, cap).to(torch.int16)
+    g = (~obstacles).to(torch.int16).mul_(cap)  # 0 on obstacles (arithmetic: torch.where is slow)
     k = 1
     while k < cap:  # shifts 1, 2, ..., k sum to 2k - 1 >= cap when the loop ends
         torch.minimum(g[..., k:], g[..., :-k] + k, out=g[..., k:])

@@ -111,7 +111,8 @@ def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 
     b, s = traversable.shape[0], traversable.shape[-1]
     blocked = ~traversable
     lead = seeds.shape[:-3]
-    dist = torch.where(seeds & traversable, 0, UNREACHABLE).to(torch.int32)
+    # (Arithmetic, not torch.where: where / masked_fill are ~30x slower than this on CPU.)
+    dist = (~(seeds & traversable)).to(torch.int32).mul_(UNREACHABLE)
     rows = _sweep_keys(blocked.reshape(b, s * s), s)
     cols = _sweep_keys(blocked.transpose(1, 2).reshape(b, s * s), s)
     flat = dist.reshape(*lead, b, s * s)
@@ -126,7 +127,9 @@ def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 
         grid.copy_(grid_t.transpose(-1, -2))
         if before is not None and torch.equal(flat, before):
             break
-    return grid.masked_fill_(blocked, UNREACHABLE).clamp_(max=UNREACHABLE).to(torch.int16)
+    # Blocked cells kept UNREACHABLE (they never propagate, not even to themselves), and no
+    # value grew: nothing to mask or clamp.
+    return grid.to(torch.int16)
 
 
 _BIG = 1 << 15  # > UNREACHABLE + S * S: a cell of an earlier run always loses the running min
