@@ -361,11 +361,12 @@ def _arc_offsets(
     v: torch.Tensor, w: torch.Tensor, t: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Forward and left offsets (m) ``[M, T]`` after times ``t [T]`` at constant twists ``v, w [M]``."""
+    # sin(wt) / w = t sinc(wt / pi) and (1 - cos(wt)) / w = t (wt / 2) sinc(wt / 2pi)^2 hold for
+    # w = 0 too (straight lines), so no branch is needed (torch.sinc(x) = sin(pi x) / (pi x)).
     wt = w[:, None] * t[None]
-    straight = w.abs() < 1e-6
-    safe_w = torch.where(straight, 1.0, w)[:, None]
-    fwd = torch.where(straight[:, None], v[:, None] * t[None], v[:, None] * wt.sin() / safe_w)
-    side = torch.where(straight[:, None], 0.0, v[:, None] * (1 - wt.cos()) / safe_w)
+    vt = v[:, None] * t[None]
+    fwd = vt * torch.sinc(wt / math.pi)
+    side = vt * (0.5 * wt) * torch.sinc(wt / (2 * math.pi)).square()
     return fwd, side
 
 
