@@ -293,36 +293,34 @@ class DWAPlanner:
         hw = (heading - cmap.yaw)[:, None, None]
         c, sn = hw.cos() / cmap.resolution, hw.sin() / cmap.resolution
         fwd, side = fwd.reshape(b, -1, t.numel()), side.reshape(b, -1, t.numel())
-        unit_col = (c * fwd - sn * side).reshape(-1, t.numel())  # [B * Cw, T+1] cells per m/s
-        unit_row = (sn * fwd + c * side).reshape(-1, t.numel())
+        # Time-major [T+1, ...] layouts: reductions over time are then elementwise across rows,
+        # ~20x cheaper on CPU than reducing the short last dim of [M, T+1].
+        unit_col = (c * fwd - sn * side).reshape(-1, t.numel()).T.contiguous()  # [T+1, B * Cw]
+        unit_row = (sn * fwd + c * side).reshape(-1, t.numel()).T.contiguous()  # cells per m/s
         arc = env * vt.shape[1] + sample % vt.shape[1]
-        col = torch.addcmul(start[env, :1], unit_col.index_select(0, arc), sv[:, None]).floor_()
-        row = torch.addcmul(start[env, 1:], unit_row.index_select(0, arc), sv[:, None]).floor_()
-        col_min, col_max = torch.aminmax(col, dim=1)
-        row_min, row_max = torch.aminmax(row, dim=1)
-        inside = (
-            (col_min >= 0) & (col_max < s) & (row_min >= 0) & (row_max < s)
-        )  # ROS: off = invalid
+        col = torch.addcmul(start[env, 0], unit_col.index_select(1, arc), sv).floor_()  # [T+1, M]
+        row = torch.addcmul(start[env, 1], unit_row.index_select(1, arc), sv).floor_()
+        inside = (col.amin(0) >= 0) & (col.amax(0) < s) & (row.amin(0) >= 0) & (row.amax(0) < s)
         flat = torch.addcmul(col.clamp_(0, s - 1), row.clamp_(0, s - 1), torch.tensor(float(s)))
-        flat = flat.long().add_(env[:, None] * (s * s))  # [M, T+1] into costs [B * S * S]
+        flat = flat.long().add_(env * (s * s))  # [T+1, M] into costs [B * S * S]
         # The current pose (point 0) is not scored: it is the same for every sample, and a robot
         # whose own cell became inscribed (a person stepped close) could otherwise never leave.
-        costs = take(cmap.costs, flat)  # [M, T+1] uint8
-        obstacle = costs[:, 1:].amax(1) if flat.shape[1] > 1 else costs[:, 0] * 0
+        costs = take(cmap.costs, flat)  # [T+1, M] uint8
+        obstacle = costs[1:].amax(0)
         # A robot already in the inscribed zone (a person stepped close, a door jamb) may take a
         # rollout that ends outside it without touching an obstacle cell: the escape.
         # It must never get closer to the obstacles than it starts.
-        escape = (costs[:, 0] >= INSCRIBED) & (costs[:, -1] < INSCRIBED) & (obstacle < LETHAL)
+        escape = (costs[0] >= INSCRIBED) & (costs[-1] < INSCRIBED) & (obstacle < LETHAL)
         # Between two rollout points (at most sim_granularity apart) the distance to an obstacle
         # cell centre can dip by half the spacing, and a point lies up to sqrt(2)/2 cells from
         # its cell's centre: staying this far at the points keeps the whole arc off lethal cells.
         if cmap.distance_sq is not None:
             cand = escape.nonzero().squeeze(1)  # few: only robots inside the inscribed zone
-            d_sq = take(cmap.distance_sq, flat[cand])
+            d_sq = take(cmap.distance_sq, flat[:, cand])
             safe = (math.sqrt(2) + 0.5 * cfg.sim_granularity / cmap.resolution) ** 2
-            nearest = d_sq[:, 1:].amin(1)
-            escape[cand] = (nearest >= d_sq[:, 0]) & (nearest >= safe)
-        end = flat[:, -1]
+            nearest = d_sq[1:].amin(0)
+            escape[cand] = (nearest >= d_sq[0]) & (nearest >= safe)
+        end = flat[-1]
         path_cells = take(path_dist, end).float()
         goal_cells = take(goal_dist, end).float()
         res = cmap.resolution
