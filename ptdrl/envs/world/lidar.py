@@ -110,20 +110,22 @@ def raycast_static(
             n_ev = max(n_ev, int(left.max().clamp_min(0).ceil()) + 1)
             n_ev = n_ev if idx.numel() * n_ev <= _LAST_CHUNK_BUDGET else min(2 << it, chunk)
         it += 1
-        k = torch.arange(n_ev, device=dev, dtype=dt)
+        k = torch.arange(n_ev, device=dev, dtype=dt)[:, None]
         # All crossings up to the horizon (the earlier of the last x and y crossing): x-crossing
         # i enters column col + (i+1)*step_col in the row reached after the y-crossings that
-        # precede it (counted in closed form), and symmetrically for the y-crossings.
-        tx = t_max_x[:, None] + k * inv_x[:, None]
-        ty = t_max_y[:, None] + k * inv_y[:, None]
-        horizon = torch.minimum(tx[:, -1], ty[:, -1])[:, None]
-        y_before = ((tx - t_max_y[:, None]) / inv_y[:, None]).ceil_().clamp_(min=0)
-        x_before = ((ty - t_max_x[:, None]) / inv_x[:, None]).ceil_().clamp_(min=0)
+        # precede it (counted in closed form), and symmetrically for the y-crossings. Layout
+        # [n_ev, R]: the reductions over crossings are then elementwise across rows (on CPU
+        # much cheaper than reducing a short last dim).
+        tx = torch.addcmul(t_max_x, k, inv_x)
+        ty = torch.addcmul(t_max_y, k, inv_y)
+        horizon = torch.minimum(tx[-1], ty[-1])
+        y_before = ((tx - t_max_y) / inv_y).ceil_().clamp_(min=0)
+        x_before = ((ty - t_max_x) / inv_x).ceil_().clamp_(min=0)
         t_first = torch.minimum(
             _first_hit(
                 occ,
-                col[:, None] + (k + 1) * step_col[:, None],
-                torch.addcmul(row[:, None], y_before, step_row[:, None]),
+                torch.addcmul(col, k + 1, step_col),
+                torch.addcmul(row, y_before, step_row),
                 tx,
                 horizon,
                 pw,
@@ -132,8 +134,8 @@ def raycast_static(
             ),
             _first_hit(
                 occ,
-                torch.addcmul(col[:, None], x_before, step_col[:, None]),
-                row[:, None] + (k + 1) * step_row[:, None],
+                torch.addcmul(col, x_before, step_col),
+                torch.addcmul(row, k + 1, step_row),
                 ty,
                 horizon,
                 pw,
@@ -143,8 +145,8 @@ def raycast_static(
         )
         any_hit = t_first < t_end
         out[idx[any_hit]] = t_first[any_hit]
-        n_x = (tx <= horizon).sum(1).to(dt)
-        n_y = (ty <= horizon).sum(1).to(dt)
+        n_x = (tx <= horizon).sum(0).to(dt)
+        n_y = (ty <= horizon).sum(0).to(dt)
         rays = torch.stack(
             [
                 torch.addcmul(col, n_x, step_col),
@@ -157,7 +159,7 @@ def raycast_static(
                 step_row,
             ]
         )
-        keep = ((t_first == torch.inf) & (horizon[:, 0] < t_end)).nonzero().squeeze(-1)
+        keep = ((t_first == torch.inf) & (horizon < t_end)).nonzero().squeeze(-1)
         idx = idx[keep]
         rays = rays.index_select(1, keep)
     return (out * res).clamp_(max=max_range)
@@ -173,11 +175,12 @@ def _first_hit(
     w: int,
     h: int,
 ) -> torch.Tensor:
-    """Smallest entry distance ``[R]`` among the cells ``(rows, cols) [R, n]`` (float cell
-    indices on the padded map) that are occupied and entered before ``horizon``; inf if none."""
+    """Smallest entry distance ``[R]`` among the cells ``(rows, cols) [n, R]`` (float cell
+    indices on the padded map) that are occupied and entered before ``horizon [R]``; inf if
+    none."""
     flat = rows.clamp_(0, h + 1).mul_(pw).add_(cols.clamp_(0, w + 1)).long()
     hit = take(occ, flat) & (t_enter <= horizon)
-    return torch.where(hit, t_enter, torch.inf).amin(1)
+    return torch.where(hit, t_enter, torch.inf).amin(0)
 
 
 def raycast_disks(
