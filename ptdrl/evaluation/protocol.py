@@ -8,6 +8,7 @@ among the sets it was trained on; its indices are mapped onto the evaluation env
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -124,6 +125,7 @@ def run_evaluation(
     reference: dict[str, torch.Tensor] | None = None
     nav = None
     for spec in methods:
+        start = time.perf_counter()
         env, policy = build_env_and_policy(cfg, spec, episodes, seed, occ, fields, classifier)
         nav = nav_env_of(env)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -138,6 +140,12 @@ def run_evaluation(
         records += recs
         traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
         env.close()
+        arrived = sum(r["outcome"] == "success" for r in recs)
+        print(
+            f"[evaluate] {spec.name}: {len(recs)} episodes, {arrived} arrived, "
+            f"{time.perf_counter() - start:.0f} s",
+            flush=True,
+        )
     assert nav is not None
     return EvaluationResult(records, traces, nav.param_sets, float(nav.v_max), occ, fields)
 
