@@ -12,8 +12,8 @@ import torch
 
 
 def take(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-    """``table.reshape(-1)[index]``: the flat entries at integer ``index`` (any shape, int64),
-    shaped like ``index``."""
+    """``table.reshape(-1)[index]``: the flat entries at integer ``index`` (any shape, int64 or
+    int32), shaped like ``index``."""
     return table.reshape(-1).index_select(0, index.reshape(-1)).view(index.shape)
 
 
