@@ -28,7 +28,7 @@ from ptdrl.envs.navstack.costmap import (
     CostmapConfig,
     LocalCostmap,
     build_costmap,
-    to_occupancy_grid,
+    to_unit_occupancy,
 )
 from ptdrl.envs.navstack.dwa import DWAConfig, DWAPlanner, DWAResult
 from ptdrl.envs.navstack.global_planner import (
@@ -300,7 +300,7 @@ class NavEnv(EnvBase):
     def _observation(self, **extra: torch.Tensor) -> TensorDict:
         w, b = self.world, self.batch_size[0]
         size, s = self.episode_cfg.observation_size, self.costmap_cfg.size_cells
-        grid = to_occupancy_grid(self.costmap.costs).float().clamp_min(0) / 100.0
+        grid = to_unit_occupancy(self.costmap.costs)
         lo = (size - s) // 2
         costmap = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))[:, None]
         remaining = w.distance_to_goal()

@@ -224,3 +224,13 @@ OCCUPANCY_GRID_TABLE = _translation_table()
 def to_occupancy_grid(costs: torch.Tensor) -> torch.Tensor:
     """uint8 costs ``[...]`` -> ROS OccupancyGrid values 0..100 (int8, -1 for unknown)."""
     return take(OCCUPANCY_GRID_TABLE.to(costs.device), costs.long())
+
+
+# The observation's scale: OccupancyGrid / 100 in [0, 1], unknown (-1) as 0.
+UNIT_OCCUPANCY_TABLE = OCCUPANCY_GRID_TABLE.float().clamp_min(0) / 100.0
+
+
+def to_unit_occupancy(costs: torch.Tensor) -> torch.Tensor:
+    """uint8 costs ``[...]`` -> float32 ``to_occupancy_grid(costs).clamp_min(0) / 100`` (one
+    table lookup)."""
+    return take(UNIT_OCCUPANCY_TABLE.to(costs.device), costs.int())
