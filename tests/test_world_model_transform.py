@@ -64,7 +64,7 @@ def test_state_is_z_h_v_and_h_follows_the_mdnrnn(env_parts):
 
 
 def test_partial_reset_zeroes_memory_only_where_reset(env_parts):
-    env, _, _ = make(env_parts, 4)
+    env, vae, _ = make(env_parts, 4)
     td = env.reset()
     for _ in range(3):
         td = env.step_mdp(env.rand_step(td))
@@ -77,3 +77,10 @@ def test_partial_reset_zeroes_memory_only_where_reset(env_parts):
     )
     assert torch.all(after["h"][~keep] == 0) and torch.all(after["c"][~keep] == 0)
     assert torch.equal(after["state"][:, 32:288], after["h"])
+    # z: the envs not reset keep theirs; the new episodes' z encodes their new cost-map.
+    assert torch.equal(after["z"][keep], before["z"][keep])
+    with torch.no_grad():
+        z_new = vae.encode(after["costmap"][~keep])[0]
+    assert torch.allclose(after["z"][~keep], z_new, atol=1e-5)
+    assert not torch.allclose(after["z"][~keep], before["z"][~keep], atol=1e-3)
+    assert torch.equal(after["state"][:, :32], after["z"])

@@ -59,16 +59,22 @@ class WorldModelTransform(Transform):
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        z = self._encode(tensordict_reset.get("costmap"))
-        shape = (*tensordict_reset.batch_size, self.hidden)
-        h = torch.zeros(shape, device=z.device)
-        c = torch.zeros(shape, device=z.device)
+        costmap = tensordict_reset.get("costmap")
+        batch = tensordict_reset.batch_size
+        shape = (*batch, self.hidden)
+        h = torch.zeros(shape, device=costmap.device)
+        c = torch.zeros(shape, device=costmap.device)
         reset = None if tensordict is None else tensordict.get("_reset", None)
         if reset is not None and "h" in tensordict.keys():  # keep the memory of envs not reset
-            keep = ~reset.reshape(*tensordict_reset.batch_size, 1)
+            keep = ~reset.reshape(*batch, 1)
             h = torch.where(keep, tensordict.get("h"), h)
             c = torch.where(keep, tensordict.get("c"), c)
-        return self._write(tensordict_reset, z, h, c)
+            # Encode only the new episodes' cost-maps (the others keep their z: same map).
+            idx = reset.reshape(-1).nonzero().squeeze(-1)
+            z = tensordict.get("z").reshape(-1, self.latent_dim).clone()
+            z[idx] = self._encode(costmap.reshape(-1, *costmap.shape[-3:])[idx])
+            return self._write(tensordict_reset, z.reshape(*batch, self.latent_dim), h, c)
+        return self._write(tensordict_reset, self._encode(costmap), h, c)
 
     @torch.no_grad()
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
