@@ -11,7 +11,9 @@ from ptdrl.envs.navstack.costmap import (
     CostmapConfig,
     build_costmap,
     inflate,
+    obstacle_distance_sq,
     to_occupancy_grid,
+    to_unit_occupancy,
     window_origin,
 )
 
@@ -81,6 +83,31 @@ def test_inflation_equals_brute_force_on_random_obstacles():
         d = np.sqrt((yy[..., None] - oy) ** 2 + (xx[..., None] - ox) ** 2).min(-1)
         expect = np.vectorize(lambda v, r=radii[b]: ros_cost(v, 0.05, 0.2, r, 10.0))(d)
         assert (costs[b] == expect).all()
+
+
+def test_obstacle_distance_equals_brute_force():
+    # Exact squared cell distances up to max_cells^2, only "larger" beyond (the contract).
+    rng = np.random.default_rng(1)
+    yy, xx = np.mgrid[0:60, 0:60]
+    for density, max_cells in ((0.002, 12), (0.01, 5), (0.05, 1), (0.3, 20), (0.0, 8)):
+        obstacles = rng.random((3, 60, 60)) < density
+        got = obstacle_distance_sq(torch.tensor(obstacles), max_cells).numpy().astype(int)
+        for b in range(3):
+            oy, ox = np.nonzero(obstacles[b])
+            if len(oy) == 0:
+                assert (got[b] > max_cells**2).all()
+                continue
+            ref = ((yy[..., None] - oy) ** 2 + (xx[..., None] - ox) ** 2).min(-1)
+            near = ref <= max_cells**2
+            assert (got[b][near] == ref[near]).all(), (density, max_cells)
+            assert (got[b][~near] > max_cells**2).all()
+
+
+def test_unit_occupancy_is_the_ros_table_over_100():
+    costs = torch.arange(256, dtype=torch.uint8)
+    ref = np.array([max(int(v), 0) for v in to_occupancy_grid(costs).tolist()]) / 100.0
+    assert np.allclose(to_unit_occupancy(costs).numpy(), ref, atol=1e-7)
+    assert to_unit_occupancy(costs.reshape(16, 16)).shape == (16, 16)
 
 
 def test_occupancy_grid_translation_is_rosS_table():

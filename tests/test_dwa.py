@@ -11,7 +11,14 @@ import torch
 from conftest import compose_config
 
 from ptdrl.envs.navstack.costmap import CostmapConfig, LocalCostmap, inflate
-from ptdrl.envs.navstack.dwa import UNREACHABLE, DWAConfig, DWAPlanner, velocity_samples, wavefront
+from ptdrl.envs.navstack.dwa import (
+    UNREACHABLE,
+    DWAConfig,
+    DWAPlanner,
+    arc_points,
+    velocity_samples,
+    wavefront,
+)
 from ptdrl.envs.world.build import config_from_mapping
 from ptdrl.params import parse_parameter_sets
 
@@ -61,6 +68,32 @@ def test_wavefront_equals_bfs():
     s[:, 30, 20] = True
     two = wavefront(torch.tensor(open_), torch.tensor(s), max_rounds=2).numpy()
     assert (two[0] == bfs(open_[0], s[0])).all()
+
+
+def test_arc_points_follow_the_unicycle_closed_form():
+    # Reference: x = x0 + v/w (sin(th0 + w t) - sin th0), y = y0 - v/w (cos(th0 + w t) - cos th0),
+    # and the straight line for w = 0; also a fine Euler integration for tiny w.
+    v = torch.tensor([0.5, 1.2, 0.3, 0.0, 0.8, 0.6])
+    w = torch.tensor([0.0, 1.3, -0.7, 1.0, 1e-7, -2.0])
+    pos = torch.tensor([[1.0, 2.0], [0.0, 0.0], [-1.0, 3.0], [2.0, 2.0], [0.5, -0.5], [0.0, 1.0]])
+    th = torch.tensor([0.3, -1.0, 2.5, 0.0, 1.0, -2.0])
+    t = torch.linspace(0.0, 1.7, 18)
+    got = arc_points(pos, th, v, w, t).double().numpy()
+    vd, wd, pd, thd, td = (x.double().numpy() for x in (v, w, pos, th, t))
+    for i in range(len(v)):
+        if abs(wd[i]) > 1e-3:
+            ang = thd[i] + wd[i] * td
+            x = pd[i, 0] + vd[i] / wd[i] * (np.sin(ang) - np.sin(thd[i]))
+            y = pd[i, 1] - vd[i] / wd[i] * (np.cos(ang) - np.cos(thd[i]))
+        else:  # Euler with 10k sub-steps
+            n = 10_000
+            dt = td[-1] / n
+            heading = thd[i] + wd[i] * dt * np.arange(n)
+            xs = pd[i, 0] + np.concatenate([[0], np.cumsum(vd[i] * dt * np.cos(heading))])
+            ys = pd[i, 1] + np.concatenate([[0], np.cumsum(vd[i] * dt * np.sin(heading))])
+            k = np.round(td / dt).astype(int)
+            x, y = xs[k], ys[k]
+        assert np.allclose(got[i, :, 0], x, atol=1e-4) and np.allclose(got[i, :, 1], y, atol=1e-4)
 
 
 def test_velocity_samples_follow_ros_velocity_iterator():
