@@ -132,7 +132,9 @@ def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 
     return grid.to(torch.int16)
 
 
-_BIG = 1 << 15  # > UNREACHABLE + S * S: a cell of an earlier run always loses the running min
+# > UNREACHABLE: a candidate from an earlier run exceeds every initial value, so it never wins.
+# (int32 holds run * _BIG + the 2^28 mask for windows up to ~200 x 200 cells.)
+_BIG = 1 << 15
 
 
 def _sweep_keys(
@@ -287,7 +289,7 @@ class DWAPlanner:
         # Rollouts in the window frame, in cells. A point of the arc (v, w) is
         # start + v * (F(w, t), G(w, t)) rotated into the window: the rotated unit-speed offsets
         # depend on the env and w only, so they are computed per (env, w sample) [B, Cw, T+1] and
-        # gathered per (env, sample) row (M >> B * Cw), then scaled by v.
+        # gathered per (env, sample) (M >> B * Cw), then scaled by v.
         start = cmap.world_to_window(pos[:, None])[:, 0]  # [B, 2]
         fwd, side = _arc_offsets(torch.ones_like(vt).reshape(-1), vt.reshape(-1), t)
         hw = (heading - cmap.yaw)[:, None, None]
