@@ -73,7 +73,7 @@ class ConvVAE(nn.Module):
             size, prev = (size - _CONV_KERNEL) // _STRIDE + 1, c
         self.encoder = nn.Sequential(*layers, nn.Flatten())
         # Channels-last convolutions: on CPU (oneDNN) the encoder runs ~1.5x faster, same values
-        # to float rounding; it is the costliest part of every tuner step (64 maps per step).
+        # to float rounding; it encodes 64 maps in every tuner step.
         self.encoder.to(memory_format=torch.channels_last)
         self.flat_dim = prev * size * size  # 2 * 2 * 256 = 1024
         self.fc_mu = nn.Linear(self.flat_dim, latent_dim)

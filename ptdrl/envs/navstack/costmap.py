@@ -223,7 +223,7 @@ OCCUPANCY_GRID_TABLE = _translation_table()
 
 def to_occupancy_grid(costs: torch.Tensor) -> torch.Tensor:
     """uint8 costs ``[...]`` -> ROS OccupancyGrid values 0..100 (int8, -1 for unknown)."""
-    return take(OCCUPANCY_GRID_TABLE.to(costs.device), costs.long())
+    return take(OCCUPANCY_GRID_TABLE.to(costs.device), costs.int())
 
 
 # The observation's scale: OccupancyGrid / 100 in [0, 1], unknown (-1) as 0.

@@ -303,9 +303,10 @@ class DWAPlanner:
         col = torch.addcmul(start[env, 0], unit_col.index_select(1, arc), sv).floor_()  # [T+1, M]
         row = torch.addcmul(start[env, 1], unit_row.index_select(1, arc), sv).floor_()
         inside = (col.amin(0) >= 0) & (col.amax(0) < s) & (row.amin(0) >= 0) & (row.amax(0) < s)
-        flat = torch.addcmul(col.clamp_(0, s - 1), row.clamp_(0, s - 1), torch.tensor(float(s)))
-        # int32 cell indices: half the memory traffic of int64 in the gathers below.
-        flat = flat.int().add_((env * (s * s)).int())  # [T+1, M] into costs [B * S * S]
+        # int32 cell indices (half the memory traffic of int64 in the gathers below); the float
+        # products are exact integers.
+        flat = row.clamp_(0, s - 1).mul_(s).add_(col.clamp_(0, s - 1)).int()
+        flat.add_((env * (s * s)).int())  # [T+1, M] into costs [B * S * S]
         # The current pose (point 0) is not scored: it is the same for every sample, and a robot
         # whose own cell became inscribed (a person stepped close) could otherwise never leave.
         costs = take(cmap.costs, flat)  # [T+1, M] uint8

@@ -105,10 +105,11 @@ def raycast_static(
         # first, doubled for the few rays that graze along walls; once those few could finish in
         # one chunk of at most ``_LAST_CHUNK_BUDGET`` crossings in all, they do.
         n_ev = min(2 << it, chunk)
-        if idx.numel() * 2 * n_ev <= _LAST_CHUNK_BUDGET:
+        if idx.numel() * 2 * n_ev <= _LAST_CHUNK_BUDGET:  # (cheap test first: no sync)
             left = torch.maximum((t_end - t_max_x) / inv_x, (t_end - t_max_y) / inv_y)
-            n_ev = max(n_ev, int(left.max().clamp_min(0).ceil()) + 1)
-            n_ev = n_ev if idx.numel() * n_ev <= _LAST_CHUNK_BUDGET else min(2 << it, chunk)
+            needed = int(left.max().clamp_min(0).ceil()) + 1  # crossings to the range end
+            if idx.numel() * needed <= _LAST_CHUNK_BUDGET:
+                n_ev = max(n_ev, needed)
         it += 1
         k = torch.arange(n_ev, device=dev, dtype=dt)[:, None]
         # All crossings up to the horizon (the earlier of the last x and y crossing): x-crossing

@@ -163,13 +163,8 @@ class OccupancyMap:
         i0 = v.floor().long().clamp(max=h - 2) if h > 1 else v.floor().long()
         fu = (u - j0).unsqueeze(-1)
         fv = (v - i0).unsqueeze(-1)
-        corners = take_rows(self._distance_table, i0 * w + j0)
-        c00, c01, c10, c11 = (
-            corners[..., 0:3],
-            corners[..., 3:6],
-            corners[..., 6:9],
-            corners[..., 9:],
-        )
+        corners = take_rows(self._distance_table, i0 * w + j0).unflatten(-1, (4, 3))
+        c00, c01, c10, c11 = corners.unbind(-2)
         val = (c00 * (1 - fu) + c01 * fu) * (1 - fv) + (c10 * (1 - fu) + c11 * fu) * fv
         return val[..., 0], val[..., 1:]
 
