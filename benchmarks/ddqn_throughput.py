@@ -6,7 +6,8 @@ gradient updates (PER sample + Double-DQN loss + Adam + priority update), per fr
 
 The world model has the default sizes (ConvVAE 32-64-128-256 -> 32, MDN-RNN 256) with random
 weights: its cost does not depend on the weights. Runs ``DDQNTrainer`` for ``--batches``
-collector batches of ``B x 10`` frames after one warm-up batch, updates from the first batch on,
+collector batches of ``B x 10`` frames after one warm-up batch (which also compiles, with
+``ddqn.compile=true``), updates from the first batch on,
 and prints the medians over batches of: collection ms per frame, update ms per update, and
 frames/s including the updates.
 """
@@ -42,10 +43,12 @@ def main() -> None:
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
     torch.manual_seed(0)
     vae, rnn = ConvVAE(), MDNRNN()
-    world_model = WorldModelTransform(vae, rnn, vae.latent_dim, rnn.hidden)
+    compiled = bool(cfg["ddqn"]["compile"])
+    world_model = WorldModelTransform(vae, rnn, vae.latent_dim, rnn.hidden, compiled)
     print(
         f"{args.threads} threads, {cfg['crowd']['num_humans']} humans, "
-        f"{args.updates_per_frame} updates/frame of {cfg['ddqn']['batch_size']} transitions"
+        f"{args.updates_per_frame} updates/frame of {cfg['ddqn']['batch_size']} transitions, "
+        f"compile {compiled}"
     )
     print("    B | collect ms/frame | update ms | frames/s (incl. updates) | collect-only frames/s")
     for b in args.batch:

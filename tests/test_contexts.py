@@ -20,8 +20,27 @@ CFG = ContextConfig(
 
 def test_corridor_width_is_wall_to_wall():
     m = corridor_map(width=2.0, length=10.0)  # 40 free rows of 0.05 m between the walls
-    width = corridor_width(m, torch.tensor([[5.0, 1.1], [5.0, 0.6]]), torch.tensor([0.0, math.pi]))
+    width = corridor_width(
+        m, torch.tensor([[5.0, 1.1], [5.0, 0.6]]), torch.tensor([0.0, math.pi]), 6.0
+    )
     assert torch.allclose(width, torch.tensor([2.0, 2.0]), atol=1e-4)
+
+
+def test_rays_capped_at_the_threshold_give_the_same_corridor_labels(world_cfg):
+    # ground_truth_contexts casts the side rays only up to corridor_width: compare with long rays
+    # at random free poses of the procedural hospital.
+    from ptdrl.envs.world.build import load_map
+
+    m = load_map(world_cfg["map"])
+    gen = torch.Generator().manual_seed(0)
+    free = (~m.occupied).nonzero()
+    rc = free[torch.randint(0, free.shape[0], (4000,), generator=gen)]
+    pos = m.cell_center(rc)
+    heading = torch.rand(4000, generator=gen) * 2 * math.pi
+    long_rays = corridor_width(m, pos, heading, 20.0)
+    capped = corridor_width(m, pos, heading, CFG.corridor_width)
+    assert 0.1 < float((long_rays < CFG.corridor_width).float().mean()) < 0.9  # both kinds occur
+    assert torch.equal(long_rays < CFG.corridor_width, capped < CFG.corridor_width)
 
 
 def test_path_turn_sees_a_corner_within_the_lookahead():

@@ -176,6 +176,43 @@ def load_state(trainer: DDQNTrainer, state: dict):
     return actor
 
 
+def test_compiled_gradient_step_equals_the_eager_one(tmp_path):
+    cfg = _quick_cfg(hard_update_interval=5)
+    eager = DDQNTrainer(_context_env, cfg, tmp_path / "eager", logger="", progress=False)
+    compiled = DDQNTrainer(
+        _context_env,
+        dataclasses.replace(cfg, compile=True),
+        tmp_path / "c",
+        logger="",
+        progress=False,
+    )
+    compiled.loss.load_state_dict(eager.loss.state_dict())
+    n, gen = 512, torch.Generator().manual_seed(0)
+    eager.buffer.extend(
+        TensorDict(
+            state=torch.randn(n, 4, generator=gen),
+            action=torch.randint(0, 3, (n,), generator=gen),
+            next=TensorDict(
+                state=torch.randn(n, 4, generator=gen),
+                reward=torch.randn(n, 1, generator=gen),
+                done=torch.rand(n, 1, generator=gen) < 0.1,
+                terminated=torch.rand(n, 1, generator=gen) < 0.1,
+            ),
+            batch_size=[n],
+        )
+    )
+    for _ in range(12):  # two target copies on the way
+        sample = eager.buffer.sample()
+        loss_e, td_e = eager._learn(sample.clone())
+        loss_c, td_c = compiled._learn(sample.clone())
+        eager.updater.step()
+        compiled.updater.step()
+        assert torch.allclose(loss_e, loss_c, rtol=1e-5, atol=1e-7)
+        assert torch.allclose(td_e, td_c, rtol=1e-5, atol=1e-7)
+    for p_e, p_c in zip(eager.loss.parameters(), compiled.loss.parameters(), strict=True):
+        assert torch.allclose(p_e, p_c, atol=1e-6)
+
+
 def test_sampling_follows_priorities(tmp_path):
     trainer = _filled_trainer(tmp_path, n=8, alpha=0.6)
     priorities = torch.tensor([0.01, 0.1, 0.5, 1.0, 2.0, 4.0, 0.2, 3.0])

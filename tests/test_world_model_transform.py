@@ -27,12 +27,13 @@ def env_parts():
     )
 
 
-def make(env_parts, batch):
+def make(env_parts, batch, compile_encoder=False):
     cfg, m, f = env_parts
     torch.manual_seed(0)
     vae, rnn = ConvVAE(latent_dim=32), MDNRNN(latent_dim=32, action_dim=3, hidden=256, gaussians=5)
     base = make_nav_env(cfg, batch_size=batch, seed=1, occ_map=m, fields=f)
-    return TransformedEnv(base, WorldModelTransform(vae, rnn, latent_dim=32, hidden=256)), vae, rnn
+    wm = WorldModelTransform(vae, rnn, latent_dim=32, hidden=256, compile_encoder=compile_encoder)
+    return TransformedEnv(base, wm), vae, rnn
 
 
 @pytest.mark.parametrize("batch", [1, 4])
@@ -42,8 +43,9 @@ def test_transformed_env_specs(env_parts, batch):
     assert env.observation_spec["state"].shape == (batch, 290)
 
 
-def test_state_is_z_h_v_and_h_follows_the_mdnrnn(env_parts):
-    env, vae, rnn = make(env_parts, 3)
+@pytest.mark.parametrize("compile_encoder", [False, True])
+def test_state_is_z_h_v_and_h_follows_the_mdnrnn(env_parts, compile_encoder):
+    env, vae, rnn = make(env_parts, 3, compile_encoder)
     td = env.reset()
     assert torch.all(td["h"] == 0) and torch.all(td["c"] == 0)
     for _ in range(4):

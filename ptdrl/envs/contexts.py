@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ptdrl.envs.navstack.global_planner import GlobalPlan
 from ptdrl.envs.world.lidar import raycast_static
 from ptdrl.envs.world.maps import OccupancyMap
 
@@ -34,9 +35,10 @@ class ContextConfig:
 
 
 def corridor_width(
-    occ_map: OccupancyMap, pos: torch.Tensor, heading: torch.Tensor, max_range: float = 6.0
+    occ_map: OccupancyMap, pos: torch.Tensor, heading: torch.Tensor, max_range: float
 ) -> torch.Tensor:
-    """Free width (m) ``[B]`` across the heading: static distance to the left plus to the right."""
+    """Free width (m) ``[B]`` across the heading: static distance to the left plus to the right,
+    each capped at ``max_range`` m."""
     b = pos.shape[0]
     side = torch.stack([heading + math.pi / 2, heading - math.pi / 2], 1)  # [B, 2]
     dirs = torch.stack([side.cos(), side.sin()], -1).reshape(-1, 2)
@@ -73,6 +75,23 @@ def path_turn(
     diff = torch.remainder(ang - ang[:, :1] + math.pi, 2 * math.pi) - math.pi
     within = (offs <= n[:, None]) & moving & moving[:, :1]
     return torch.where(within, diff.abs(), 0.0).amax(1)
+
+
+def ground_truth_contexts(
+    cfg: ContextConfig,
+    occ_map: OccupancyMap,
+    pos: torch.Tensor,
+    heading: torch.Tensor,
+    human_gap: torch.Tensor,
+    plan: GlobalPlan,
+) -> torch.Tensor:
+    """Context index ``[B]`` of robots at ``pos [B, 2]`` (m), ``heading [B]`` (rad), with the
+    nearest human's body gap ``human_gap [B]`` (m) and their global ``plan``."""
+    # Rays capped at the threshold give the same labels as uncapped ones (a capped side makes
+    # the sum reach the threshold) and stop early: the corridor test costs half as much.
+    width = corridor_width(occ_map, pos, heading, cfg.corridor_width)
+    turn = path_turn(plan.points, plan.lengths, plan.progress, cfg.curve_lookahead, cfg.curve_chord)
+    return context_labels(cfg, human_gap, width, turn)
 
 
 def context_labels(

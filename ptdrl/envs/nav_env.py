@@ -23,7 +23,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from ptdrl.envs.contexts import CONTEXTS, ContextConfig, context_labels, corridor_width, path_turn
+from ptdrl.envs.contexts import CONTEXTS, ContextConfig, ground_truth_contexts
 from ptdrl.envs.navstack.costmap import (
     CostmapConfig,
     LocalCostmap,
@@ -304,15 +304,13 @@ class NavEnv(EnvBase):
         lo = (size - s) // 2
         costmap = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))[:, None]
         remaining = w.distance_to_goal()
-        human_gap = w.nearest_human_distance()
-        width = corridor_width(w.map, w.robot.pos, w.robot.heading)
-        cc = self.context_cfg
-        turn = path_turn(
-            self.plan.points,
-            self.plan.lengths,
-            self.plan.progress,
-            cc.curve_lookahead,
-            cc.curve_chord,
+        context = ground_truth_contexts(
+            self.context_cfg,
+            w.map,
+            w.robot.pos,
+            w.robot.heading,
+            w.nearest_human_distance(),
+            self.plan,
         )
         obs = {
             "costmap": costmap,
@@ -323,7 +321,7 @@ class NavEnv(EnvBase):
             "min_dist": w.ranges.amin(1, keepdim=True),
             "distance_to_goal": remaining[:, None],
             "progress": (1 - remaining / self.route_length).clamp(max=1.0)[:, None],
-            "context": context_labels(cc, human_gap, width, turn),
+            "context": context,
             "param_set": self.param_set.clone(),
             "episode_step": self.step_count[:, None].clone(),
             **extra,

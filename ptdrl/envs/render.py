@@ -216,14 +216,12 @@ def render_world(
 def env_contexts(env: NavEnv) -> torch.Tensor:
     """The ground-truth context index ``[B]`` of every env's current state (as in its
     observation)."""
-    from ptdrl.envs.contexts import context_labels, corridor_width, path_turn
+    from ptdrl.envs.contexts import ground_truth_contexts
 
-    w, cc = env.world, env.context_cfg
-    turn = path_turn(
-        env.plan.points, env.plan.lengths, env.plan.progress, cc.curve_lookahead, cc.curve_chord
+    w = env.world
+    return ground_truth_contexts(
+        env.context_cfg, w.map, w.robot.pos, w.robot.heading, w.nearest_human_distance(), env.plan
     )
-    width = corridor_width(w.map, w.robot.pos, w.robot.heading)
-    return context_labels(cc, w.nearest_human_distance(), width, turn)
 
 
 def env_status_text(env: NavEnv, index: int = 0) -> str:

@@ -30,7 +30,17 @@ class WorldModelTransform(Transform):
     ``step(z [B,L], a [B,3], (h, c)) -> (pi, mu, log_sigma, (h, c))`` and ``hidden`` (int).
     """
 
-    def __init__(self, vae: nn.Module, mdnrnn: nn.Module, latent_dim: int, hidden: int) -> None:
+    def __init__(
+        self,
+        vae: nn.Module,
+        mdnrnn: nn.Module,
+        latent_dim: int,
+        hidden: int,
+        compile_encoder: bool = False,
+    ) -> None:
+        """``compile_encoder``: ``torch.compile`` the VAE encoder for the every-step encoding of
+        the whole batch (fused convolutions: ~1.5x faster on CPU, equal to float rounding; the
+        first step compiles, a few seconds). Partial resets (other batch sizes) stay eager."""
         super().__init__(
             in_keys=["costmap", "velocity", "cmd_vel", "inflation_radius"],
             out_keys=["z", "h", "c", "state"],
@@ -39,14 +49,18 @@ class WorldModelTransform(Transform):
         for p in list(self.vae.parameters()) + list(self.mdnrnn.parameters()):
             p.requires_grad_(False)
         self.latent_dim, self.hidden = latent_dim, hidden
+        self._step_encoder = (
+            torch.compile(self.vae.encode, dynamic=False) if compile_encoder else self.vae.encode
+        )
 
     @property
     def state_dim(self) -> int:
         return self.latent_dim + self.hidden + 2
 
     @torch.no_grad()
-    def _encode(self, costmap: torch.Tensor) -> torch.Tensor:
-        return self.vae.encode(costmap_to_unit(costmap))[0]
+    def _encode(self, costmap: torch.Tensor, every_step: bool = False) -> torch.Tensor:
+        encoder = self._step_encoder if every_step else self.vae.encode
+        return encoder(costmap_to_unit(costmap))[0]
 
     def _write(
         self, td: TensorDictBase, z: torch.Tensor, h: torch.Tensor, c: torch.Tensor
@@ -83,7 +97,8 @@ class WorldModelTransform(Transform):
         )
         state = (tensordict.get("h"), tensordict.get("c"))
         _, _, _, (h, c) = self.mdnrnn.step(tensordict.get("z"), action, state)
-        return self._write(next_tensordict, self._encode(next_tensordict.get("costmap")), h, c)
+        z = self._encode(next_tensordict.get("costmap"), every_step=True)
+        return self._write(next_tensordict, z, h, c)
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         raise RuntimeError(

@@ -87,6 +87,7 @@ class DDQNConfig:
     exploration: EpsilonSchedule = field(default_factory=EpsilonSchedule)
     checkpoint_every: int = 50_000  # frames between checkpoints (and one at the end)
     seed: int = 0
+    compile: bool = False  # torch.compile the gradient step and the world model's encoder
 
     def __post_init__(self) -> None:
         checks = {
@@ -216,6 +217,10 @@ class DDQNTrainer:
             storage=LazyTensorStorage(cfg.buffer_capacity, device=self.device),
             batch_size=cfg.batch_size,
         )
+        # As TorchRL's sota-implementations: the loss, backward and optimizer step compiled as
+        # one function (~1.5x faster on CPU: the tiny Q-network makes the step overhead-bound;
+        # equal to eager to float rounding). Compiles at the first update (~10 s).
+        self._learn = torch.compile(self._learn_eager) if cfg.compile else self._learn_eager
         self.counters = Counters()
         self.episodes: list[dict] = []
         self.history: list[dict] = []
@@ -327,16 +332,21 @@ class DDQNTrainer:
 
     def _update(self) -> float:
         sample = self.buffer.sample()
+        loss, td_error = self._learn(sample)
+        sample.set("priority", td_error.sqrt())  # |δ|, see the module docstring
+        self.buffer.update_tensordict_priority(sample)
+        self.updater.step()
+        self.counters.updates += 1
+        return float(loss)
+
+    def _learn_eager(self, sample: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """One gradient step on ``sample``; returns the loss and the squared TD errors ``[n]``."""
         loss = self.loss(sample)["loss"]
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.grad_clip)
         self.optimizer.step()
-        sample.set("priority", sample.get("td_error").sqrt())  # |δ|, see the module docstring
-        self.buffer.update_tensordict_priority(sample)
-        self.updater.step()
-        self.counters.updates += 1
-        return float(loss.detach())
+        return loss.detach(), sample.get("td_error")
 
     def _record_episodes(self, flat: TensorDictBase) -> list[dict]:
         nxt = flat.get("next")

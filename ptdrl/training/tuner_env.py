@@ -19,10 +19,14 @@ from ptdrl.modules.world_model import WorldModelTransform
 
 
 def load_world_model(
-    vae_path: str | Path, mdnrnn_path: str | Path, device: str | torch.device = "cpu"
+    vae_path: str | Path,
+    mdnrnn_path: str | Path,
+    device: str | torch.device = "cpu",
+    compile_encoder: bool = False,
 ) -> WorldModelTransform:
-    """The frozen world-model transform from the VAE and MDN-RNN checkpoints of stages 2 and 3.
-    Errors name the file; a latent size that differs between the two is an error too."""
+    """The frozen world-model transform from the VAE and MDN-RNN checkpoints of stages 2 and 3
+    (``compile_encoder``: see :class:`WorldModelTransform`). Errors name the file; a latent size
+    that differs between the two is an error too."""
     vae = load_vae(vae_path, map_location=device)
     mdnrnn = load_mdnrnn(mdnrnn_path, map_location=device)
     if vae.latent_dim != mdnrnn.latent_dim:
@@ -30,7 +34,7 @@ def load_world_model(
             f"{mdnrnn_path}: MDN-RNN latent_dim {mdnrnn.latent_dim} does not match the VAE's "
             f"{vae.latent_dim} ({vae_path})"
         )
-    return WorldModelTransform(vae, mdnrnn, vae.latent_dim, mdnrnn.hidden)
+    return WorldModelTransform(vae, mdnrnn, vae.latent_dim, mdnrnn.hidden, compile_encoder)
 
 
 def make_tuner_env(

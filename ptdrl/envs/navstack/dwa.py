@@ -120,7 +120,8 @@ def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 
     bufs = (torch.empty_like(flat), torch.empty_like(flat))
     grid, grid_t = flat.view(*lead, b, s, s), flat_t.view(*lead, b, s, s)
     for r in range(max_rounds):
-        before = flat.clone() if r < max_rounds - 1 else None
+        # (Round 0 always changes the seeds' grid: only later rounds can end early.)
+        before = flat.clone() if 0 < r < max_rounds - 1 else None
         bufs = _sweep_(flat, rows, bufs, s)
         grid_t.copy_(grid.transpose(-1, -2))
         bufs = _sweep_(flat_t, cols, bufs, s)
@@ -149,7 +150,11 @@ def _sweep_keys(
     x = torch.arange(blocked.shape[-1], device=blocked.device, dtype=torch.int32)
     blk = blocked.to(torch.int32)
     run_fwd = (blk | (x % s == 0)).cumsum(-1, dtype=torch.int32)
-    run_bwd = (blk | (x % s == s - 1)).flip(-1).cumsum(-1, dtype=torch.int32).flip(-1)
+    # Backward runs count the boundaries at or after x; up to a constant per grid (which the
+    # keys' differences within a run never see) that is minus those strictly before x, so no
+    # flips are needed.
+    ends = blk | (x % s == s - 1)
+    run_bwd = ends - ends.cumsum(-1, dtype=torch.int32)
     mask = blk << 28
     key_fwd = x + run_fwd * _BIG
     key_bwd = run_bwd * _BIG - x

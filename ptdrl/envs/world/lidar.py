@@ -77,7 +77,7 @@ def raycast_static(
     for _ in range(sphere_iters):
         u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
         v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
-        t = t.add_(take(safe, v.long().mul_(pw).add_(u.long()))).clamp_(max=t_end)
+        t = t.add_(take(safe, v.int().mul_(pw).add_(u.int()))).clamp_(max=t_end)
 
     # Phase 2: exact cell traversal from the phase-1 points (t in cells).
     u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
@@ -144,10 +144,10 @@ def raycast_static(
                 h,
             ),
         )
-        any_hit = t_first < t_end
-        out[idx[any_hit]] = t_first[any_hit]
-        n_x = (tx <= horizon).sum(0).to(dt)
-        n_y = (ty <= horizon).sum(0).to(dt)
+        # Rays still in ``idx`` hold t_end in ``out``: a hit beyond the range leaves it there.
+        out.index_copy_(0, idx, t_first.clamp(max=t_end))
+        n_x = (tx <= horizon).sum(0, dtype=dt)
+        n_y = (ty <= horizon).sum(0, dtype=dt)
         rays = torch.stack(
             [
                 torch.addcmul(col, n_x, step_col),
@@ -179,7 +179,7 @@ def _first_hit(
     """Smallest entry distance ``[R]`` among the cells ``(rows, cols) [n, R]`` (float cell
     indices on the padded map) that are occupied and entered before ``horizon [R]``; inf if
     none."""
-    flat = rows.clamp_(0, h + 1).mul_(pw).add_(cols.clamp_(0, w + 1)).long()
+    flat = rows.clamp_(0, h + 1).mul_(pw).add_(cols.clamp_(0, w + 1)).int()
     hit = take(occ, flat) & (t_enter <= horizon)
     return torch.where(hit, t_enter, torch.inf).amin(0)
 
