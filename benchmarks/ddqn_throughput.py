@@ -27,6 +27,7 @@ from ptdrl.modules.mdnrnn import MDNRNN
 from ptdrl.modules.vae import ConvVAE
 from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
+from ptdrl.training.ddqn_stage import UNUSED_IN_TRAINING
 from ptdrl.training.tuner_env import make_tuner_env
 
 
@@ -62,7 +63,9 @@ def main() -> None:
         }
 
         def make_env(seed: int, b: int = b):
-            return make_tuner_env(cfg, world_model, b, seed, occ, fields)
+            return make_tuner_env(
+                cfg, world_model, b, seed, occ, fields, drop_keys=UNUSED_IN_TRAINING
+            )
 
         with tempfile.TemporaryDirectory() as tmp:
             trainer = DDQNTrainer(

@@ -17,6 +17,9 @@ from ptdrl.training.ddqn import CHECKPOINT, DDQNConfig, DDQNTrainer, load_q_acto
 from ptdrl.training.plots import plot_learning_curve
 from ptdrl.training.tuner_env import load_world_model, make_tuner_env
 
+# Observations the DDQN loop never reads (the state holds what the tuner sees).
+UNUSED_IN_TRAINING = ("costmap", "scan")
+
 
 def run_ddqn(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     """Train (or resume, ``cfg['resume']``) and report; ``cfg`` is the resolved
@@ -29,7 +32,9 @@ def run_ddqn(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     world_model = load_world_model(cfg["vae"], cfg["mdnrnn"], cfg["env"]["device"], algo.compile)
 
     def make_env(seed: int):
-        return make_tuner_env(cfg, world_model, int(cfg["num_envs"]), seed, occ, fields)
+        return make_tuner_env(
+            cfg, world_model, int(cfg["num_envs"]), seed, occ, fields, drop_keys=UNUSED_IN_TRAINING
+        )
 
     trainer = DDQNTrainer(
         make_env,

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torchrl.envs import Compose, RewardSum, TransformedEnv
+from torchrl.envs import Compose, ExcludeTransform, RewardSum, TransformedEnv
 
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.geodesic import GoalFields
@@ -44,9 +44,15 @@ def make_tuner_env(
     seed: int | None = None,
     occ_map: OccupancyMap | None = None,
     fields: GoalFields | None = None,
+    drop_keys: tuple[str, ...] = (),
 ) -> TransformedEnv:
     """``NavEnv`` (batch ``[B]``) wrapped with ``world_model`` and ``RewardSum``. The transform
-    object is shared between calls (its networks are frozen)."""
+    object is shared between calls (its networks are frozen). ``drop_keys``: observations the
+    caller does not need, removed after the world model has read them (e.g. ``costmap`` and
+    ``scan`` in training: the collector then does not copy 1 MB per step of 64 envs)."""
     nav = make_nav_env(cfg, batch_size=batch_size, seed=seed, occ_map=occ_map, fields=fields)
     device = nav.device
-    return TransformedEnv(nav, Compose(world_model.clone().to(device), RewardSum()))
+    transforms = [world_model.clone().to(device), RewardSum()]
+    if drop_keys:
+        transforms.append(ExcludeTransform(*drop_keys))
+    return TransformedEnv(nav, Compose(*transforms))

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import torch
 
-from ptdrl.envs.lookup import take
+from ptdrl.envs.lookup import take, take_rows
 from ptdrl.envs.navstack.costmap import INSCRIBED, LETHAL, LocalCostmap, mark_cells
 from ptdrl.params import (
     GOAL_DISTANCE_BIAS,
@@ -278,8 +278,9 @@ class DWAPlanner:
         )
         ok = (ok & moves).reshape(b, -1)
         env, sample = ok.nonzero(as_tuple=True)  # ragged: [M] pairs, vx-major per env
-        sv = grid_v.reshape(b, -1)[env, sample]
-        sw = grid_w.reshape(b, -1)[env, sample]
+        cv, cw = vx.shape[1], vt.shape[1]
+        sv = take(vx, env * cv + sample // cw)
+        sw = take(vt, env * cw + sample % cw)
         num_samples = ok.sum(1)
 
         # 3. Rollouts: exact constant-twist arcs, T + 1 points from now to sim_time.
@@ -304,9 +305,10 @@ class DWAPlanner:
         # ~20x cheaper on CPU than reducing the short last dim of [M, T+1].
         unit_col = (c * fwd - sn * side).reshape(-1, t.numel()).T.contiguous()  # [T+1, B * Cw]
         unit_row = (sn * fwd + c * side).reshape(-1, t.numel()).T.contiguous()  # cells per m/s
-        arc = env * vt.shape[1] + sample % vt.shape[1]
-        col = torch.addcmul(start[env, 0], unit_col.index_select(1, arc), sv).floor_()  # [T+1, M]
-        row = torch.addcmul(start[env, 1], unit_row.index_select(1, arc), sv).floor_()
+        arc = env * cw + sample % cw
+        start_col, start_row = take_rows(start, env).unbind(1)
+        col = torch.addcmul(start_col, unit_col.index_select(1, arc), sv).floor_()  # [T+1, M]
+        row = torch.addcmul(start_row, unit_row.index_select(1, arc), sv).floor_()
         inside = (col.amin(0) >= 0) & (col.amax(0) < s) & (row.amin(0) >= 0) & (row.amax(0) < s)
         # int32 cell indices (half the memory traffic of int64 in the gathers below); the float
         # products are exact integers.
@@ -334,7 +336,7 @@ class DWAPlanner:
         goal_cells = take(goal_dist, end).float()
         res = cmap.resolution
         occ_scale = res if cfg.occdist_scale_by_resolution else 1.0
-        p = params[env]
+        p = take_rows(params, env)
         total = (
             res * (p[:, PATH_DISTANCE_BIAS] * path_cells + p[:, GOAL_DISTANCE_BIAS] * goal_cells)
             + occ_scale * p[:, OCCDIST_SCALE] * obstacle.float()
@@ -345,7 +347,7 @@ class DWAPlanner:
 
         # 4. Best per env (first sample on ties), recovery where none is valid.
         best_cost = torch.full((b,), torch.inf, device=dev).scatter_reduce(0, env, total, "amin")
-        is_best = (total == best_cost[env]) & valid
+        is_best = (total == best_cost.index_select(0, env)) & valid
         big = torch.full((b,), sv.numel(), device=dev, dtype=torch.long)
         order = torch.arange(sv.numel(), device=dev)
         best = big.scatter_reduce(0, env[is_best], order[is_best], "amin")
