@@ -1,5 +1,5 @@
 # The whole method, one command: collect -> vae -> mdnrnn -> ddqn -> appld -> evaluate.
-#   python experiments/pipeline.py                      # the default preset (~45 min, 2 cores)
+#   python experiments/pipeline.py                      # the default preset (~30 min, 2 cores)
 #   python experiments/pipeline.py preset=smoke         # end to end in a few minutes (CI)
 #   python experiments/pipeline.py preset=paper         # the paper's scale (1e6 frames, 1 update/frame)
 #   python experiments/pipeline.py -m reward.w=1,2 reward.d=0.5,0.75,1.0   # sweeps share the world model

@@ -25,5 +25,5 @@ exploration:                 # ε-greedy (ptdrl.training.schedules.EpsilonSchedu
   decay: 50000               # episodes (exp_episodes) or frames
 checkpoint_every: 50000      # frames between checkpoints (resume=true continues from the last)
 seed: 0
-compile: true                # torch.compile the gradient step and the VAE encoder (~1.3x frames/s
+compile: true                # torch.compile the gradient step and the VAE encoder (~1.2x frames/s
                              # on CPU; compiling takes ~20 s at the start of a run)
