@@ -1,7 +1,7 @@
 """Throughput of NavEnv: one batched step with random parameter sets, for several batch sizes.
 
     python benchmarks/env_step.py [--batch 1 16 64 256] [--steps 100] [--threads 1] [--device cpu]
-        [hydra overrides of conf/nav.yaml, e.g. crowd.num_humans=40 params=ptdrl4]
+        [--rounds 1] [hydra overrides of conf/nav.yaml, e.g. crowd.num_humans=40 params=ptdrl4]
 
 Each step is TorchRL's ``step_and_maybe_reset`` (``env.step`` + partial resets of the done envs)
 with actions drawn uniformly over the sets (seeded). Prints the median ms per batched step of each
@@ -14,7 +14,9 @@ piece of ``NavEnv._step`` (timed by wrapping the calls it makes, on the env's ow
 * ``reset``: partial resets (mean per step: most steps reset nothing),
 * ``rest``: the remainder (TorchRL step bookkeeping, progress, arrival, reward, re-plans),
 
-and ``step`` (median of the whole) with env-steps/s = B / step.
+and ``step`` (median of the whole) with env-steps/s = B / step. With ``--rounds R`` each batch
+size is timed R times (a fresh env each time): medians over the rounds, and the range of
+env-steps/s in the last column (this machine's speed drifts by tens of percent within minutes).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--seed", type=int, default=0, help="world and action seed")
+    ap.add_argument("--rounds", type=int, default=1, help="timings per batch size (medians)")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides of conf/nav.yaml")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -64,13 +67,20 @@ def main() -> None:
     print(
         f"{'B':>5} {'dwa ms':>8} {'world ms':>9} {'costmap ms':>11} {'obs ms':>7} "
         f"{'reset ms':>9} {'rest ms':>8} {'step ms':>8} {'env-steps/s':>12}"
+        + (f" {'range':>13}" if args.rounds > 1 else "")
     )
     for b in args.batch:
-        med = bench_batch(cfg, occ, fields, b, args.steps, args.warmup, dev, args.seed)
+        rounds = [
+            bench_batch(cfg, occ, fields, b, args.steps, args.warmup, dev, args.seed)
+            for _ in range(args.rounds)
+        ]
+        med = {k: statistics.median(r[k] for r in rounds) for k in rounds[0]}
+        rates = [b / r["step"] * 1e3 for r in rounds]
+        spread = f" {min(rates):>6.0f}-{max(rates):<6.0f}" if args.rounds > 1 else ""
         print(
             f"{b:>5} {med['dwa']:>8.2f} {med['world']:>9.2f} {med['costmap']:>11.2f} "
             f"{med['obs']:>7.2f} {med['reset']:>9.2f} {med['rest']:>8.2f} {med['step']:>8.2f} "
-            f"{b / med['step'] * 1e3:>12.0f}"
+            f"{statistics.median(rates):>12.0f}{spread}"
         )
 
 

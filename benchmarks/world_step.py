@@ -1,9 +1,13 @@
 """Throughput of the batched world: crowd, lidar and cost-map per step, for several batch sizes.
 
     python benchmarks/world_step.py [--batch 1 16 64 256] [--steps 60] [--threads 1] [--device cpu]
+        [--rounds 1]
 
 Prints the median milliseconds per batched step of each component and the world-steps/s of
 crowd + lidar + cost-map together (robot kinematics and collision checks included in "robot").
+With ``--rounds R`` each batch size is timed R times (a fresh world each time, one after the
+other): the columns are the medians over the rounds and the last one the range of world-steps/s
+(this machine's speed drifts by tens of percent within minutes).
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=60, help="timed steps per batch size")
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--rounds", type=int, default=1, help="timings per batch size (medians)")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides of conf/world.yaml")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -51,14 +56,19 @@ def main() -> None:
     )
     print(
         f"{'B':>5} {'robot ms':>9} {'crowd ms':>9} {'lidar ms':>9} {'costmap ms':>11} "
-        f"{'total ms':>9} {'world-steps/s':>14}"
+        f"{'total ms':>9} {'world-steps/s':>14}" + (f" {'range':>13}" if args.rounds > 1 else "")
     )
     for b in args.batch:
-        med = bench_batch(cfg, occ, fields, cm_cfg, b, args.steps, dev)
-        total = sum(med.values())
+        rounds = [
+            bench_batch(cfg, occ, fields, cm_cfg, b, args.steps, dev) for _ in range(args.rounds)
+        ]
+        med = {k: statistics.median(r[k] for r in rounds) for k in rounds[0]}
+        rates = [b / sum(r.values()) * 1e3 for r in rounds]
+        spread = f" {min(rates):>6.0f}-{max(rates):<6.0f}" if args.rounds > 1 else ""
         print(
             f"{b:>5} {med['robot']:>9.2f} {med['crowd']:>9.2f} {med['lidar']:>9.2f} "
-            f"{med['costmap']:>11.2f} {total:>9.2f} {b / total * 1e3:>14.0f}"
+            f"{med['costmap']:>11.2f} {sum(med.values()):>9.2f} "
+            f"{statistics.median(rates):>14.0f}{spread}"
         )
 
 
