@@ -42,7 +42,9 @@ def corridor_width(
     b = pos.shape[0]
     side = torch.stack([heading + math.pi / 2, heading - math.pi / 2], 1)  # [B, 2]
     dirs = torch.stack([side.cos(), side.sin()], -1).reshape(-1, 2)
-    ranges = raycast_static(occ_map, pos.repeat_interleave(2, 0), dirs, max_range)
+    # Two rays per env: skipping sphere tracing (exact cell traversal from the start) is
+    # cheaper for so few rays.
+    ranges = raycast_static(occ_map, pos.repeat_interleave(2, 0), dirs, max_range, sphere_iters=0)
     return ranges.reshape(b, 2).sum(1)
 
 

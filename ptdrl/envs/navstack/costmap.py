@@ -62,14 +62,24 @@ class LocalCostmap:
     def world_to_window(self, xy: torch.Tensor) -> torch.Tensor:
         """World points ``[B, ..., 2]`` -> window-frame coordinates in cells ``[B, ..., 2]``
         (``(x, y)`` continuous; cell ``(row, col) = floor((y, x))``)."""
-        shape = (xy.shape[0],) + (1,) * (xy.dim() - 2)
+        return torch.stack(self.world_to_window_xy(xy[..., 0], xy[..., 1]), -1)
+
+    def world_to_window_xy(
+        self, x: torch.Tensor, y: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`world_to_window` on separate coordinates ``x, y [B, ...]`` (m), returned as
+        ``(x, y)`` in cells (contiguous [B, N] tensors are much cheaper on CPU than [B, N, 2])."""
+        shape = (x.shape[0],) + (1,) * (x.dim() - 1)
         c, s = self.yaw.cos().reshape(shape), self.yaw.sin().reshape(shape)
-        rel = xy - self.center.reshape(*shape, 2)
-        local_x = c * rel[..., 0] + s * rel[..., 1]
-        local_y = -s * rel[..., 0] + c * rel[..., 1]
+        rel_x = x - self.center[:, 0].reshape(shape)
+        rel_y = y - self.center[:, 1].reshape(shape)
+        local_x = c * rel_x + s * rel_y
+        local_y = -s * rel_x + c * rel_y
         off = self.center - self.origin  # in the window frame, robot offset from the corner
-        off = off.reshape(*shape, 2)
-        return torch.stack([local_x + off[..., 0], local_y + off[..., 1]], -1) / self.resolution
+        return (
+            (local_x + off[:, 0].reshape(shape)) / self.resolution,
+            (local_y + off[:, 1].reshape(shape)) / self.resolution,
+        )
 
     def cell_centers_world(self) -> torch.Tensor:
         """World ``(x, y)`` of every cell centre, ``[B, S, S, 2]``."""
@@ -119,9 +129,10 @@ def build_costmap(
         resolution=cfg.resolution,
     )
     angles = heading[:, None] + beam_angles[None]
-    hits = robot_xy[:, None] + ranges[..., None] * torch.stack([angles.cos(), angles.sin()], -1)
+    hit_x = robot_xy[:, :1] + ranges * angles.cos()
+    hit_y = robot_xy[:, 1:] + ranges * angles.sin()
     valid = (ranges < max_range) & (ranges <= cfg.obstacle_range)
-    obstacles = mark_cells(cmap.world_to_window(hits), valid, s)
+    obstacles = mark_cells_xy(*cmap.world_to_window_xy(hit_x, hit_y), valid, s)
     cmap.costs, cmap.distance_sq = inflate(obstacles, inflation_radius, cfg, with_distance=True)
     return cmap
 
@@ -129,9 +140,14 @@ def build_costmap(
 def mark_cells(points_cells: torch.Tensor, valid: torch.Tensor, size: int) -> torch.Tensor:
     """Boolean grid ``[B, S, S]`` with the cells containing ``points_cells [B, N, 2]`` (x, y in
     cells) set, for the points where ``valid [B, N]`` and inside the window."""
-    b = points_cells.shape[0]
-    col = points_cells[..., 0].floor().long()
-    row = points_cells[..., 1].floor().long()
+    return mark_cells_xy(points_cells[..., 0], points_cells[..., 1], valid, size)
+
+
+def mark_cells_xy(x: torch.Tensor, y: torch.Tensor, valid: torch.Tensor, size: int) -> torch.Tensor:
+    """:func:`mark_cells` of the points ``(x, y) [B, N]`` (cells)."""
+    b = x.shape[0]
+    col = x.floor().long()
+    row = y.floor().long()
     ok = valid & (col >= 0) & (col < size) & (row >= 0) & (row < size)
     flat = torch.arange(b, device=col.device)[:, None] * size * size + row * size + col
     # Points that are not marked go to a spare last cell (cheaper than compressing the index).

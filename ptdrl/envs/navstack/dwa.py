@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import torch
 
 from ptdrl.envs.lookup import take, take_rows
-from ptdrl.envs.navstack.costmap import INSCRIBED, LETHAL, LocalCostmap, mark_cells
+from ptdrl.envs.navstack.costmap import INSCRIBED, LETHAL, LocalCostmap, mark_cells, mark_cells_xy
 from ptdrl.params import (
     GOAL_DISTANCE_BIAS,
     MAX_VEL_THETA,
@@ -252,7 +252,9 @@ class DWAPlanner:
         dev = pos.device
         # 1. Wavefronts (path and goal fields stacked in one batch).
         traversable = cmap.costs < INSCRIBED
-        path_seed = mark_cells(cmap.world_to_window(path_points), path_valid, s)
+        path_seed = mark_cells_xy(
+            *cmap.world_to_window_xy(path_points[..., 0], path_points[..., 1]), path_valid, s
+        )
         goal_seed = mark_cells(
             cmap.world_to_window(goal[:, None]), torch.ones(b, 1, dtype=torch.bool, device=dev), s
         )

@@ -96,6 +96,7 @@ class Crowd:
                 f"{occ_map.name}: no free cell can hold a human (crowd.spawn_clearance)"
             )
         self._cos_half_fov = math.cos(math.radians(cfg.fov_deg) / 2)
+        self._pair_weights: dict[tuple[int, str], torch.Tensor] = {}  # see _pair_weight
 
     # --- sampling ------------------------------------------------------------------------------
 
@@ -180,8 +181,9 @@ class Crowd:
         generator: torch.Generator,
     ) -> None:
         cfg = self.cfg
-        self._replan(s, dt, generator)
-        target = self.fields.waypoint(s.goal, s.pos)
+        cell = self.fields.flat_cell(s.pos)  # planning cells of the humans, for both lookups
+        self._replan(s, cell, generator)
+        target = self.fields.waypoint_from_cell(s.goal, cell)
         e = _unit(target - s.pos)
         force = (s.pref_speed[..., None] * e - s.vel) / cfg.relaxation_time
         force = force + self._pedestrian_force(s, e, robot_pos, robot_vel, robot_radius)
@@ -205,9 +207,10 @@ class Crowd:
             s.vel.norm(dim=-1) < cfg.stuck_speed, s.slow_time + dt, torch.zeros_like(s.slow_time)
         )
 
-    def _replan(self, s: CrowdState, dt: float, generator: torch.Generator) -> None:
-        """Pick a new goal where a human arrived or has been stuck too long."""
-        to_go = self.fields.distance_to_goal(s.goal, s.pos)
+    def _replan(self, s: CrowdState, cell: torch.Tensor, generator: torch.Generator) -> None:
+        """Pick a new goal where a human (in planning ``cell [B, H]``) arrived or has been stuck
+        too long."""
+        to_go = self.fields.distance_from_cell(s.goal, cell)
         done = (to_go < self.cfg.arrival_distance) | (s.slow_time > self.cfg.stuck_time)
         if bool(done.any()):
             k = self.fields.num_goals
@@ -269,9 +272,12 @@ class Crowd:
 
     def _pair_weight(self, n_humans: int, device: torch.device) -> torch.Tensor:
         """``[H, H+1]``: 0 for a human with itself, ``robot_factor`` for the robot column."""
-        w = (~torch.eye(n_humans, n_humans + 1, dtype=torch.bool, device=device)).float()
-        w[:, -1] = self.cfg.robot_factor
-        return w
+        key = (n_humans, str(device))
+        if key not in self._pair_weights:
+            w = (~torch.eye(n_humans, n_humans + 1, dtype=torch.bool, device=device)).float()
+            w[:, -1] = self.cfg.robot_factor
+            self._pair_weights[key] = w
+        return self._pair_weights[key]
 
     def _separate(self, s: CrowdState) -> None:
         """One Jacobi pass that pushes overlapping humans apart along their centre line."""

@@ -104,13 +104,19 @@ class GoalFields:
 
     def distance_to_goal(self, goal: torch.Tensor, xy: torch.Tensor) -> torch.Tensor:
         """Path length (m) ``[...]`` from points ``[..., 2]`` to goal indices ``[...]``."""
-        return take(self.distance, goal * self.distance.shape[1] + self.flat_cell(xy))
+        return self.distance_from_cell(goal, self.flat_cell(xy))
+
+    def distance_from_cell(self, goal: torch.Tensor, cell: torch.Tensor) -> torch.Tensor:
+        """:meth:`distance_to_goal` from :meth:`flat_cell` indices ``cell [...]``."""
+        return take(self.distance, goal * self.distance.shape[1] + cell)
 
     def waypoint(self, goal: torch.Tensor, xy: torch.Tensor) -> torch.Tensor:
         """Look-ahead point ``[..., 2]`` (m) along the shortest path from ``xy`` to ``goal``."""
-        return self.cell_xy(
-            take(self.lookahead, goal * self.lookahead.shape[1] + self.flat_cell(xy))
-        )
+        return self.waypoint_from_cell(goal, self.flat_cell(xy))
+
+    def waypoint_from_cell(self, goal: torch.Tensor, cell: torch.Tensor) -> torch.Tensor:
+        """:meth:`waypoint` from :meth:`flat_cell` indices ``cell [...]``."""
+        return self.cell_xy(take(self.lookahead, goal * self.lookahead.shape[1] + cell))
 
     def route_starts(self, min_length: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Cells from which each goal is at least ``min_length`` m away along a path.
