@@ -132,19 +132,15 @@ def build_costmap(
     hit_x = robot_xy[:, :1] + ranges * angles.cos()
     hit_y = robot_xy[:, 1:] + ranges * angles.sin()
     valid = (ranges < max_range) & (ranges <= cfg.obstacle_range)
-    obstacles = mark_cells_xy(*cmap.world_to_window_xy(hit_x, hit_y), valid, s)
+    obstacles = mark_cells(*cmap.world_to_window_xy(hit_x, hit_y), valid, s)
     cmap.costs, cmap.distance_sq = inflate(obstacles, inflation_radius, cfg, with_distance=True)
     return cmap
 
 
-def mark_cells(points_cells: torch.Tensor, valid: torch.Tensor, size: int) -> torch.Tensor:
-    """Boolean grid ``[B, S, S]`` with the cells containing ``points_cells [B, N, 2]`` (x, y in
-    cells) set, for the points where ``valid [B, N]`` and inside the window."""
-    return mark_cells_xy(points_cells[..., 0], points_cells[..., 1], valid, size)
-
-
-def mark_cells_xy(x: torch.Tensor, y: torch.Tensor, valid: torch.Tensor, size: int) -> torch.Tensor:
-    """:func:`mark_cells` of the points ``(x, y) [B, N]`` (cells)."""
+def mark_cells(x: torch.Tensor, y: torch.Tensor, valid: torch.Tensor, size: int) -> torch.Tensor:
+    """Boolean grid ``[B, S, S]`` with the cells containing the points ``(x, y) [B, N]`` (window
+    coordinates in cells, :meth:`LocalCostmap.world_to_window_xy`) set, for the points where
+    ``valid [B, N]`` and inside the window."""
     b = x.shape[0]
     col = x.floor().long()
     row = y.floor().long()

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import torch
 
 from ptdrl.envs.lookup import take, take_rows
-from ptdrl.envs.navstack.costmap import INSCRIBED, LETHAL, LocalCostmap, mark_cells, mark_cells_xy
+from ptdrl.envs.navstack.costmap import INSCRIBED, LETHAL, LocalCostmap, mark_cells
 from ptdrl.params import (
     GOAL_DISTANCE_BIAS,
     MAX_VEL_THETA,
@@ -252,11 +252,13 @@ class DWAPlanner:
         dev = pos.device
         # 1. Wavefronts (path and goal fields stacked in one batch).
         traversable = cmap.costs < INSCRIBED
-        path_seed = mark_cells_xy(
+        path_seed = mark_cells(
             *cmap.world_to_window_xy(path_points[..., 0], path_points[..., 1]), path_valid, s
         )
         goal_seed = mark_cells(
-            cmap.world_to_window(goal[:, None]), torch.ones(b, 1, dtype=torch.bool, device=dev), s
+            *cmap.world_to_window_xy(goal[:, :1], goal[:, 1:]),
+            torch.ones(b, 1, dtype=torch.bool, device=dev),
+            s,
         )
         path_dist, goal_dist = wavefront(
             traversable, torch.stack([path_seed, goal_seed]), cfg.wavefront_rounds

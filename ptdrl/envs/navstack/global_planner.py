@@ -71,8 +71,9 @@ def local_goal(plan: GlobalPlan, cmap: LocalCostmap, margin_cells: float = 1.0) 
     """The furthest path point ``[B, 2]`` reachable from ``plan.progress`` without leaving the
     cost-map window (``margin_cells`` inside its border); the progress point if it is outside."""
     size = cmap.costs.shape[-1]
-    cells = cmap.world_to_window(plan.points)  # [B, L, 2]
-    inside = ((cells >= margin_cells) & (cells <= size - margin_cells)).all(-1)
+    x, y = cmap.world_to_window_xy(plan.points[..., 0], plan.points[..., 1])  # [B, L] cells
+    lo, hi = margin_cells, size - margin_cells
+    inside = (x >= lo) & (x <= hi) & (y >= lo) & (y <= hi)
     idx = torch.arange(plan.points.shape[1], device=inside.device)[None]
     ok = (inside | (idx < plan.progress[:, None])) & (idx < plan.lengths[:, None])
     last = ok.long().cumprod(1).sum(1) - 1  # end of the leading run of points inside
