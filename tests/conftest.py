@@ -8,13 +8,25 @@ import numpy as np
 import pytest
 import torch
 
-from ptdrl.config import compose_config
+from ptdrl.config import compose_config as compose_project_config
 from ptdrl.envs.world.maps import OccupancyMap
 
 __all__ = ["compose_config"]
 
 # The simulator's tensors are small: one intra-op thread avoids waiting on a busy second core.
 torch.set_num_threads(1)
+
+
+def compose_config(name: str = "nav", overrides: list[str] | None = None) -> dict:
+    """The project's config, with the simulator eager (``env.compile=false``) unless the test
+    asks otherwise: compiling costs seconds per batch shape, and the compiled motion is checked
+    against the eager one in test_crowd / test_world."""
+    overrides = list(overrides or [])
+    cfg = compose_project_config(name, overrides)
+    if "compile" in cfg.get("env", {}) and not any(o.startswith("env.compile=") for o in overrides):
+        cfg = compose_project_config(name, [*overrides, "env.compile=false"])
+    return cfg
+
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_MAPS = REPO.parent / "shared" / "maps"

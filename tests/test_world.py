@@ -18,7 +18,7 @@ def hospital(world_cfg):
     return m, plan_fields(m, world_cfg["map"], world_cfg["robot"]["radius"])
 
 
-def make(world_cfg, hospital, batch=4, seed=0, **crowd):
+def make(world_cfg, hospital, batch=4, seed=0, compile=False, **crowd):
     m, f = hospital
     return build_world(
         world_cfg["map"],
@@ -29,6 +29,7 @@ def make(world_cfg, hospital, batch=4, seed=0, **crowd):
         seed,
         occ_map=m,
         fields=f,
+        compile=compile,
     )
 
 
@@ -58,6 +59,23 @@ def test_same_seed_same_world_bit_for_bit(world_cfg, hospital):
     b.seed(3), b.reset()
     drive(b)
     assert all(torch.equal(x, y) for x, y in zip(snapshot(a), snapshot(b), strict=True))
+
+
+def test_compiled_motion_matches_eager(world_cfg, hospital):
+    """``compile=True`` (torch.compile of the robot's and the crowd's motion) follows the eager
+    world to float rounding: same seed, same commands, 40 steps among 12 humans."""
+    eager = make(world_cfg, hospital, batch=3, seed=5, num_humans=12)
+    compiled = make(world_cfg, hospital, batch=3, seed=5, num_humans=12, compile=True)
+    start = [x.clone() for x in snapshot(eager)]
+    drive(eager, 40), drive(compiled, 40)
+    a, b = snapshot(eager), snapshot(compiled)
+    assert (a[0] - start[0]).norm(dim=-1).min() > 0.5  # the robots drove
+    assert (a[7] - start[7]).norm(dim=-1).mean() > 1.0  # the humans walked
+    for x, y in zip(a, b, strict=True):
+        if x.dtype.is_floating_point:
+            torch.testing.assert_close(y, x, atol=1e-3, rtol=0)
+        else:
+            assert torch.equal(x, y)
 
 
 def test_partial_reset_leaves_other_envs_untouched(world_cfg, hospital):

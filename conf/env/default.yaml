@@ -15,4 +15,7 @@ contexts:                 # ground-truth context rule (ptdrl/envs/contexts.py)
   curve_chord: 0.5        # m, chord for path directions (ignores grid zig-zags)
 batch_size: 16
 device: cpu
+compile: true             # torch.compile the robot's and the crowd's motion (~1.5 ms less per
+                          # step of 64 envs on CPU; trajectories equal eager's to float rounding
+                          # only; compiling takes a few seconds per batch size)
 seed: 0

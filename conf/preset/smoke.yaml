@@ -3,6 +3,7 @@
 crowd:
   num_humans: 4
 env:
+  compile: false       # the simulator runs eagerly: compiling would outlast this tiny run
   episode:
     max_steps: 150
 collect:

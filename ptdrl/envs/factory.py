@@ -41,6 +41,7 @@ def make_nav_env(
         device=device if device is not None else env_cfg["device"],
         occ_map=occ_map,
         fields=fields,
+        compile=bool(env_cfg["compile"]),
     )
     sets = (
         param_sets

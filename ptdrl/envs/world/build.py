@@ -86,9 +86,10 @@ def build_world(
     device: torch.device | str = "cpu",
     occ_map: OccupancyMap | None = None,
     fields: GoalFields | None = None,
+    compile: bool = False,
 ) -> World:
     """A :class:`World` of ``batch_size`` envs from config mappings (map and fields may be
-    passed in to share them between worlds)."""
+    passed in to share them between worlds; ``compile``: see :class:`World`)."""
     robot = config_from_mapping(RobotConfig, robot_cfg, "robot")
     occ_map = occ_map if occ_map is not None else load_map(map_cfg)
     fields = fields if fields is not None else plan_fields(occ_map, map_cfg, robot.radius)
@@ -102,4 +103,5 @@ def build_world(
         batch_size=batch_size,
         seed=seed,
         device=device,
+        compile=compile,
     )

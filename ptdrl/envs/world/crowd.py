@@ -79,7 +79,11 @@ class CrowdState:
 class Crowd:
     """Samples and advances a batched social-force crowd on one map."""
 
-    def __init__(self, cfg: CrowdConfig, occ_map: OccupancyMap, fields: GoalFields) -> None:
+    def __init__(
+        self, cfg: CrowdConfig, occ_map: OccupancyMap, fields: GoalFields, compile: bool = False
+    ) -> None:
+        """``compile``: ``torch.compile`` the forces and integration of a sub-step (see
+        :class:`~ptdrl.envs.world.world.World`)."""
         self.cfg = cfg
         self.map = occ_map
         self.fields = fields
@@ -97,6 +101,7 @@ class Crowd:
             )
         self._cos_half_fov = math.cos(math.radians(cfg.fov_deg) / 2)
         self._pair_weights: dict[tuple[int, str], torch.Tensor] = {}  # see _pair_weight
+        self._move = torch.compile(self._move_eager, dynamic=False) if compile else self._move_eager
 
     # --- sampling ------------------------------------------------------------------------------
 
@@ -184,28 +189,49 @@ class Crowd:
         cell = self.fields.flat_cell(s.pos)  # planning cells of the humans, for both lookups
         self._replan(s, cell, generator)
         target = self.fields.waypoint_from_cell(s.goal, cell)
-        e = _unit(target - s.pos)
-        force = (s.pref_speed[..., None] * e - s.vel) / cfg.relaxation_time
-        force = force + self._pedestrian_force(s, e, robot_pos, robot_vel, robot_radius)
-        sdf, grad = self.map.distance(s.pos)
-        wall = torch.exp((-sdf / cfg.wall_r).clamp_min(_MIN_EXPONENT))
-        force = force + (cfg.wall_u0 / cfg.wall_r) * wall[..., None] * grad
+        noise = None
         if cfg.noise_std > 0:
-            force = force + cfg.noise_std * torch.randn(
+            noise = cfg.noise_std * torch.randn(
                 s.vel.shape, generator=generator, device=s.vel.device
             )
-        vel = s.vel + force * dt
-        cap = cfg.max_speed_factor * s.pref_speed
-        speed = vel.norm(dim=-1)
-        vel = vel * torch.clamp(cap / speed.clamp_min(1e-9), max=1.0)[..., None]
-        s.pos = s.pos + vel * dt
-        s.vel = vel
-        if cfg.resolve_overlaps:
-            self._separate(s)
+        weight = self._pair_weight(s.pos.shape[1], s.pos.device)
+        s.pos, s.vel = self._move(s, target, noise, weight, robot_pos, robot_vel, robot_radius, dt)
         self._keep_out_of_walls(s)
         s.slow_time = torch.where(
             s.vel.norm(dim=-1) < cfg.stuck_speed, s.slow_time + dt, torch.zeros_like(s.slow_time)
         )
+
+    def _move_eager(
+        self,
+        s: CrowdState,
+        target: torch.Tensor,
+        noise: torch.Tensor | None,
+        pair_weight: torch.Tensor,
+        robot_pos: torch.Tensor,
+        robot_vel: torch.Tensor,
+        robot_radius: float,
+        dt: float,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Forces, velocity cap and overlap resolution of one sub-step: new ``(pos, vel)``."""
+        cfg = self.cfg
+        e = _unit(target - s.pos)
+        force = (s.pref_speed[..., None] * e - s.vel) / cfg.relaxation_time
+        force = force + self._pedestrian_force(
+            s, e, pair_weight, robot_pos, robot_vel, robot_radius
+        )
+        sdf, grad = self.map.distance(s.pos)
+        wall = torch.exp((-sdf / cfg.wall_r).clamp_min(_MIN_EXPONENT))
+        force = force + (cfg.wall_u0 / cfg.wall_r) * wall[..., None] * grad
+        if noise is not None:
+            force = force + noise
+        vel = s.vel + force * dt
+        cap = cfg.max_speed_factor * s.pref_speed
+        speed = vel.norm(dim=-1)
+        vel = vel * torch.clamp(cap / speed.clamp_min(1e-9), max=1.0)[..., None]
+        pos = s.pos + vel * dt
+        if cfg.resolve_overlaps:
+            pos = self._separate(pos, s.radius)
+        return pos, vel
 
     def _replan(self, s: CrowdState, cell: torch.Tensor, generator: torch.Generator) -> None:
         """Pick a new goal where a human (in planning ``cell [B, H]``) arrived or has been stuck
@@ -224,6 +250,7 @@ class Crowd:
         self,
         s: CrowdState,
         e: torch.Tensor,
+        pair_weight: torch.Tensor,
         robot_pos: torch.Tensor,
         robot_vel: torch.Tensor,
         robot_radius: float,
@@ -258,9 +285,7 @@ class Crowd:
         )
         # Field of view: full weight if the other agent is ahead (within fov/2 of e).
         ahead = -(e[..., 0, None] * rx + e[..., 1, None] * ry) >= rn * self._cos_half_fov
-        weight = torch.where(ahead, 1.0, cfg.fov_factor) * self._pair_weight(
-            s.pos.shape[1], s.pos.device
-        )
+        weight = torch.where(ahead, 1.0, cfg.fov_factor) * pair_weight
         coef = coef * weight
         fx = (coef * (rx / rn + rsx / rsn)).sum(2)
         fy = (coef * (ry / rn + rsy / rsn)).sum(2)
@@ -279,18 +304,20 @@ class Crowd:
             self._pair_weights[key] = w
         return self._pair_weights[key]
 
-    def _separate(self, s: CrowdState) -> None:
-        """One Jacobi pass that pushes overlapping humans apart along their centre line."""
+    @staticmethod
+    def _separate(pos: torch.Tensor, radius: torch.Tensor) -> torch.Tensor:
+        """One Jacobi pass that pushes overlapping humans apart along their centre line:
+        new ``pos``."""
         # Component-wise on contiguous [B, H, H] tensors (a trailing dim of 2 is slow on CPU).
-        px, py = s.pos[..., 0], s.pos[..., 1]
+        px, py = pos[..., 0], pos[..., 1]
         rx = px[:, :, None] - px[:, None, :]
         ry = py[:, :, None] - py[:, None, :]
         dist = (rx * rx + ry * ry).sqrt()
-        min_d = s.radius[:, :, None] + s.radius[:, None, :]
+        min_d = radius[:, :, None] + radius[:, None, :]
         overlap = (min_d - dist).clamp_min(0.0)
         overlap.diagonal(dim1=1, dim2=2).zero_()
         scale = 0.5 * overlap / dist.clamp_min(1e-6)
-        s.pos = s.pos + torch.stack([(scale * rx).sum(2), (scale * ry).sum(2)], -1)
+        return pos + torch.stack([(scale * rx).sum(2), (scale * ry).sum(2)], -1)
 
     def _keep_out_of_walls(self, s: CrowdState) -> None:
         """Project humans whose body overlaps a wall back along the distance gradient and drop

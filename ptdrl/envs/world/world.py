@@ -49,12 +49,21 @@ class World:
         batch_size: int,
         seed: int = 0,
         device: torch.device | str = "cpu",
+        compile: bool = False,
     ) -> None:
+        """``compile``: ``torch.compile`` the robot's and the crowd's motion (fixed-shape tensor
+        code: ~2x faster on CPU, equal to eager up to float rounding, so trajectories differ
+        slightly between the two; the first step compiles, a few seconds per batch shape)."""
         self.device = torch.device(device)
         self.map = occ_map.to(self.device)
         self.fields = fields.to(self.device)
         self.robot_cfg, self.lidar_cfg, self.route_cfg = robot, lidar, routes
-        self.crowd_model = Crowd(crowd, self.map, self.fields)
+        self.crowd_model = Crowd(crowd, self.map, self.fields, compile)
+        self._move_robot = (
+            torch.compile(self._move_robot_eager, dynamic=False)
+            if compile
+            else self._move_robot_eager
+        )
         self.batch_size = batch_size
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(seed)
@@ -132,26 +141,50 @@ class World:
         """Move the robots: they reach the commanded twist within their acceleration limits and
         move in ``collision_substeps`` arcs; at the first sub-step whose pose overlaps a wall or a
         human a robot stops there and ``collided`` is set. Collided robots stay put until reset."""
-        r, cfg = self.robot, self.robot_cfg
-        v, w = limit_command(r.v, r.w, cmd_v, cmd_w, cfg, dt)
-        hit = self.collided.clone()
+        r = self.robot
+        r.pos, r.heading, r.v, r.w, self.collided = self._move_robot(
+            r.pos,
+            r.heading,
+            r.v,
+            r.w,
+            self.collided,
+            cmd_v,
+            cmd_w,
+            self.crowd.pos,
+            self.crowd.radius,
+            dt,
+        )
+
+    def _move_robot_eager(
+        self,
+        pos: torch.Tensor,
+        heading: torch.Tensor,
+        v: torch.Tensor,
+        w: torch.Tensor,
+        collided: torch.Tensor,
+        cmd_v: torch.Tensor,
+        cmd_w: torch.Tensor,
+        humans: torch.Tensor,
+        human_radius: torch.Tensor,
+        dt: float,
+    ) -> tuple[torch.Tensor, ...]:
+        """:meth:`step_robot` on tensors: new ``(pos, heading, v, w, collided)``."""
+        cfg = self.robot_cfg
+        v, w = limit_command(v, w, cmd_v, cmd_w, cfg, dt)
+        hit = collided
         v = torch.where(hit, 0.0, v)
         w = torch.where(hit, 0.0, w)
-        pos, heading = r.pos, r.heading
         sub = dt / cfg.collision_substeps
         for _ in range(cfg.collision_substeps):
             new_pos, new_heading = integrate_unicycle(pos, heading, v, w, sub)
             now_hit = ~hit & (
                 disk_hits_map(self.map, new_pos, cfg.radius)
-                | disk_hits_disks(new_pos, cfg.radius, self.crowd.pos, self.crowd.radius)
+                | disk_hits_disks(new_pos, cfg.radius, humans, human_radius)
             )
             pos = torch.where(hit[:, None], pos, new_pos)
             heading = torch.where(hit, heading, new_heading)
             hit = hit | now_hit
-        r.pos, r.heading = pos, heading
-        r.v = torch.where(hit, 0.0, v)
-        r.w = torch.where(hit, 0.0, w)
-        self.collided = hit
+        return pos, heading, torch.where(hit, 0.0, v), torch.where(hit, 0.0, w), hit
 
     def update_scan(self) -> None:
         """Scan from every robot's current pose (``ranges [B, N]``)."""
