@@ -196,7 +196,6 @@ class Crowd:
             )
         weight = self._pair_weight(s.pos.shape[1], s.pos.device)
         s.pos, s.vel = self._move(s, target, noise, weight, robot_pos, robot_vel, robot_radius, dt)
-        self._keep_out_of_walls(s)
         s.slow_time = torch.where(
             s.vel.norm(dim=-1) < cfg.stuck_speed, s.slow_time + dt, torch.zeros_like(s.slow_time)
         )
@@ -212,7 +211,8 @@ class Crowd:
         robot_radius: float,
         dt: float,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Forces, velocity cap and overlap resolution of one sub-step: new ``(pos, vel)``."""
+        """Forces, velocity cap, overlap resolution and wall projection of one sub-step: new
+        ``(pos, vel)``."""
         cfg = self.cfg
         e = _unit(target - s.pos)
         force = (s.pref_speed[..., None] * e - s.vel) / cfg.relaxation_time
@@ -231,7 +231,7 @@ class Crowd:
         pos = s.pos + vel * dt
         if cfg.resolve_overlaps:
             pos = self._separate(pos, s.radius)
-        return pos, vel
+        return self._keep_out_of_walls(pos, vel, s.radius)
 
     def _replan(self, s: CrowdState, cell: torch.Tensor, generator: torch.Generator) -> None:
         """Pick a new goal where a human (in planning ``cell [B, H]``) arrived or has been stuck
@@ -319,18 +319,23 @@ class Crowd:
         scale = 0.5 * overlap / dist.clamp_min(1e-6)
         return pos + torch.stack([(scale * rx).sum(2), (scale * ry).sum(2)], -1)
 
-    def _keep_out_of_walls(self, s: CrowdState) -> None:
+    def _keep_out_of_walls(
+        self, pos: torch.Tensor, vel: torch.Tensor, radius: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Project humans whose body overlaps a wall back along the distance gradient and drop
-        the velocity component into the wall. Two passes handle corners."""
+        the velocity component into the wall: new ``(pos, vel)``. Two passes handle corners."""
         for _ in range(2):
-            sdf, grad = self.map.distance(s.pos)
-            depth = (s.radius - sdf).clamp_min(0.0)
-            if not bool((depth > 0).any()):
-                return  # nobody touches a wall: this pass and the next would change nothing
+            sdf, grad = self.map.distance(pos)
+            depth = (radius - sdf).clamp_min(0.0)
+            # Eager: stop when nobody touches a wall (the passes would change nothing). Compiled:
+            # no data-dependent branch, which would split the graph.
+            if not torch.compiler.is_compiling() and not bool((depth > 0).any()):
+                break
             n = _unit(grad)
-            s.pos = s.pos + depth[..., None] * n
-            into = (s.vel * n).sum(-1).clamp(max=0.0)
-            s.vel = s.vel - torch.where(depth > 0, into, torch.zeros_like(into))[..., None] * n
+            pos = pos + depth[..., None] * n
+            into = (vel * n).sum(-1).clamp(max=0.0)
+            vel = vel - torch.where(depth > 0, into, torch.zeros_like(into))[..., None] * n
+        return pos, vel
 
 
 # Exponents of the repulsions are clamped here: exp(-80) ~ 2e-35 is already nothing next to the
