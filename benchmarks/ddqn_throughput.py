@@ -45,11 +45,13 @@ def main() -> None:
     torch.manual_seed(0)
     vae, rnn = ConvVAE(), MDNRNN()
     compiled = bool(cfg["ddqn"]["compile"])
-    world_model = WorldModelTransform(vae, rnn, vae.latent_dim, rnn.hidden, compiled)
+    bf16 = bool(cfg["env"]["world_model_bf16"])
+    world_model = WorldModelTransform(vae, rnn, vae.latent_dim, rnn.hidden, compiled, bf16)
     print(
         f"{args.threads} threads, {cfg['crowd']['num_humans']} humans, "
         f"{args.updates_per_frame} updates/frame of {cfg['ddqn']['batch_size']} transitions, "
-        f"compile {compiled}"
+        f"ddqn.compile {compiled}, env.compile {cfg['env']['compile']}, "
+        f"env.world_model_bf16 {bf16}"
     )
     print("    B | collect ms/frame | update ms | frames/s (incl. updates) | collect-only frames/s")
     for b in args.batch:

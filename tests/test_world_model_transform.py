@@ -27,12 +27,12 @@ def env_parts():
     )
 
 
-def make(env_parts, batch, compile_encoder=False):
+def make(env_parts, batch, compile_encoder=False, encoder_bf16=False):
     cfg, m, f = env_parts
     torch.manual_seed(0)
     vae, rnn = ConvVAE(latent_dim=32), MDNRNN(latent_dim=32, action_dim=3, hidden=256, gaussians=5)
     base = make_nav_env(cfg, batch_size=batch, seed=1, occ_map=m, fields=f)
-    wm = WorldModelTransform(vae, rnn, latent_dim=32, hidden=256, compile_encoder=compile_encoder)
+    wm = WorldModelTransform(vae, rnn, 32, 256, compile_encoder, encoder_bf16)
     return TransformedEnv(base, wm), vae, rnn
 
 
@@ -63,6 +63,22 @@ def test_state_is_z_h_v_and_h_follows_the_mdnrnn(env_parts, compile_encoder):
         assert torch.equal(nxt["state"], torch.cat([nxt["z"], nxt["h"], nxt["velocity"]], -1))
         td = env.step_mdp(td)
     assert float(td["h"].abs().sum()) > 0
+
+
+@pytest.mark.parametrize("compile_encoder", [False, True])
+def test_bf16_encoder_stays_close_to_fp32(env_parts, compile_encoder):
+    """``encoder_bf16``: z from bf16 convolutions is within bf16's rounding of the fp32 encoding
+    (and not equal to it: the autocast is in force), on reset and on steps."""
+    env, vae, _ = make(env_parts, 4, compile_encoder, encoder_bf16=True)
+    td = env.reset()
+    for k in range(3):
+        obs = td if k == 0 else td["next"]
+        with torch.no_grad():
+            z_ref = vae.encode(obs["costmap"])[0]
+        assert obs["z"].dtype == torch.float32
+        err = (obs["z"] - z_ref).abs().max()
+        assert 0 < err < 0.02 * z_ref.abs().max()
+        td = env.rand_step(td.clone() if k == 0 else env.step_mdp(td))
 
 
 def test_partial_reset_zeroes_memory_only_where_reset(env_parts):

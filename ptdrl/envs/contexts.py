@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import torch
 
-from ptdrl.envs.navstack.global_planner import GlobalPlan
+from ptdrl.envs.navstack.global_planner import GlobalPlan, point_spacing
 from ptdrl.envs.world.lidar import raycast_static
 from ptdrl.envs.world.maps import OccupancyMap
 
@@ -54,16 +54,17 @@ def path_turn(
     progress: torch.Tensor,
     lookahead: float,
     chord: float,
+    spacing: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Largest heading change (rad) ``[B]`` of the path within ``lookahead`` m after ``progress``.
 
-    ``points [B, L, 2]`` are roughly evenly spaced polylines with ``lengths [B]`` valid points.
+    ``points [B, L, 2]`` are roughly evenly spaced polylines with ``lengths [B]`` valid points;
+    ``spacing [B]``: their :func:`point_spacing` if known (e.g. ``GlobalPlan.spacing``).
     """
     b, length = points.shape[:2]
     if length < 2:
         return torch.zeros(b, device=points.device)
-    spacing = (points[:, 1:] - points[:, :-1]).norm(dim=-1)
-    spacing = torch.where(spacing > 0, spacing, torch.inf).amin(1).clamp(max=1.0)  # [B]
+    spacing = point_spacing(points) if spacing is None else spacing
     k = (chord / spacing).ceil().long().clamp_min(1)  # chord in points
     n = (lookahead / spacing).ceil().long()
     offs = torch.arange(int(n.max()) + 1, device=points.device)[None]  # [1, N]
@@ -92,7 +93,14 @@ def ground_truth_contexts(
     # Rays capped at the threshold give the same labels as uncapped ones (a capped side makes
     # the sum reach the threshold) and stop early: the corridor test costs half as much.
     width = corridor_width(occ_map, pos, heading, cfg.corridor_width)
-    turn = path_turn(plan.points, plan.lengths, plan.progress, cfg.curve_lookahead, cfg.curve_chord)
+    turn = path_turn(
+        plan.points,
+        plan.lengths,
+        plan.progress,
+        cfg.curve_lookahead,
+        cfg.curve_chord,
+        plan.spacing,
+    )
     return context_labels(cfg, human_gap, width, turn)
 
 

@@ -161,7 +161,10 @@ def build_env_and_policy(
 ) -> tuple[EnvBase, Callable[[TensorDictBase], TensorDictBase]]:
     """The env (``episodes`` envs, seed ``seed``) and the policy of one method."""
     if spec.kind == "ptdrl":
-        wm = load_world_model(spec.vae, spec.mdnrnn, cfg["env"]["device"])
+        env_cfg = cfg["env"]
+        wm = load_world_model(
+            spec.vae, spec.mdnrnn, env_cfg["device"], encoder_bf16=bool(env_cfg["world_model_bf16"])
+        )
         env = make_tuner_env(cfg, wm, episodes, seed, occ, fields)
         sets = env.base_env.param_sets
         actor = load_q_actor(spec.ddqn, cfg["env"]["device"])

@@ -37,10 +37,16 @@ class WorldModelTransform(Transform):
         latent_dim: int,
         hidden: int,
         compile_encoder: bool = False,
+        encoder_bf16: bool = False,
     ) -> None:
         """``compile_encoder``: ``torch.compile`` the VAE encoder for the every-step encoding of
-        the whole batch (fused convolutions: ~1.5x faster on CPU, equal to float rounding; the
-        first step compiles, a few seconds). Partial resets (other batch sizes) stay eager."""
+        the whole batch (equal to eager to float rounding; the first step compiles, a few
+        seconds). Partial resets (other batch sizes) stay eager.
+
+        ``encoder_bf16``: every encoding under bfloat16 autocast (the convolutions' inputs and
+        weights rounded to bf16, fp32 accumulation), like TF32 convolutions on a GPU: ~1.7x
+        faster on a CPU with native bf16 (AVX512-BF16 / AMX; slower on one without), with ``z``
+        within ~1 % of the posterior's standard deviation of the fp32 one."""
         super().__init__(
             in_keys=["costmap", "velocity", "cmd_vel", "inflation_radius"],
             out_keys=["z", "h", "c", "state"],
@@ -49,6 +55,7 @@ class WorldModelTransform(Transform):
         for p in list(self.vae.parameters()) + list(self.mdnrnn.parameters()):
             p.requires_grad_(False)
         self.latent_dim, self.hidden = latent_dim, hidden
+        self.encoder_bf16 = encoder_bf16
         self._step_encoder = (
             torch.compile(self.vae.encode, dynamic=False) if compile_encoder else self.vae.encode
         )
@@ -60,7 +67,9 @@ class WorldModelTransform(Transform):
     @torch.no_grad()
     def _encode(self, costmap: torch.Tensor, every_step: bool = False) -> torch.Tensor:
         encoder = self._step_encoder if every_step else self.vae.encode
-        return encoder(costmap_to_unit(costmap))[0]
+        x = costmap_to_unit(costmap)
+        with torch.autocast(x.device.type, torch.bfloat16, enabled=self.encoder_bf16):
+            return encoder(x)[0].float()
 
     def _write(
         self, td: TensorDictBase, z: torch.Tensor, h: torch.Tensor, c: torch.Tensor

@@ -29,7 +29,13 @@ def run_ddqn(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     algo = DDQNConfig.from_mapping(cfg["ddqn"])
     occ = load_map(cfg["map"])
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
-    world_model = load_world_model(cfg["vae"], cfg["mdnrnn"], cfg["env"]["device"], algo.compile)
+    world_model = load_world_model(
+        cfg["vae"],
+        cfg["mdnrnn"],
+        cfg["env"]["device"],
+        algo.compile,
+        bool(cfg["env"]["world_model_bf16"]),
+    )
 
     def make_env(seed: int):
         return make_tuner_env(

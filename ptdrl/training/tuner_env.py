@@ -23,10 +23,11 @@ def load_world_model(
     mdnrnn_path: str | Path,
     device: str | torch.device = "cpu",
     compile_encoder: bool = False,
+    encoder_bf16: bool = False,
 ) -> WorldModelTransform:
     """The frozen world-model transform from the VAE and MDN-RNN checkpoints of stages 2 and 3
-    (``compile_encoder``: see :class:`WorldModelTransform`). Errors name the file; a latent size
-    that differs between the two is an error too."""
+    (``compile_encoder``, ``encoder_bf16``: see :class:`WorldModelTransform`). Errors name the
+    file; a latent size that differs between the two is an error too."""
     vae = load_vae(vae_path, map_location=device)
     mdnrnn = load_mdnrnn(mdnrnn_path, map_location=device)
     if vae.latent_dim != mdnrnn.latent_dim:
@@ -34,7 +35,9 @@ def load_world_model(
             f"{mdnrnn_path}: MDN-RNN latent_dim {mdnrnn.latent_dim} does not match the VAE's "
             f"{vae.latent_dim} ({vae_path})"
         )
-    return WorldModelTransform(vae, mdnrnn, vae.latent_dim, mdnrnn.hidden, compile_encoder)
+    return WorldModelTransform(
+        vae, mdnrnn, vae.latent_dim, mdnrnn.hidden, compile_encoder, encoder_bf16
+    )
 
 
 def make_tuner_env(

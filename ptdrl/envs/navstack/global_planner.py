@@ -8,6 +8,7 @@ computed once per map), extracted once per episode per env, batched.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import torch
 
@@ -24,11 +25,26 @@ class GlobalPlan:
     lengths: torch.Tensor
     progress: torch.Tensor
 
+    @cached_property
+    def spacing(self) -> torch.Tensor:
+        """Smallest positive distance (m) ``[B]`` between consecutive points, at most 1 m
+        (computed once per plan: ``points`` are only replaced, by :func:`merge_plans`)."""
+        return point_spacing(self.points)
+
     @property
     def goal(self) -> torch.Tensor:
         """Final point ``[B, 2]``."""
         last = (self.lengths - 1).clamp_min(0)
         return self.points[torch.arange(self.points.shape[0], device=last.device), last]
+
+
+def point_spacing(points: torch.Tensor) -> torch.Tensor:
+    """Smallest positive distance (m) ``[B]`` between consecutive points of ``[B, L, 2]``
+    polylines, at most 1 m (1 m for single points)."""
+    if points.shape[1] < 2:
+        return torch.ones(points.shape[0], device=points.device)
+    gap = (points[:, 1:] - points[:, :-1]).norm(dim=-1)
+    return torch.where(gap > 0, gap, torch.inf).amin(1).clamp(max=1.0)
 
 
 def plan_paths(fields: GoalFields, goal: torch.Tensor, start_xy: torch.Tensor) -> GlobalPlan:
@@ -59,12 +75,13 @@ def _pad_to(points: torch.Tensor, length: int) -> torch.Tensor:
 
 def update_progress(plan: GlobalPlan, robot_xy: torch.Tensor, horizon: int) -> torch.Tensor:
     """Index of the nearest path point among the next ``horizon`` points ``[B]`` (monotone)."""
-    idx = torch.arange(plan.points.shape[1], device=robot_xy.device)[None]
-    window = (idx >= plan.progress[:, None]) & (idx < (plan.progress + horizon)[:, None])
-    window &= idx < plan.lengths[:, None]
-    dist = (plan.points - robot_xy[:, None]).norm(dim=-1)
-    dist = torch.where(window, dist, torch.inf)
-    return dist.argmin(1)
+    length = plan.points.shape[1]
+    ahead = torch.arange(min(horizon, length), device=robot_xy.device)[None]
+    idx = plan.progress[:, None] + ahead  # [B, K]: only these points are candidates
+    points = plan.points.gather(1, idx.clamp(max=length - 1)[..., None].expand(-1, -1, 2))
+    dist = (points - robot_xy[:, None]).norm(dim=-1)
+    dist = torch.where(idx < plan.lengths[:, None], dist, torch.inf)
+    return plan.progress + dist.argmin(1)
 
 
 def local_goal(plan: GlobalPlan, cmap: LocalCostmap, margin_cells: float = 1.0) -> torch.Tensor:
