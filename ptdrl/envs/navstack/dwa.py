@@ -32,6 +32,7 @@ larger ``costmap.size_cells`` lifts the cap).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -147,18 +148,26 @@ def _sweep_keys(
     transform ``min over x' <= x in the run of d(x') + x - x'``. Backward: ``key = r' * BIG - x``
     with runs counted from the end. Each entry: ``(key, key - mask, reverse)``, where ``mask``
     (2^28 on blocked cells) keeps blocked cells from propagating."""
-    x = torch.arange(blocked.shape[-1], device=blocked.device, dtype=torch.int32)
+    x, row_start, row_end = _row_bounds(blocked.shape[-1], s, blocked.device)
     blk = blocked.to(torch.int32)
-    run_fwd = (blk | (x % s == 0)).cumsum(-1, dtype=torch.int32)
+    run_fwd = (blk | row_start).cumsum(-1, dtype=torch.int32)
     # Backward runs count the boundaries at or after x; up to a constant per grid (which the
     # keys' differences within a run never see) that is minus those strictly before x, so no
     # flips are needed.
-    ends = blk | (x % s == s - 1)
+    ends = blk | row_end
     run_bwd = ends - ends.cumsum(-1, dtype=torch.int32)
     mask = blk << 28
     key_fwd = x + run_fwd * _BIG
     key_bwd = run_bwd * _BIG - x
     return ((key_fwd, key_fwd - mask, False), (key_bwd, key_bwd - mask, True))
+
+
+@functools.cache
+def _row_bounds(n: int, s: int, device: torch.device) -> tuple[torch.Tensor, ...]:
+    """Cell index ``x [n]`` of grids flattened row-major with rows of ``s`` cells, and int32
+    flags of the first and the last cell of each row (constants, built once per shape)."""
+    x = torch.arange(n, device=device, dtype=torch.int32)
+    return x, (x % s == 0).int(), (x % s == s - 1).int()
 
 
 def _sweep_(

@@ -26,10 +26,13 @@ class LidarConfig:
     max_range: float  # m; beams without a hit report max_range
     angle_min: float  # rad, first beam relative to the heading
     noise_std: float  # m, Gaussian range noise on hits (0 = exact)
+    sphere_iters: int = 12  # sphere-tracing steps before the exact traversal (speed only)
 
     def __post_init__(self) -> None:
-        if self.num_beams < 1 or self.max_range <= 0:
-            raise ValueError(f"lidar: need num_beams >= 1 and max_range > 0, got {self}")
+        if self.num_beams < 1 or self.max_range <= 0 or self.sphere_iters < 0:
+            raise ValueError(
+                f"lidar: need num_beams >= 1, max_range > 0 and sphere_iters >= 0, got {self}"
+            )
 
     def beam_angles(self, device: torch.device | str = "cpu") -> torch.Tensor:
         """``[N]`` beam angles (rad) relative to the robot heading, counter-clockwise."""
@@ -46,7 +49,7 @@ def raycast_static(
     origins: torch.Tensor,
     directions: torch.Tensor,
     max_range: float,
-    sphere_iters: int = 6,
+    sphere_iters: int = 12,
     chunk: int = 16,
 ) -> torch.Tensor:
     """Range (m) ``[R]`` to the first occupied cell along each ray, capped at ``max_range``.
@@ -239,6 +242,7 @@ def scan(
         pos[:, None, :].expand(b, cfg.num_beams, 2).reshape(-1, 2),
         dirs.reshape(-1, 2),
         cfg.max_range,
+        cfg.sphere_iters,
     ).reshape(b, cfg.num_beams)
     ranges = torch.minimum(static, raycast_disks(pos, angles, humans, human_radius, cfg.max_range))
     if cfg.noise_std > 0:
