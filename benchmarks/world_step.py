@@ -1,13 +1,15 @@
 """Throughput of the batched world: crowd, lidar and cost-map per step, for several batch sizes.
 
     python benchmarks/world_step.py [--batch 1 16 64 256] [--steps 60] [--threads 1] [--device cpu]
-        [--rounds 1]
+        [--rounds 1] [--compile]
 
 Prints the median milliseconds per batched step of each component and the world-steps/s of
 crowd + lidar + cost-map together (robot kinematics and collision checks included in "robot").
 With ``--rounds R`` each batch size is timed R times (a fresh world each time, one after the
 other): the columns are the medians over the rounds and the last one the range of world-steps/s
-(this machine's speed drifts by tens of percent within minutes).
+(this machine's speed drifts by tens of percent within minutes). ``--compile``: the world with
+its robot and crowd motion ``torch.compile``d (``World(compile=True)``, NavEnv's default
+``env.compile``); the warm-up steps compile.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--rounds", type=int, default=1, help="timings per batch size (medians)")
+    ap.add_argument("--compile", action="store_true", help="torch.compile the motion")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides of conf/world.yaml")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -52,7 +55,8 @@ def main() -> None:
     cm_cfg = config_from_mapping(CostmapConfig, cfg["costmap"], "costmap")
     print(
         f"map {occ.name} {occ.shape}, {cfg['crowd']['num_humans']} humans/env, "
-        f"{cfg['lidar']['num_beams']} beams, threads {args.threads}, device {dev}"
+        f"{cfg['lidar']['num_beams']} beams, threads {args.threads}, device {dev}, "
+        f"compile {args.compile}"
     )
     print(
         f"{'B':>5} {'robot ms':>9} {'crowd ms':>9} {'lidar ms':>9} {'costmap ms':>11} "
@@ -60,7 +64,8 @@ def main() -> None:
     )
     for b in args.batch:
         rounds = [
-            bench_batch(cfg, occ, fields, cm_cfg, b, args.steps, dev) for _ in range(args.rounds)
+            bench_batch(cfg, occ, fields, cm_cfg, b, args.steps, dev, args.compile)
+            for _ in range(args.rounds)
         ]
         med = {k: statistics.median(r[k] for r in rounds) for k in rounds[0]}
         rates = [b / sum(r.values()) * 1e3 for r in rounds]
@@ -73,11 +78,20 @@ def main() -> None:
 
 
 def bench_batch(
-    cfg, occ, fields, cm_cfg, b: int, steps: int, dev: torch.device
+    cfg, occ, fields, cm_cfg, b: int, steps: int, dev: torch.device, compile: bool = False
 ) -> dict[str, float]:
     """Median ms per batched step of each piece of ``World.step`` plus the cost-map."""
     world = build_world(
-        cfg["map"], cfg["crowd"], cfg["robot"], cfg["lidar"], b, 0, dev, occ_map=occ, fields=fields
+        cfg["map"],
+        cfg["crowd"],
+        cfg["robot"],
+        cfg["lidar"],
+        b,
+        0,
+        dev,
+        occ_map=occ,
+        fields=fields,
+        compile=compile,
     )
     radius = torch.full((b,), float(cfg["inflation_radius"]), device=dev)
     cmd_v = torch.full((b,), 0.4, device=dev)

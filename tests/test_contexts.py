@@ -8,6 +8,7 @@ import torch
 from conftest import corridor_map
 
 from ptdrl.envs.contexts import CONTEXTS, ContextConfig, context_labels, corridor_width, path_turn
+from ptdrl.envs.world.lidar import LidarConfig, scan
 
 CFG = ContextConfig(
     human_distance=1.5,
@@ -41,6 +42,15 @@ def test_rays_capped_at_the_threshold_give_the_same_corridor_labels(world_cfg):
     capped = corridor_width(m, pos, heading, CFG.corridor_width)
     assert 0.1 < float((long_rays < CFG.corridor_width).float().mean()) < 0.9  # both kinds occur
     assert torch.equal(long_rays < CFG.corridor_width, capped < CFG.corridor_width)
+    # The env takes the two side distances from the lidar's batch of rays (``World.
+    # side_clearance``: 3.5 m range, sphere tracing): same width and labels.
+    lidar = LidarConfig(**world_cfg["lidar"])
+    empty = torch.zeros(4000, 0)
+    _, sides = scan(lidar, m, pos, heading, empty[..., None].expand(-1, -1, 2), empty, None, True)
+    assert sides.shape == (4000, 2)
+    near = long_rays < 3.0  # both sides within the lidar's range
+    torch.testing.assert_close(sides.sum(1)[near], long_rays[near], atol=1e-4, rtol=0)
+    assert torch.equal(sides.sum(1) < CFG.corridor_width, long_rays < CFG.corridor_width)
 
 
 def test_path_turn_sees_a_corner_within_the_lookahead():

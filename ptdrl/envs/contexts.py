@@ -87,12 +87,19 @@ def ground_truth_contexts(
     heading: torch.Tensor,
     human_gap: torch.Tensor,
     plan: GlobalPlan,
+    side_clearance: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Context index ``[B]`` of robots at ``pos [B, 2]`` (m), ``heading [B]`` (rad), with the
-    nearest human's body gap ``human_gap [B]`` (m) and their global ``plan``."""
-    # Rays capped at the threshold give the same labels as uncapped ones (a capped side makes
-    # the sum reach the threshold) and stop early: the corridor test costs half as much.
-    width = corridor_width(occ_map, pos, heading, cfg.corridor_width)
+    nearest human's body gap ``human_gap [B]`` (m) and their global ``plan``.
+    ``side_clearance [B, 2]``: the static distances (m) to the left and the right if known
+    (``World.side_clearance``, capped at a range >= ``corridor_width``); cast here if None."""
+    if side_clearance is not None:
+        # Capping each side at any range >= the threshold leaves the labels as they are.
+        width = side_clearance.sum(1)
+    else:
+        # Rays capped at the threshold give the same labels as uncapped ones (a capped side
+        # makes the sum reach the threshold) and stop early.
+        width = corridor_width(occ_map, pos, heading, cfg.corridor_width)
     turn = path_turn(
         plan.points,
         plan.lengths,

@@ -297,6 +297,23 @@ class NavEnv(EnvBase):
         for name in ("costs", "origin", "yaw", "center", "distance_sq"):
             getattr(self.costmap, name)[mask] = getattr(cmap, name)[mask]
 
+    def ground_truth_contexts(self) -> torch.Tensor:
+        """Context index ``[B]`` of every env's current state (``ptdrl.envs.contexts``)."""
+        w = self.world
+        # The scan's side rays serve the corridor test when they reach its threshold.
+        sides = (
+            w.side_clearance if w.lidar_cfg.max_range >= self.context_cfg.corridor_width else None
+        )
+        return ground_truth_contexts(
+            self.context_cfg,
+            w.map,
+            w.robot.pos,
+            w.robot.heading,
+            w.nearest_human_distance(),
+            self.plan,
+            sides,
+        )
+
     def _observation(self, **extra: torch.Tensor) -> TensorDict:
         w, b = self.world, self.batch_size[0]
         size, s = self.episode_cfg.observation_size, self.costmap_cfg.size_cells
@@ -304,14 +321,7 @@ class NavEnv(EnvBase):
         lo = (size - s) // 2
         costmap = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))[:, None]
         remaining = w.distance_to_goal()
-        context = ground_truth_contexts(
-            self.context_cfg,
-            w.map,
-            w.robot.pos,
-            w.robot.heading,
-            w.nearest_human_distance(),
-            self.plan,
-        )
+        context = self.ground_truth_contexts()
         obs = {
             "costmap": costmap,
             "scan": w.ranges.clone(),

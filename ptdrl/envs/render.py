@@ -216,12 +216,7 @@ def render_world(
 def env_contexts(env: NavEnv) -> torch.Tensor:
     """The ground-truth context index ``[B]`` of every env's current state (as in its
     observation)."""
-    from ptdrl.envs.contexts import ground_truth_contexts
-
-    w = env.world
-    return ground_truth_contexts(
-        env.context_cfg, w.map, w.robot.pos, w.robot.heading, w.nearest_human_distance(), env.plan
-    )
+    return env.ground_truth_contexts()
 
 
 def env_status_text(env: NavEnv, index: int = 0) -> str:

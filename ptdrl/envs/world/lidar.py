@@ -229,25 +229,36 @@ def scan(
     humans: torch.Tensor,
     human_radius: torch.Tensor,
     generator: torch.Generator | None = None,
-) -> torch.Tensor:
+    side_rays: bool = False,
+) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """One 360° scan per env: ranges ``[B, N]`` (m) from ``pos [B, 2]`` at ``heading [B]``.
 
     Humans ``[B, H, 2]`` with radii ``[B, H]`` occlude the map. Noise (if any) is added to hits.
+    With ``side_rays``, also returns the static free distance (m) ``[B, 2]`` to the left and the
+    right of the heading (walls only, exact, capped at ``max_range``): two more rays per env in
+    the same batch of ray casts, far cheaper than a cast of their own.
     """
     b = pos.shape[0]
     angles = heading[:, None] + cfg.beam_angles(pos.device)[None]  # [B, N]
-    dirs = torch.stack([angles.cos(), angles.sin()], -1)  # [B, N, 2]
+    cast = angles
+    if side_rays:
+        cast = torch.cat([angles, heading[:, None] + _SIDES.to(pos.device)], 1)  # [B, N + 2]
+    k = cast.shape[1]
     static = raycast_static(
         occ_map,
-        pos[:, None, :].expand(b, cfg.num_beams, 2).reshape(-1, 2),
-        dirs.reshape(-1, 2),
+        pos[:, None, :].expand(b, k, 2).reshape(-1, 2),
+        torch.stack([cast.cos(), cast.sin()], -1).reshape(-1, 2),
         cfg.max_range,
         cfg.sphere_iters,
-    ).reshape(b, cfg.num_beams)
-    ranges = torch.minimum(static, raycast_disks(pos, angles, humans, human_radius, cfg.max_range))
+    ).reshape(b, k)
+    beams = static[:, : cfg.num_beams]
+    ranges = torch.minimum(beams, raycast_disks(pos, angles, humans, human_radius, cfg.max_range))
     if cfg.noise_std > 0:
         noise = cfg.noise_std * torch.randn(ranges.shape, generator=generator, device=pos.device)
         ranges = torch.where(
             ranges < cfg.max_range, (ranges + noise).clamp(0, cfg.max_range), ranges
         )
-    return ranges
+    return (ranges, static[:, cfg.num_beams :]) if side_rays else ranges
+
+
+_SIDES = torch.tensor([math.pi / 2, -math.pi / 2])  # left, right of the heading (rad)

@@ -35,7 +35,8 @@ class World:
     """``B`` environments sharing one static map, stepped together.
 
     State (all batch-first): ``robot`` (:class:`RobotState`), ``crowd`` (:class:`CrowdState`),
-    ``goal [B]`` index of the goal place in ``fields``, ``collided [B]`` bool, ``ranges [B, N]``.
+    ``goal [B]`` index of the goal place in ``fields``, ``collided [B]`` bool, ``ranges [B, N]``,
+    ``side_clearance [B, 2]``.
     """
 
     def __init__(
@@ -105,9 +106,9 @@ class World:
             self.goal[mask] = goal
             self.collided[mask] = False
         if hasattr(self, "ranges"):
-            self.ranges[mask] = self._scan(mask)
+            self.ranges[mask], self.side_clearance[mask] = self._scan(mask)
         else:
-            self.ranges = self._scan()
+            self.ranges, self.side_clearance = self._scan()
 
     def new_goals(self, mask: torch.Tensor) -> None:
         """Send the robots in ``mask [B]`` on to another goal place, at least the route length
@@ -187,22 +188,24 @@ class World:
         return pos, heading, torch.where(hit, 0.0, v), torch.where(hit, 0.0, w), hit
 
     def update_scan(self) -> None:
-        """Scan from every robot's current pose (``ranges [B, N]``)."""
-        self.ranges = self._scan()
+        """Scan from every robot's current pose (``ranges [B, N]``, ``side_clearance [B, 2]``)."""
+        self.ranges, self.side_clearance = self._scan()
 
-    def _scan(self, mask: torch.Tensor | None = None) -> torch.Tensor:
-        """Lidar ranges ``[B, N]`` (or ``[mask.sum(), N]`` for the envs in ``mask``)."""
+    def _scan(self, mask: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Lidar ranges ``[B, N]`` and the static side clearance ``[B, 2]`` (m, walls only, to the
+        left and the right of the heading, capped at the lidar's range; ground truth for the
+        corridor context), or ``[mask.sum(), ...]`` for the envs in ``mask``."""
         r, c = self.robot, self.crowd
-        if mask is None:
-            return scan(self.lidar_cfg, self.map, r.pos, r.heading, c.pos, c.radius, self.generator)
+        envs = slice(None) if mask is None else mask
         return scan(
             self.lidar_cfg,
             self.map,
-            r.pos[mask],
-            r.heading[mask],
-            c.pos[mask],
-            c.radius[mask],
+            r.pos[envs],
+            r.heading[envs],
+            c.pos[envs],
+            c.radius[envs],
             self.generator,
+            side_rays=True,
         )
 
     # --- ground truth --------------------------------------------------------------------------
