@@ -45,8 +45,9 @@ class WorldModelTransform(Transform):
 
         ``encoder_bf16``: every encoding under bfloat16 autocast (the convolutions' inputs and
         weights rounded to bf16, fp32 accumulation), like TF32 convolutions on a GPU: ~1.7x
-        faster on a CPU with native bf16 (AVX512-BF16 / AMX; slower on one without), with ``z``
-        within ~1 % of the posterior's standard deviation of the fp32 one."""
+        faster on a CPU with native bf16 (AVX512-BF16 / AMX; slower on one without). ``z`` moves
+        by ~1 % of the VAE posterior's standard deviation (median; 11 % at most on a pipeline's
+        cost-maps, docs/results/2026-12-14_compiled_sim)."""
         super().__init__(
             in_keys=["costmap", "velocity", "cmd_vel", "inflation_radius"],
             out_keys=["z", "h", "c", "state"],
