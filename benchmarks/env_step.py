@@ -7,7 +7,7 @@ Each step is TorchRL's ``step_and_maybe_reset`` (``env.step`` + partial resets o
 with actions drawn uniformly over the sets (seeded). Prints the median ms per batched step of each
 piece of ``NavEnv._step`` (timed by wrapping the calls it makes, on the env's own objects):
 
-* ``dwa``: local goal + ``DWAPlanner.plan`` (trajectory sampling and scoring),
+* ``dwa``: path in window cells + local goal + ``DWAPlanner.plan`` (trajectory sampling and scoring),
 * ``world``: ``World.step`` (robot, crowd, collisions, lidar),
 * ``costmap``: the rolling cost-map rebuild with the chosen inflation radius,
 * ``obs``: ``NavEnv._observation`` (occupancy grid, contexts, ...),
@@ -115,8 +115,9 @@ def bench_batch(
     env._rebuild_costmap = wrap(env._rebuild_costmap, "costmap")
     env._observation = wrap(env._observation, "obs")
     env._reset = wrap(env._reset, "reset")
-    original_local_goal = nav_env_module.local_goal
-    nav_env_module.local_goal = wrap(original_local_goal, "dwa")  # the DWA's goal, in _step
+    originals = {name: getattr(nav_env_module, name) for name in ("local_goal", "path_in_window")}
+    for name, fn in originals.items():  # the DWA's goal and path cells, in _step
+        setattr(nav_env_module, name, wrap(fn, "dwa"))
 
     generator = torch.Generator().manual_seed(seed)
     n_sets = len(env.param_sets)
@@ -138,7 +139,8 @@ def bench_batch(
             samples["step"].append(total)
             samples["rest"].append(total - sum(current.values()))
     finally:
-        nav_env_module.local_goal = original_local_goal
+        for name, fn in originals.items():
+            setattr(nav_env_module, name, fn)
     out = {k: statistics.median(v) * 1e3 for k, v in samples.items()}
     out["reset"] = statistics.fmean(samples["reset"]) * 1e3
     return out

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import torch
 
 from ptdrl.envs.navstack.global_planner import GlobalPlan, point_spacing
-from ptdrl.envs.world.lidar import raycast_static
+from ptdrl.envs.world.lidar import raycast_static, side_angles
 from ptdrl.envs.world.maps import OccupancyMap
 
 CONTEXTS = ("open", "corridor", "curve", "obstacles")
@@ -40,7 +40,7 @@ def corridor_width(
     """Free width (m) ``[B]`` across the heading: static distance to the left plus to the right,
     each capped at ``max_range`` m."""
     b = pos.shape[0]
-    side = torch.stack([heading + math.pi / 2, heading - math.pi / 2], 1)  # [B, 2]
+    side = side_angles(heading)  # [B, 2]
     dirs = torch.stack([side.cos(), side.sin()], -1).reshape(-1, 2)
     # Two rays per env: skipping sphere tracing (exact cell traversal from the start) is
     # cheaper for so few rays.

@@ -35,6 +35,7 @@ from ptdrl.envs.navstack.global_planner import (
     GlobalPlan,
     local_goal,
     merge_plans,
+    path_in_window,
     plan_paths,
     update_progress,
 )
@@ -208,7 +209,8 @@ class NavEnv(EnvBase):
         r = world.robot
         idx = torch.arange(self.plan.points.shape[1], device=self.device)[None]
         path_valid = (idx >= self.plan.progress[:, None]) & (idx < self.plan.lengths[:, None])
-        goal = local_goal(self.plan, self.costmap)
+        path_xy = path_in_window(self.plan, self.costmap)  # for the local goal and the DWA
+        goal = local_goal(self.plan, self.costmap, path_xy=path_xy)
         result = self.planner.plan(
             self.costmap,
             r.pos,
@@ -220,6 +222,7 @@ class NavEnv(EnvBase):
             goal,
             params,
             self.fail_streak,
+            path_xy,
         )
         self.last_dwa = result
         self.fail_streak = result.fail_streak

@@ -248,22 +248,24 @@ class DWAPlanner:
         goal: torch.Tensor,
         params: torch.Tensor,
         fail_streak: torch.Tensor,
+        path_xy: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> DWAResult:
         """Choose ``(v, ω)`` for every env.
 
         ``pos [B, 2]`` m, ``heading [B]`` rad, measured ``v, w [B]``; ``path_points [B, L, 2]``
         with ``path_valid [B, L]`` the global-path points to seed the path wavefront; ``goal [B, 2]``
         the local goal; ``params [B, 8]`` each env's parameter set (``ptdrl.params`` order);
-        ``fail_streak [B]`` consecutive failed steps so far (int).
+        ``fail_streak [B]`` consecutive failed steps so far (int); ``path_xy``: ``path_points``
+        already in window cells (``cmap.world_to_window_xy``), if the caller has them.
         """
         cfg = self.cfg
         b, s = cmap.costs.shape[0], cmap.costs.shape[-1]
         dev = pos.device
         # 1. Wavefronts (path and goal fields stacked in one batch).
         traversable = cmap.costs < INSCRIBED
-        path_seed = mark_cells(
-            *cmap.world_to_window_xy(path_points[..., 0], path_points[..., 1]), path_valid, s
-        )
+        if path_xy is None:
+            path_xy = cmap.world_to_window_xy(path_points[..., 0], path_points[..., 1])
+        path_seed = mark_cells(*path_xy, path_valid, s)
         goal_seed = mark_cells(
             *cmap.world_to_window_xy(goal[:, :1], goal[:, 1:]),
             torch.ones(b, 1, dtype=torch.bool, device=dev),

@@ -84,11 +84,22 @@ def update_progress(plan: GlobalPlan, robot_xy: torch.Tensor, horizon: int) -> t
     return plan.progress + dist.argmin(1)
 
 
-def local_goal(plan: GlobalPlan, cmap: LocalCostmap, margin_cells: float = 1.0) -> torch.Tensor:
+def path_in_window(plan: GlobalPlan, cmap: LocalCostmap) -> tuple[torch.Tensor, torch.Tensor]:
+    """The path points in window cells, ``(x, y) [B, L]`` (:meth:`LocalCostmap.world_to_window_xy`)."""
+    return cmap.world_to_window_xy(plan.points[..., 0], plan.points[..., 1])
+
+
+def local_goal(
+    plan: GlobalPlan,
+    cmap: LocalCostmap,
+    margin_cells: float = 1.0,
+    path_xy: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> torch.Tensor:
     """The furthest path point ``[B, 2]`` reachable from ``plan.progress`` without leaving the
-    cost-map window (``margin_cells`` inside its border); the progress point if it is outside."""
+    cost-map window (``margin_cells`` inside its border); the progress point if it is outside.
+    ``path_xy``: :func:`path_in_window` if the caller has it (the DWA's path seed needs it too)."""
     size = cmap.costs.shape[-1]
-    x, y = cmap.world_to_window_xy(plan.points[..., 0], plan.points[..., 1])  # [B, L] cells
+    x, y = path_in_window(plan, cmap) if path_xy is None else path_xy  # [B, L] cells
     lo, hi = margin_cells, size - margin_cells
     inside = (x >= lo) & (x <= hi) & (y >= lo) & (y <= hi)
     idx = torch.arange(plan.points.shape[1], device=inside.device)[None]

@@ -17,6 +17,8 @@ import torch
 from ptdrl.envs.lookup import take
 from ptdrl.envs.world.maps import OccupancyMap
 
+SPHERE_ITERS = 12  # default sphere-tracing steps of a ray cast (speed only; conf/lidar/)
+
 
 @dataclass(frozen=True)
 class LidarConfig:
@@ -26,7 +28,7 @@ class LidarConfig:
     max_range: float  # m; beams without a hit report max_range
     angle_min: float  # rad, first beam relative to the heading
     noise_std: float  # m, Gaussian range noise on hits (0 = exact)
-    sphere_iters: int = 12  # sphere-tracing steps before the exact traversal (speed only)
+    sphere_iters: int = SPHERE_ITERS  # sphere-tracing steps before the exact traversal
 
     def __post_init__(self) -> None:
         if self.num_beams < 1 or self.max_range <= 0 or self.sphere_iters < 0:
@@ -49,7 +51,7 @@ def raycast_static(
     origins: torch.Tensor,
     directions: torch.Tensor,
     max_range: float,
-    sphere_iters: int = 12,
+    sphere_iters: int = SPHERE_ITERS,
     chunk: int = 16,
 ) -> torch.Tensor:
     """Range (m) ``[R]`` to the first occupied cell along each ray, capped at ``max_range``.
@@ -240,9 +242,7 @@ def scan(
     """
     b = pos.shape[0]
     angles = heading[:, None] + cfg.beam_angles(pos.device)[None]  # [B, N]
-    cast = angles
-    if side_rays:
-        cast = torch.cat([angles, heading[:, None] + _SIDES.to(pos.device)], 1)  # [B, N + 2]
+    cast = torch.cat([angles, side_angles(heading)], 1) if side_rays else angles  # [B, N (+ 2)]
     k = cast.shape[1]
     static = raycast_static(
         occ_map,
@@ -261,4 +261,6 @@ def scan(
     return (ranges, static[:, cfg.num_beams :]) if side_rays else ranges
 
 
-_SIDES = torch.tensor([math.pi / 2, -math.pi / 2])  # left, right of the heading (rad)
+def side_angles(heading: torch.Tensor) -> torch.Tensor:
+    """World angles (rad) ``[B, 2]`` to the left and to the right of ``heading [B]``."""
+    return torch.stack([heading + math.pi / 2, heading - math.pi / 2], 1)
