@@ -99,111 +99,77 @@ def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 
     cells are ignored (ROS ``MapGrid``).
 
     Instead of one BFS ring per iteration (tens of passes over the grid), each round runs exact
-    1D min-plus sweeps along rows and columns in both directions: a running minimum of
-    ``d(x') - x'`` within each free run of cells, so a round carries distances along whole
-    straight runs and a path with ``k`` turns is exact after ``ceil((k + 1) / 2)`` rounds. Rounds
-    stop when nothing changes or after ``max_rounds``; cells that would need more turns keep an
-    upper bound (or ``UNREACHABLE``), which only makes the DWA more cautious.
+    1D min-plus transforms along rows, then along columns: ``d(x) = min over x' in x's free run
+    of d(x') + |x - x'|``, so a round carries distances along whole straight runs and a path with
+    ``k`` turns is exact after ``ceil((k + 1) / 2)`` rounds. Rounds stop when nothing changes or
+    after ``max_rounds``; cells that would need more turns keep an upper bound (or
+    ``UNREACHABLE``), which only makes the DWA more cautious.
 
-    Layout: each grid is flattened row-major to ``S * S`` cells and the row ends count as run
-    boundaries, so the row sweeps scan contiguous memory; the column sweeps scan the transposed
-    copy. (Written here because no library offers a batched grid distance transform on torch.)
+    Each 1D transform is a forward and a backward doubling scan (shifts ``1, 2, 4, ... < S``):
+    ``d(x) = min(d(x), d(x - k) + pen_k(x))``, where ``pen_k(x)`` is ``k`` when the cells from
+    ``x - k`` to ``x`` are all free and in one row (or column), and a value too large to ever win
+    otherwise. Grids are flattened row-major, so a column shift is a shift by ``k * S`` and no
+    transposes are needed; int16 halves the memory traffic of int32. (Written here because no
+    library offers a batched grid distance transform on torch.)
     """
     b, s = traversable.shape[0], traversable.shape[-1]
-    blocked = ~traversable
+    if UNREACHABLE + _BLOCKED + s > torch.iinfo(torch.int16).max:
+        raise ValueError(f"wavefront: rows of {s} cells overflow the int16 candidates")
     lead = seeds.shape[:-3]
-    # (Arithmetic, not torch.where: where / masked_fill are ~30x slower than this on CPU.)
-    dist = (~(seeds & traversable)).to(torch.int32).mul_(UNREACHABLE)
-    rows = _sweep_keys(blocked.reshape(b, s * s), s)
-    cols = _sweep_keys(blocked.transpose(1, 2).reshape(b, s * s), s)
-    flat = dist.reshape(*lead, b, s * s)
-    flat_t = torch.empty_like(flat)  # the transposed grids for the column sweeps
-    bufs = (torch.empty_like(flat), torch.empty_like(flat))
-    grid, grid_t = flat.view(*lead, b, s, s), flat_t.view(*lead, b, s, s)
+    blocked = (~traversable).reshape(b, s * s).to(torch.int16)
+    # (Arithmetic, not torch.where: where / masked_fill are several times slower on CPU.)
+    dist = (~(seeds & traversable)).to(torch.int16).mul_(UNREACHABLE).reshape(*lead, b, s * s)
+    axes = (_scan_penalties(blocked, s, 1), _scan_penalties(blocked, s, s))
+    cand = torch.empty_like(dist)
     for r in range(max_rounds):
         # (Round 0 always changes the seeds' grid: only later rounds can end early.)
-        before = flat.clone() if 0 < r < max_rounds - 1 else None
-        bufs = _sweep_(flat, rows, bufs, s)
-        grid_t.copy_(grid.transpose(-1, -2))
-        bufs = _sweep_(flat_t, cols, bufs, s)
-        grid.copy_(grid_t.transpose(-1, -2))
-        if before is not None and torch.equal(flat, before):
+        before = dist.clone() if 0 < r < max_rounds - 1 else None
+        for penalties in axes:
+            for d, pen in penalties:  # forward: from x - k to x
+                torch.add(dist[..., :-d], pen[:, d:], out=cand[..., d:])
+                torch.minimum(dist[..., d:], cand[..., d:], out=dist[..., d:])
+            for d, pen in penalties:  # backward: from x + k to x, the span that pen[x + k] checks
+                torch.add(dist[..., d:], pen[:, d:], out=cand[..., :-d])
+                torch.minimum(dist[..., :-d], cand[..., :-d], out=dist[..., :-d])
+        if before is not None and torch.equal(dist, before):
             break
-    # Blocked cells kept UNREACHABLE (they never propagate, not even to themselves), and no
-    # value grew: nothing to mask or clamp.
-    return grid.to(torch.int16)
+    # Blocked cells stay UNREACHABLE (their penalties block every shift into them).
+    return dist.view(*lead, b, s, s)
 
 
-# > UNREACHABLE: a candidate from an earlier run exceeds every initial value, so it never wins.
-# (int32 holds run * _BIG + the 2^28 mask for windows up to ~200 x 200 cells.)
-_BIG = 1 << 15
+# Penalty of a shift across a blocked cell or a row end: a candidate d + _BLOCKED exceeds every
+# distance (<= UNREACHABLE), so it never wins; UNREACHABLE + _BLOCKED + S fits int16.
+_BLOCKED = 1 << 14
 
 
-def _sweep_keys(
-    blocked: torch.Tensor, s: int
-) -> tuple[tuple[torch.Tensor, torch.Tensor, bool], ...]:
-    """Keys of the forward and backward sweeps along the rows of ``blocked [B, S * S]`` (grids
-    flattened row-major). Forward: cell ``x`` of free run ``r`` (runs end at blocked cells and
-    row ends) gets ``key = x + r * BIG``, so ``running_min(d - key) + key`` is the min-plus
-    transform ``min over x' <= x in the run of d(x') + x - x'``. Backward: ``key = r' * BIG - x``
-    with runs counted from the end. Each entry: ``(key, key - mask, reverse)``, where ``mask``
-    (2^28 on blocked cells) keeps blocked cells from propagating."""
-    x, row_start, row_end = _row_bounds(blocked.shape[-1], s, blocked.device)
-    blk = blocked.to(torch.int32)
-    run_fwd = (blk | row_start).cumsum(-1, dtype=torch.int32)
-    # Backward runs count the boundaries at or after x; up to a constant per grid (which the
-    # keys' differences within a run never see) that is minus those strictly before x, so no
-    # flips are needed.
-    ends = blk | row_end
-    run_bwd = ends - ends.cumsum(-1, dtype=torch.int32)
-    mask = blk << 28
-    key_fwd = x + run_fwd * _BIG
-    key_bwd = run_bwd * _BIG - x
-    return ((key_fwd, key_fwd - mask, False), (key_bwd, key_bwd - mask, True))
+def _scan_penalties(blocked: torch.Tensor, s: int, stride: int) -> list[tuple[int, torch.Tensor]]:
+    """Shifts and penalties of the doubling scans along rows (``stride`` 1) or columns
+    (``stride`` S) of ``blocked [B, S * S]`` (int16 0/1, grids flattened row-major): for each
+    ``k = 1, 2, 4, ... < S`` the pair ``(k * stride, pen [B, S * S] int16)`` with ``pen[x] = k``
+    if the ``k + 1`` cells ``x - k * stride, ..., x`` are all free and on one line, else at least
+    ``_BLOCKED``. Entries ``x < k * stride`` are unset (no scan reads them). Built by doubling
+    too: ``pen_2k[x] = max(pen_k[x], pen_k[x - k]) + k``."""
+    pen = torch.empty_like(blocked)
+    span = blocked[:, stride:] | blocked[:, :-stride]
+    if stride == 1:  # a row's first cell does not continue the row before it
+        span |= _row_starts(blocked.shape[-1], s, blocked.device)[1:]
+    torch.mul(span, _BLOCKED, out=pen[:, stride:]).add_(1)
+    out = [(stride, pen)]
+    k = 1
+    while 2 * k < s:
+        d = k * stride
+        nxt = torch.empty_like(blocked)
+        torch.maximum(pen[:, 2 * d :], pen[:, d:-d], out=nxt[:, 2 * d :]).add_(k)
+        k, pen = 2 * k, nxt
+        out.append((k * stride, pen))
+    return out
 
 
 @functools.cache
-def _row_bounds(n: int, s: int, device: torch.device) -> tuple[torch.Tensor, ...]:
-    """Cell index ``x [n]`` of grids flattened row-major with rows of ``s`` cells, and int32
-    flags of the first and the last cell of each row (constants, built once per shape)."""
-    x = torch.arange(n, device=device, dtype=torch.int32)
-    return x, (x % s == 0).int(), (x % s == s - 1).int()
-
-
-def _sweep_(
-    dist: torch.Tensor,
-    keys: tuple[tuple[torch.Tensor, torch.Tensor, bool], ...],
-    bufs: tuple[torch.Tensor, torch.Tensor],
-    reach: int,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Both min-plus sweeps of ``keys`` applied to ``dist [..., B, S * S]`` in place; returns the
-    two scratch buffers (same shape) for the next call."""
-    a, b = bufs
-    for key, key_masked, reverse in keys:
-        torch.sub(dist, key_masked, out=a)
-        a, b = _running_min_(a, b, reach, reverse)
-        torch.minimum(dist, a.add_(key), out=dist)
-    return a, b
-
-
-def _running_min_(
-    x: torch.Tensor, buf: torch.Tensor, reach: int, reverse: bool
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Running minimum along the last dim over windows of at least ``reach`` cells (forward, or
-    backward if ``reverse``) by doubling (Hillis-Steele, ``log2(reach)`` passes), ping-ponging
-    between ``x`` and ``buf`` (both overwritten). Returns ``(result, scratch)``. ``torch.cummin``
-    also computes int64 indices, which costs several times more here."""
-    n, k = x.shape[-1], 1
-    while k < reach:
-        if reverse:
-            buf[..., n - k :] = x[..., n - k :]
-            torch.minimum(x[..., : n - k], x[..., k:], out=buf[..., : n - k])
-        else:
-            buf[..., :k] = x[..., :k]
-            torch.minimum(x[..., k:], x[..., : n - k], out=buf[..., k:])
-        x, buf = buf, x
-        k *= 2
-    return x, buf
+def _row_starts(n: int, s: int, device: torch.device) -> torch.Tensor:
+    """int16 flags ``[n]`` of the first cell of each row of grids flattened row-major with rows
+    of ``s`` cells (a constant, built once per shape)."""
+    return (torch.arange(n, device=device) % s == 0).to(torch.int16)
 
 
 def velocity_samples(
