@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from ptdrl.envs.world.lidar import LidarConfig, raycast_disks, raycast_static, scan
@@ -56,7 +57,9 @@ def random_scene(seed: int, size: int = 80, res: float = 0.05):
     return rng, occ, m
 
 
-def test_static_ranges_match_exact_reference_on_random_scenes():
+@pytest.mark.parametrize("compiled", [False, True])
+def test_static_ranges_match_exact_reference_on_random_scenes(compiled):
+    # compiled: the fixed-shape first phase under torch.compile (env.compile=true)
     for seed in range(3):
         rng, occ, m = random_scene(seed)
         free = np.argwhere(~occ)
@@ -73,7 +76,11 @@ def test_static_ranges_match_exact_reference_on_random_scenes():
         ang[::7] = np.pi / 2 * rng.integers(0, 4, len(ang[::7]))  # axis-aligned rays too
         dirs = np.stack([np.cos(ang), np.sin(ang)], 1)
         got = raycast_static(
-            m, torch.tensor(org, dtype=torch.float32), torch.tensor(dirs, dtype=torch.float32), 3.5
+            m,
+            torch.tensor(org, dtype=torch.float32),
+            torch.tensor(dirs, dtype=torch.float32),
+            3.5,
+            compiled=compiled,
         ).numpy()
         ref = reference_static(occ, m.resolution, m.origin, org, dirs, 3.5)
         err = np.abs(got - ref)

@@ -9,7 +9,9 @@ first occupied cell. Humans: analytic ray-circle intersection.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -53,6 +55,7 @@ def raycast_static(
     max_range: float,
     sphere_iters: int = SPHERE_ITERS,
     chunk: int = 16,
+    compiled: bool = False,
 ) -> torch.Tensor:
     """Range (m) ``[R]`` to the first occupied cell along each ray, capped at ``max_range``.
 
@@ -71,37 +74,13 @@ def raycast_static(
     pw = w + 2  # padded width
     occ, safe = occ_map.ray_tables
     dev, dt = origins.device, origins.dtype
-    u0 = ((origins[:, 0] - occ_map.origin[0]) / res + 1.0).clamp(0.0, w + 1.0)
-    v0 = ((origins[:, 1] - occ_map.origin[1]) / res + 1.0).clamp(0.0, h + 1.0)
-    dx = directions[:, 0].contiguous()
-    dy = directions[:, 1].contiguous()
     t_end = max_range / res
-
-    # Phase 1: sphere tracing (never steps into an occupied cell).
-    t = torch.zeros(origins.shape[0], device=dev, dtype=dt)
-    for _ in range(sphere_iters):
-        u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
-        v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
-        t = t.add_(take(safe, v.int().mul_(pw).add_(u.int()))).clamp_(max=t_end)
-
-    # Phase 2: exact cell traversal from the phase-1 points (t in cells).
-    u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
-    v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
-    col, row = u.long(), v.long()
-    out = torch.full_like(t, t_end)
-    hit = take(occ, row * pw + col)
-    out = torch.where(hit, t, out)
-    keep = (~hit & (t < t_end)).nonzero().squeeze(-1)
-    step_col = torch.where(dx > 0, 1.0, -1.0)
-    step_row = torch.where(dy > 0, 1.0, -1.0)
-    inv_x = 1.0 / dx.abs().clamp_min(1e-9)
-    inv_y = 1.0 / dy.abs().clamp_min(1e-9)
-    t_max_x = t + (col + (dx > 0).long() - u).abs() * inv_x  # ray t of the next column boundary
-    t_max_y = t + (row + (dy > 0).long() - v).abs() * inv_y
-    # Per-ray traversal state as one [8, R] tensor so that dropping finished rays is one gather.
-    rays = torch.stack(
-        [col.to(dt), row.to(dt), t_max_x, t_max_y, inv_x, inv_y, step_col, step_row]
-    ).index_select(1, keep)
+    start = _trace_start_compiled() if compiled else _trace_start
+    out, active, rays = start(
+        occ, safe, origins, directions, occ_map.origin, res, (h, w), t_end, sphere_iters
+    )
+    keep = active.nonzero().squeeze(-1)
+    rays = rays.index_select(1, keep)
     idx = keep
     it = 0
     while idx.numel() > 0:
@@ -171,6 +150,57 @@ def raycast_static(
     return (out * res).clamp_(max=max_range)
 
 
+def _trace_start(
+    occ: torch.Tensor,
+    safe: torch.Tensor,
+    origins: torch.Tensor,
+    directions: torch.Tensor,
+    map_origin: tuple[float, float],
+    res: float,
+    shape: tuple[int, int],
+    t_end: float,
+    sphere_iters: int,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Phase 1 of :func:`raycast_static` and the traversal's start (fixed shapes, pointwise but
+    for the table lookups: one fused loop when compiled). Returns ``t [R]`` (cells: the hit of
+    rays already done, else ``t_end``), ``active [R]`` (rays still to traverse) and their
+    traversal state ``[8, R]``: column, row, ray t of the next column and row boundary, the
+    inverse direction components and the step signs."""
+    h, w = shape
+    pw = w + 2  # padded width
+    u0 = ((origins[:, 0] - map_origin[0]) / res + 1.0).clamp(0.0, w + 1.0)
+    v0 = ((origins[:, 1] - map_origin[1]) / res + 1.0).clamp(0.0, h + 1.0)
+    dx, dy = directions[:, 0], directions[:, 1]
+    # Phase 1: sphere tracing (never steps into an occupied cell).
+    t = torch.zeros_like(u0)
+    for _ in range(sphere_iters):
+        u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
+        v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
+        t = t.add_(take(safe, v.int().mul_(pw).add_(u.int()))).clamp_(max=t_end)
+    # Phase 2 starts from the phase-1 points (t in cells).
+    u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
+    v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
+    col, row = u.floor(), v.floor()
+    hit = take(occ, (row * pw + col).int())
+    out = torch.where(hit, t, t_end)
+    inv_x = 1.0 / dx.abs().clamp_min(1e-9)
+    inv_y = 1.0 / dy.abs().clamp_min(1e-9)
+    t_max_x = t + (col + (dx > 0).to(t.dtype) - u).abs() * inv_x  # ray t of the next column
+    t_max_y = t + (row + (dy > 0).to(t.dtype) - v).abs() * inv_y  # ... and row boundary
+    step_col = torch.where(dx > 0, 1.0, -1.0)
+    step_row = torch.where(dy > 0, 1.0, -1.0)
+    # Per-ray traversal state as one [8, R] tensor so that dropping finished rays is one gather.
+    rays = torch.stack([col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row])
+    return out, ~hit & (t < t_end), rays
+
+
+@functools.cache
+def _trace_start_compiled() -> Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
+    """:func:`_trace_start` under ``torch.compile`` (one per process; it recompiles per batch
+    shape, so callers use it for the full batch only)."""
+    return torch.compile(_trace_start, dynamic=False)
+
+
 def _first_hit(
     occ: torch.Tensor,
     cols: torch.Tensor,
@@ -232,13 +262,15 @@ def scan(
     human_radius: torch.Tensor,
     generator: torch.Generator | None = None,
     side_rays: bool = False,
+    compiled: bool = False,
 ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """One 360° scan per env: ranges ``[B, N]`` (m) from ``pos [B, 2]`` at ``heading [B]``.
 
     Humans ``[B, H, 2]`` with radii ``[B, H]`` occlude the map. Noise (if any) is added to hits.
     With ``side_rays``, also returns the static free distance (m) ``[B, 2]`` to the left and the
     right of the heading (walls only, exact, capped at ``max_range``): two more rays per env in
-    the same batch of ray casts, far cheaper than a cast of their own.
+    the same batch of ray casts, far cheaper than a cast of their own. ``compiled``: the casts'
+    fixed-shape first phase runs under ``torch.compile`` (equal to eager up to float rounding).
     """
     b = pos.shape[0]
     angles = heading[:, None] + cfg.beam_angles(pos.device)[None]  # [B, N]
@@ -250,6 +282,7 @@ def scan(
         torch.stack([cast.cos(), cast.sin()], -1).reshape(-1, 2),
         cfg.max_range,
         cfg.sphere_iters,
+        compiled=compiled,
     ).reshape(b, k)
     beams = static[:, : cfg.num_beams]
     ranges = torch.minimum(beams, raycast_disks(pos, angles, humans, human_radius, cfg.max_range))

@@ -52,13 +52,15 @@ class World:
         device: torch.device | str = "cpu",
         compile: bool = False,
     ) -> None:
-        """``compile``: ``torch.compile`` the robot's and the crowd's motion (fixed-shape tensor
-        code: ~2x faster on CPU, equal to eager up to float rounding, so trajectories differ
-        slightly between the two; the first step compiles, a few seconds per batch shape)."""
+        """``compile``: ``torch.compile`` the robot's and the crowd's motion and the lidar's first
+        phase (fixed-shape tensor code: ~2x faster on CPU, equal to eager up to float rounding,
+        so trajectories differ slightly between the two; the first step compiles, a few seconds
+        per batch shape)."""
         self.device = torch.device(device)
         self.map = occ_map.to(self.device)
         self.fields = fields.to(self.device)
         self.robot_cfg, self.lidar_cfg, self.route_cfg = robot, lidar, routes
+        self.compile = compile
         self.crowd_model = Crowd(crowd, self.map, self.fields, compile)
         self._move_robot = (
             torch.compile(self._move_robot_eager, dynamic=False)
@@ -206,6 +208,7 @@ class World:
             c.radius[envs],
             self.generator,
             side_rays=True,
+            compiled=self.compile and mask is None,  # (a compiled cast per batch shape)
         )
 
     # --- ground truth --------------------------------------------------------------------------
