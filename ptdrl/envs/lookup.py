@@ -3,7 +3,9 @@
 On CPU, ``table.reshape(-1)[index]`` (advanced indexing) costs several times more than
 ``index_select`` for the same gather: about 130 us against 25 us for 32k lookups into a 500k-cell
 map on this project's 2-core machine (``benchmarks/world_step.py`` spends much of its time there).
-Both give identical results, on CPU and CUDA.
+Both give identical results, on CPU and CUDA. Under ``torch.compile`` it is the other way round:
+inductor fuses an indexed load into the surrounding loop but calls ``index_select`` as a kernel
+of its own, so compiled code indexes.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import torch
 def take(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     """``table.reshape(-1)[index]``: the flat entries at integer ``index`` (any shape, int64 or
     int32), shaped like ``index``."""
+    if torch.compiler.is_compiling():
+        return table.reshape(-1)[index]
     return table.reshape(-1).index_select(0, index.reshape(-1)).view(index.shape)
 
 

@@ -13,6 +13,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
@@ -71,20 +72,20 @@ def raycast_static(
     """
     res = occ_map.resolution
     h, w = occ_map.shape
-    pw = w + 2  # padded width
     occ, safe = occ_map.ray_tables
-    dev, dt = origins.device, origins.dtype
     t_end = max_range / res
-    start = _trace_start_compiled() if compiled else _trace_start
-    out, active, rays = start(
-        occ, safe, origins, directions, occ_map.origin, res, (h, w), t_end, sphere_iters
-    )
+    trace, start, chunk_fn = _sphere_trace, _traversal_start, _traverse_chunk
+    if compiled:  # (the chunks change shape from call to call)
+        trace, start = _compiled(trace, False), _compiled(start, False)
+        chunk_fn = _compiled(chunk_fn, True)
+    u0, v0, t = trace(safe, origins, directions, occ_map.origin, res, (h, w), t_end, sphere_iters)
+    out, active, rays = start(occ, u0, v0, t, directions, (h, w), t_end)
     keep = active.nonzero().squeeze(-1)
     rays = rays.index_select(1, keep)
     idx = keep
     it = 0
     while idx.numel() > 0:
-        col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row = rays
+        t_max_x, t_max_y, inv_x, inv_y = rays[2:6]
         # Most rays hit within a cell or two of where sphere tracing stopped: small chunks
         # first, doubled for the few rays that graze along walls; once those few could finish in
         # one chunk of at most ``_LAST_CHUNK_BUDGET`` crossings in all, they do.
@@ -95,63 +96,16 @@ def raycast_static(
             if idx.numel() * needed <= _LAST_CHUNK_BUDGET:
                 n_ev = max(n_ev, needed)
         it += 1
-        k = torch.arange(n_ev, device=dev, dtype=dt)[:, None]
-        # All crossings up to the horizon (the earlier of the last x and y crossing): x-crossing
-        # i enters column col + (i+1)*step_col in the row reached after the y-crossings that
-        # precede it (counted in closed form), and symmetrically for the y-crossings. Layout
-        # [n_ev, R]: the reductions over crossings are then elementwise across rows (on CPU
-        # much cheaper than reducing a short last dim).
-        tx = torch.addcmul(t_max_x, k, inv_x)
-        ty = torch.addcmul(t_max_y, k, inv_y)
-        horizon = torch.minimum(tx[-1], ty[-1])
-        y_before = ((tx - t_max_y) / inv_y).ceil_().clamp_(min=0)
-        x_before = ((ty - t_max_x) / inv_x).ceil_().clamp_(min=0)
-        t_first = torch.minimum(
-            _first_hit(
-                occ,
-                torch.addcmul(col, k + 1, step_col),
-                torch.addcmul(row, y_before, step_row),
-                tx,
-                horizon,
-                pw,
-                w,
-                h,
-            ),
-            _first_hit(
-                occ,
-                torch.addcmul(col, x_before, step_col),
-                torch.addcmul(row, k + 1, step_row),
-                ty,
-                horizon,
-                pw,
-                w,
-                h,
-            ),
-        )
+        t_first, rays, more = chunk_fn(occ, rays, n_ev, (h, w), t_end)
         # Rays still in ``idx`` hold t_end in ``out``: a hit beyond the range leaves it there.
-        out.index_copy_(0, idx, t_first.clamp(max=t_end))
-        n_x = (tx <= horizon).sum(0, dtype=dt)
-        n_y = (ty <= horizon).sum(0, dtype=dt)
-        rays = torch.stack(
-            [
-                torch.addcmul(col, n_x, step_col),
-                torch.addcmul(row, n_y, step_row),
-                torch.addcmul(t_max_x, n_x, inv_x),
-                torch.addcmul(t_max_y, n_y, inv_y),
-                inv_x,
-                inv_y,
-                step_col,
-                step_row,
-            ]
-        )
-        keep = ((t_first == torch.inf) & (horizon < t_end)).nonzero().squeeze(-1)
+        out.index_copy_(0, idx, t_first)
+        keep = more.nonzero().squeeze(-1)
         idx = idx[keep]
         rays = rays.index_select(1, keep)
     return (out * res).clamp_(max=max_range)
 
 
-def _trace_start(
-    occ: torch.Tensor,
+def _sphere_trace(
     safe: torch.Tensor,
     origins: torch.Tensor,
     directions: torch.Tensor,
@@ -161,23 +115,39 @@ def _trace_start(
     t_end: float,
     sphere_iters: int,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Phase 1 of :func:`raycast_static` and the traversal's start (fixed shapes, pointwise but
-    for the table lookups: one fused loop when compiled). Returns ``t [R]`` (cells: the hit of
-    rays already done, else ``t_end``), ``active [R]`` (rays still to traverse) and their
-    traversal state ``[8, R]``: column, row, ray t of the next column and row boundary, the
-    inverse direction components and the step signs."""
+    """Phase 1 of :func:`raycast_static`: the rays' origins ``u0, v0 [R]`` on the padded grid
+    (cells) and how far ``t [R]`` (cells) sphere tracing takes them (never into an occupied
+    cell). Fixed shapes, pointwise but for the table lookups: one fused loop when compiled."""
     h, w = shape
     pw = w + 2  # padded width
     u0 = ((origins[:, 0] - map_origin[0]) / res + 1.0).clamp(0.0, w + 1.0)
     v0 = ((origins[:, 1] - map_origin[1]) / res + 1.0).clamp(0.0, h + 1.0)
     dx, dy = directions[:, 0], directions[:, 1]
-    # Phase 1: sphere tracing (never steps into an occupied cell).
     t = torch.zeros_like(u0)
     for _ in range(sphere_iters):
         u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
         v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
         t = t.add_(take(safe, v.int().mul_(pw).add_(u.int()))).clamp_(max=t_end)
-    # Phase 2 starts from the phase-1 points (t in cells).
+    return u0, v0, t
+
+
+def _traversal_start(
+    occ: torch.Tensor,
+    u0: torch.Tensor,
+    v0: torch.Tensor,
+    t: torch.Tensor,
+    directions: torch.Tensor,
+    shape: tuple[int, int],
+    t_end: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Phase 2's start from the phase-1 points: ``out [R]`` (cells: ``t`` for rays that stopped
+    on an occupied cell, else ``t_end``), ``active [R]`` (rays still to traverse) and the
+    traversal state ``[8, R]``: column, row, ray t of the next column and row boundary, the
+    inverse direction components and the step signs. (A compiled function of its own: fused
+    with :func:`_sphere_trace`, inductor would recompute the chain of lookups per output.)"""
+    h, w = shape
+    pw = w + 2  # padded width
+    dx, dy = directions[:, 0], directions[:, 1]
     u = torch.addcmul(u0, t, dx).clamp_(0.0, w + 1.0)
     v = torch.addcmul(v0, t, dy).clamp_(0.0, h + 1.0)
     col, row = u.floor(), v.floor()
@@ -195,10 +165,69 @@ def _trace_start(
 
 
 @functools.cache
-def _trace_start_compiled() -> Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
-    """:func:`_trace_start` under ``torch.compile`` (one per process; it recompiles per batch
-    shape, so callers use it for the full batch only)."""
-    return torch.compile(_trace_start, dynamic=False)
+def _compiled(fn: Callable[..., Any], dynamic: bool) -> Callable[..., Any]:
+    """``fn`` under ``torch.compile``, once per process. Fixed-shape functions recompile per
+    batch shape, so callers use them for the full batch only."""
+    return torch.compile(fn, dynamic=dynamic)
+
+
+def _traverse_chunk(
+    occ: torch.Tensor, rays: torch.Tensor, n_ev: int, shape: tuple[int, int], t_end: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The next ``n_ev`` boundary crossings of the rays in traversal state ``rays [8, R]`` (see
+    :func:`_traversal_start`). Returns the first hit ``[R]`` (cells, capped at ``t_end``; ``t_end``
+    if none), the state after the crossings and which rays go on (no hit, range not reached)."""
+    h, w = shape
+    pw = w + 2
+    col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row = rays
+    k = torch.arange(n_ev, device=rays.device, dtype=rays.dtype)[:, None]
+    # All crossings up to the horizon (the earlier of the last x and y crossing): x-crossing
+    # i enters column col + (i+1)*step_col in the row reached after the y-crossings that
+    # precede it (counted in closed form), and symmetrically for the y-crossings. Layout
+    # [n_ev, R]: the reductions over crossings are then elementwise across rows (on CPU
+    # much cheaper than reducing a short last dim).
+    tx = torch.addcmul(t_max_x, k, inv_x)
+    ty = torch.addcmul(t_max_y, k, inv_y)
+    horizon = torch.minimum(tx[-1], ty[-1])
+    y_before = ((tx - t_max_y) / inv_y).ceil_().clamp_(min=0)
+    x_before = ((ty - t_max_x) / inv_x).ceil_().clamp_(min=0)
+    t_first = torch.minimum(
+        _first_hit(
+            occ,
+            torch.addcmul(col, k + 1, step_col),
+            torch.addcmul(row, y_before, step_row),
+            tx,
+            horizon,
+            pw,
+            w,
+            h,
+        ),
+        _first_hit(
+            occ,
+            torch.addcmul(col, x_before, step_col),
+            torch.addcmul(row, k + 1, step_row),
+            ty,
+            horizon,
+            pw,
+            w,
+            h,
+        ),
+    )
+    n_x = (tx <= horizon).sum(0, dtype=rays.dtype)
+    n_y = (ty <= horizon).sum(0, dtype=rays.dtype)
+    after = torch.stack(
+        [
+            torch.addcmul(col, n_x, step_col),
+            torch.addcmul(row, n_y, step_row),
+            torch.addcmul(t_max_x, n_x, inv_x),
+            torch.addcmul(t_max_y, n_y, inv_y),
+            inv_x,
+            inv_y,
+            step_col,
+            step_row,
+        ]
+    )
+    return t_first.clamp(max=t_end), after, (t_first == torch.inf) & (horizon < t_end)
 
 
 def _first_hit(
