@@ -128,9 +128,13 @@ def independent_rollout(x, y, th, v, w, sim_time, n=2000):
     return np.array(pts)
 
 
-def test_dwa_never_commands_a_rollout_through_a_lethal_cell(cfgs):
+@pytest.mark.parametrize("compile", [False, True])
+def test_dwa_never_commands_a_rollout_through_a_lethal_cell(cfgs, compile):
+    """Also with ``compile`` (env.compile: the rollouts' cell lookups compiled), which must pick
+    the eager planner's commands."""
     dwa_cfg, cm, sets = cfgs
-    planner = DWAPlanner(dwa_cfg)
+    planner = DWAPlanner(dwa_cfg, compile=compile)
+    eager = DWAPlanner(dwa_cfg)
     b = 24
     checked = 0
     for seed in range(4):
@@ -143,18 +147,11 @@ def test_dwa_never_commands_a_rollout_through_a_lethal_cell(cfgs):
         goal = torch.tensor(rng.uniform(0.2, 2.8, (b, 2)), dtype=torch.float32)
         path = torch.linspace(0, 1, 20)[None, :, None] * (goal - pos)[:, None] + pos[:, None]
         params = sets.table[torch.tensor(rng.integers(0, len(sets), b))]
-        res = planner.plan(
-            cmap,
-            pos,
-            heading,
-            v,
-            w,
-            path,
-            torch.ones(b, 20, dtype=torch.bool),
-            goal,
-            params,
-            torch.zeros(b, dtype=torch.long),
-        )
+        args = (cmap, pos, heading, v, w, path, torch.ones(b, 20, dtype=torch.bool), goal, params)
+        res = planner.plan(*args, torch.zeros(b, dtype=torch.long))
+        if compile:
+            ref = eager.plan(*args, torch.zeros(b, dtype=torch.long))
+            assert torch.equal(res.cmd_v, ref.cmd_v) and torch.equal(res.cmd_w, ref.cmd_w)
         for i in np.nonzero(res.valid.numpy())[0]:
             pts = independent_rollout(
                 1.5,

@@ -95,7 +95,7 @@ class NavEnv(EnvBase):
             reward,
             contexts,
         )
-        self.planner = DWAPlanner(dwa)
+        self.planner = DWAPlanner(dwa, compile=world.compile)
         if not 0 <= episode.initial_set < len(param_sets):
             raise ValueError(
                 f"env.initial_set {episode.initial_set} is not a set index (0..{len(param_sets) - 1})"

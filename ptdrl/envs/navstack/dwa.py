@@ -198,9 +198,13 @@ def velocity_samples(
 class DWAPlanner:
     """Batched DWA (see the module docstring). Stateless but for the recovery's failure streaks."""
 
-    def __init__(self, cfg: DWAConfig) -> None:
-        """``cfg``: the planner's fixed parameters."""
+    def __init__(self, cfg: DWAConfig, compile: bool = False) -> None:
+        """``cfg``: the planner's fixed parameters; ``compile``: ``torch.compile`` the rollouts'
+        cell lookups (dynamic shapes; equal to eager up to float rounding)."""
         self.cfg = cfg
+        self._rollout_cells = (
+            torch.compile(rollout_cells, dynamic=True) if compile else rollout_cells
+        )
 
     def plan(
         self,
@@ -287,17 +291,11 @@ class DWAPlanner:
         unit_col = (c * fwd - sn * side).reshape(-1, t.numel()).T.contiguous()  # [T+1, B * Cw]
         unit_row = (sn * fwd + c * side).reshape(-1, t.numel()).T.contiguous()  # cells per m/s
         arc = env * cw + sample % cw
-        start_col, start_row = take_rows(start, env).unbind(1)
-        col = torch.addcmul(start_col, unit_col.index_select(1, arc), sv).floor_()  # [T+1, M]
-        row = torch.addcmul(start_row, unit_row.index_select(1, arc), sv).floor_()
-        inside = (col.amin(0) >= 0) & (col.amax(0) < s) & (row.amin(0) >= 0) & (row.amax(0) < s)
-        # int32 cell indices (half the memory traffic of int64 in the gathers below); the float
-        # products are exact integers.
-        flat = row.clamp_(0, s - 1).mul_(s).add_(col.clamp_(0, s - 1)).int()
-        flat.add_((env * (s * s)).int())  # [T+1, M] into costs [B * S * S]
+        flat, inside, costs = self._rollout_cells(
+            unit_col, unit_row, arc, sv, env, start, cmap.costs, s
+        )
         # The current pose (point 0) is not scored: it is the same for every sample, and a robot
         # whose own cell became inscribed (a person stepped close) could otherwise never leave.
-        costs = take(cmap.costs, flat)  # [T+1, M] uint8
         obstacle = costs[1:].amax(0)
         # A robot already in the inscribed zone (a person stepped close, a door jamb) may take a
         # rollout that ends outside it without touching an obstacle cell: the escape.
@@ -345,6 +343,32 @@ class DWAPlanner:
         traj = arc_points(pos, heading, cmd_v, torch.where(found, cmd_w, 0.0), t)
         traj = torch.where(found[:, None, None], traj, pos[:, None])
         return DWAResult(cmd_v, cmd_w, found, traj, best_cost, num_samples, streak)
+
+
+def rollout_cells(
+    unit_col: torch.Tensor,
+    unit_row: torch.Tensor,
+    arc: torch.Tensor,
+    speed: torch.Tensor,
+    env: torch.Tensor,
+    start: torch.Tensor,
+    costs: torch.Tensor,
+    s: int,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Window cells of the rollouts and their costs. Sample ``m`` drives the arc ``arc[m]`` of
+    the unit-speed offsets ``unit_col, unit_row [T+1, A]`` (cells per m/s, window frame) at
+    ``speed[m]`` (m/s) from ``start[env[m]]`` (``[B, 2]`` window cells, (col, row)). Returns the
+    flat cell indices ``[T+1, M]`` int32 into ``costs [B, S, S]`` (clamped into the window), which
+    samples stay ``inside [M]`` the window, and the cells' costs ``[T+1, M]`` uint8."""
+    start_col, start_row = take_rows(start, env).unbind(1)
+    col = torch.addcmul(start_col, unit_col.index_select(1, arc), speed).floor_()  # [T+1, M]
+    row = torch.addcmul(start_row, unit_row.index_select(1, arc), speed).floor_()
+    inside = (col.amin(0) >= 0) & (col.amax(0) < s) & (row.amin(0) >= 0) & (row.amax(0) < s)
+    # int32 cell indices (half the memory traffic of int64 in the gathers below); the float
+    # products are exact integers.
+    flat = row.clamp_(0, s - 1).mul_(s).add_(col.clamp_(0, s - 1)).int()
+    flat.add_((env * (s * s)).int())  # [T+1, M] into costs [B * S * S]
+    return flat, inside, take(costs, flat)
 
 
 def _arc_offsets(
