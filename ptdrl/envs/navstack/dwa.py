@@ -173,13 +173,18 @@ def _row_starts(n: int, s: int, device: torch.device) -> torch.Tensor:
 
 
 def velocity_samples(
-    lo: torch.Tensor, hi: torch.Tensor, count: torch.Tensor, with_zero: bool
+    lo: torch.Tensor,
+    hi: torch.Tensor,
+    count: torch.Tensor,
+    with_zero: bool,
+    columns: int | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """ROS ``VelocityIterator`` per env: ``count`` evenly spaced values from ``lo`` to ``hi``
     (both included; one value if ``lo == hi``), plus 0 if ``with_zero`` and the range straddles
-    0. Returns ``(values [B, C], valid [B, C])`` with ``C = max(count) + 1``."""
+    0. Returns ``(values [B, C], valid [B, C])`` with ``C = columns``, by default (a host sync)
+    ``max(count) + 1``."""
     b = lo.shape[0]
-    c = int(count.max().item()) + 1
+    c = int(count.max().item()) + 1 if columns is None else columns
     n = torch.where(hi > lo, count.clamp_min(2), torch.ones_like(count))
     i = torch.arange(c, device=lo.device, dtype=lo.dtype)[None].expand(b, c)
     step = (hi - lo) / (n - 1).clamp_min(1).to(lo.dtype)
@@ -195,13 +200,38 @@ def velocity_samples(
     return values, valid
 
 
+def sample_grid(
+    cfg: DWAConfig, v: torch.Tensor, w: torch.Tensor, params: torch.Tensor, cv: int, cw: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The velocity samples of each env's dynamic window around its measured ``v, w [B]``
+    (m/s, rad/s) with its parameter set ``params [B, 8]``: linear ``vx [B, Cv]``, angular
+    ``vt [B, Cw]`` (:func:`velocity_samples`, ``Cv, Cw`` at least the largest counts + 1) and
+    which pairs are samples, ``ok [B, Cv * Cw]`` (vx-major): both values valid, and the pair
+    translates by ``min_vel_trans`` or rotates by ``min_vel_theta``."""
+    dv, dw = cfg.acc_lim_x * cfg.sim_period, cfg.acc_lim_theta * cfg.sim_period
+    max_v, max_w = params[:, MAX_VEL_X], params[:, MAX_VEL_THETA]
+    v_hi = torch.minimum(max_v, v + dv)
+    v_lo = torch.maximum(torch.full_like(v, cfg.min_vel_x), v - dv).clamp(max=v_hi)
+    w_hi = torch.minimum(max_w, w + dw)
+    w_lo = torch.maximum(-max_w, w - dw).clamp(max=w_hi)
+    vx, vx_ok = velocity_samples(v_lo, v_hi, params[:, VX_SAMPLES].long(), False, cv)
+    vt, vt_ok = velocity_samples(w_lo, w_hi, params[:, VTHETA_SAMPLES].long(), True, cw)
+    eps = 1e-4
+    moves = (vx.abs()[:, :, None] + eps >= cfg.min_vel_trans) | (
+        vt.abs()[:, None, :] + eps >= cfg.min_vel_theta
+    )
+    ok = vx_ok[:, :, None] & vt_ok[:, None, :] & moves
+    return vx, vt, ok.reshape(v.shape[0], -1)
+
+
 class DWAPlanner:
     """Batched DWA (see the module docstring). Stateless but for the recovery's failure streaks."""
 
     def __init__(self, cfg: DWAConfig, compile: bool = False) -> None:
         """``cfg``: the planner's fixed parameters; ``compile``: ``torch.compile`` the rollouts'
-        cell lookups (dynamic shapes; equal to eager up to float rounding)."""
+        cell lookups (equal to eager up to float rounding)."""
         self.cfg = cfg
+        # (Dynamic shapes: the sample and rollout counts change from step to step.)
         self._rollout_cells = (
             torch.compile(rollout_cells, dynamic=True) if compile else rollout_cells
         )
@@ -246,24 +276,9 @@ class DWAPlanner:
         )
 
         # 2. Velocity samples in the dynamic window, laid out flat over (env, sample).
-        dv, dw = cfg.acc_lim_x * cfg.sim_period, cfg.acc_lim_theta * cfg.sim_period
-        max_v, max_w = params[:, MAX_VEL_X], params[:, MAX_VEL_THETA]
-        v_hi = torch.minimum(max_v, v + dv)
-        v_lo = torch.maximum(torch.full_like(v, cfg.min_vel_x), v - dv).clamp(max=v_hi)
-        w_hi = torch.minimum(max_w, w + dw)
-        w_lo = torch.maximum(-max_w, w - dw).clamp(max=w_hi)
-        vx, vx_ok = velocity_samples(v_lo, v_hi, params[:, VX_SAMPLES].long(), with_zero=False)
-        vt, vt_ok = velocity_samples(w_lo, w_hi, params[:, VTHETA_SAMPLES].long(), with_zero=True)
-        grid_v = vx[:, :, None].expand(-1, -1, vt.shape[1])
-        grid_w = vt[:, None, :].expand(-1, vx.shape[1], -1)
-        ok = vx_ok[:, :, None] & vt_ok[:, None, :]
-        eps = 1e-4
-        moves = (grid_v.abs() + eps >= cfg.min_vel_trans) | (
-            grid_w.abs() + eps >= cfg.min_vel_theta
-        )
-        ok = (ok & moves).reshape(b, -1)
+        cv, cw = (int(n) + 1 for n in params[:, [VX_SAMPLES, VTHETA_SAMPLES]].amax(0).tolist())
+        vx, vt, ok = sample_grid(cfg, v, w, params, cv, cw)
         env, sample = ok.nonzero(as_tuple=True)  # ragged: [M] pairs, vx-major per env
-        cv, cw = vx.shape[1], vt.shape[1]
         sv = take(vx, env * cv + sample // cw)
         sw = take(vt, env * cw + sample % cw)
         num_samples = ok.sum(1)
