@@ -79,17 +79,28 @@ class DWAConfig:
 @dataclass
 class DWAResult:
     """One planning step. ``cmd_v, cmd_w [B]`` (m/s, rad/s); ``valid [B]`` False where no
-    trajectory was valid (recovery in force); ``trajectory [B, T, 2]`` world points of the chosen
-    rollout (the recovery's rotation: the robot's position); ``cost [B]`` its cost (inf if none);
-    ``num_samples [B]`` samples scored; ``fail_streak [B]`` consecutive failed steps."""
+    trajectory was valid (recovery in force); ``cost [B]`` the chosen rollout's cost (inf if
+    none); ``num_samples [B]`` samples scored; ``fail_streak [B]`` consecutive failed steps;
+    ``pos [B, 2]``, ``heading [B]`` the pose planned from and ``times [T+1]`` (s) the rollouts'
+    time points, for :attr:`trajectory`."""
 
     cmd_v: torch.Tensor
     cmd_w: torch.Tensor
     valid: torch.Tensor
-    trajectory: torch.Tensor
     cost: torch.Tensor
     num_samples: torch.Tensor
     fail_streak: torch.Tensor
+    pos: torch.Tensor
+    heading: torch.Tensor
+    times: torch.Tensor
+
+    @functools.cached_property
+    def trajectory(self) -> torch.Tensor:
+        """``[B, T+1, 2]`` world points of the chosen rollout (the recovery's rotation: the
+        robot's position). Computed on first use (the renderer's): the planner does not need it."""
+        w = torch.where(self.valid, self.cmd_w, 0.0)
+        traj = arc_points(self.pos, self.heading, self.cmd_v, w, self.times)
+        return torch.where(self.valid[:, None, None], traj, self.pos[:, None])
 
 
 def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 4) -> torch.Tensor:
@@ -229,9 +240,10 @@ class DWAPlanner:
 
     def __init__(self, cfg: DWAConfig, compile: bool = False) -> None:
         """``cfg``: the planner's fixed parameters; ``compile``: ``torch.compile`` the rollouts'
-        cell lookups (equal to eager up to float rounding)."""
+        offsets and cell lookups (equal to eager up to float rounding)."""
         self.cfg = cfg
         # (Dynamic shapes: the sample and rollout counts change from step to step.)
+        self._unit_offsets = torch.compile(unit_offsets, dynamic=True) if compile else unit_offsets
         self._rollout_cells = (
             torch.compile(rollout_cells, dynamic=True) if compile else rollout_cells
         )
@@ -297,14 +309,7 @@ class DWAPlanner:
         # depend on the env and w only, so they are computed per (env, w sample) [B, Cw, T+1] and
         # gathered per (env, sample) (M >> B * Cw), then scaled by v.
         start = cmap.world_to_window(pos[:, None])[:, 0]  # [B, 2]
-        fwd, side = _arc_offsets(torch.ones_like(vt).reshape(-1), vt.reshape(-1), t)
-        hw = (heading - cmap.yaw)[:, None, None]
-        c, sn = hw.cos() / cmap.resolution, hw.sin() / cmap.resolution
-        fwd, side = fwd.reshape(b, -1, t.numel()), side.reshape(b, -1, t.numel())
-        # Time-major [T+1, ...] layouts: reductions over time are then elementwise across rows,
-        # ~20x cheaper on CPU than reducing the short last dim of [M, T+1].
-        unit_col = (c * fwd - sn * side).reshape(-1, t.numel()).T.contiguous()  # [T+1, B * Cw]
-        unit_row = (sn * fwd + c * side).reshape(-1, t.numel()).T.contiguous()  # cells per m/s
+        unit_col, unit_row = self._unit_offsets(vt, t, heading - cmap.yaw, cmap.resolution)
         arc = env * cw + sample % cw
         flat, inside, costs = self._rollout_cells(
             unit_col, unit_row, arc, sv, env, start, cmap.costs, s
@@ -355,9 +360,25 @@ class DWAPlanner:
             sw[pick] if sv.numel() else 0.0,
             torch.where(rotate, cfg.recovery_rotate_vel, 0.0),
         )
-        traj = arc_points(pos, heading, cmd_v, torch.where(found, cmd_w, 0.0), t)
-        traj = torch.where(found[:, None, None], traj, pos[:, None])
-        return DWAResult(cmd_v, cmd_w, found, traj, best_cost, num_samples, streak)
+        return DWAResult(cmd_v, cmd_w, found, best_cost, num_samples, streak, pos, heading, times=t)
+
+
+def unit_offsets(
+    omega: torch.Tensor, t: torch.Tensor, heading: torch.Tensor, resolution: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Unit-speed arc offsets in window cells: column and row offsets ``[T+1, B * Cw]`` (cells
+    per m/s) after times ``t [T+1]`` (s) of the arcs at angular velocities ``omega [B, Cw]``
+    (rad/s), for robots at ``heading [B]`` (rad, relative to the window's axes; cells of
+    ``resolution`` m). Time-major: reductions over time are then elementwise across rows, ~20x
+    cheaper on CPU than reducing the short last dim of ``[M, T+1]``."""
+    b = omega.shape[0]
+    fwd, side = _arc_offsets(torch.ones_like(omega).reshape(-1), omega.reshape(-1), t)
+    fwd, side = fwd.reshape(b, -1, t.numel()), side.reshape(b, -1, t.numel())
+    c = (heading.cos() / resolution)[:, None, None]
+    sn = (heading.sin() / resolution)[:, None, None]
+    unit_col = (c * fwd - sn * side).reshape(-1, t.numel()).T.contiguous()
+    unit_row = (sn * fwd + c * side).reshape(-1, t.numel()).T.contiguous()
+    return unit_col, unit_row
 
 
 def rollout_cells(
