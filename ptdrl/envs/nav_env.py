@@ -322,7 +322,9 @@ class NavEnv(EnvBase):
         size, s = self.episode_cfg.observation_size, self.costmap_cfg.size_cells
         grid = to_unit_occupancy(self.costmap.costs)
         lo = (size - s) // 2
-        costmap = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))[:, None]
+        if size > s:
+            grid = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))
+        costmap = grid[:, None]
         remaining = w.distance_to_goal()
         context = self.ground_truth_contexts()
         obs = {

@@ -311,17 +311,10 @@ class DWAPlanner:
         start = cmap.world_to_window(pos[:, None])[:, 0]  # [B, 2]
         unit_col, unit_row = self._unit_offsets(vt, t, heading - cmap.yaw, cmap.resolution)
         arc = env * cw + sample % cw
-        flat, inside, costs = self._rollout_cells(
+        flat, inside, obstacle, escape = self._rollout_cells(
             unit_col, unit_row, arc, sv, env, start, cmap.costs, s
         )
-        # The current pose (point 0) is not scored: it is the same for every sample, and a robot
-        # whose own cell became inscribed (a person stepped close) could otherwise never leave.
-        obstacle = costs[1:].amax(0)
-        # A robot already in the inscribed zone (a person stepped close, a door jamb) may take a
-        # rollout that ends outside it without touching an obstacle cell: the escape.
-        # It must never get closer to the obstacles than it starts.
-        escape = (costs[0] >= INSCRIBED) & (costs[-1] < INSCRIBED) & (obstacle < LETHAL)
-        # Between two rollout points (at most sim_granularity apart) the distance to an obstacle
+        # An escape must never get closer to the obstacles than it starts. Between two rollout points (at most sim_granularity apart) the distance to an obstacle
         # cell centre can dip by half the spacing, and a point lies up to sqrt(2)/2 cells from
         # its cell's centre: staying this far at the points keeps the whole arc off lethal cells.
         if cmap.distance_sq is not None:
@@ -390,12 +383,13 @@ def rollout_cells(
     start: torch.Tensor,
     costs: torch.Tensor,
     s: int,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Window cells of the rollouts and their costs. Sample ``m`` drives the arc ``arc[m]`` of
     the unit-speed offsets ``unit_col, unit_row [T+1, A]`` (cells per m/s, window frame) at
     ``speed[m]`` (m/s) from ``start[env[m]]`` (``[B, 2]`` window cells, (col, row)). Returns the
     flat cell indices ``[T+1, M]`` int32 into ``costs [B, S, S]`` (clamped into the window), which
-    samples stay ``inside [M]`` the window, and the cells' costs ``[T+1, M]`` uint8."""
+    samples stay ``inside [M]`` the window, their highest cell cost ``obstacle [M]`` (uint8) and
+    which are escapes ``[M]`` (see below)."""
     start_col, start_row = take_rows(start, env).unbind(1)
     col = torch.addcmul(start_col, unit_col.index_select(1, arc), speed).floor_()  # [T+1, M]
     row = torch.addcmul(start_row, unit_row.index_select(1, arc), speed).floor_()
@@ -404,7 +398,14 @@ def rollout_cells(
     # products are exact integers.
     flat = row.clamp_(0, s - 1).mul_(s).add_(col.clamp_(0, s - 1)).int()
     flat.add_((env * (s * s)).int())  # [T+1, M] into costs [B * S * S]
-    return flat, inside, take(costs, flat)
+    cell_costs = take(costs, flat)  # [T+1, M] uint8
+    # The current pose (point 0) is not scored: it is the same for every sample, and a robot
+    # whose own cell became inscribed (a person stepped close) could otherwise never leave.
+    obstacle = cell_costs[1:].amax(0)
+    # A robot already in the inscribed zone (a person stepped close, a door jamb) may take a
+    # rollout that ends outside it without touching an obstacle cell: the escape.
+    escape = (cell_costs[0] >= INSCRIBED) & (cell_costs[-1] < INSCRIBED) & (obstacle < LETHAL)
+    return flat, inside, obstacle, escape
 
 
 def _arc_offsets(
