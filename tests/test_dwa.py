@@ -50,24 +50,38 @@ def bfs(trav: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     return dist
 
 
-def test_wavefront_equals_bfs():
+@pytest.mark.parametrize("backend", ["torch", "numba"])
+def test_wavefront_equals_bfs(backend):
     rng = np.random.default_rng(0)
     trav = rng.random((6, 40, 40)) > 0.25
     seeds = rng.random((6, 40, 40)) > 0.997
     seeds[:, 20, 20] = True
-    got = wavefront(torch.tensor(trav), torch.tensor(seeds), max_rounds=200).numpy()
+    got = wavefront(torch.tensor(trav), torch.tensor(seeds), 200, backend).numpy()
     for b in range(6):
         assert (got[b] == bfs(trav[b], seeds[b])).all()
     # With few rounds, values are upper bounds of the exact distance (never optimistic).
-    few = wavefront(torch.tensor(trav), torch.tensor(seeds), max_rounds=2).numpy()
+    few = wavefront(torch.tensor(trav), torch.tensor(seeds), 2, backend).numpy()
     assert (few >= got).all()
     # Open space with one wall: two rounds are exact.
     open_ = np.ones((2, 40, 40), bool)
     open_[:, 10, 5:35] = False
     s = np.zeros_like(open_)
     s[:, 30, 20] = True
-    two = wavefront(torch.tensor(open_), torch.tensor(s), max_rounds=2).numpy()
+    two = wavefront(torch.tensor(open_), torch.tensor(s), 2, backend).numpy()
     assert (two[0] == bfs(open_[0], s[0])).all()
+
+
+def test_wavefront_backends_agree_round_by_round():
+    """The numba CPU kernel runs the torch version's sweeps: the same upper bounds after any
+    number of rounds, for stacked fields (path and goal) on cost-map-like grids."""
+    rng = np.random.default_rng(3)
+    blobs = rng.random((5, 16, 16)) > 0.2
+    trav = torch.tensor(blobs.repeat(4, 1).repeat(4, 2))  # [5, 64, 64], walls of 4-cell blocks
+    seeds = torch.tensor(rng.random((2, 5, 64, 64)) > 0.998)
+    seeds[:, :, 32, 32] = True
+    for rounds in (1, 2, 3, 5, 50):
+        a = wavefront(trav, seeds, rounds, "torch")
+        assert torch.equal(wavefront(trav, seeds, rounds, "numba"), a), rounds
 
 
 def test_arc_points_follow_the_unicycle_closed_form():

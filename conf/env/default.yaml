@@ -15,9 +15,10 @@ contexts:                 # ground-truth context rule (ptdrl/envs/contexts.py)
   curve_chord: 0.5        # m, chord for path directions (ignores grid zig-zags)
 batch_size: 16
 device: cpu
-compile: true             # torch.compile the robot's and the crowd's motion (~1.5 ms less per
-                          # step of 64 envs on CPU; trajectories equal eager's to float rounding
-                          # only; compiling takes a few seconds per batch size)
+compile: true             # torch.compile the robot's and the crowd's motion, the lidar's ray
+                          # casts and the DWA's rollouts (~6 ms less per step of 64 envs on CPU;
+                          # trajectories equal eager's to float rounding only; compiling takes
+                          # ~10 s at the first steps, per batch size)
 seed: 0
 world_model_bf16: true    # the tuner env's frozen VAE encoder under bf16 autocast, in training and
                           # evaluation alike (~1.7x faster on a CPU with native bf16, as this

@@ -103,7 +103,9 @@ class DWAResult:
         return torch.where(self.valid[:, None, None], traj, self.pos[:, None])
 
 
-def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 4) -> torch.Tensor:
+def wavefront(
+    traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 4, backend: str = "auto"
+) -> torch.Tensor:
     """4-connected BFS distance (cells, int16) from ``seeds`` through ``traversable`` cells;
     ``UNREACHABLE`` where not reached. ``traversable [B, S, S]`` bool, ``seeds [..., B, S, S]``
     bool (leading dims: several fields on the same grids, e.g. path and goal). Seeds on blocked
@@ -122,14 +124,24 @@ def wavefront(traversable: torch.Tensor, seeds: torch.Tensor, max_rounds: int = 
     otherwise. Grids are flattened row-major, so a column shift is a shift by ``k * S`` and no
     transposes are needed; int16 halves the memory traffic of int32. (Written here because no
     library offers a batched grid distance transform on torch.)
+
+    ``backend``: ``"torch"`` (this), ``"numba"`` (:mod:`~ptdrl.envs.navstack.wavefront_cpu`: the
+    same sweeps as a compiled CPU kernel, the same distances, ~2x faster) or ``"auto"``: numba on
+    CPU, torch elsewhere.
     """
     b, s = traversable.shape[0], traversable.shape[-1]
     if UNREACHABLE + _BLOCKED + s > torch.iinfo(torch.int16).max:
         raise ValueError(f"wavefront: rows of {s} cells overflow the int16 candidates")
+    if backend not in ("auto", "torch", "numba"):
+        raise ValueError(f"wavefront: backend must be auto, torch or numba, got {backend!r}")
     lead = seeds.shape[:-3]
-    blocked = (~traversable).reshape(b, s * s).to(torch.int16)
     # (Arithmetic, not torch.where: where / masked_fill are several times slower on CPU.)
     dist = (~(seeds & traversable)).to(torch.int16).mul_(UNREACHABLE).reshape(*lead, b, s * s)
+    if backend == "numba" or (backend == "auto" and dist.device.type == "cpu"):
+        from ptdrl.envs.navstack.wavefront_cpu import wavefront_cpu  # (numba loads on first use)
+
+        return wavefront_cpu(dist.view(-1, b, s, s), traversable, max_rounds).view(*lead, b, s, s)
+    blocked = (~traversable).reshape(b, s * s).to(torch.int16)
     axes = (_scan_penalties(blocked, s, 1), _scan_penalties(blocked, s, s))
     cand = torch.empty_like(dist)
     for r in range(max_rounds):

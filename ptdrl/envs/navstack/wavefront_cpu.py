@@ -1,0 +1,95 @@
+"""CPU kernel of the DWA's wavefront (:func:`ptdrl.envs.navstack.dwa.wavefront`), compiled with
+numba: the same rounds of row and column min-plus sweeps, so the same distances to the cell.
+
+Why a kernel of our own: on CPU the torch version is a few hundred whole-tensor passes (doubling
+shifts) and was the largest single cost of an env step; a sequential sweep per grid line does
+the same in one pass, vectorised across the lines, and numba runs the grids in parallel. No
+library offers a batched, obstacle-aware grid distance transform (scipy's ignore obstacles, and
+scikit-image's MCP is one grid per call). CUDA tensors keep the torch version.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import torch
+from numba import njit, prange
+
+# Penalty of a step into or out of a blocked cell: d + _BLOCKED never wins (d <= UNREACHABLE),
+# and UNREACHABLE + _BLOCKED fits int16.
+_BLOCKED = 1 << 14
+
+
+@njit(cache=True, boundscheck=False)
+def _sweep_lines(d: np.ndarray, pen_down: np.ndarray, pen_up: np.ndarray) -> None:
+    """Exact 1D min-plus transform of ``d [S, S]`` along its first axis, in place: a forward then
+    a backward sweep, each vectorised across the second axis. ``pen_down[y, x]`` is 1 if the step
+    from ``y - 1`` to ``y`` stays on free cells (else ``_BLOCKED``), ``pen_up[y, x]`` the same
+    from ``y + 1``."""
+    s = d.shape[0]
+    for y in range(1, s):
+        for x in range(s):
+            d[y, x] = min(d[y, x], d[y - 1, x] + pen_down[y, x])
+    for y in range(s - 2, -1, -1):
+        for x in range(s):
+            d[y, x] = min(d[y, x], d[y + 1, x] + pen_up[y, x])
+
+
+@njit(cache=True, boundscheck=False)
+def _step_penalties(free: np.ndarray, pen_down: np.ndarray, pen_up: np.ndarray) -> None:
+    """The penalties of :func:`_sweep_lines` along the first axis of ``free [S, S]``."""
+    s = free.shape[0]
+    for x in range(s):
+        pen_down[0, x] = _BLOCKED
+        pen_up[s - 1, x] = _BLOCKED
+    for y in range(1, s):
+        for x in range(s):
+            step = 1 if free[y, x] and free[y - 1, x] else _BLOCKED
+            pen_down[y, x] = step
+            pen_up[y - 1, x] = step
+
+
+@njit(cache=True, boundscheck=False)
+def _transpose(src: np.ndarray, dst: np.ndarray) -> None:
+    """``dst[:] = src.T`` for square grids (explicit loops: numba copies strided views slowly)."""
+    s = src.shape[0]
+    for y in range(s):
+        for x in range(s):
+            dst[x, y] = src[y, x]
+
+
+@njit(cache=True, parallel=True, boundscheck=False)
+def _wavefront_kernel(dist: np.ndarray, free: np.ndarray, max_rounds: int) -> None:
+    """``dist [F, B, S, S]`` int16 (0 at seeds, UNREACHABLE elsewhere) to wavefront distances in
+    place; ``free [B, S, S]`` bool. The grids' step penalties, then one task per field and grid:
+    its rounds (row sweeps on the transposed grid, then column sweeps), stopping early like the
+    torch version (after a middle round that changed nothing)."""
+    f, b, s = dist.shape[0], dist.shape[1], dist.shape[2]
+    pens = np.empty((b, 4, s, s), dtype=np.int16)
+    for j in prange(b):
+        free_t = np.empty((s, s), dtype=np.bool_)
+        _transpose(free[j], free_t)
+        _step_penalties(free[j], pens[j, 0], pens[j, 1])  # columns
+        _step_penalties(free_t, pens[j, 2], pens[j, 3])  # rows, on the transposed grid
+    for g in prange(f * b):
+        d, pen = dist[g // b, g % b], pens[g % b]
+        grid_t = np.empty((s, s), dtype=np.int16)
+        for r in range(max_rounds):
+            check = 0 < r < max_rounds - 1
+            before = d.copy() if check else np.empty((0, 0), dtype=np.int16)
+            _transpose(d, grid_t)
+            _sweep_lines(grid_t, pen[2], pen[3])
+            _transpose(grid_t, d)
+            _sweep_lines(d, pen[0], pen[1])
+            if check and np.array_equal(d, before):
+                break
+
+
+def wavefront_cpu(dist: torch.Tensor, traversable: torch.Tensor, max_rounds: int) -> torch.Tensor:
+    """Run the kernel on ``dist [F, B, S, S]`` (int16, contiguous, CPU; changed in place) with
+    ``traversable [B, S, S]`` bool, on torch's number of intra-op threads. Returns ``dist``."""
+    threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)
+    if numba.get_num_threads() != threads:
+        numba.set_num_threads(threads)
+    _wavefront_kernel(dist.numpy(), traversable.contiguous().numpy(), max_rounds)
+    return dist
