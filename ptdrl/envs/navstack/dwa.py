@@ -326,9 +326,10 @@ class DWAPlanner:
         flat, inside, obstacle, escape = self._rollout_cells(
             unit_col, unit_row, arc, sv, env, start, cmap.costs, s
         )
-        # An escape must never get closer to the obstacles than it starts. Between two rollout points (at most sim_granularity apart) the distance to an obstacle
-        # cell centre can dip by half the spacing, and a point lies up to sqrt(2)/2 cells from
-        # its cell's centre: staying this far at the points keeps the whole arc off lethal cells.
+        # An escape must never get closer to the obstacles than it starts. Between two rollout
+        # points (at most sim_granularity apart) the distance to an obstacle cell centre can dip
+        # by half the spacing, and a point lies up to sqrt(2)/2 cells from its cell's centre:
+        # staying this far at the points keeps the whole arc off lethal cells.
         if cmap.distance_sq is not None:
             cand = escape.nonzero().squeeze(1)  # few: only robots inside the inscribed zone
             d_sq = take(cmap.distance_sq, flat[:, cand])
