@@ -213,12 +213,6 @@ def render_world(
     return image
 
 
-def env_contexts(env: NavEnv) -> torch.Tensor:
-    """The ground-truth context index ``[B]`` of every env's current state (as in its
-    observation)."""
-    return env.ground_truth_contexts()
-
-
 def env_status_text(env: NavEnv, index: int = 0) -> str:
     """The text box of :func:`render_env`: step, context, parameter set, cmd_vel, planner."""
     from ptdrl.envs.contexts import CONTEXTS
@@ -227,7 +221,7 @@ def env_status_text(env: NavEnv, index: int = 0) -> str:
     k = int(env.param_set[index])
     row = env.param_sets.table[k]
     v, wz = env.cmd[index].tolist()
-    context = CONTEXTS[int(env_contexts(env)[index])]
+    context = CONTEXTS[int(env.ground_truth_contexts()[index])]
     dwa = env.last_dwa
     if dwa is None or int(env.step_count[index]) == 0:
         planner = "-- (no step yet)"

@@ -29,7 +29,7 @@ from ptdrl.evaluation.policies import APPLD_SETS, ContextSetPolicy, context_set_
 from ptdrl.evaluation.rollout import FixedSetPolicy, nav_env_of, rollout_episodes
 from ptdrl.params import ParameterSets
 from ptdrl.training.ddqn import load_q_actor
-from ptdrl.training.tuner_env import load_world_model, make_tuner_env
+from ptdrl.training.tuner_env import load_env_world_model, make_tuner_env
 
 KINDS = ("fixed", "appld", "appld_oracle", "random", "ptdrl")
 START_KEYS = ("robot_pos", "goal", "humans")
@@ -161,10 +161,7 @@ def build_env_and_policy(
 ) -> tuple[EnvBase, Callable[[TensorDictBase], TensorDictBase]]:
     """The env (``episodes`` envs, seed ``seed``) and the policy of one method."""
     if spec.kind == "ptdrl":
-        env_cfg = cfg["env"]
-        wm = load_world_model(
-            spec.vae, spec.mdnrnn, env_cfg["device"], encoder_bf16=bool(env_cfg["world_model_bf16"])
-        )
+        wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn)
         env = make_tuner_env(cfg, wm, episodes, seed, occ, fields)
         sets = env.base_env.param_sets
         actor = load_q_actor(spec.ddqn, cfg["env"]["device"])

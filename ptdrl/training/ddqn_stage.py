@@ -15,7 +15,7 @@ from ptdrl.evaluation.report import greedy_report
 from ptdrl.params import load_parameter_sets
 from ptdrl.training.ddqn import CHECKPOINT, DDQNConfig, DDQNTrainer, load_q_actor
 from ptdrl.training.plots import plot_learning_curve
-from ptdrl.training.tuner_env import load_world_model, make_tuner_env
+from ptdrl.training.tuner_env import load_env_world_model, make_tuner_env
 
 # Observations the DDQN loop never reads (the state holds what the tuner sees).
 UNUSED_IN_TRAINING = ("costmap", "scan")
@@ -29,13 +29,7 @@ def run_ddqn(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     algo = DDQNConfig.from_mapping(cfg["ddqn"])
     occ = load_map(cfg["map"])
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
-    world_model = load_world_model(
-        cfg["vae"],
-        cfg["mdnrnn"],
-        cfg["env"]["device"],
-        algo.compile,
-        bool(cfg["env"]["world_model_bf16"]),
-    )
+    world_model = load_env_world_model(cfg, cfg["vae"], cfg["mdnrnn"], algo.compile)
 
     def make_env(seed: int):
         return make_tuner_env(

@@ -40,6 +40,24 @@ def load_world_model(
     )
 
 
+def load_env_world_model(
+    cfg: Mapping[str, Any],
+    vae_path: str | Path,
+    mdnrnn_path: str | Path,
+    compile_encoder: bool = False,
+) -> WorldModelTransform:
+    """:func:`load_world_model` on the device and in the precision (``world_model_bf16``) of the
+    resolved config's ``env`` group, as training and evaluation both need it."""
+    env_cfg = cfg["env"]
+    return load_world_model(
+        vae_path,
+        mdnrnn_path,
+        env_cfg["device"],
+        compile_encoder,
+        bool(env_cfg["world_model_bf16"]),
+    )
+
+
 def make_tuner_env(
     cfg: Mapping[str, Any],
     world_model: WorldModelTransform,

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ptdrl.envs.compiling import compile_once
 from ptdrl.envs.lookup import take, take_rows
 from ptdrl.envs.navstack.costmap import INSCRIBED, LETHAL, LocalCostmap, mark_cells
 from ptdrl.params import (
@@ -130,7 +131,7 @@ def wavefront(
     CPU, torch elsewhere.
     """
     b, s = traversable.shape[0], traversable.shape[-1]
-    if UNREACHABLE + _BLOCKED + s > torch.iinfo(torch.int16).max:
+    if UNREACHABLE + BLOCKED_STEP + s > torch.iinfo(torch.int16).max:
         raise ValueError(f"wavefront: rows of {s} cells overflow the int16 candidates")
     if backend not in ("auto", "torch", "numba"):
         raise ValueError(f"wavefront: backend must be auto, torch or numba, got {backend!r}")
@@ -160,9 +161,10 @@ def wavefront(
     return dist.view(*lead, b, s, s)
 
 
-# Penalty of a shift across a blocked cell or a row end: a candidate d + _BLOCKED exceeds every
-# distance (<= UNREACHABLE), so it never wins; UNREACHABLE + _BLOCKED + S fits int16.
-_BLOCKED = 1 << 14
+# Penalty of a step across a blocked cell or a row end (both wavefront backends): a candidate
+# d + BLOCKED_STEP exceeds every distance (<= UNREACHABLE), so it never wins; UNREACHABLE +
+# BLOCKED_STEP + S fits int16.
+BLOCKED_STEP = 1 << 14
 
 
 def _scan_penalties(blocked: torch.Tensor, s: int, stride: int) -> list[tuple[int, torch.Tensor]]:
@@ -170,13 +172,13 @@ def _scan_penalties(blocked: torch.Tensor, s: int, stride: int) -> list[tuple[in
     (``stride`` S) of ``blocked [B, S * S]`` (int16 0/1, grids flattened row-major): for each
     ``k = 1, 2, 4, ... < S`` the pair ``(k * stride, pen [B, S * S] int16)`` with ``pen[x] = k``
     if the ``k + 1`` cells ``x - k * stride, ..., x`` are all free and on one line, else at least
-    ``_BLOCKED``. Entries ``x < k * stride`` are unset (no scan reads them). Built by doubling
+    ``BLOCKED_STEP``. Entries ``x < k * stride`` are unset (no scan reads them). Built by doubling
     too: ``pen_2k[x] = max(pen_k[x], pen_k[x - k]) + k``."""
     pen = torch.empty_like(blocked)
     span = blocked[:, stride:] | blocked[:, :-stride]
     if stride == 1:  # a row's first cell does not continue the row before it
         span |= _row_starts(blocked.shape[-1], s, blocked.device)[1:]
-    torch.mul(span, _BLOCKED, out=pen[:, stride:]).add_(1)
+    torch.mul(span, BLOCKED_STEP, out=pen[:, stride:]).add_(1)
     out = [(stride, pen)]
     k = 1
     while 2 * k < s:
@@ -255,10 +257,8 @@ class DWAPlanner:
         offsets and cell lookups (equal to eager up to float rounding)."""
         self.cfg = cfg
         # (Dynamic shapes: the sample and rollout counts change from step to step.)
-        self._unit_offsets = torch.compile(unit_offsets, dynamic=True) if compile else unit_offsets
-        self._rollout_cells = (
-            torch.compile(rollout_cells, dynamic=True) if compile else rollout_cells
-        )
+        self._unit_offsets = compile_once(unit_offsets, True) if compile else unit_offsets
+        self._rollout_cells = compile_once(rollout_cells, True) if compile else rollout_cells
 
     def plan(
         self,

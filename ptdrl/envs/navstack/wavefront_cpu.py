@@ -15,16 +15,14 @@ import numpy as np
 import torch
 from numba import njit, prange
 
-# Penalty of a step into or out of a blocked cell: d + _BLOCKED never wins (d <= UNREACHABLE),
-# and UNREACHABLE + _BLOCKED fits int16.
-_BLOCKED = 1 << 14
+from ptdrl.envs.navstack.dwa import BLOCKED_STEP
 
 
 @njit(cache=True, boundscheck=False)
 def _sweep_lines(d: np.ndarray, pen_down: np.ndarray, pen_up: np.ndarray) -> None:
     """Exact 1D min-plus transform of ``d [S, S]`` along its first axis, in place: a forward then
     a backward sweep, each vectorised across the second axis. ``pen_down[y, x]`` is 1 if the step
-    from ``y - 1`` to ``y`` stays on free cells (else ``_BLOCKED``), ``pen_up[y, x]`` the same
+    from ``y - 1`` to ``y`` stays on free cells (else ``BLOCKED_STEP``), ``pen_up[y, x]`` the same
     from ``y + 1``."""
     s = d.shape[0]
     for y in range(1, s):
@@ -40,11 +38,11 @@ def _step_penalties(free: np.ndarray, pen_down: np.ndarray, pen_up: np.ndarray) 
     """The penalties of :func:`_sweep_lines` along the first axis of ``free [S, S]``."""
     s = free.shape[0]
     for x in range(s):
-        pen_down[0, x] = _BLOCKED
-        pen_up[s - 1, x] = _BLOCKED
+        pen_down[0, x] = BLOCKED_STEP
+        pen_up[s - 1, x] = BLOCKED_STEP
     for y in range(1, s):
         for x in range(s):
-            step = 1 if free[y, x] and free[y - 1, x] else _BLOCKED
+            step = 1 if free[y, x] and free[y - 1, x] else BLOCKED_STEP
             pen_down[y, x] = step
             pen_up[y - 1, x] = step
 

@@ -9,14 +9,12 @@ first occupied cell. Humans: analytic ray-circle intersection.
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 
+from ptdrl.envs.compiling import compile_once
 from ptdrl.envs.lookup import take
 from ptdrl.envs.world.maps import OccupancyMap
 
@@ -76,8 +74,8 @@ def raycast_static(
     t_end = max_range / res
     trace, start, chunk_fn = _sphere_trace, _traversal_start, _traverse_chunk
     if compiled:  # (the chunks change shape from call to call)
-        trace, start = _compiled(trace, False), _compiled(start, False)
-        chunk_fn = _compiled(chunk_fn, True)
+        trace, start = compile_once(trace, False), compile_once(start, False)
+        chunk_fn = compile_once(chunk_fn, True)
     u0, v0, t = trace(safe, origins, directions, occ_map.origin, res, (h, w), t_end, sphere_iters)
     out, active, rays = start(occ, u0, v0, t, directions, (h, w), t_end)
     keep = active.nonzero().squeeze(-1)
@@ -162,13 +160,6 @@ def _traversal_start(
     # Per-ray traversal state as one [8, R] tensor so that dropping finished rays is one gather.
     rays = torch.stack([col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row])
     return out, ~hit & (t < t_end), rays
-
-
-@functools.cache
-def _compiled(fn: Callable[..., Any], dynamic: bool) -> Callable[..., Any]:
-    """``fn`` under ``torch.compile``, once per process. Fixed-shape functions recompile per
-    batch shape, so callers use them for the full batch only."""
-    return torch.compile(fn, dynamic=dynamic)
 
 
 def _traverse_chunk(
