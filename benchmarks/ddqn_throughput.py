@@ -2,7 +2,7 @@
 gradient updates (PER sample + Double-DQN loss + Adam + priority update), per frame.
 
     python benchmarks/ddqn_throughput.py [--batch 16 64] [--batches 8] [--updates-per-frame 0.125]
-        [--threads 2] [hydra overrides of conf/train_ddqn.yaml, e.g. crowd.num_humans=40]
+        [--threads 2] [hydra overrides of conf/ddqn.yaml, e.g. crowd.num_humans=40]
 
 The world model has the default sizes (ConvVAE 32-64-128-256 -> 32, MDN-RNN 256) with random
 weights: its cost does not depend on the weights. Runs ``DDQNTrainer`` for ``--batches``
@@ -26,9 +26,9 @@ from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.modules.mdnrnn import MDNRNN
 from ptdrl.modules.vae import ConvVAE
 from ptdrl.modules.world_model import WorldModelTransform
+from ptdrl.stages.ddqn import STAGE_KEYS, UNUSED_IN_TRAINING
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
-from ptdrl.training.ddqn_stage import UNUSED_IN_TRAINING
-from ptdrl.training.tuner_env import make_tuner_env
+from ptdrl.tuner.env import encoder_bf16, make_tuner_env
 
 
 def main() -> None:
@@ -39,24 +39,25 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args, overrides = parser.parse_known_args()
     torch.set_num_threads(args.threads)
-    cfg = compose_config("train_ddqn", ["vae=unused", "mdnrnn=unused", *overrides])
+    cfg = compose_config("ddqn", ["inputs.vae=unused", "inputs.mdnrnn=unused", *overrides])
     occ = load_map(cfg["map"])
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
     torch.manual_seed(0)
     vae, rnn = ConvVAE(), MDNRNN()
     compiled = bool(cfg["ddqn"]["compile"])
-    bf16 = bool(cfg["env"]["world_model_bf16"])
+    precision = cfg["tuner"]["encoder_precision"]
+    bf16 = encoder_bf16(precision, cfg["env"]["device"])
     world_model = WorldModelTransform(vae, rnn, vae.latent_dim, rnn.hidden, compiled, bf16)
     print(
         f"{args.threads} threads, {cfg['crowd']['num_humans']} humans, "
         f"{args.updates_per_frame} updates/frame of {cfg['ddqn']['batch_size']} transitions, "
         f"ddqn.compile {compiled}, env.compile {cfg['env']['compile']}, "
-        f"env.world_model_bf16 {bf16}"
+        f"tuner.encoder_precision {precision} (bf16: {bf16})"
     )
     print("    B | collect ms/frame | update ms | frames/s (incl. updates) | collect-only frames/s")
     for b in args.batch:
         steps = 10
-        algo = dict(cfg["ddqn"]) | {
+        algo = {k: v for k, v in cfg["ddqn"].items() if k not in STAGE_KEYS} | {
             "total_frames": b * steps * (args.batches + 1),
             "steps_per_batch": steps,
             "learning_starts": 0,

@@ -32,6 +32,7 @@ import ptdrl.envs.nav_env as nav_env_module
 from ptdrl.config import compose_config
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.params import parameter_sets_from_config
 
 PARTS = ("dwa", "world", "costmap", "obs")
 
@@ -61,7 +62,7 @@ def main() -> None:
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
     print(
         f"map {occ.name} {occ.shape}, {cfg['crowd']['num_humans']} humans/env, "
-        f"{cfg['lidar']['num_beams']} beams, {len(cfg['params']['sets'])} sets (random), "
+        f"{cfg['lidar']['num_beams']} beams, {len(parameter_sets_from_config(cfg['params']))} sets (random), "
         f"threads {args.threads}, device {dev}"
     )
     print(

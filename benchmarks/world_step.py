@@ -20,9 +20,9 @@ import time
 
 import torch
 
-from ptdrl.config import compose_config
+from ptdrl.config import bind, compose_config
 from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
-from ptdrl.envs.world.build import build_world, config_from_mapping, load_map, plan_fields
+from ptdrl.envs.world.build import build_world, load_map, plan_fields
 
 
 def timed(fn, device: torch.device) -> float:
@@ -52,7 +52,7 @@ def main() -> None:
     cfg = compose_config("world", args.overrides)
     occ = load_map(cfg["map"])
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
-    cm_cfg = config_from_mapping(CostmapConfig, cfg["costmap"], "costmap")
+    cm_cfg = bind(CostmapConfig, cfg["costmap"], "costmap")
     print(
         f"map {occ.name} {occ.shape}, {cfg['crowd']['num_humans']} humans/env, "
         f"{cfg['lidar']['num_beams']} beams, threads {args.threads}, device {dev}, "

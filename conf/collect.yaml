@@ -1,12 +1,15 @@
-# Stage 1 of the world model: random parameter switching in the crowded hospital.
-#   python experiments/collect.py                 # ~1 h of simulated driving (36,000 steps)
-#   python experiments/collect.py total_frames=2000 crowd.num_humans=5 output=runs/small
+# Stage collect: random parameter switching in the crowded hospital -> <run>/dataset.
+#   python experiments/collect.py                        # ~1 h of simulated driving (36,000 steps)
+#   python experiments/collect.py collect.total_frames=2000 crowd.num_humans=5
+#   python experiments/collect.py hydra.run.dir=<killed run>   # resumes the collection
 defaults:
   - nav
-  - stage/collect@_here_
+  - stage/collect@collect
   - _self_
 
-output: ${hydra:runtime.output_dir}/dataset   # resumable: rerun with output=<same folder>
+inputs: {}
+progress: true         # tqdm bars
+
 hydra:
   run:
     dir: outputs/collect/${now:%Y-%m-%d_%H-%M-%S}

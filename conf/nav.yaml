@@ -9,4 +9,5 @@ defaults:
   - params: ptdrl8
   - env: default
   - reward: default
+  - tuner: default          # the world model's precision in the tuner env
   - _self_

@@ -7,18 +7,16 @@
 # the stages they read) are unchanged; the run folder links to them and holds pipeline.json.
 defaults:
   - nav
-  - ddqn: default
-  - stage/collect@collect       # stage 1 (conf/stage/collect.yaml)
-  - stage/vae@vae               # stage 2 (conf/stage/vae.yaml)
-  - stage/mdnrnn@mdnrnn         # stage 3 (conf/stage/mdnrnn.yaml)
-  - stage/tuner@train_ddqn      # stage 4 around the algorithm (conf/stage/tuner.yaml; ddqn group)
-  - stage/appld@appld           # stage 5: APPLD's context classifier (conf/stage/appld.yaml)
-  - stage/evaluate@evaluate     # stage 6: paired evaluation (conf/stage/evaluate.yaml)
+  - stage/collect@collect       # each stage's section: conf/stage/<stage>.yaml (ptdrl/stages/)
+  - stage/vae@vae
+  - stage/mdnrnn@mdnrnn
+  - stage/ddqn@ddqn
+  - stage/appld@appld           # APPLD's context classifier
+  - stage/evaluate@evaluate     # paired evaluation
   - _self_
   - preset: default
 
 stages_dir: runs/stages     # relative to the launch directory
-num_threads: 2              # torch intra-op threads for every stage
 progress: true              # tqdm bars
 
 

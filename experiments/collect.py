@@ -1,27 +1,10 @@
-"""Collect the world-model dataset: NavEnv + random parameter switching -> memmap TensorDict.
+"""Stage collect: random parameter switching in the crowded hospital -> <run>/dataset.
 
-    python experiments/collect.py [total_frames=36000] [crowd.num_humans=20] [output=DIR]
-
-Rerunning with the same ``output`` resumes a killed collection.
+Options: ``conf/collect.yaml`` (the stage's section ``collect:`` is ``conf/stage/collect.yaml``; the inputs and
+examples are listed there). See :mod:`ptdrl.stages.collect`.
 """
 
-from __future__ import annotations
-
-import hydra
-import torch
-from omegaconf import DictConfig, OmegaConf
-
-from ptdrl.collectors.stage import run_collect
-
-
-@hydra.main(version_base=None, config_path="../conf", config_name="collect")
-def main(cfg: DictConfig) -> None:
-    torch.set_num_threads(1)
-    c = OmegaConf.to_container(cfg, resolve=True)
-    data = run_collect(c, c, c["output"])
-    episodes = int(data["episode"].unique().numel())
-    print(f"{data.shape[0]} steps, {episodes} episodes in {c['output']}")
-
+from stage_main import stage_main
 
 if __name__ == "__main__":
-    main()
+    stage_main("collect")()

@@ -24,13 +24,15 @@ import matplotlib
 import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
-from hydra.utils import get_original_cwd, to_absolute_path
+from hydra.utils import get_original_cwd
 from omegaconf import DictConfig, OmegaConf
+from stage_main import absolute_paths
 
 from ptdrl.envs.factory import make_nav_env
-from ptdrl.evaluation.rollout import FixedSetPolicy, rollout_episodes
+from ptdrl.evaluation.rollout import rollout_episodes
 from ptdrl.evaluation.stats import mean_ci
 from ptdrl.evaluation.tables import outcome_table
+from ptdrl.policies.fixed import FixedSetPolicy
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -39,9 +41,7 @@ import matplotlib.pyplot as plt
 @hydra.main(version_base=None, config_path="../conf", config_name="fixed_sets")
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(1)
-    c = OmegaConf.to_container(cfg, resolve=True)
-    if c["map"].get("path"):
-        c["map"]["path"] = to_absolute_path(c["map"]["path"])
+    c = absolute_paths(OmegaConf.to_container(cfg, resolve=True))
     episodes, seed = int(c["episodes"]), int(c["seed"])
     w_values = [float(w) for w in c["w_values"]]
     if episodes < 1 or not w_values:

@@ -12,21 +12,16 @@ from __future__ import annotations
 import json
 
 import hydra
-import torch
 from hydra.core.hydra_config import HydraConfig
-from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
+from stage_main import absolute_paths
 
 from ptdrl.pipeline import run_pipeline
 
 
 @hydra.main(version_base=None, config_path="../conf", config_name="pipeline")
 def main(cfg: DictConfig) -> None:
-    c = OmegaConf.to_container(cfg, resolve=True)
-    c["stages_dir"] = to_absolute_path(c["stages_dir"])
-    if c["map"].get("path"):
-        c["map"]["path"] = to_absolute_path(c["map"]["path"])
-    torch.set_num_threads(int(c["num_threads"]))
+    c = absolute_paths(OmegaConf.to_container(cfg, resolve=True))
     results = run_pipeline(c, HydraConfig.get().runtime.output_dir)
     walls = {name: round(r["wall_s"], 1) for name, r in results.items()}
     print(json.dumps({"wall_s": walls, "total_s": round(sum(walls.values()), 1)}))

@@ -15,8 +15,9 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
-from hydra.utils import get_original_cwd, to_absolute_path
+from hydra.utils import get_original_cwd
 from omegaconf import DictConfig, OmegaConf
+from stage_main import absolute_paths
 from tqdm import tqdm
 
 from ptdrl.envs.factory import make_nav_env
@@ -26,9 +27,7 @@ from ptdrl.envs.render import check_episode_path, render_env, save_episode
 @hydra.main(version_base=None, config_path="../conf", config_name="render_episode")
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(1)
-    c = OmegaConf.to_container(cfg, resolve=True)
-    if c["map"].get("path"):
-        c["map"]["path"] = to_absolute_path(c["map"]["path"])
+    c = absolute_paths(OmegaConf.to_container(cfg, resolve=True))
     index, every, max_frames = int(c["env_index"]), int(c["every"]), int(c["steps"])
     if index < 0 or every < 1 or max_frames < 1:
         raise ValueError("need env_index >= 0, every >= 1 and steps >= 1")

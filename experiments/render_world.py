@@ -11,25 +11,24 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
-from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
+from stage_main import absolute_paths
 from tqdm import trange
 
+from ptdrl.config import bind
 from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
 from ptdrl.envs.navstack.global_planner import local_goal, plan_paths, update_progress
 from ptdrl.envs.render import render_world, save_png
-from ptdrl.envs.world.build import build_world, config_from_mapping
+from ptdrl.envs.world.build import build_world
 
 
 @hydra.main(version_base=None, config_path="../conf", config_name="world")
 def main(cfg: DictConfig) -> None:
-    c = OmegaConf.to_container(cfg, resolve=True)
-    if c["map"].get("path"):
-        c["map"]["path"] = to_absolute_path(c["map"]["path"])
+    c = absolute_paths(OmegaConf.to_container(cfg, resolve=True))
     world = build_world(
         c["map"], c["crowd"], c["robot"], c["lidar"], c["batch_size"], c["seed"], c["device"]
     )
-    costmap_cfg = config_from_mapping(CostmapConfig, c["costmap"], "costmap")
+    costmap_cfg = bind(CostmapConfig, c["costmap"], "costmap")
     plan = plan_paths(world.fields, world.goal, world.robot.pos)
     cmd_v = torch.full((world.batch_size,), float(c["command"][0]), device=world.device)
     cmd_w = torch.full((world.batch_size,), float(c["command"][1]), device=world.device)

@@ -1,10 +1,15 @@
-"""The repository's Hydra configs (``conf/``) as plain dicts, for code outside a Hydra main:
-notebooks, tests, benchmarks, the Gymnasium adapter."""
+"""The repository's Hydra configs (``conf/``) as plain dicts, for code outside a Hydra main
+(notebooks, tests, benchmarks, the Gymnasium adapter), and :func:`bind`: the one way a config
+section becomes a typed dataclass (YAML holds the defaults; the dataclass the types)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any, TypeVar
 
 import ptdrl
 
@@ -27,3 +32,77 @@ def compose_config(name: str = "nav", overrides: Sequence[str] | None = None) ->
     finally:
         restore_gh_from_backup(backup)
     return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+
+
+T = TypeVar("T")
+
+
+def bind(cls: type[T], values: Mapping[str, Any], section: str) -> T:
+    """The dataclass ``cls`` from the config mapping ``values`` (YAML is the one source of
+    defaults: every field must be given). Unknown keys, missing keys and values of the wrong type
+    are errors that name the section and the key. Ints are accepted where floats are expected,
+    integral floats (``1e5``) where ints are; lists become tuples for tuple fields; nested
+    dataclass fields are bound from nested mappings (section ``section.key``)."""
+    if not isinstance(values, Mapping):
+        raise TypeError(f"config '{section}': expected a mapping, got {type(values).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
+    unknown = sorted(set(values) - set(fields))
+    missing = sorted(set(fields) - set(values))
+    if unknown or missing:
+        raise ValueError(f"config '{section}': unknown keys {unknown}, missing keys {missing}")
+    hints = typing.get_type_hints(cls)
+    kwargs = {
+        name: _coerce(hints.get(name, Any), value, f"{section}.{name}")
+        for name, value in values.items()
+    }
+    return cls(**kwargs)
+
+
+def _coerce(hint: Any, value: Any, key: str) -> Any:
+    """``value`` checked against the type ``hint`` (converted where lossless)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for option in (a for a in args if a is not type(None)):
+            try:
+                return _coerce(option, value, key)
+            except (TypeError, ValueError) as err:
+                errors.append(str(err))
+        raise TypeError(
+            errors[0] if len(errors) == 1 else f"config '{key}': {value!r} fits no type"
+        )
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        return value if isinstance(value, hint) else bind(hint, value, key)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise TypeError(f"config '{key}': expected true/false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise TypeError(f"config '{key}': expected an integer, got {value!r}")
+        return value
+    if hint is float:
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            raise TypeError(f"config '{key}': expected a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise TypeError(f"config '{key}': expected a string, got {value!r}")
+        return value
+    if origin is tuple:
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence):
+            raise TypeError(f"config '{key}': expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v, f"{key}[{i}]") for i, v in enumerate(value))
+        if args and len(args) != len(value):
+            raise TypeError(f"config '{key}': expected {len(args)} values, got {value!r}")
+        return tuple(
+            _coerce(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True))
+        )
+    return value  # mappings, lists of mappings, Literal...: checked by the dataclass itself

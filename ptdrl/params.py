@@ -1,13 +1,21 @@
 """Parameter sets of the tuned navigation stack: the RL action is an index into them.
 
 Each set has the 8 DWA / cost-map parameters of ``PARAM_NAMES`` (the paper's appendix order).
-Sets are given in YAML (``conf/params/*.yaml`` or any user file) as a list of mappings::
+Sets are written once, in a YAML file with a list of mappings (the library ``conf/param_sets.yaml``
+or any user file)::
 
     sets:
       - {name: "0", max_vel_x: 1.59, max_vel_theta: 0.89, vx_samples: 12, vtheta_samples: 18,
          occdist_scale: 0.40, path_distance_bias: 16, goal_distance_bias: 7, inflation_radius: 0.42}
 
 or of 8-element lists in that order. They are validated with errors naming the file, set and field.
+The options of the ``params`` group (``conf/params/<name>.yaml``) select sets by name::
+
+    file: null                      # null: the library; else a YAML file of sets
+    select: ["0", "1", "2", "3"]    # names, in action order (null: every set of the file)
+
+and :func:`parameter_sets_from_config` is the one place where such a selection (or an option's
+name) becomes the ``[N, 8]`` table.
 """
 
 from __future__ import annotations
@@ -34,6 +42,10 @@ MAX_VEL_X, MAX_VEL_THETA, VX_SAMPLES, VTHETA_SAMPLES = 0, 1, 2, 3
 OCCDIST_SCALE, PATH_DISTANCE_BIAS, GOAL_DISTANCE_BIAS, INFLATION_RADIUS = 4, 5, 6, 7
 _INTEGER = {"vx_samples", "vtheta_samples"}
 _POSITIVE = {"max_vel_x", "max_vel_theta"}
+# The repository's conf/ (not via ptdrl.config, a module of the same layer).
+_CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+LIBRARY = _CONF_DIR / "param_sets.yaml"  # every shipped set, once, by name
+GROUP_DIR = _CONF_DIR / "params"  # the options of the params group: selections by name
 
 
 class ParameterSetError(ValueError):
@@ -64,25 +76,126 @@ class ParameterSets:
         return ParameterSets(tuple(self.names[i] for i in idx), self.table[idx], self.source)
 
 
-def parameter_sets_from_config(cfg: Mapping[str, Any], base_dir: str | Path = ".") -> ParameterSets:
-    """From a ``conf/params`` entry: inline ``sets``, or ``file`` (a YAML with ``sets``)."""
-    if cfg.get("file"):
-        path = Path(str(cfg["file"]))
-        return load_parameter_sets(path if path.is_absolute() else Path(base_dir) / path)
-    return parse_parameter_sets(cfg.get("sets"), source="config 'params'")
+ParamsConfig = Mapping[str, Any] | str
+
+
+def parameter_sets_from_config(cfg: ParamsConfig, base_dir: str | Path = ".") -> ParameterSets:
+    """The validated sets that a ``params`` config names, in its order. ``cfg`` is
+
+    - a string: the option ``conf/params/<cfg>.yaml`` of the group (``ptdrl8``, ``all``, ...);
+    - ``{file: null, select: [names]}``: those sets of the library :data:`LIBRARY`;
+    - ``{file: path, select: null | [names]}``: every set of that YAML file (a relative path is
+      relative to ``base_dir``), or those named;
+    - ``{sets: [...]}`` (the inline form, :func:`inline_parameter_config`): those sets.
+
+    A name that is not in the file is an error naming it and the file."""
+    return _resolve(cfg, base_dir)[1]
+
+
+def inline_parameter_config(
+    cfgs: ParamsConfig | Sequence[ParamsConfig], base_dir: str | Path = "."
+) -> dict[str, Any]:
+    """The inline form ``{"file": None, "sets": [...]}`` of the sets of one ``params`` config (see
+    :func:`parameter_sets_from_config`), or of several, concatenated in order without repeats:
+    a set named like an earlier one must have its values (else an error naming both files). The
+    entries are the mappings as written in their files, so the form keys a config by value."""
+    items = [cfgs] if isinstance(cfgs, str | Mapping) else list(cfgs)
+    entries: list[dict[str, Any]] = []
+    rows: dict[str, tuple[torch.Tensor, str]] = {}
+    for item in items:
+        selected, sets = _resolve(item, base_dir)
+        for entry, name, row in zip(selected, sets.names, sets.table, strict=True):
+            if name not in rows:
+                rows[name] = (row, sets.source)
+                entries.append(entry)
+            elif not torch.equal(rows[name][0], row):
+                raise ParameterSetError(
+                    f"set '{name}' of {sets.source} differs from the set '{name}' of "
+                    f"{rows[name][1]}; one table cannot hold both: rename one of them"
+                )
+    return {"file": None, "sets": entries}
+
+
+def group_option(name: str) -> dict[str, Any]:
+    """The option ``conf/params/<name>.yaml`` of the params group (a selection, see the module)."""
+    path = GROUP_DIR / f"{name}.yaml"
+    options = sorted(p.stem for p in GROUP_DIR.glob("*.yaml"))
+    if not path.is_file():
+        raise ParameterSetError(f"{path}: no params option {name!r} (options: {options})")
+    data = yaml.safe_load(path.read_text())
+    if not isinstance(data, Mapping):
+        raise ParameterSetError(f"{path}: expected a mapping with 'file' and 'select'")
+    return dict(data)
+
+
+def _resolve(cfg: ParamsConfig, base_dir: str | Path) -> tuple[list[dict], ParameterSets]:
+    """The selected entries (mappings with ``name``) of ``cfg`` and their :class:`ParameterSets`."""
+    where = "config 'params'"
+    if isinstance(cfg, str):
+        where, cfg = f"{GROUP_DIR / cfg}.yaml", group_option(cfg)
+    if not isinstance(cfg, Mapping):
+        raise ParameterSetError(f"{where}: expected a mapping (file, select) or an option name")
+    unknown = sorted(set(cfg) - {"file", "select", "sets"})
+    if unknown:
+        raise ParameterSetError(f"{where}: unknown keys {unknown} (keys: file, select, sets)")
+    file, select, inline = cfg.get("file"), cfg.get("select"), cfg.get("sets")
+    if file == "???":
+        raise ParameterSetError(
+            f"{where}: 'file' is not set: give params.file=<a YAML file with a 'sets' list>"
+        )
+    if file and inline is not None:
+        raise ParameterSetError(f"{where}: give either 'file' or inline 'sets', not both")
+    if file:
+        path = Path(str(file))
+        path = path if path.is_absolute() else Path(base_dir) / path
+        entries, source = _read_sets(path), str(path)
+    elif inline is not None:
+        entries, source = inline, where
+    else:
+        entries, source = _read_sets(LIBRARY), str(LIBRARY)
+    every = parse_parameter_sets(entries, source)  # validates every set of the source
+    if select is None:
+        indices = list(range(len(every)))
+    else:
+        if isinstance(select, str) or not isinstance(select, Sequence) or not select:
+            raise ParameterSetError(
+                f"{where}: 'select' must be a non-empty list of set names, got {select!r}"
+            )
+        names = [str(n) for n in select]
+        missing = [n for n in names if n not in every.names]
+        if missing:
+            raise ParameterSetError(
+                f"{where}: 'select' names sets {missing} that {source} does not have "
+                f"(its sets: {list(every.names)})"
+            )
+        if len(set(names)) != len(names):
+            raise ParameterSetError(f"{where}: 'select' names a set twice: {names}")
+        indices = [every.names.index(n) for n in names]
+    selected = [_as_mapping(entries[i], every.names[i]) for i in indices]
+    return selected, every.subset(indices)
+
+
+def _as_mapping(entry: Any, name: str) -> dict[str, Any]:
+    """A validated entry as a mapping with its ``name`` (8-element lists get their index's)."""
+    if isinstance(entry, Mapping):
+        return dict(entry) if "name" in entry else {"name": name, **entry}
+    return {"name": name, **dict(zip(PARAM_NAMES, entry, strict=True))}
 
 
 def load_parameter_sets(path: str | Path) -> ParameterSets:
     """Read and validate a YAML file of parameter sets."""
-    path = Path(path)
+    return parse_parameter_sets(_read_sets(Path(path)), source=str(path))
+
+
+def _read_sets(path: Path) -> Any:
+    """The ``sets`` list of a YAML file (or the file's top-level list), unvalidated."""
     if not path.is_file():
         raise ParameterSetError(f"{path}: parameter-set file not found")
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
         raise ParameterSetError(f"{path}: not valid YAML ({err})") from err
-    sets = data.get("sets") if isinstance(data, Mapping) else data
-    return parse_parameter_sets(sets, source=str(path))
+    return data.get("sets") if isinstance(data, Mapping) else data
 
 
 def parse_parameter_sets(sets: Any, source: str = "<config>") -> ParameterSets:

@@ -13,31 +13,21 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from ptdrl.collectors.stage import run_collect
-from ptdrl.evaluation.stage import run_evaluate
-from ptdrl.training.context_classifier import CHECKPOINT as CLASSIFIER_CHECKPOINT
-from ptdrl.training.context_classifier import collect_context_data, train_context_classifier
-from ptdrl.training.ddqn import CHECKPOINT as DDQN_CHECKPOINT
-from ptdrl.training.ddqn_stage import run_ddqn
-from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
-from ptdrl.training.mdnrnn import encode_dataset, train_mdnrnn
-from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
-from ptdrl.training.vae import train_vae
+from ptdrl.io import atomic_write_json
+from ptdrl.params import inline_parameter_config
+from ptdrl.provenance import git_state
+from ptdrl.stages import STAGES, WORLD_GROUPS, nav_config, stage_module
 
 # Bump when the simulator's or a stage's behaviour changes under an unchanged config, so that old
 # stage folders are not reused (2: global paths keep map.planning_clearance from walls everywhere).
 DATA_VERSION = 2
 DONE = "done.json"
 STAGE_CONFIG = "stage.json"
-# NavEnv groups that shape the collected data (everything but the reward).
-WORLD_GROUPS = ("map", "crowd", "robot", "lidar", "costmap", "dwa", "params", "env")
-NAV_GROUPS = (*WORLD_GROUPS, "reward")
 
 
 def config_key(payload: Mapping[str, Any]) -> str:
@@ -57,8 +47,16 @@ class StageStore:
         folder.mkdir(parents=True, exist_ok=True)
         cfg_file = folder / STAGE_CONFIG
         if not cfg_file.exists():
-            _write_json(cfg_file, payload)
+            _write_json(cfg_file, {"config": payload, "git": git_state()})
         return folder
+
+    @staticmethod
+    def git(folder: Path) -> dict | None:
+        """The git state recorded in ``folder``'s ``stage.json`` (the code that started it)."""
+        try:
+            return json.loads((folder / STAGE_CONFIG).read_text()).get("git")
+        except (OSError, json.JSONDecodeError, AttributeError):
+            return None
 
     @staticmethod
     def summary(folder: Path) -> dict | None:
@@ -77,28 +75,25 @@ class StageStore:
 
 
 def _write_json(path: Path, payload: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=1, sort_keys=True, default=str))
-    os.replace(tmp, path)
+    atomic_write_json(path, payload, indent=1, sort_keys=True, default=str)
 
 
 def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
-    """The payload (hashed config) of every stage from the resolved ``conf/pipeline.yaml``."""
+    """The payload (hashed config) of every stage from the resolved ``conf/pipeline.yaml``: its
+    own section, the config groups it depends on and the keys of the stages it reads. The
+    ``params`` group enters by value (its sets, inline), so a stage is keyed by the sets it used
+    and an invalid selection or user file is an error here, before any stage runs."""
+    cfg = {**cfg, "params": inline_parameter_config(cfg["params"])}
     world = {g: cfg[g] for g in WORLD_GROUPS}
     collect = {"version": DATA_VERSION, "world": world, "collect": cfg["collect"]}
     vae = {"collect": config_key(collect), "vae": cfg["vae"]}
     mdnrnn = {"vae": config_key(vae), "mdnrnn": cfg["mdnrnn"]}
-    ddqn = {
-        "mdnrnn": config_key(mdnrnn),
-        "nav": {g: cfg[g] for g in NAV_GROUPS},
-        "ddqn": cfg["ddqn"],
-        "train_ddqn": cfg["train_ddqn"],
-    }
+    ddqn = {"mdnrnn": config_key(mdnrnn), "nav": nav_config(cfg), "ddqn": cfg["ddqn"]}
     appld = {"version": DATA_VERSION, "world": world, "appld": cfg["appld"]}
     evaluate = {
         "ddqn": config_key(ddqn),
         "appld": config_key(appld),
-        "nav": {g: cfg[g] for g in NAV_GROUPS},
+        "nav": nav_config(cfg),
         "evaluate": cfg["evaluate"],
     }
     return {
@@ -114,27 +109,31 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
 def run_pipeline(
     cfg: Mapping[str, Any], run_dir: str | Path, log: Callable[[str], None] = print
 ) -> dict[str, Any]:
-    """Run (or reuse) every stage; write ``pipeline.json`` and links to the stage folders in
-    ``run_dir``; return ``{stage: {"folder", "reused", "wall_s", "summary"}}``."""
+    """Run (or reuse) every stage of :data:`ptdrl.stages.STAGES` in order, each through its
+    ``run(cfg, folder, inputs)`` with the folders of the stages it reads; write
+    ``pipeline.json`` and links to the stage folders in ``run_dir``; return
+    ``{stage: {"folder", "reused", "wall_s", "summary", "git"}}`` (``git``: the commit and dirty
+    flag of the code that computed the stage)."""
+    for name in STAGES:  # every section checked at launch, before an hour of work
+        stage_module(name).check(cfg)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     store = StageStore(cfg["stages_dir"])
     payloads = stage_configs(cfg)
-    results: dict[str, Any] = {}
     folders = {name: store.folder(name, payload) for name, payload in payloads.items()}
-
-    def stage(name: str, body: Callable[[Path], dict]) -> dict:
+    results: dict[str, Any] = {}
+    for name in STAGES:
+        module = stage_module(name)
         folder = folders[name]
         summary = store.summary(folder)
         t0 = time.perf_counter()
-        if summary is not None:
+        reused = summary is not None
+        if reused:
             log(f"[pipeline] {name}: reusing {folder}")
-            reused = True
         else:
             log(f"[pipeline] {name}: running in {folder}")
-            summary = body(folder)
+            summary = module.run(cfg, folder, {dep: folders[dep] for dep in module.INPUTS})
             store.finish(folder, summary)
-            reused = False
         wall = time.perf_counter() - t0
         results[name] = {
             "folder": str(folder),
@@ -146,82 +145,6 @@ def run_pipeline(
         _write_json(run_dir / "pipeline.json", results)
         if not reused:
             log(f"[pipeline] {name}: done in {wall / 60:.1f} min")
-        return summary
-
-    def collect(folder: Path) -> dict:
-        data = run_collect(cfg, cfg["collect"], folder / "dataset", bool(cfg["progress"]))
-        return {"rows": int(data.shape[0]), "episodes": int(data["episode"].unique().numel())}
-
-    def vae(folder: Path) -> dict:
-        vcfg = payloads["vae"]["vae"] | {
-            "data": str(folders["collect"] / "dataset"),
-            "progress": bool(cfg["progress"]),
-        }
-        metrics = train_vae(vcfg, folder)
-        return {k: v for k, v in metrics.items() if isinstance(v, int | float | str)}
-
-    def mdnrnn(folder: Path) -> dict:
-        mcfg = payloads["mdnrnn"]["mdnrnn"]
-        latents = encode_dataset(
-            mcfg,
-            folders["collect"] / "dataset",
-            folders["vae"] / VAE_CHECKPOINT,
-            folder / "latents.pt",
-            progress=bool(cfg["progress"]),
-        )
-        res = train_mdnrnn(mcfg, latents, folder, progress=bool(cfg["progress"]))
-        return {k: v for k, v in res.items() if isinstance(v, int | float | str)}
-
-    def ddqn(folder: Path) -> dict:
-        dcfg = {g: cfg[g] for g in NAV_GROUPS} | dict(cfg["train_ddqn"])
-        dcfg |= {
-            "ddqn": cfg["ddqn"],
-            "vae": str(folders["vae"] / VAE_CHECKPOINT),
-            "mdnrnn": str(folders["mdnrnn"] / MDNRNN_CHECKPOINT),
-            "resume": (folder / DDQN_CHECKPOINT).is_file(),
-            "num_threads": cfg["num_threads"],
-            "progress": cfg["progress"],
-        }
-        if dcfg["resume"]:
-            log(f"[pipeline] ddqn: resuming {folder / DDQN_CHECKPOINT}")
-        return run_ddqn(dcfg, folder)
-
-    def appld(folder: Path) -> dict:
-        acfg = dict(cfg["appld"]) | {"lidar": cfg["lidar"], "progress": bool(cfg["progress"])}
-        data = collect_context_data(
-            cfg,
-            int(acfg["total_frames"]),
-            int(acfg["batch_size"]),
-            int(acfg["seed"]),
-            int(acfg["min_hold"]),
-            int(acfg["max_hold"]),
-            progress=bool(cfg["progress"]),
-        )
-        res = train_context_classifier(acfg, data, folder)
-        return {k: v for k, v in res.items() if isinstance(v, int | float | str)}
-
-    def evaluate(folder: Path) -> dict:
-        ecfg = {g: cfg[g] for g in NAV_GROUPS} | dict(cfg["evaluate"])
-        sets = [str(s["name"]) for s in cfg["params"]["sets"]]
-        ecfg["classifier"] = str(folders["appld"] / CLASSIFIER_CHECKPOINT)
-        ecfg["ptdrl"] = [
-            {
-                "name": f"PTDRL-{len(sets)}",
-                "ddqn": str(folders["ddqn"] / DDQN_CHECKPOINT),
-                "vae": str(folders["vae"] / VAE_CHECKPOINT),
-                "mdnrnn": str(folders["mdnrnn"] / MDNRNN_CHECKPOINT),
-                "sets": sets,
-            }
-        ]
-        ecfg["progress"] = bool(cfg["progress"])
-        return run_evaluate(ecfg, folder)
-
-    stage("collect", collect)
-    stage("vae", vae)
-    stage("mdnrnn", mdnrnn)
-    stage("ddqn", ddqn)
-    stage("appld", appld)
-    stage("evaluate", evaluate)
     return results
 
 

@@ -1,4 +1,5 @@
-"""Shared fixtures: the project's default configs (composed from conf/ with Hydra) and maps."""
+"""Shared fixtures: the project's default configs (composed from conf/ with Hydra), maps and a tiny
+real collection."""
 
 from __future__ import annotations
 
@@ -35,6 +36,47 @@ SHARED_MAPS = REPO.parent / "shared" / "maps"
 @pytest.fixture(scope="session")
 def world_cfg() -> dict:
     return compose_config("world")
+
+
+# The tiny real collection of collected_dataset: 16 envs x 10 control steps in the small house
+# (cheap to plan) with 4 humans, episodes cut at 10 steps: 16 episodes, 160 rows.
+COLLECTED = {"envs": 16, "steps": 10, "max_steps": 10}
+
+
+@pytest.fixture(scope="session")
+def collected_dataset(tmp_path_factory) -> Path:
+    """A world-model dataset written by the real collector
+    (:func:`ptdrl.collectors.dataset.collect_dataset`, random parameter switching), as the
+    collect stage writes it (see ``COLLECTED``); tests read it, never write to it."""
+    from ptdrl.collectors.dataset import collect_dataset
+    from ptdrl.envs.factory import make_nav_env
+    from ptdrl.policies.random_switch import RandomSwitchPolicy
+
+    cfg = compose_config(
+        "nav",
+        [
+            "map=aws_small_house",
+            f"map.path={SHARED_MAPS / 'aws_small_house' / 'map.yaml'}",
+            "map.num_goals=8",
+            "crowd.num_humans=4",
+            f"env.episode.max_steps={COLLECTED['max_steps']}",
+        ],
+    )
+    b = COLLECTED["envs"]
+    path = tmp_path_factory.mktemp("collected") / "dataset"
+    threads = torch.get_num_threads()
+    collect_dataset(
+        lambda seed: make_nav_env(cfg, batch_size=b, seed=seed),
+        lambda env, seed: RandomSwitchPolicy(len(env.param_sets), b, seed=seed),
+        path,
+        total_frames=b * COLLECTED["steps"],
+        frames_per_batch=b * COLLECTED["steps"],
+        progress=False,
+    )
+    # The DWA's CPU wavefront (numba, OpenMP threading layer) leaves torch with 2 intra-op
+    # threads: on a busy machine the tests that train after it would run several times slower.
+    torch.set_num_threads(threads)
+    return path
 
 
 def box_map(

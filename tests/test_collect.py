@@ -5,30 +5,61 @@ from __future__ import annotations
 import pytest
 import torch
 from conftest import compose_config
+from tensordict import TensorDict
 
 from ptdrl.collectors.dataset import collect_dataset, load_dataset, read_meta
-from ptdrl.collectors.random_switch import RandomSwitchPolicy
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.build import load_map, plan_fields, planning_clearance
 from ptdrl.envs.world.robot import RobotConfig
+from ptdrl.policies.random_switch import RandomSwitchPolicy
 
 
-def test_random_switch_holds_each_set_for_1_to_20_steps():
-    policy = RandomSwitchPolicy(num_sets=8, batch_size=4, min_hold=1, max_hold=20, seed=0)
-    from tensordict import TensorDict
+def _actions(policy: RandomSwitchPolicy, batch: int, steps: int) -> torch.Tensor:
+    td = TensorDict({}, batch_size=[batch])
+    return torch.stack([policy(td)["action"].clone() for _ in range(steps)])  # [steps, batch]
 
-    actions = torch.stack(
-        [policy(TensorDict({}, batch_size=[4]))["action"].clone() for _ in range(2000)]
-    )
-    assert set(actions.unique().tolist()) == set(range(8))
+
+def _complete_runs(actions: torch.Tensor) -> list[int]:
+    """Lengths of the runs of equal consecutive actions per env, without each env's first and
+    last run (cut by the start and the end of the record)."""
     runs = []
-    for b in range(4):
-        a = actions[:, b]
-        change = torch.nonzero(a[1:] != a[:-1]).squeeze(-1) + 1
-        bounds = torch.cat([torch.tensor([0]), change, torch.tensor([len(a)])])
-        runs += (bounds[1:] - bounds[:-1])[1:-1].tolist()  # complete runs only
-    # A new draw may repeat the same set, so runs can be longer than 20, never shorter than 1.
-    assert min(runs) >= 1 and 6 < sum(runs) / len(runs) < 16
+    for a in actions.T.tolist():
+        bounds = [0] + [t for t in range(1, len(a)) if a[t] != a[t - 1]] + [len(a)]
+        runs += [hi - lo for lo, hi in zip(bounds[1:-2], bounds[2:-1], strict=True)]
+    return runs
+
+
+@pytest.mark.parametrize(("min_hold", "max_hold"), [(1, 20), (3, 7)])
+def test_random_switch_holds_each_draw_for_min_to_max_hold_steps(min_hold, max_hold):
+    # So many sets that a new draw (practically) never repeats the set in force: each run of
+    # equal actions is one hold, whose length must be U{min_hold..max_hold}.
+    policy = RandomSwitchPolicy(10**12, 4, min_hold=min_hold, max_hold=max_hold, seed=0)
+    runs = _complete_runs(_actions(policy, 4, 3000))
+    assert min(runs) >= min_hold and max(runs) <= max_hold, (min(runs), max(runs))
+    lengths = range(min_hold, max_hold + 1)
+    counts = [runs.count(k) for k in lengths]
+    assert sum(counts) == len(runs) > 50 * len(lengths)
+    # Roughly uniform: Pearson's chi-square against U{min..max}, by hand (a seeded draw, so
+    # deterministic; the 0.1 % critical value of chi2 with 19 dof is 43.8, with 4 dof 18.5).
+    expected = len(runs) / len(lengths)
+    chi2 = sum((c - expected) ** 2 / expected for c in counts)
+    assert chi2 < {20: 43.8, 5: 18.5}[len(lengths)], (chi2, counts)
+
+
+def test_random_switch_draws_the_sets_uniformly():
+    policy = RandomSwitchPolicy(num_sets=8, batch_size=4, min_hold=1, max_hold=20, seed=0)
+    actions = _actions(policy, 4, 8000)
+    # Steps per set: ~3,050 holds of U{1..20} steps, each given a uniform set, so each set's
+    # count has mean 4,000 and standard deviation sqrt(3050 (E[h^2] / 8 - (E[h] / 8)^2)) ~ 220
+    # (E[h] = 10.5, E[h^2] = 143.5): 25 % of the mean is 4.5 standard deviations.
+    counts = torch.bincount(actions.reshape(-1), minlength=8).tolist()
+    assert len(counts) == 8
+    expected = actions.numel() / 8
+    assert max(abs(c - expected) for c in counts) < 0.25 * expected, counts
+    # A new draw may repeat the set in force (probability 1/8): runs of equal actions are then
+    # longer than 20 steps, with mean E[hold] / (1 - 1/8) = 12 steps.
+    runs = _complete_runs(actions)
+    assert max(runs) > 20 and 10.5 < sum(runs) / len(runs) < 13.5
 
 
 class Interrupt(Exception):

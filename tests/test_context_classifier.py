@@ -12,6 +12,7 @@ import torch
 from conftest import compose_config
 from tensordict import TensorDict
 
+from ptdrl.collectors.contexts import collect_context_data
 from ptdrl.envs.contexts import CONTEXTS, CORRIDOR, CURVE, OBSTACLES, OPEN
 from ptdrl.modules.context_classifier import (
     ContextClassifier,
@@ -19,11 +20,8 @@ from ptdrl.modules.context_classifier import (
     read_context_classifier_checkpoint,
     save_context_classifier,
 )
-from ptdrl.training.context_classifier import (
-    collect_context_data,
-    confusion_matrix,
-    train_context_classifier,
-)
+from ptdrl.training.context_classifier import train_context_classifier
+from ptdrl.training.metrics import confusion_matrix
 
 torch.set_num_threads(1)
 
@@ -225,20 +223,22 @@ def test_collect_context_data_from_nav_env():
     assert (torch.bincount(episode) == 40).any()  # at least one ran into the 40-step time-out
 
 
+@pytest.mark.slow
 def test_train_appld_main_writes_its_outputs(tmp_path):
     run = tmp_path / "run"
     cmd = [
         sys.executable,
-        str(REPO / "experiments" / "train_appld.py"),
-        "total_frames=200",
-        "batch_size=2",
+        str(REPO / "experiments" / "appld.py"),
+        "appld.total_frames=200",
+        "appld.batch_size=8",  # 25 steps of 8 envs: a short collection loop
         "crowd.num_humans=3",
         "env.episode.max_steps=50",
-        "train.epochs=2",
+        "env.compile=false",  # compiling the simulator would outlast this tiny collection
+        "appld.train.epochs=2",
         "progress=false",
         f"hydra.run.dir={run}",
     ]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=REPO)
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "held-out accuracy" in out.stdout and "obstacles" in out.stdout
     for name in ("context_classifier.pt", "results.json", "confusion.png", "metrics.csv"):

@@ -13,7 +13,7 @@ from ptdrl.envs.navstack.costmap import (
     inflate,
     obstacle_distance_sq,
     to_occupancy_grid,
-    to_unit_occupancy,
+    to_occupancy_grid_uint8,
     window_origin,
 )
 
@@ -103,11 +103,13 @@ def test_obstacle_distance_equals_brute_force():
             assert (got[b][~near] > max_cells**2).all()
 
 
-def test_unit_occupancy_is_the_ros_table_over_100():
+def test_uint8_occupancy_is_the_ros_table_with_unknown_as_0():
     costs = torch.arange(256, dtype=torch.uint8)
-    ref = np.array([max(int(v), 0) for v in to_occupancy_grid(costs).tolist()]) / 100.0
-    assert np.allclose(to_unit_occupancy(costs).numpy(), ref, atol=1e-7)
-    assert to_unit_occupancy(costs.reshape(16, 16)).shape == (16, 16)
+    ref = np.array([max(int(v), 0) for v in to_occupancy_grid(costs).tolist()])
+    got = to_occupancy_grid_uint8(costs)
+    assert got.dtype == torch.uint8 and np.array_equal(got.numpy(), ref)
+    assert int(got[255]) == 0 and int(got[254]) == 100 and int(got[253]) == 99
+    assert to_occupancy_grid_uint8(costs.reshape(16, 16)).shape == (16, 16)
 
 
 def test_occupancy_grid_translation_is_rosS_table():

@@ -8,7 +8,8 @@ import numpy as np
 import torch
 from conftest import box_map, corridor_map
 
-from ptdrl.envs.world.build import config_from_mapping, load_map, plan_fields
+from ptdrl.config import bind
+from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.crowd import Crowd, CrowdConfig, CrowdState
 from ptdrl.envs.world.geodesic import build_goal_fields
 
@@ -27,7 +28,7 @@ def two_humans(crowd: Crowd, y0: float, y1: float, length: float) -> CrowdState:
 
 
 def test_head_on_humans_pass_without_overlapping(world_cfg):
-    base = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    base = bind(CrowdConfig, world_cfg["crowd"], "crowd")
     # The social force alone must do it: no overlap resolution, a little noise to break symmetry.
     c = dataclasses.replace(base, num_humans=2, resolve_overlaps=False, arrival_distance=0.2)
     occ = corridor_map()
@@ -50,7 +51,7 @@ def test_head_on_humans_pass_without_overlapping(world_cfg):
 
 
 def test_humans_start_from_rest_and_walk(world_cfg):
-    c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    c = bind(CrowdConfig, world_cfg["crowd"], "crowd")
     _, occ = box_map(12.0, 8.0)
     fields = build_goal_fields(occ, clearance=0.2, num_goals=8)
     crowd = Crowd(dataclasses.replace(c, num_humans=10), occ, fields)
@@ -63,19 +64,22 @@ def test_humans_start_from_rest_and_walk(world_cfg):
     assert float(speed.median()) > 0.5 * float(c.speed_mean)
 
 
-def test_64_humans_never_enter_a_wall_in_10000_steps(world_cfg):
+def test_64_humans_never_enter_a_wall_in_8_envs_x_1250_steps(world_cfg):
+    """64 humans in each of 8 envs walk 1,250 steps (2 min at 10 Hz): the 640,000 human-steps
+    of 10,000 steps of one env, in an eighth of the Python loop's iterations."""
     mcfg = world_cfg["map"]
     occ = load_map(mcfg)
     fields = plan_fields(occ, mcfg, robot_radius=0.2)
-    c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    c = bind(CrowdConfig, world_cfg["crowd"], "crowd")
     crowd = Crowd(dataclasses.replace(c, num_humans=64), occ, fields)
     g = torch.Generator().manual_seed(0)
-    robot = fields.goals[:1].clone()
-    s = crowd.sample(1, robot, g)
+    b = 8
+    robot = fields.goals[:1].expand(b, 2).clone()
+    s = crowd.sample(b, robot, g)
     worst = np.inf
     start = s.pos.clone()
-    for _ in range(10_000):
-        crowd.step(s, 0.1, robot, torch.zeros(1, 2), 0.2, g)
+    for _ in range(1_250):
+        crowd.step(s, 0.1, robot, torch.zeros(b, 2), 0.2, g)
         sdf, _ = occ.distance(s.pos)
         worst = min(worst, float((sdf - s.radius).min()))
     # Bodies may touch a wall (to the distance field's accuracy) but never penetrate it.
@@ -85,7 +89,7 @@ def test_64_humans_never_enter_a_wall_in_10000_steps(world_cfg):
 
 
 def test_wheelchairs_are_bigger_and_slower(world_cfg):
-    c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    c = bind(CrowdConfig, world_cfg["crowd"], "crowd")
     c = dataclasses.replace(c, num_humans=64, wheelchair_fraction=0.25)
     _, occ = box_map(20.0, 20.0)
     crowd = Crowd(c, occ, build_goal_fields(occ, clearance=0.2, num_goals=8))
@@ -99,7 +103,7 @@ def test_wheelchairs_are_bigger_and_slower(world_cfg):
 def test_humans_keep_away_from_the_robot(world_cfg):
     """A human walking at a robot standing in a corridor deviates around it (the robot
     repels like a person) instead of walking through."""
-    c = config_from_mapping(CrowdConfig, world_cfg["crowd"], "crowd")
+    c = bind(CrowdConfig, world_cfg["crowd"], "crowd")
     c = dataclasses.replace(c, num_humans=1, resolve_overlaps=False)
     occ = corridor_map(width=2.5)
     crowd = Crowd(c, occ, build_goal_fields(occ, clearance=0.2, num_goals=2))

@@ -9,19 +9,15 @@ import math
 import numpy as np
 import pytest
 import torch
+from conftest import compose_config
 from tensordict import TensorDict
 from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from ptdrl.envs.toy import ChainEnv, ContextEnv
-from ptdrl.training.ddqn import (
-    CHECKPOINT,
-    CheckpointError,
-    DDQNConfig,
-    DDQNTrainer,
-    load_q_actor,
-    read_ddqn_checkpoint,
-)
+from ptdrl.policies.learned import CHECKPOINT, CheckpointError, load_q_actor, read_ddqn_checkpoint
+from ptdrl.stages.ddqn import STAGE_KEYS
+from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.training.schedules import EpsilonSchedule, linear_anneal
 
 
@@ -45,8 +41,16 @@ def _quick_cfg(**kw) -> DDQNConfig:
         "qnet_hidden": (32, 32),
         "exploration": EpsilonSchedule("linear_frames", 1.0, 0.05, 2000),
         "checkpoint_every": 10**9,
+        "loss_function": "l2",
+        "compile": False,
     }
-    return DDQNConfig(**(base | kw))
+    return dataclasses.replace(_yaml_cfg(), **(base | kw))
+
+
+def _yaml_cfg() -> DDQNConfig:
+    """The algorithm keys of ``conf/stage/ddqn.yaml`` (the one source of defaults)."""
+    section = compose_config("ddqn", ["inputs.vae=x", "inputs.mdnrnn=x"])["ddqn"]
+    return DDQNConfig.from_mapping({k: v for k, v in section.items() if k not in STAGE_KEYS})
 
 
 def _q_values(actor, states: torch.Tensor) -> torch.Tensor:
@@ -254,16 +258,23 @@ def test_epsilon_and_beta_schedules():
     assert linear_anneal(0.4, 1.0, 0.5) == pytest.approx(0.7)
     assert linear_anneal(0.4, 1.0, 2.0) == pytest.approx(1.0)
     with pytest.raises(ValueError, match=r"exploration\.schedule"):
-        EpsilonSchedule("cosine")
+        EpsilonSchedule("cosine", 1.0, 0.01, 500)
 
 
 def test_config_errors_name_the_field():
     with pytest.raises(ValueError, match="batch_size"):
-        DDQNConfig(batch_size=0)
+        dataclasses.replace(_yaml_cfg(), batch_size=0)
     with pytest.raises(ValueError, match="unknown keys \\['bogus'\\]"):
         DDQNConfig.from_mapping({"bogus": 1})
     with pytest.raises(ValueError, match="target_update"):
-        DDQNConfig(target_update="polyak")
+        dataclasses.replace(_yaml_cfg(), target_update="polyak")
+    values = dataclasses.asdict(_yaml_cfg())
+    with pytest.raises(ValueError, match=r"missing keys \['lr'\]"):
+        DDQNConfig.from_mapping({k: v for k, v in values.items() if k != "lr"})
+    with pytest.raises(TypeError, match=r"ddqn\.batch_size.*an integer"):
+        DDQNConfig.from_mapping(values | {"batch_size": "many"})
+    with pytest.raises(TypeError, match=r"ddqn\.exploration\.decay.*a number"):
+        DDQNConfig.from_mapping(values | {"exploration": values["exploration"] | {"decay": "x"}})
 
 
 def test_missing_and_corrupt_checkpoints_fail_clearly(tmp_path):

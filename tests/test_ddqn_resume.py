@@ -1,5 +1,9 @@
-"""A real ``experiments/train_ddqn.py`` process, SIGKILLed after its first checkpoint and resumed,
-ends with the frames, updates and per-batch rows of an uninterrupted run."""
+"""A real ``experiments/ddqn.py`` process, SIGKILLed after its first checkpoint and resumed,
+ends with the frames, updates and per-batch rows of an uninterrupted run.
+
+No wall-clock limits: the kill waits for the first checkpoint however long it takes, so a slow
+machine makes the test slower, never failing. The simulator and the gradient step run eagerly
+(compiling would triple the run; the compiled step is checked in test_ddqn.py)."""
 
 from __future__ import annotations
 
@@ -9,11 +13,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import torch
 
 from ptdrl.modules.mdnrnn import MDNRNN, save_mdnrnn
 from ptdrl.modules.vae import ConvVAE, save_vae
-from ptdrl.training.ddqn import CHECKPOINT, read_ddqn_checkpoint
+from ptdrl.policies.learned import CHECKPOINT, read_ddqn_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
 TOTAL = 1600  # frames: 4 envs x 10 steps per batch -> 40 batches
@@ -27,13 +32,14 @@ def _tiny_world_model(tmp: Path) -> tuple[Path, Path]:
     return vae, rnn
 
 
-def _command(vae: Path, rnn: Path, run_dir: Path, *extra: str) -> list[str]:
+def _command(vae: Path, rnn: Path, run_dir: Path) -> list[str]:
+    """The ddqn stage's entry point; a run folder that holds a checkpoint is resumed."""
     return [
         sys.executable,
-        str(REPO / "experiments" / "train_ddqn.py"),
-        f"vae={vae}",
-        f"mdnrnn={rnn}",
-        "num_envs=4",
+        str(REPO / "experiments" / "ddqn.py"),
+        f"inputs.vae={vae}",
+        f"inputs.mdnrnn={rnn}",
+        "ddqn.num_envs=4",
         "crowd.num_humans=2",
         "env.episode.max_steps=60",
         f"ddqn.total_frames={TOTAL}",
@@ -43,17 +49,27 @@ def _command(vae: Path, rnn: Path, run_dir: Path, *extra: str) -> list[str]:
         "ddqn.batch_size=32",
         "ddqn.buffer_capacity=4000",
         "ddqn.checkpoint_every=200",
-        "report.episodes=0",
+        "ddqn.report.episodes=0",
+        "ddqn.num_threads=1",
+        "ddqn.compile=false",
+        "env.compile=false",
         "progress=false",
-        "num_threads=1",
         f"hydra.run.dir={run_dir}",
-        *extra,
     ]
 
 
-def _run(cmd: list[str]) -> None:
-    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-4000:]
+def _start(cmd: list[str], log: Path) -> subprocess.Popen:
+    """The run in the background, its stdout and stderr into ``log`` (a pipe could fill up)."""
+    with log.open("w") as f:
+        return subprocess.Popen(cmd, cwd=REPO, stdout=f, stderr=subprocess.STDOUT)
+
+
+def _log(log: Path) -> str:
+    return log.read_text()[-6000:]
+
+
+def _finish(proc: subprocess.Popen, log: Path) -> None:
+    assert proc.wait() == 0, _log(log)  # no timeout: slow is not a failure
 
 
 def _rows(path: Path) -> list[dict]:
@@ -61,28 +77,28 @@ def _rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_matches_uninterrupted_run(tmp_path):
     vae, rnn = _tiny_world_model(tmp_path)
     full, killed = tmp_path / "full", tmp_path / "killed"
-    _run(_command(vae, rnn, full))
-
-    proc = subprocess.Popen(
-        _command(vae, rnn, killed),
-        cwd=REPO,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    # The uninterrupted run and the one to kill run side by side (one thread each).
+    full_log, killed_log = tmp_path / "full.log", tmp_path / "killed.log"
+    uninterrupted = _start(_command(vae, rnn, full), full_log)
+    proc = _start(_command(vae, rnn, killed), killed_log)
     ckpt = killed / CHECKPOINT
-    deadline = time.monotonic() + 240
-    while not ckpt.exists() and proc.poll() is None and time.monotonic() < deadline:
+    while not ckpt.exists() and proc.poll() is None:  # no deadline: wait as long as it takes
         time.sleep(0.05)
-    time.sleep(0.3)  # kill between checkpoints, in the middle of collecting or updating
+    # Kill between checkpoints, in the middle of collecting or updating: the first checkpoint
+    # is at 200 of 1600 frames, so the run is far from its end whatever the machine's speed.
+    time.sleep(0.3)
     proc.kill()  # SIGKILL: no handler, no flush
-    assert proc.wait(timeout=30) == -9, "the run finished before it could be killed"
+    assert proc.wait() == -9, "the run ended before it could be killed:\n" + _log(killed_log)
     at_kill = read_ddqn_checkpoint(ckpt)["counters"]
     assert 0 < at_kill["frames"] < TOTAL
 
-    _run(_command(vae, rnn, killed, "resume=true"))
+    resume_log = tmp_path / "resume.log"
+    _finish(_start(_command(vae, rnn, killed), resume_log), resume_log)
+    _finish(uninterrupted, full_log)
 
     a = read_ddqn_checkpoint(full / CHECKPOINT)["counters"]
     b = read_ddqn_checkpoint(ckpt)["counters"]

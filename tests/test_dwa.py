@@ -10,25 +10,19 @@ import pytest
 import torch
 from conftest import compose_config
 
+from ptdrl.config import bind
 from ptdrl.envs.navstack.costmap import CostmapConfig, LocalCostmap, inflate
-from ptdrl.envs.navstack.dwa import (
-    UNREACHABLE,
-    DWAConfig,
-    DWAPlanner,
-    arc_points,
-    velocity_samples,
-    wavefront,
-)
-from ptdrl.envs.world.build import config_from_mapping
-from ptdrl.params import parse_parameter_sets
+from ptdrl.envs.navstack.dwa import DWAConfig, DWAPlanner, arc_points, velocity_samples
+from ptdrl.envs.navstack.wavefront import UNREACHABLE, wavefront
+from ptdrl.params import parameter_sets_from_config
 
 
 @pytest.fixture(scope="module")
 def cfgs():
     c = compose_config("nav", ["params=all"])
-    dwa = config_from_mapping(DWAConfig, c["dwa"], "dwa")
-    cm = config_from_mapping(CostmapConfig, c["costmap"], "costmap")
-    sets = parse_parameter_sets(c["params"]["sets"])
+    dwa = bind(DWAConfig, c["dwa"], "dwa")
+    cm = bind(CostmapConfig, c["costmap"], "costmap")
+    sets = parameter_sets_from_config(c["params"])
     return dwa, cm, sets
 
 

@@ -12,11 +12,11 @@ from conftest import compose_config
 from scipy import stats
 from tensordict import TensorDict
 
-from ptdrl.evaluation.policies import APPLD_SETS, ContextSetPolicy, context_set_table
 from ptdrl.evaluation.protocol import MappedActionPolicy, MethodSpec, run_evaluation
-from ptdrl.evaluation.rollout import FixedSetPolicy
 from ptdrl.evaluation.stats import fmt, mean_ci
 from ptdrl.evaluation.tables import paired_difference, table_ii, usage_table
+from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
+from ptdrl.policies.fixed import FixedSetPolicy
 
 
 def test_mean_ci_matches_scipy_and_a_hand_value():

@@ -12,6 +12,8 @@ from gymnasium.utils.env_checker import check_env
 
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.gym_adapter import ENV_ID, NavGymEnv
+from ptdrl.envs.navstack.costmap import to_occupancy_grid
+from ptdrl.params import parameter_sets_from_config
 
 SMALL = ["crowd.num_humans=4"]
 
@@ -24,7 +26,8 @@ def cfg() -> dict:
 def test_check_env_through_make(cfg):
     env = gymnasium.make(ENV_ID, cfg=cfg)
     assert isinstance(env.unwrapped, NavGymEnv)
-    assert env.action_space == gymnasium.spaces.Discrete(len(cfg["params"]["sets"]))
+    num_sets = len(parameter_sets_from_config(cfg["params"]))
+    assert env.action_space == gymnasium.spaces.Discrete(num_sets)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
@@ -39,19 +42,24 @@ def test_make_step_and_info(cfg):
     obs, info = env.reset(seed=0)
     space = env.observation_space
     assert obs in space
-    assert obs["costmap"].shape == (1, 64, 64) and obs["costmap"].dtype == np.float32
+    # ROS's OccupancyGrid unit, as the NavEnv observes it (uint8 0-100).
+    assert obs["costmap"].shape == (1, 64, 64) and obs["costmap"].dtype == np.uint8
+    grid = to_occupancy_grid(env.unwrapped.nav_env.local_costmap.costs[0]).numpy()  # 60 x 60
+    assert np.array_equal(obs["costmap"][0, 2:62, 2:62], grid) and grid.max() > 0
+    assert obs["costmap"].sum() == grid.sum()  # zero padding
     assert space["context"] == gymnasium.spaces.Discrete(4)
     obs, reward, terminated, truncated, info = env.step(3)
     assert obs in space
     assert isinstance(reward, float) and isinstance(terminated, bool)
     assert isinstance(truncated, bool)
-    assert info["param_set"] == 3 and info["param_set_name"] == cfg["params"]["sets"][3]["name"]
+    names = parameter_sets_from_config(cfg["params"]).names
+    assert info["param_set"] == 3 and info["param_set_name"] == names[3]
     assert info["context"] in CONTEXTS
     assert info["context"] == CONTEXTS[int(obs["context"])]
     for key in ("step_reward", "collision", "success"):
         assert key in info
     with pytest.raises(ValueError):
-        env.unwrapped.step(len(cfg["params"]["sets"]))
+        env.unwrapped.step(len(names))
     env.close()
 
 

@@ -24,6 +24,7 @@ from ptdrl.collectors.sequences import (
     split_windows,
     window_starts,
 )
+from ptdrl.collectors.splits import split_episodes
 from ptdrl.losses.mdnrnn_loss import MDNRNNLoss, gmm_nll
 from ptdrl.modules.mdnrnn import MDNRNN, load_mdnrnn, save_mdnrnn
 
@@ -280,16 +281,15 @@ def test_training_beats_persistence_on_action_driven_latents(tmp_path):
     train = _train_module()
     noise, latent_dim = 0.05, 8
     latents = synthetic_latents(latent_dim=latent_dim, noise=noise)
-    cfg = compose_config(
-        "train_mdnrnn",
-        [
-            "mdnrnn.latent_dim=8",
-            "mdnrnn.hidden=64",
-            "train.max_steps=300",
-            "train.eval_every=50",
-            "device=cpu",
-        ],
-    )
+    overrides = [
+        "mdnrnn.latent_dim=8",
+        "mdnrnn.hidden=64",
+        "train.max_steps=300",
+        "train.eval_every=50",
+        "device=cpu",
+    ]
+    inputs = ["inputs.collect=unused", "inputs.vae=unused"]
+    cfg = compose_config("mdnrnn", [*inputs, *(f"mdnrnn.{o}" for o in overrides)])["mdnrnn"]
     res = train.train_mdnrnn(cfg, latents, tmp_path, progress=False)
     floor = 0.5 * math.log(2 * math.pi * math.e * noise**2)  # NLL of the true dynamics' noise
     mdn, pers = res["test_nll_mdnrnn"], res["test_nll_persistence"]
@@ -314,11 +314,8 @@ def test_training_beats_persistence_on_action_driven_latents(tmp_path):
 
 
 def _train_episodes(res, latents, cfg):
-    train = _train_module()
     tc = cfg["train"]
-    split = train.split_episodes(
-        latents["episode"], tc["val_fraction"], tc["test_fraction"], cfg["seed"]
-    )
+    split = split_episodes(latents["episode"], tc["val_fraction"], tc["test_fraction"], cfg["seed"])
     assert res["episodes"] == {k: int(v.numel()) for k, v in split.items()}
     assert not set(split["train"].tolist()) & set(split["test"].tolist())
     return split["train"]
@@ -357,22 +354,23 @@ def test_encode_latents_scales_costmaps_and_orders_action_features():
         train.encode_latents(rows, MeanPoolVAE(), ["odom"])
 
 
-def test_hydra_main_trains_from_cached_latents(tmp_path):
+def test_stage_main_trains_from_the_run_folders_cached_latents(tmp_path):
     train = _train_module()
-    train.save_latents(synthetic_latents(n_episodes=6, steps=40, latent_dim=4), tmp_path / "l.pt")
     run = tmp_path / "run"
+    run.mkdir()
+    train.save_latents(synthetic_latents(n_episodes=6, steps=40, latent_dim=4), run / "latents.pt")
     cmd = [
         sys.executable,
-        str(REPO / "experiments" / "train_mdnrnn.py"),
-        f"latents={tmp_path / 'l.pt'}",
+        str(REPO / "experiments" / "mdnrnn.py"),
         f"hydra.run.dir={run}",
-        "mdnrnn.latent_dim=null",
-        "mdnrnn.hidden=16",
-        "train.max_steps=20",
-        "train.eval_every=10",
-        "device=cpu",
+        "mdnrnn.mdnrnn.latent_dim=null",
+        "mdnrnn.mdnrnn.hidden=16",
+        "mdnrnn.train.max_steps=20",
+        "mdnrnn.train.eval_every=10",
+        "mdnrnn.device=cpu",
+        "progress=false",
     ]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=REPO)
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "persistence" in out.stdout and (run / "mdnrnn.pt").is_file()
     assert len(json.loads((run / "results.json").read_text())["test_nll_mdnrnn_per_dim"]) == 4

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import pytest
@@ -10,8 +11,10 @@ from conftest import compose_config, corridor_map
 from torchrl.envs.utils import check_env_specs
 
 from ptdrl.envs.factory import make_nav_env
+from ptdrl.envs.navstack.costmap import build_costmap, to_occupancy_grid
 from ptdrl.envs.world.build import load_map, plan_fields, planning_clearance
 from ptdrl.envs.world.robot import RobotConfig
+from ptdrl.params import INFLATION_RADIUS, inline_parameter_config
 
 
 @pytest.fixture(scope="module")
@@ -113,12 +116,60 @@ def test_inflation_radius_of_the_chosen_set_changes_the_costmap(nav_cfg, hospita
     assert counts["7"] > 1.5 * counts["4"]
 
 
+def test_dwa_plans_on_the_costmap_inflated_with_the_previous_radius(nav_cfg, hospital):
+    """The inflation lag (``NavEnv._plan_local``): step t's DWA gets a_t's parameters but plans
+    on the cost-map built after step t-1 with a_{t-1}'s inflation radius (at reset, the initial
+    set's); a_t's radius shapes the cost-map built after step t, as move_base's inflation layer
+    applies a new radius on its next update."""
+    m, f = hospital
+    env = make_nav_env(nav_cfg, batch_size=4, seed=3, occ_map=m, fields=f)
+    table = env.param_sets.table
+    small, large = set_index(env, "4"), set_index(env, "7")  # inflation 0.15 m vs 0.60 m
+    seen = []  # (cost-map costs, params) of every DWA call
+    plan = env.planner.plan
+
+    def spy(cmap, *args, **kwargs):
+        bound = inspect.signature(plan).bind(cmap, *args, **kwargs)
+        seen.append((cmap.costs.clone(), bound.arguments["params"].clone()))
+        return plan(cmap, *args, **kwargs)
+
+    env.planner.plan = spy
+
+    def rebuilt(set_idx: int) -> torch.Tensor:
+        """Cost-map costs of the world as it is now, with set ``set_idx``'s radius."""
+        w = env.world
+        radius = table[set_idx, INFLATION_RADIUS].expand(4)
+        args = (w.robot.pos, w.robot.heading, w.ranges, w.beam_angles, w.lidar_cfg.max_range)
+        return build_costmap(*args, radius, env.costmap_cfg).costs
+
+    td = env.reset()
+    at_reset = rebuilt(env.episode_cfg.initial_set)
+    td["action"] = torch.full((4,), small)
+    td = env.step(td)["next"]
+    after_small = {k: rebuilt(k) for k in (small, large)}
+    assert not torch.equal(after_small[small], after_small[large])  # the radius shows
+    td["action"] = torch.full((4,), large)
+    td = env.step(td)["next"]
+    after_large = rebuilt(large)
+    (costs_1, params_1), (costs_2, params_2) = seen
+    assert torch.equal(costs_1, at_reset) and torch.equal(params_1, table[[small] * 4])
+    # Step 2 plans with set "7"'s DWA parameters on the cost-map inflated with set "4"'s radius.
+    assert torch.equal(params_2, table[[large] * 4])
+    assert torch.equal(costs_2, after_small[small])
+    # Set "7"'s radius shapes the cost-map built after step 2: the observation and the next plan.
+    assert torch.equal(env.local_costmap.costs, after_large)
+    lo = (env.episode_cfg.observation_size - env.costmap_cfg.size_cells) // 2
+    s = env.costmap_cfg.size_cells
+    grid = td["costmap"][:, 0, lo : lo + s, lo : lo + s]
+    assert torch.equal(grid, to_occupancy_grid(after_large).to(torch.uint8))
+
+
 def test_reward_matches_hand_computation(nav_cfg, hospital):
     m, f = hospital
     env = make_nav_env(nav_cfg, batch_size=8, seed=2, occ_map=m, fields=f)
     td = env.reset()
     w, d, gamma = nav_cfg["reward"]["w"], nav_cfg["reward"]["d"], nav_cfg["reward"]["gamma"]
-    v_max = max(float(s["max_vel_x"]) for s in nav_cfg["params"]["sets"])
+    v_max = max(float(s["max_vel_x"]) for s in inline_parameter_config(nav_cfg["params"])["sets"])
     assert env.v_max == pytest.approx(v_max)
     for _ in range(30):
         td["action"] = torch.randint(0, 9, (8,))

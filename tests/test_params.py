@@ -3,27 +3,73 @@
 from __future__ import annotations
 
 import pytest
+import torch
 import yaml
 from conftest import compose_config
 
 from ptdrl.params import (
+    LIBRARY,
     PARAM_NAMES,
     ParameterSetError,
+    inline_parameter_config,
     load_parameter_sets,
     parameter_sets_from_config,
     parse_parameter_sets,
 )
 
+# The design brief's table (../shared/DESIGN.md; sets 0-7: the paper's appendix), written out by
+# hand as the independent reference: v, w, s, t, o, p, g, i.
+DESIGN_TABLE = {
+    "0": [1.59, 0.89, 12, 18, 0.40, 16, 7, 0.42],
+    "1": [0.80, 0.73, 6, 42, 0.04, 32, 20, 0.40],
+    "2": [0.71, 0.91, 16, 53, 0.55, 16, 18, 0.39],
+    "3": [0.25, 1.34, 8, 59, 0.43, 32, 20, 0.40],
+    "4": [0.15, 1.34, 8, 59, 0.43, 32, 20, 0.15],
+    "5": [1.00, 0.73, 6, 42, 0.04, 32, 20, 0.35],
+    "6": [0.50, 0.91, 16, 53, 0.55, 16, 18, 0.30],
+    "7": [0.20, 1.20, 8, 59, 0.43, 32, 20, 0.60],
+    "default": [0.50, 1.57, 6, 20, 0.10, 16, 7, 0.42],
+}
+GROUPS = {
+    "ptdrl8": ["0", "1", "2", "3", "4", "5", "6", "7"],
+    "ptdrl4": ["0", "1", "2", "3"],
+    "default": ["default"],
+    "all": ["0", "1", "2", "3", "4", "5", "6", "7", "default"],
+}
 
-def test_shipped_sets_match_the_papers_appendix():
-    sets8 = parameter_sets_from_config(compose_config("nav", ["params=ptdrl8"])["params"])
-    assert sets8.names == tuple(str(i) for i in range(8))
-    assert sets8.table[0].tolist() == pytest.approx([1.59, 0.89, 12, 18, 0.40, 16, 7, 0.42])
-    assert sets8.table[7].tolist() == pytest.approx([0.20, 1.20, 8, 59, 0.43, 32, 20, 0.60])
-    sets4 = parameter_sets_from_config(compose_config("nav", ["params=ptdrl4"])["params"])
-    assert len(sets4) == 4 and sets4.table.equal(sets8.table[:4])
-    default = parameter_sets_from_config(compose_config("nav", ["params=default"])["params"])
-    assert default.table[0].tolist() == pytest.approx([0.50, 1.57, 6, 20, 0.10, 16, 7, 0.42])
+
+@pytest.mark.parametrize("group", sorted(GROUPS))
+def test_each_group_holds_the_design_tables_sets_in_order(group):
+    names = GROUPS[group]
+    expected = torch.tensor([DESIGN_TABLE[n] for n in names], dtype=torch.float32)
+    composed = parameter_sets_from_config(compose_config("nav", [f"params={group}"])["params"])
+    assert composed.names == tuple(names)
+    assert composed.table.dtype == torch.float32 and torch.equal(composed.table, expected)
+    by_name = parameter_sets_from_config(group)  # the option's name: what stages look up
+    assert by_name.names == tuple(names) and torch.equal(by_name.table, expected)
+    inline = parameter_sets_from_config(inline_parameter_config(group))
+    assert inline.names == tuple(names) and torch.equal(inline.table, expected)
+
+
+def test_the_library_holds_each_set_once():
+    library = load_parameter_sets(LIBRARY)
+    assert sorted(library.names) == sorted(DESIGN_TABLE)
+    assert torch.equal(
+        library.table, torch.tensor([DESIGN_TABLE[n] for n in library.names], dtype=torch.float32)
+    )
+
+
+def test_an_unknown_name_is_an_error_naming_it_and_the_library():
+    cfg = compose_config("nav", ["params=ptdrl4", "params.select=[0,1,9]"])
+    with pytest.raises(ParameterSetError, match=r"\['9'\]") as err:
+        parameter_sets_from_config(cfg["params"])
+    assert str(LIBRARY) in str(err.value)
+    with pytest.raises(ParameterSetError, match="twice"):
+        parameter_sets_from_config({"file": None, "select": ["0", "0"]})
+    with pytest.raises(ParameterSetError, match="no params option 'ptdrl9'"):
+        parameter_sets_from_config("ptdrl9")
+    with pytest.raises(ParameterSetError, match=r"'file' is not set: give params\.file="):
+        parameter_sets_from_config(compose_config("nav", ["params=user"])["params"])
 
 
 def good() -> dict:
@@ -77,3 +123,66 @@ def test_user_file_through_the_config(tmp_path):
     cfg = compose_config("nav", ["params=user", f"params.file={path}"])
     sets = parameter_sets_from_config(cfg["params"])
     assert sets.names == ("slow", "fast")
+
+
+def test_a_user_file_with_its_own_names_resolves_and_selects(tmp_path):
+    path = tmp_path / "mine.yaml"
+    slow = [0.3, 0.9, 6, 20, 0.5, 32, 20, 0.5]
+    fast = dict(zip(PARAM_NAMES, [1.2, 1.0, 10, 20, 0.1, 16, 7, 0.3], strict=True))
+    path.write_text(
+        yaml.safe_dump({"sets": [{"name": "slow", **good()}, slow, {"name": "fast", **fast}]})
+    )
+    sets = parameter_sets_from_config(
+        compose_config("nav", ["params=user", f"params.file={path}"])["params"]
+    )
+    assert sets.names == ("slow", "1", "fast") and sets.source == str(path)
+    chosen = compose_config(
+        "nav", ["params=user", f"params.file={path}", "params.select=[fast,'1']"]
+    )
+    picked = parameter_sets_from_config(chosen["params"])
+    assert picked.names == ("fast", "1")
+    expected = torch.tensor([[1.2, 1.0, 10, 20, 0.1, 16, 7, 0.3], slow], dtype=torch.float32)
+    assert torch.equal(picked.table, expected)
+    # the inline form keeps the names of list entries and re-reads to the same table
+    again = parameter_sets_from_config(inline_parameter_config(chosen["params"]))
+    assert again.names == picked.names and torch.equal(again.table, picked.table)
+    relative = parameter_sets_from_config({"file": "mine.yaml", "select": ["slow"]}, tmp_path)
+    assert relative.names == ("slow",)
+    with pytest.raises(ParameterSetError, match=r"\['quick'\]") as err:
+        parameter_sets_from_config({"file": str(path), "select": ["quick"]})
+    assert "mine.yaml" in str(err.value)
+
+
+def test_inline_union_keeps_order_drops_repeats_and_rejects_a_clash(tmp_path):
+    union = inline_parameter_config(["ptdrl4", "all"])
+    assert [e["name"] for e in union["sets"]] == GROUPS["ptdrl4"] + ["4", "5", "6", "7", "default"]
+    mine = tmp_path / "mine.yaml"
+    mine.write_text(yaml.safe_dump({"sets": [{"name": "0", **good()}]}))
+    with pytest.raises(ParameterSetError, match=r"set '0' of .*mine\.yaml differs") as err:
+        inline_parameter_config(["all", {"file": str(mine), "select": None}])
+    assert str(LIBRARY) in str(err.value)
+
+
+def test_the_evaluation_env_adds_a_user_runs_sets_to_env_params(tmp_path):
+    from ptdrl.evaluation.protocol import set_indices
+    from ptdrl.stages.evaluate import build_methods, env_parameter_config
+
+    path = tmp_path / "mine.yaml"
+    seven = dict(zip(PARAM_NAMES, DESIGN_TABLE["7"], strict=True))  # the library's set 7
+    path.write_text(yaml.safe_dump({"sets": [{"name": "slow", **good()}, {"name": "7", **seven}]}))
+    full = compose_config("evaluate", ["params=user", f"params.file={path}"])
+    cfg = full["evaluate"] | {"baselines": ["default"], "classifier": None}
+    assert parameter_sets_from_config(env_parameter_config(cfg)).names == tuple(GROUPS["all"])
+    # the evaluate stage's entry for the run's own DDQN carries the run's params (here: user)
+    entry = {"ddqn": "q.pt", "vae": "v.pt", "mdnrnn": "m.pt"}
+    cfg["ptdrl"] = [
+        entry | {"name": "PTDRL-2", "params": full["params"]},
+        entry | {"name": "PTDRL-8", "params": "ptdrl8"},
+    ]
+    env = parameter_sets_from_config(env_parameter_config(cfg))
+    assert env.names == (*GROUPS["all"], "slow")  # "7" has the library's values: not repeated
+    assert torch.equal(env.table[:9], parameter_sets_from_config("all").table)
+    assert env.table[9].tolist() == pytest.approx(list(good().values()))
+    user, ptdrl8 = [m for m in build_methods(cfg) if m.kind == "ptdrl"]
+    assert user.sets == ("slow", "7") and ptdrl8.sets == tuple(GROUPS["ptdrl8"])
+    assert set_indices(user.sets, env, user.name).tolist() == [9, 7]

@@ -70,7 +70,7 @@ def test_smoke_pipeline_multirun_over_reward(tmp_path):
         "num_threads=1",
         f"hydra.sweep.dir={sweep}",
     ]
-    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
+    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-4000:]
     jobs = [json.loads((sweep / str(i) / "pipeline.json").read_text()) for i in (0, 1)]
     for name in ("collect", "vae", "mdnrnn", "appld"):
@@ -111,7 +111,6 @@ def test_smoke_pipeline_multirun_over_reward(tmp_path):
         cwd=REPO,
         capture_output=True,
         text=True,
-        timeout=300,
     )
     assert again.returncode == 0, again.stderr[-4000:]
     result = json.loads((tmp_path / "again" / "pipeline.json").read_text())

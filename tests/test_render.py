@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import imageio.v3 as iio
 import numpy as np
 import pytest
@@ -11,6 +13,9 @@ from conftest import compose_config
 from ptdrl.envs import render
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.render import ZOOM_FIGSIZE, render_env, render_world, save_episode
+from ptdrl.envs.world.build import plan_fields, planning_clearance
+from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.robot import RobotConfig
 
 
 @pytest.fixture(scope="module")
@@ -51,9 +56,96 @@ def test_whole_map_render_is_fixed_too(env):
     assert len(sizes) == 1 and sizes.pop()[2] == 3
 
 
-def test_render_world_old_signature(env):
-    image = render_world(env.world, env.plan, env.costmap, None, 0, "title")
-    assert image.dtype == np.uint8 and image.ndim == 3
+def _room_env() -> tuple:
+    """An empty 4.8 m x 2.4 m room with 0.4 m walls and two goal places 3.2 m apart, no humans:
+    every feature is large in a zoomed frame and nothing overlaps by chance."""
+    res, wall = 0.05, 8  # m per cell, wall thickness in cells
+    h, w = 48 + 2 * wall, 96 + 2 * wall
+    occ = np.ones((h, w), dtype=bool)
+    occ[wall:-wall, wall:-wall] = False
+    mid = h * res / 2
+    places = {"west": (0.4 + 0.8, mid), "east": (0.4 + 4.0, mid)}
+    room = OccupancyMap.from_occupancy(occ, res, (0.0, 0.0), "room", places)
+    cfg = compose_config("nav", ["crowd.num_humans=0"])
+    mc = dict(cfg["map"], num_goals=2, route_min_length=2.5, start_clearance=0.5)
+    fields = plan_fields(room, mc, planning_clearance(mc, RobotConfig(**cfg["robot"])))
+    env = make_nav_env(dict(cfg, map=mc), batch_size=1, seed=0, occ_map=room, fields=fields)
+    return env, occ, res
+
+
+def _pixel(x: float, y: float, center: tuple[float, float], half: float) -> tuple[int, int]:
+    """(row, col) of world point (x, y) in a zoomed frame, by hand: the view is the square
+    (0.6 in, 0.105 x 4.8 in) + 0.81 x 4.8 in on a 8 x 4.8 in figure at 110 dpi, showing
+    center +- half in x and y; rows count from the top."""
+    dpi, (fw, fh) = 110, ZOOM_FIGSIZE
+    side = 0.81 * fh
+    left, bottom = 0.6, 0.105 * fh
+    px = (left + (x - center[0] + half) / (2 * half) * side) * dpi
+    py = (bottom + (y - center[1] + half) / (2 * half) * side) * dpi
+    return round(fh * dpi) - 1 - int(py), int(px)
+
+
+def _rgb(hex_color: str) -> np.ndarray:
+    return np.array([int(hex_color[i : i + 2], 16) for i in (1, 3, 5)])
+
+
+def test_render_world_draws_robot_walls_and_goal_where_they_are():
+    env, occ, res = _room_env()
+    env.reset()
+    half = 4.0
+    # The old positional signature (world, plan, cost-map, local goal, env, title), zoomed.
+    image = render_world(env.world, env.plan, env.costmap, None, 0, "title", zoom=half)
+    assert image.dtype == np.uint8 and image.shape == (528, 880, 3)
+    (rx, ry), th = env.world.robot.pos[0].tolist(), float(env.world.robot.heading[0])
+    goal = env.plan.points[0, int(env.plan.lengths[0]) - 1].tolist()
+    radius = env.world.robot_cfg.radius
+    # The cost-map window's dashed outline (drawn over the map): keep probes 0.15 m from it.
+    corners = env.costmap.cell_centers_world()[0]
+    lo, hi = corners.reshape(-1, 2).min(0).values.tolist(), corners.reshape(-1, 2).max(0).values
+    hi = hi.tolist()
+
+    def off_outline(x, y):
+        near_x = min(abs(x - lo[0]), abs(x - hi[0])) < 0.15 and lo[1] - 0.15 < y < hi[1] + 0.15
+        near_y = min(abs(y - lo[1]), abs(y - hi[1])) < 0.15 and lo[0] - 0.15 < x < hi[0] + 0.15
+        return not (near_x or near_y)
+
+    def color(x, y):
+        assert abs(x - rx) < half - 0.2 and abs(y - ry) < half - 0.2, "probe outside the view"
+        assert off_outline(x, y), "probe on the cost-map outline"
+        r, c = _pixel(x, y, (rx, ry), half)
+        return image[r, c].astype(int)
+
+    tol = 6
+    # The robot: a tab:orange disc; probe half a radius behind its centre (the heading arrow
+    # points forward from the centre).
+    back = (rx - 0.5 * radius * math.cos(th), ry - 0.5 * radius * math.sin(th))
+    assert np.abs(color(*back) - _rgb("#ff7f0e")).max() <= tol
+    # The goal: a tab:green star at the plan's last point, the other place of the room.
+    assert min(math.dist(goal, p) for p in ((1.2, 1.6), (4.4, 1.6))) < 0.1
+    assert np.abs(color(*goal) - _rgb("#2ca02c")).max() <= tol
+    # A wall: the middle of the west or the east wall (0.2 m from its inner face, where the
+    # scan's dots lie), in the map's occupied gray; the free floor between is white.
+    wall_gray = 0.3 / 1.3 * 255  # free = 1, occupied = 0 on a gray scale from -0.3 to 1
+    for x in (0.2, 0.4 + 4.8 + 0.2):
+        if off_outline(x, 1.6):
+            assert occ[int(1.6 / res), int(x / res)]
+            assert np.abs(color(x, 1.6) - wall_gray).max() <= 2
+            break
+    else:
+        raise AssertionError("both wall probes lie on the cost-map outline")
+    # The floor: white, probed 0.3 m from walls, robot, goal and the global path.
+    path = env.plan.points[0, : int(env.plan.lengths[0])].tolist()
+    floor = [
+        (0.7 + 0.1 * i, 0.7 + 0.1 * j)
+        for i in range(35)
+        for j in range(11)
+        if off_outline(0.7 + 0.1 * i, 0.7 + 0.1 * j)
+        and min(math.dist((0.7 + 0.1 * i, 0.7 + 0.1 * j), p) for p in [*path, (rx, ry)]) > 0.3
+    ]
+    assert floor, "no probe on the floor"
+    for x, y in floor[:: max(len(floor) // 5, 1)]:
+        assert not occ[int(y / res), int(x / res)]
+        assert (color(x, y) >= 250).all(), (x, y)
 
 
 def test_save_episode_errors(tmp_path, monkeypatch):

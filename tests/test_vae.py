@@ -1,4 +1,5 @@
-"""ConvVAE, its loss, the synthetic cost-map dataset and the VAE training stage."""
+"""ConvVAE, its loss, reading the cost-map dataset and the VAE training (on a tiny real
+collection, conftest's collected_dataset)."""
 
 from __future__ import annotations
 
@@ -9,13 +10,14 @@ from pathlib import Path
 import pytest
 import torch
 import torch.nn.functional as F
-from conftest import compose_config
+from conftest import COLLECTED, compose_config
 from tensordict import TensorDict
 from torch import nn
 from torch.distributions import Normal, kl_divergence
 
+from ptdrl.collectors.costmaps import load_costmap_dataset
 from ptdrl.collectors.dataset import load_dataset
-from ptdrl.collectors.synthetic import make_synthetic_costmap_dataset
+from ptdrl.collectors.splits import split_by_episode
 from ptdrl.losses.vae_loss import VAELoss, gaussian_kl
 from ptdrl.modules.vae import ConvVAE, costmap_to_unit, load_vae, read_vae_checkpoint, save_vae
 
@@ -29,10 +31,15 @@ TINY = (8, 16, 32, 64)
 
 
 @pytest.fixture(scope="module")
-def dataset(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("synthetic") / "data"
-    make_synthetic_costmap_dataset(path, n_episodes=16, steps_per_episode=40, seed=3)
-    return path
+def dataset(collected_dataset) -> Path:
+    return collected_dataset
+
+
+def vae_cfg(data: Path, *overrides: str) -> dict:
+    """What the vae stage passes to train_vae: its section of ``conf/vae.yaml`` (with
+    ``overrides`` of it), the dataset folder and no progress bars."""
+    cfg = compose_config("vae", [f"inputs.collect={data}", *(f"vae.{o}" for o in overrides)])
+    return cfg["vae"] | {"data": str(data), "progress": False}
 
 
 # ----------------------------------------------------------------------------- model
@@ -153,9 +160,9 @@ def test_loss_keys_and_options_are_checked():
 # ----------------------------------------------------------------------------- data
 
 
-def test_synthetic_dataset_follows_the_collector_contract(tmp_path):
-    data = make_synthetic_costmap_dataset(tmp_path / "d", n_episodes=3, steps_per_episode=20)
-    n = 60
+def test_the_collected_dataset_is_what_the_vae_reads(dataset):
+    data = load_costmap_dataset(dataset, size=64)  # the collector's folder, checked
+    n = COLLECTED["envs"] * COLLECTED["steps"]
     spec = {
         "costmap": (torch.uint8, (n, 1, 64, 64)),
         "velocity": (torch.float32, (n, 2)),
@@ -170,48 +177,38 @@ def test_synthetic_dataset_follows_the_collector_contract(tmp_path):
         "episode": (torch.int64, (n,)),
         "step": (torch.int64, (n,)),
     }
-    again = load_dataset(tmp_path / "d")  # the collector's reader
     for key, (dtype, shape) in spec.items():
         assert data[key].dtype == dtype and tuple(data[key].shape) == shape, key
-        assert torch.equal(again[key], data[key]), key
     costmap = data["costmap"]
-    assert int(costmap.max()) == 100 and int(costmap.min()) == 0
-    assert torch.equal(data["episode"], torch.arange(3).repeat_interleave(20))
-    assert torch.equal(data["step"], torch.arange(20).repeat(3))
-    assert torch.equal(data["done"][:, 0], data["step"] == 19)
-    assert not bool(data["terminated"].any())
-    assert bool((data["reward"] <= 0).all())
-    # The padding of the 60 x 60 window to 64 x 64 is free space.
+    assert 0 < int(costmap.max()) <= 100  # ROS's 0-100, and some cost in view
+    # The 60 x 60 rolling window is padded to 64 x 64 with free space.
     assert int(costmap[..., :2, :].max()) == 0 and int(costmap[..., -2:].max()) == 0
-    # Maps drift smoothly: consecutive steps differ far less than steps of other episodes.
-    x = costmap.float().reshape(3, 20, -1) / 100
-    consecutive = (x[:, 1:] - x[:, :-1]).abs().mean()
-    across = (x[0] - x[1]).abs().mean()
-    assert 0 < consecutive < 0.5 * across
-    same = make_synthetic_costmap_dataset(tmp_path / "e", n_episodes=3, steps_per_episode=20)
-    assert torch.equal(same["costmap"], costmap)
-    with pytest.raises(FileExistsError, match="not empty"):
-        make_synthetic_costmap_dataset(tmp_path / "d", n_episodes=1, steps_per_episode=2)
+    # Every episode's steps count 0, 1, 2, ... and it ends by the time-out.
+    for e in data["episode"].unique():
+        steps = data["step"][data["episode"] == e]
+        assert torch.equal(steps.sort().values, torch.arange(steps.numel()))
+        assert steps.numel() <= COLLECTED["max_steps"]
+    assert data["episode"].unique().numel() >= COLLECTED["envs"]
 
 
 def test_split_by_episode_holds_out_whole_episodes():
     g = torch.Generator().manual_seed(0)
     episode = torch.arange(40).repeat_interleave(25)[torch.randperm(1000, generator=g)]
-    train, val = train_vae_script.split_by_episode(episode, 0.2, seed=5)
+    train, val = split_by_episode(episode, 0.2, seed=5)
     assert torch.equal(torch.sort(torch.cat([train, val])).values, torch.arange(1000))
     train_ids, val_ids = set(episode[train].tolist()), set(episode[val].tolist())
     assert not train_ids & val_ids and len(val_ids) == 8 and len(train_ids) == 32
-    again = train_vae_script.split_by_episode(episode, 0.2, seed=5)
+    again = split_by_episode(episode, 0.2, seed=5)
     assert torch.equal(again[1], val)
-    other = train_vae_script.split_by_episode(episode, 0.2, seed=6)
+    other = split_by_episode(episode, 0.2, seed=6)
     assert set(episode[other[1]].tolist()) != val_ids
     with pytest.raises(ValueError, match="2 episodes"):
-        train_vae_script.split_by_episode(torch.zeros(10, dtype=torch.long), 0.2, seed=0)
+        split_by_episode(torch.zeros(10, dtype=torch.long), 0.2, seed=0)
 
 
 def test_dataset_errors_name_the_folder_and_the_field(tmp_path):
     with pytest.raises(FileNotFoundError, match="nowhere"):
-        train_vae_script.load_costmap_dataset(tmp_path / "nowhere")
+        load_costmap_dataset(tmp_path / "nowhere")
     bad = TensorDict(
         {
             "costmap": torch.full((4, 1, 64, 64), 255, dtype=torch.uint8),  # ROS's -1 as uint8
@@ -221,43 +218,49 @@ def test_dataset_errors_name_the_folder_and_the_field(tmp_path):
     )
     bad.memmap(tmp_path / "bad")
     with pytest.raises(ValueError, match=r"bad.*'costmap'.*255"):
-        train_vae_script.load_costmap_dataset(tmp_path / "bad")
+        load_costmap_dataset(tmp_path / "bad")
     bad.exclude("episode").memmap(tmp_path / "no_episode")
     with pytest.raises(ValueError, match=r"no_episode.*'episode'"):
-        train_vae_script.load_costmap_dataset(tmp_path / "no_episode")
+        load_costmap_dataset(tmp_path / "no_episode")
+    bad["costmap"] = torch.zeros(4, 1, 60, 60, dtype=torch.uint8)  # not padded to the VAE's size
+    bad.memmap(tmp_path / "small", existsok=True)
+    with pytest.raises(ValueError, match=r"small.*'costmap'.*\[N, 1, 64, 64\]"):
+        load_costmap_dataset(tmp_path / "small", size=64)
 
 
 # ----------------------------------------------------------------------------- training
 
 
-def test_training_halves_the_held_out_reconstruction_error(dataset, tmp_path):
-    cfg = compose_config(
-        "train_vae",
-        [
-            f"data={dataset}",
-            "frame_stride=1",
-            "vae.latent_dim=8",
-            f"vae.channels=[{','.join(map(str, TINY))}]",
-            "max_epochs=8",
-            "batch_size=8",
-            "val_fraction=0.25",
-            "num_preview=4",
-            "progress=false",
-            "device=cpu",
-        ],
+def test_training_beats_the_untrained_model_and_the_mean_map(dataset, tmp_path):
+    cfg = vae_cfg(
+        dataset,
+        "frame_stride=1",
+        "vae.latent_dim=8",
+        f"vae.channels=[{','.join(map(str, TINY))}]",
+        "max_epochs=8",
+        "batch_size=8",
+        "val_fraction=0.25",
+        "num_preview=4",
+        "device=cpu",
     )
     result = train_vae_script.train_vae(cfg, tmp_path)
     # The untrained decoder outputs ~0.5 everywhere; training must do much better than that
-    # and than the best input-independent guess (the train-set mean map). Seen on other data
-    # and split seeds: at most 0.42 and 0.65.
-    assert result["val_mse_pixel"] < 0.5 * result["initial_val_mse_pixel"]
-    assert result["val_mse_pixel"] < 0.8 * result["mean_map_val_mse_pixel"]
-    assert result["val_recon"] < 0.5 * result["initial_val_recon"]
+    # and than the best input-independent guess (the train-set mean map). Seen on this tiny
+    # collection (16 episodes of 10 near-identical maps) with split seeds 0-3: MSE ratios
+    # 0.26-0.45 to the untrained model and 0.75-0.91 to the mean map.
+    assert result["val_mse_pixel"] < 0.6 * result["initial_val_mse_pixel"]
+    assert result["val_mse_pixel"] < result["mean_map_val_mse_pixel"]
+    assert result["val_recon"] < 0.6 * result["initial_val_recon"]
 
+    data = load_dataset(dataset)
     split = json.loads((tmp_path / "split.json").read_text())
     assert not set(split["train_episodes"]) & set(split["val_episodes"])
-    assert len(split["train_episodes"]) + len(split["val_episodes"]) == 16
-    assert result["n_val"] == 40 * len(split["val_episodes"]) == 160
+    assert (
+        sorted(split["train_episodes"] + split["val_episodes"]) == data["episode"].unique().tolist()
+    )
+    held_out = torch.isin(data["episode"], torch.tensor(split["val_episodes"]))
+    assert result["n_val"] == int(held_out.sum()) and result["n_train"] == int((~held_out).sum())
+    assert result["n_val_episodes"] == round(0.25 * data["episode"].unique().numel())
 
     with (tmp_path / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
@@ -274,31 +277,24 @@ def test_training_halves_the_held_out_reconstruction_error(dataset, tmp_path):
     assert ckpt["val_episodes"] == split["val_episodes"]
     assert ckpt["train_config"]["vae"]["channels"] == list(TINY)
     vae = load_vae(tmp_path / "vae.pt")
-    data = load_dataset(dataset)
-    held_out = torch.isin(data["episode"], torch.tensor(split["val_episodes"]))
     x = costmap_to_unit(data["costmap"][held_out])
     with torch.no_grad():
         mse = (vae.decode(vae.encode(x)[0]) - x).square().mean()
     assert float(mse) == pytest.approx(result["val_mse_pixel"], rel=1e-4)
 
 
-def test_smoke_preset_generates_its_data_and_runs(tmp_path):
-    cfg = compose_config(
-        "train_vae",
-        [
-            "data=synthetic",
-            "smoke=true",
-            f"vae.channels=[{','.join(map(str, SMALL))}]",
-            "smoke_overrides.max_epochs=1",
-            "smoke_overrides.synthetic.n_episodes=4",
-            "smoke_overrides.synthetic.steps_per_episode=8",
-            "progress=false",
-            "preload=false",
-        ],
+def test_smoke_preset_runs_from_the_memory_map(dataset, tmp_path):
+    cfg = vae_cfg(
+        dataset,
+        "smoke=true",
+        f"vae.channels=[{','.join(map(str, SMALL))}]",
+        "smoke_overrides.max_epochs=1",
+        "preload=false",
     )
     result = train_vae_script.train_vae(cfg, tmp_path)
-    assert result["epochs_run"] == 1 and result["n_train"] + result["n_val"] == 32
-    assert (tmp_path / "synthetic_data" / "meta.json").is_file()
+    episode = load_dataset(dataset)["episode"]
+    first_8 = torch.isin(episode, episode.unique()[:8])  # smoke: max_episodes 8, every frame
+    assert result["epochs_run"] == 1 and result["n_train"] + result["n_val"] == int(first_8.sum())
     assert load_vae(result["checkpoint"]).latent_dim == 32
 
 
@@ -344,18 +340,14 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
 def test_frame_stride_keeps_every_kth_step(dataset, tmp_path):
     from ptdrl.collectors.dataset import load_dataset
 
-    cfg = compose_config(
-        "train_vae",
-        [
-            f"data={dataset}",
-            "frame_stride=4",
-            "vae.latent_dim=8",
-            f"vae.channels=[{','.join(map(str, TINY))}]",
-            "max_epochs=1",
-            "batch_size=8",
-            "progress=false",
-            "device=cpu",
-        ],
+    cfg = vae_cfg(
+        dataset,
+        "frame_stride=4",
+        "vae.latent_dim=8",
+        f"vae.channels=[{','.join(map(str, TINY))}]",
+        "max_epochs=1",
+        "batch_size=8",
+        "device=cpu",
     )
     result = train_vae_script.train_vae(cfg, tmp_path)
     steps = load_dataset(dataset)["step"]

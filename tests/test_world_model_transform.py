@@ -52,8 +52,9 @@ def test_state_is_z_h_v_and_h_follows_the_mdnrnn(env_parts, compile_encoder):
         prev = td
         td = env.rand_step(td.clone())
         nxt = td["next"]
+        assert nxt["costmap"].dtype == torch.uint8  # ROS's 0-100; the VAE reads it / 100
         with torch.no_grad():
-            z_ref = vae.encode(nxt["costmap"])[0]
+            z_ref = vae.encode(nxt["costmap"].float() / 100)[0]
             a = action_features(nxt["cmd_vel"], nxt["inflation_radius"])
             _, _, _, (h_ref, c_ref) = rnn.step(prev["z"], a, (prev["h"], prev["c"]))
         assert torch.allclose(nxt["z"], z_ref, atol=1e-5)
@@ -74,7 +75,7 @@ def test_bf16_encoder_stays_close_to_fp32(env_parts, compile_encoder):
     for k in range(3):
         obs = td if k == 0 else td["next"]
         with torch.no_grad():
-            z_ref = vae.encode(obs["costmap"])[0]
+            z_ref = vae.encode(obs["costmap"].float() / 100)[0]
         assert obs["z"].dtype == torch.float32
         err = (obs["z"] - z_ref).abs().max()
         assert 0 < err < 0.02 * z_ref.abs().max()
@@ -98,7 +99,7 @@ def test_partial_reset_zeroes_memory_only_where_reset(env_parts):
     # z: the envs not reset keep theirs; the new episodes' z encodes their new cost-map.
     assert torch.equal(after["z"][keep], before["z"][keep])
     with torch.no_grad():
-        z_new = vae.encode(after["costmap"][~keep])[0]
+        z_new = vae.encode(after["costmap"][~keep].float() / 100)[0]
     assert torch.allclose(after["z"][~keep], z_new, atol=1e-5)
     assert not torch.allclose(after["z"][~keep], before["z"][~keep], atol=1e-3)
     assert torch.equal(after["state"][:, :32], after["z"])

@@ -20,7 +20,3 @@ compile: true             # torch.compile the robot's and the crowd's motion, th
                           # trajectories equal eager's to float rounding only; compiling takes
                           # ~10 s at the first steps, per batch size)
 seed: 0
-world_model_bf16: true    # the tuner env's frozen VAE encoder under bf16 autocast, in training and
-                          # evaluation alike (~1.7x faster on a CPU with native bf16, as this
-                          # EPYC's AVX512-BF16; slower without: set false there). z moves by ~1 %
-                          # of the VAE posterior's standard deviation (median; 11 % at most)

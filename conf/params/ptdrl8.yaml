@@ -1,12 +1,3 @@
-# PTDRL-8: sets 0-7.
-# Parameter sets (the paper's appendix). Fields: max_vel_x, max_vel_theta, vx_samples, vtheta_samples, occdist_scale, path_distance_bias, goal_distance_bias, inflation_radius.
-file: null
-sets:
-  - {name: "0", max_vel_x: 1.59, max_vel_theta: 0.89, vx_samples: 12, vtheta_samples: 18, occdist_scale: 0.4, path_distance_bias: 16, goal_distance_bias: 7, inflation_radius: 0.42}  # APPLD: open
-  - {name: "1", max_vel_x: 0.8, max_vel_theta: 0.73, vx_samples: 6, vtheta_samples: 42, occdist_scale: 0.04, path_distance_bias: 32, goal_distance_bias: 20, inflation_radius: 0.4}  # APPLD: curve
-  - {name: "2", max_vel_x: 0.71, max_vel_theta: 0.91, vx_samples: 16, vtheta_samples: 53, occdist_scale: 0.55, path_distance_bias: 16, goal_distance_bias: 18, inflation_radius: 0.39}  # APPLD: obstacles
-  - {name: "3", max_vel_x: 0.25, max_vel_theta: 1.34, vx_samples: 8, vtheta_samples: 59, occdist_scale: 0.43, path_distance_bias: 32, goal_distance_bias: 20, inflation_radius: 0.4}  # APPLD: corridor (gap)
-  - {name: "4", max_vel_x: 0.15, max_vel_theta: 1.34, vx_samples: 8, vtheta_samples: 59, occdist_scale: 0.43, path_distance_bias: 32, goal_distance_bias: 20, inflation_radius: 0.15}
-  - {name: "5", max_vel_x: 1.0, max_vel_theta: 0.73, vx_samples: 6, vtheta_samples: 42, occdist_scale: 0.04, path_distance_bias: 32, goal_distance_bias: 20, inflation_radius: 0.35}
-  - {name: "6", max_vel_x: 0.5, max_vel_theta: 0.91, vx_samples: 16, vtheta_samples: 53, occdist_scale: 0.55, path_distance_bias: 16, goal_distance_bias: 18, inflation_radius: 0.3}
-  - {name: "7", max_vel_x: 0.2, max_vel_theta: 1.2, vx_samples: 8, vtheta_samples: 59, occdist_scale: 0.43, path_distance_bias: 32, goal_distance_bias: 20, inflation_radius: 0.6}
+# PTDRL-8: sets 0-7 of the library (conf/param_sets.yaml).
+file: null       # null: select from the library (see conf/params/user.yaml for a file of your own)
+select: ["0", "1", "2", "3", "4", "5", "6", "7"]   # set names, in action order

@@ -26,7 +26,6 @@ ddqn:
   buffer_capacity: 2000
   checkpoint_every: 800
   compile: false       # compiling (~20 s) would outlast this tiny run (tests check the compiled step)
-train_ddqn:
   num_envs: 8
   report:
     episodes: 2

@@ -1,11 +1,18 @@
-# Stage settings of evaluate (conf/evaluate.yaml and the pipeline's `evaluate:` section).
+# Stage evaluate (ptdrl/stages/evaluate.py), mounted as `evaluate:` by conf/evaluate.yaml and conf/pipeline.yaml.
 episodes: 70             # paired routes per method (the paper: 70)
 seed: 4321               # routes and crowds: unseen in training (seeds 1, 2, ...) and the report (1234)
-env_params: all         # conf/params/<name>.yaml: the sets of every evaluation env (all a method
-                         # may use: 0..7 and default; v_max = 1.59 as in training)
+env_params: all          # params option (conf/params/<name>.yaml): the sets of every evaluation env
+                         # (all a method may use: 0..7 and default; v_max = 1.59 as in training),
+                         # then, appended, the sets of each PTDRL method (the run's `params`, each
+                         # ptdrl entry's `params`) that it lacks: with params=user the user's sets.
+                         # A user set named like a library set must have its values (else an
+                         # error). reward.v_max null: the largest max_vel_x of all these sets.
 w_values: [1.0, 2.0]     # proximity weights of the reported reward (d: reward.d)
 baselines: [default, appld, appld_oracle, random]   # families beside PTDRL; add "fixed" for one
                          # method per fixed_sets entry (~2-3 min each at 70 episodes on 2 cores)
+ptdrl: []                # more PTDRL policies (other runs): {name, ddqn, vae, mdnrnn (checkpoint
+                         # files), params (the params option it was trained with, or a mapping
+                         # {file, select}) or sets: [names among the env's sets]}
 default_set: default     # the Default method's set (a name among the env's sets)
 fixed_sets: ["0", "1", "2", "3", "4", "5", "6", "7"]       # the "fixed" family: one method each
 random:                  # random switching among these sets, each held U{min_hold..max_hold} steps
@@ -20,4 +27,4 @@ plots:
   gif_method: null       # episode GIF of this method (null: the first PTDRL; "" for none)
   gif_episode: 0
   gif_max_frames: 600
-progress: true
+num_threads: 2            # torch intra-op threads

@@ -1,8 +1,8 @@
-# Stage settings of train_mdnrnn (conf/train_mdnrnn.yaml and the pipeline's `mdnrnn:` section).
+# Stage mdnrnn (ptdrl/stages/mdnrnn.py), mounted as `mdnrnn:` by conf/mdnrnn.yaml and conf/pipeline.yaml.
 action_keys: [cmd_vel, inflation_radius]   # a_t = [v, ω, inflation_radius] (as WorldModelTransform)
 encode_batch: 512         # cost-maps per VAE forward
 device: auto              # auto | cpu | cuda
-num_threads: 1            # torch intra-op threads
+num_threads: 2          # torch intra-op threads
 seed: 0
 
 mdnrnn:

@@ -1,10 +1,6 @@
-# Stage settings of train_vae (conf/train_vae.yaml and the pipeline's `vae:` section).
-synthetic:             # the dataset of data=synthetic (ptdrl/collectors/synthetic.py)
-  n_episodes: 64
-  steps_per_episode: 50
-  seed: 0
+# Stage vae (ptdrl/stages/vae.py), mounted as `vae:` by conf/vae.yaml and conf/pipeline.yaml.
 frame_stride: 4         # train on every 4th control step (at 10 Hz neighbours are near-duplicates)
-num_threads: 2         # torch intra-op threads
+num_threads: 2          # torch intra-op threads
 max_episodes: null     # train on the first N episode ids only (null: all)
 val_fraction: 0.1      # held-out fraction of the episodes (split by episode id, seeded)
 seed: 0                # model init, shuffling, split
@@ -29,11 +25,9 @@ scheduler:             # ReduceLROnPlateau on the val loss
 preload: true          # copy the cost-maps (uint8) to the training device once; false: read
                        # each batch from the memory-mapped dataset
 num_preview: 8         # held-out cost-maps in reconstructions.png
-progress: true         # tqdm progress bars
 smoke: false           # true: apply smoke_overrides (a CI run in seconds)
 smoke_overrides:
   frame_stride: 1
   max_epochs: 2
   batch_size: 32
   max_episodes: 8
-  synthetic: {n_episodes: 8, steps_per_episode: 32}

@@ -1,7 +1,7 @@
 """Collect NavEnv transitions with a TorchRL ``Collector`` into a memory-mapped TensorDict.
 
 One row per control step ``t`` of some env: the observation before acting (``costmap`` as
-uint8 on ROS's 0-100 scale, ``velocity``, ``context``), the action (parameter-set index), what
+NavEnv gives it, uint8 on ROS's 0-100 scale, ``velocity``, ``context``), the action (parameter-set index), what
 the step produced (``cmd_vel`` executed, ``inflation_radius`` of the chosen set, ``reward``,
 ``done`` / ``terminated`` / ``truncated``), and ``episode`` (a global id) with ``step`` (index in
 the episode). Rows are in collection order; sort by ``(episode, step)`` for sequences.
@@ -14,15 +14,15 @@ killed collection restarts from there with fresh episodes (new episode ids, a ne
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable
 from pathlib import Path
 
-import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from tqdm import tqdm
+
+from ptdrl.io import atomic_write_json
 
 META = "meta.json"
 DATA = "data"
@@ -47,18 +47,12 @@ def load_dataset(path: str | Path) -> TensorDictBase:
     return data[: meta["rows"]]
 
 
-def _write_meta(path: Path, meta: dict) -> None:
-    tmp = path / (META + ".tmp")
-    tmp.write_text(json.dumps(meta, indent=1))
-    os.replace(tmp, path / META)
-
-
 def rows_from_batch(batch: TensorDictBase, episode_offset: int) -> TensorDict:
     """Flatten a collector batch ``[B, T]`` into dataset rows ``[B*T]``."""
     flat = batch.reshape(-1)
     nxt = flat.get("next")
     rows = {
-        "costmap": (flat.get("costmap") * 100).round().to(torch.uint8),
+        "costmap": flat.get("costmap"),  # uint8 0-100, as NavEnv observes it
         "action": flat.get("action").long(),
         "episode": flat.get(("collector", "traj_ids")).long() + episode_offset,
         "step": flat.get("episode_step")[..., 0].long(),
@@ -66,6 +60,21 @@ def rows_from_batch(batch: TensorDictBase, episode_offset: int) -> TensorDict:
     rows.update({k: flat.get(k) for k in OBS_KEYS})
     rows.update({k: nxt.get(k) for k in NEXT_KEYS})
     return TensorDict(rows, batch_size=flat.batch_size).cpu()
+
+
+def make_collector(env: EnvBase, policy: Callable, frames_per_batch: int) -> Collector:
+    """An endless TorchRL ``Collector`` of ``env`` under ``policy`` (envs auto-reset; batches
+    ``[B, T]`` not split by trajectory), ``frames_per_batch`` rounded down to a multiple of
+    the env batch ``B`` (at least one step of every env)."""
+    b = env.batch_size[0] if env.batch_size else 1
+    return Collector(
+        env,
+        policy,
+        frames_per_batch=max(b, (frames_per_batch // b) * b),
+        total_frames=-1,
+        split_trajs=False,
+        auto_register_policy_transforms=False,
+    )
 
 
 def collect_dataset(
@@ -98,16 +107,7 @@ def collect_dataset(
     env = make_env(run_seed)
     policy = make_policy(env, run_seed)
     remaining = total_frames - done_rows
-    b = env.batch_size[0] if env.batch_size else 1
-    fpb = max(b, (frames_per_batch // b) * b)
-    collector = Collector(
-        env,
-        policy,
-        frames_per_batch=fpb,
-        total_frames=-1,
-        split_trajs=False,
-        auto_register_policy_transforms=False,
-    )
+    collector = make_collector(env, policy, frames_per_batch)
     storage = None
     bar = tqdm(
         total=total_frames, initial=done_rows, desc="collecting", unit="step", disable=not progress
@@ -121,14 +121,15 @@ def collect_dataset(
             storage[done_rows : done_rows + n] = rows[:n]
             done_rows += n
             next_episode = max(episode_offset, int(rows["episode"].max()) + 1)
-            _write_meta(
-                path,
+            atomic_write_json(
+                path / META,
                 {
                     "rows": done_rows,
                     "total_frames": total_frames,
                     "next_episode": next_episode,
                     "resumes": (meta["resumes"] + 1) if meta else 0,
                 },
+                indent=1,
             )
             bar.update(n)
             if done_rows >= total_frames or n >= remaining:

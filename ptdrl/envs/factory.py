@@ -8,13 +8,18 @@ from typing import Any
 
 import torch
 
+from ptdrl.config import bind
 from ptdrl.envs.contexts import ContextConfig
-from ptdrl.envs.nav_env import EpisodeConfig, NavEnv, RewardConfig
+from ptdrl.envs.nav_env import EpisodeConfig, NavEnv
 from ptdrl.envs.navstack.costmap import CostmapConfig
 from ptdrl.envs.navstack.dwa import DWAConfig
-from ptdrl.envs.world.build import build_world, config_from_mapping
+from ptdrl.envs.reward import RewardConfig
+from ptdrl.envs.world.build import build_world
+from ptdrl.envs.world.crowd import CrowdConfig
 from ptdrl.envs.world.geodesic import GoalFields
+from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.params import ParameterSets, parameter_sets_from_config
 
 
@@ -51,9 +56,29 @@ def make_nav_env(
     return NavEnv(
         world,
         sets,
-        costmap=config_from_mapping(CostmapConfig, cfg["costmap"], "costmap"),
-        dwa=config_from_mapping(DWAConfig, cfg["dwa"], "dwa"),
-        episode=config_from_mapping(EpisodeConfig, env_cfg["episode"], "env.episode"),
-        reward=config_from_mapping(RewardConfig, cfg["reward"], "reward"),
-        contexts=config_from_mapping(ContextConfig, env_cfg["contexts"], "env.contexts"),
+        costmap=bind(CostmapConfig, cfg["costmap"], "costmap"),
+        dwa=bind(DWAConfig, cfg["dwa"], "dwa"),
+        episode=bind(EpisodeConfig, env_cfg["episode"], "env.episode"),
+        reward=bind(RewardConfig, cfg["reward"], "reward"),
+        contexts=bind(ContextConfig, env_cfg["contexts"], "env.contexts"),
     )
+
+
+def check_nav_config(cfg: Mapping[str, Any], base_dir: str | Path = ".") -> ParameterSets:
+    """Bind every NavEnv group of a resolved config (:func:`ptdrl.config.bind`: unknown,
+    missing and mistyped keys are errors naming the group and key) and read its parameter sets,
+    without building a map or a world: what a stage checks at launch. Returns the sets."""
+    env_cfg = cfg["env"]
+    sections = (
+        (CrowdConfig, cfg["crowd"], "crowd"),
+        (RobotConfig, cfg["robot"], "robot"),
+        (LidarConfig, cfg["lidar"], "lidar"),
+        (CostmapConfig, cfg["costmap"], "costmap"),
+        (DWAConfig, cfg["dwa"], "dwa"),
+        (EpisodeConfig, env_cfg["episode"], "env.episode"),
+        (RewardConfig, cfg["reward"], "reward"),
+        (ContextConfig, env_cfg["contexts"], "env.contexts"),
+    )
+    for cls, values, section in sections:
+        bind(cls, values, section)
+    return parameter_sets_from_config(cfg["params"], base_dir)

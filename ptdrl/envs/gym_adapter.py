@@ -39,9 +39,9 @@ from ptdrl.params import INFLATION_RADIUS, MAX_VEL_THETA, MAX_VEL_X
 
 ENV_ID = "PTDRL/Nav-v0"
 
-# Observation keys passed through as float32 Boxes (plus ``context``, a Discrete).
+# Observation keys passed through as float32 Boxes (plus ``costmap``, a uint8 Box of ROS's
+# OccupancyGrid values 0-100, and ``context``, a Discrete).
 BOX_KEYS = (
-    "costmap",
     "scan",
     "velocity",
     "inflation_radius",
@@ -130,7 +130,8 @@ class NavGymEnv(gymnasium.Env):
     # --- spaces ----------------------------------------------------------------------------------
 
     def _make_spaces(self) -> spaces.Dict:
-        """Boxes (float32) with the NavEnv's bounds; ``distance_to_goal`` is unbounded above and
+        """Boxes with the NavEnv's bounds: ``costmap`` uint8 0-100 (ROS's OccupancyGrid values,
+        unknown as 0), the others float32; ``distance_to_goal`` is unbounded above and
         ``progress`` below (the robot can move away from its goal)."""
         env = self.nav_env
         size = env.episode_cfg.observation_size
@@ -148,7 +149,7 @@ class NavGymEnv(gymnasium.Env):
 
         return spaces.Dict(
             {
-                "costmap": box(0.0, 1.0, (1, size, size)),
+                "costmap": spaces.Box(low=0, high=100, shape=(1, size, size), dtype=np.uint8),
                 "scan": box(0.0, max_range, (env.world.lidar_cfg.num_beams,)),
                 "velocity": spaces.Box(
                     low=np.array([-v_max, -w_max], dtype=f32),
@@ -170,6 +171,7 @@ class NavGymEnv(gymnasium.Env):
             key: td.get(key)[0].detach().cpu().numpy().astype(np.float32, copy=True)
             for key in BOX_KEYS
         }
+        obs["costmap"] = td.get("costmap")[0].detach().cpu().numpy().astype(np.uint8, copy=True)
         obs["context"] = np.int64(td.get("context")[0])
         return obs
 

@@ -9,14 +9,25 @@ One ``step`` for all ``B`` envs (tensors only, ``../shared/DESIGN.md``):
    goal arrival and time-outs are detected;
 5. the reward and the step's ground-truth context are computed.
 
-Reward per step (``conf/reward/``): ``r = |v| * (-w if min_dist < d else 1) - v_max``, plus a
-collision penalty (default ``-v_max (1 + w) / (1 - gamma)``) on a crash and ``success_reward`` on
-arrival. ``step_reward`` holds the paper's per-step part alone.
+``_step`` runs these five phases as named methods. A step plans with the action's DWA weights on
+the cost-map built at the end of the previous step, i.e. inflated with the previous action's
+radius; the chosen radius shapes the cost-map rebuilt after the world step, for the next step
+(see :meth:`NavEnv._plan_local`).
+
+Reward per step (``conf/reward/``): the paper's ``r = |v| * (-w if min_dist < d else 1) - v_max``
+(:func:`ptdrl.envs.reward.step_reward`), plus a collision penalty (default
+``-v_max (1 + w) / (1 - gamma)``) on a crash and ``success_reward`` on arrival. The
+``step_reward`` observation holds the paper's per-step part alone.
+
+The ``costmap`` observation is ROS's ``OccupancyGrid`` unit: uint8 0-100 (unknown as 0), as a
+robot publishes it; the VAE's input conversion (``ptdrl.modules.vae.costmap_to_unit``) is the one
+place that scales it to [0, 1].
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -28,7 +39,7 @@ from ptdrl.envs.navstack.costmap import (
     CostmapConfig,
     LocalCostmap,
     build_costmap,
-    to_unit_occupancy,
+    to_occupancy_grid_uint8,
 )
 from ptdrl.envs.navstack.dwa import DWAConfig, DWAPlanner, DWAResult
 from ptdrl.envs.navstack.global_planner import (
@@ -39,8 +50,18 @@ from ptdrl.envs.navstack.global_planner import (
     plan_paths,
     update_progress,
 )
+from ptdrl.envs.reward import RewardConfig, step_reward
 from ptdrl.envs.world.world import World
 from ptdrl.params import INFLATION_RADIUS, MAX_VEL_X, ParameterSets
+
+
+class _EpisodeEnds(NamedTuple):
+    """How each env's step ended, all ``[B]`` bool."""
+
+    collision: torch.Tensor
+    success: torch.Tensor  # reached its last goal
+    terminated: torch.Tensor  # collision | success
+    truncated: torch.Tensor  # time-out (and not terminated)
 
 
 @dataclass(frozen=True)
@@ -56,18 +77,6 @@ class EpisodeConfig:
     )
     observation_size: int  # cost-map observation is zero-padded to this many cells per side
     progress_horizon: int  # path points searched ahead for the robot's progress
-
-
-@dataclass(frozen=True)
-class RewardConfig:
-    """Reward parameters; defaults in ``conf/reward/``. ``None`` means derived (see module)."""
-
-    w: float
-    d: float  # m
-    v_max: float | None  # m/s; None: the largest max_vel_x among the sets
-    collision_penalty: float | None  # None: v_max (1 + w) / (1 - gamma)
-    success_reward: float
-    gamma: float
 
 
 class NavEnv(EnvBase):
@@ -102,16 +111,8 @@ class NavEnv(EnvBase):
             )
         if episode.observation_size < costmap.size_cells:
             raise ValueError("env.observation_size must be at least costmap.size_cells")
-        self.v_max = (
-            float(reward.v_max)
-            if reward.v_max is not None
-            else float(self.param_sets.table[:, MAX_VEL_X].max())
-        )
-        self.collision_penalty = (
-            float(reward.collision_penalty)
-            if reward.collision_penalty is not None
-            else self.v_max * (1 + reward.w) / (1 - reward.gamma)
-        )
+        self.v_max = reward.resolve_v_max(self.param_sets.table[:, MAX_VEL_X])
+        self.collision_penalty = reward.resolve_collision_penalty(self.v_max)
         self._make_specs()
         dev = world.device
         self.step_count = torch.zeros(b, dtype=torch.long, device=dev)
@@ -138,7 +139,9 @@ class NavEnv(EnvBase):
             return Bounded(low=low, high=high, shape=(b, 1), device=dev)
 
         self.observation_spec = Composite(
-            costmap=Bounded(0.0, 1.0, shape=(b, 1, size, size), device=dev),
+            costmap=Bounded(  # ROS OccupancyGrid values, unknown as 0
+                0, 100, shape=(b, 1, size, size), dtype=torch.uint8, device=dev
+            ),
             scan=Bounded(0.0, self.world.lidar_cfg.max_range, shape=(b, beams), device=dev),
             velocity=Unbounded(shape=(b, 2), device=dev),
             cmd_vel=Unbounded(shape=(b, 2), device=dev),
@@ -201,12 +204,52 @@ class NavEnv(EnvBase):
         ).update({"done": zeros.clone(), "terminated": zeros.clone(), "truncated": zeros.clone()})
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        world, cfg, rcfg = self.world, self.episode_cfg, self.reward_cfg
-        action = tensordict.get("action").reshape(-1).long()
-        params = self.param_sets.table[action]
+        """One control step of every env: the five phases of the module docstring."""
+        params = self._choose_sets(tensordict.get("action"))  # 1. [B, 8]
+        dwa = self._plan_local(params)  # 2. cmd_vel, on the cost-map of the previous step
+        self._advance_world(dwa)  # 3. robot and crowd, dt
+        self._sense(params[:, INFLATION_RADIUS])  # 4. new scan -> cost-map with a_t's radius
+        ends = self._episode_ends()  # 4. collision, arrival, time-out
+        per_step, reward = self._reward(ends)  # 5. (the context is part of the observation)
+        out = self._observation(
+            step_reward=per_step[:, None],
+            collision=ends.collision[:, None],
+            success=ends.success[:, None],
+            planner_failed=(~dwa.valid)[:, None],
+        )
+        out.update(
+            {
+                "reward": reward[:, None],
+                "done": (ends.terminated | ends.truncated)[:, None],
+                "terminated": ends.terminated[:, None],
+                "truncated": ends.truncated[:, None],
+            }
+        )
+        return out
+
+    # --- the phases of a step --------------------------------------------------------------------
+
+    def _choose_sets(self, action: torch.Tensor) -> torch.Tensor:
+        """1. ``action [B]`` (set indices) -> the chosen sets' rows ``[B, 8]``; from now on they
+        are the sets in force (``param_set``)."""
+        action = action.reshape(-1).long()
         self.param_set = action.clone()
-        # 2. DWA on the current cost-map.
-        r = world.robot
+        return self.param_sets.table[action]
+
+    def _plan_local(self, params: torch.Tensor) -> DWAResult:
+        """2. The DWA, with the chosen sets ``params [B, 8]`` (weights, velocity limits, sample
+        counts), scores its rollouts on ``self.costmap`` and sets ``cmd`` (v, ω).
+
+        Inflation lag: ``self.costmap`` was built at the end of the previous step (or at reset)
+        with the inflation radius of the set in force then, a_{t-1}'s (``initial_set``'s on an
+        episode's first step). So step t plans with a_t's DWA parameters on a cost-map inflated
+        with a_{t-1}'s radius; a_t's radius shapes the cost-map that :meth:`_sense` rebuilds
+        after the world step, which step t+1 plans on. This is what move_base does: a new
+        ``inflation_radius`` (dynamic_reconfigure) takes effect when the inflation layer next
+        updates the cost-map, while the DWA's new parameters apply to the next velocity command.
+        ``tests/test_nav_env.py::test_dwa_plans_on_the_costmap_inflated_with_the_previous_radius``
+        shows it."""
+        r = self.world.robot
         idx = torch.arange(self.plan.points.shape[1], device=self.device)[None]
         path_valid = (idx >= self.plan.progress[:, None]) & (idx < self.plan.lengths[:, None])
         path_xy = path_in_window(self.plan, self.costmap)  # for the local goal and the DWA
@@ -228,14 +271,28 @@ class NavEnv(EnvBase):
         self.fail_streak = result.fail_streak
         self.planner_failures += (~result.valid).long()
         self.cmd = torch.stack([result.cmd_v, result.cmd_w], -1)
-        # 3. World.
-        world.step(result.cmd_v, result.cmd_w, cfg.dt)
+        return result
+
+    def _advance_world(self, dwa: DWAResult) -> None:
+        """3. Robot (acceleration limits) and crowd advance by ``dt`` under ``cmd_vel``."""
+        self.world.step(dwa.cmd_v, dwa.cmd_w, self.episode_cfg.dt)
         self.step_count += 1
-        # 4. Navigation stack sees the new scan; arrival, collision, time-out.
-        self.plan.progress = update_progress(self.plan, r.pos, cfg.progress_horizon)
-        self._rebuild_costmap(radius=params[:, INFLATION_RADIUS])
+
+    def _sense(self, inflation_radius: torch.Tensor) -> None:
+        """4. The stack reads the new pose and scan: progress along the global path, and the
+        rolling cost-map rebuilt with the chosen sets' ``inflation_radius [B]`` (m), which the
+        next step plans on (see :meth:`_plan_local`)."""
+        pos = self.world.robot.pos
+        self.plan.progress = update_progress(self.plan, pos, self.episode_cfg.progress_horizon)
+        self._rebuild_costmap(radius=inflation_radius)
+
+    def _episode_ends(self) -> _EpisodeEnds:
+        """4. Collisions, goal arrivals and time-outs. An env that reaches a goal with more to
+        visit gets its next goal and global plan; one that reaches its last goal succeeds."""
+        world, cfg = self.world, self.episode_cfg
         collision = world.collided.clone()
-        at_goal = ((r.pos - self.plan.goal).norm(dim=-1) <= cfg.goal_tolerance) & ~collision
+        to_goal = (world.robot.pos - self.plan.goal).norm(dim=-1)
+        at_goal = (to_goal <= cfg.goal_tolerance) & ~collision
         self.goals_done += at_goal.long()
         more = at_goal & (self.goals_done < cfg.goals_per_episode)
         if bool(more.any()):
@@ -244,30 +301,20 @@ class NavEnv(EnvBase):
         success = at_goal & ~more
         terminated = collision | success
         truncated = (self.step_count >= cfg.max_steps) & ~terminated
-        # 5. Reward.
-        min_dist = world.ranges.amin(1)
-        speed = r.v.abs()
-        step_reward = speed * torch.where(min_dist < rcfg.d, -rcfg.w, 1.0) - self.v_max
+        return _EpisodeEnds(collision, success, terminated, truncated)
+
+    def _reward(self, ends: _EpisodeEnds) -> tuple[torch.Tensor, torch.Tensor]:
+        """5. The paper's per-step reward ``[B]`` (:func:`ptdrl.envs.reward.step_reward` of the
+        speed and the smallest lidar range) and the step's reward ``[B]``: that, minus the
+        collision penalty on a crash, plus ``success_reward`` on the last arrival."""
+        rcfg, w = self.reward_cfg, self.world
+        per_step = step_reward(w.robot.v.abs(), w.ranges.amin(1), rcfg.w, rcfg.d, self.v_max)
         reward = (
-            step_reward
-            - self.collision_penalty * collision.float()
-            + rcfg.success_reward * success.float()
+            per_step
+            - self.collision_penalty * ends.collision.float()
+            + rcfg.success_reward * ends.success.float()
         )
-        out = self._observation(
-            step_reward=step_reward[:, None],
-            collision=collision[:, None],
-            success=success[:, None],
-            planner_failed=(~result.valid)[:, None],
-        )
-        out.update(
-            {
-                "reward": reward[:, None],
-                "done": (terminated | truncated)[:, None],
-                "terminated": terminated[:, None],
-                "truncated": truncated[:, None],
-            }
-        )
-        return out
+        return per_step, reward
 
     # --- helpers ---------------------------------------------------------------------------------
 
@@ -318,9 +365,11 @@ class NavEnv(EnvBase):
         )
 
     def _observation(self, **extra: torch.Tensor) -> TensorDict:
+        """The observation of every env now; ``costmap [B, 1, size, size]`` uint8 is ROS's
+        OccupancyGrid (0-100, unknown as 0), zero-padded to ``observation_size``."""
         w, b = self.world, self.batch_size[0]
         size, s = self.episode_cfg.observation_size, self.costmap_cfg.size_cells
-        grid = to_unit_occupancy(self.costmap.costs)
+        grid = to_occupancy_grid_uint8(self.costmap.costs)
         lo = (size - s) // 2
         if size > s:
             grid = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))

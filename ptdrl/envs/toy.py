@@ -41,6 +41,21 @@ class _ToyEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         self.generator.manual_seed(int(seed or 0))
 
+    def _transition(
+        self, reward: torch.Tensor, terminated: torch.Tensor, truncated: torch.Tensor
+    ) -> TensorDict:
+        """The step's output: observation, ``reward [B, 1]`` and the done flags ``[B, 1]``."""
+        return TensorDict(
+            {
+                **self._obs(),
+                "reward": reward.unsqueeze(-1),
+                "done": truncated | terminated,
+                "terminated": terminated,
+                "truncated": truncated,
+            },
+            batch_size=self.batch_size,
+        )
+
     def _reset_mask(self, tensordict: TensorDictBase | None) -> torch.Tensor:
         b = self.batch_size[0]
         if tensordict is None or "_reset" not in tensordict.keys():
@@ -95,16 +110,7 @@ class ContextEnv(_ToyEnv):
         self.step_count = self.step_count + 1
         truncated = (self.step_count >= self.length).unsqueeze(-1)
         terminated = torch.zeros_like(truncated)
-        return TensorDict(
-            {
-                **self._obs(),
-                "reward": reward.unsqueeze(-1),
-                "done": truncated | terminated,
-                "terminated": terminated,
-                "truncated": truncated,
-            },
-            batch_size=self.batch_size,
-        )
+        return self._transition(reward, terminated, truncated)
 
 
 class ChainEnv(_ToyEnv):
@@ -146,13 +152,4 @@ class ChainEnv(_ToyEnv):
         reward = torch.where(at_goal, self.goal_reward, 0.0)
         terminated = at_goal.unsqueeze(-1)
         truncated = (self.step_count >= self.max_steps).unsqueeze(-1) & ~terminated
-        return TensorDict(
-            {
-                **self._obs(),
-                "reward": reward.unsqueeze(-1),
-                "done": truncated | terminated,
-                "terminated": terminated,
-                "truncated": truncated,
-            },
-            batch_size=self.batch_size,
-        )
+        return self._transition(reward, terminated, truncated)

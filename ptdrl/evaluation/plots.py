@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from ptdrl.envs.contexts import CONTEXTS
+from ptdrl.envs.reward import step_reward
 from ptdrl.envs.world.maps import OccupancyMap
 
 matplotlib.use("Agg")
@@ -27,13 +28,15 @@ def visit_reward_grid(
     attribution: str = "gt",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Visits and accumulated reward ``[len(dist_edges)-1, len(speed_edges)-1]`` of the running
-    steps in ``context``: per step ``r = |v| (-w if min_dist < d else 1) - v_max``."""
+    steps in ``context``: per step ``r = |v| (-w if min_dist < d else 1) - v_max``
+    (:func:`~ptdrl.envs.reward.step_reward`, in float64)."""
     active = trace["trace_active"].bool()
     ctx = trace[f"trace_context_{attribution}"]
-    mask = (active & (ctx == context)).reshape(-1).numpy()
-    speed = trace["trace_speed"].reshape(-1).numpy()[mask]
-    dist = trace["trace_min_dist"].reshape(-1).numpy()[mask]
-    reward = speed * np.where(dist < d, -w, 1.0) - v_max
+    mask = (active & (ctx == context)).reshape(-1)
+    speed = trace["trace_speed"].reshape(-1)[mask]
+    dist = trace["trace_min_dist"].reshape(-1)[mask]
+    reward = step_reward(speed.double(), dist, w, d, v_max).numpy()
+    speed, dist = speed.numpy(), dist.numpy()
     visits, _, _ = np.histogram2d(dist, speed, bins=[dist_edges, speed_edges])
     acc, _, _ = np.histogram2d(dist, speed, bins=[dist_edges, speed_edges], weights=reward)
     return visits, acc

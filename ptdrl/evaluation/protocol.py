@@ -1,9 +1,10 @@
 """The evaluation protocol: every method on the same seeded routes and crowds (paired episodes).
 
 All methods act in NavEnvs built from one config whose parameter sets hold every set a method
-may use (``conf/params/all.yaml``: 0..7 and default), with the same seed and batch size, so env
-``i`` of every method starts from the same route and crowd (checked). A PTDRL policy chooses
-among the sets it was trained on; its indices are mapped onto the evaluation env's sets by name.
+may use (``evaluate.env_params``: 0..7 and default, plus a PTDRL method's own sets), with the same
+seed and batch size, so env ``i`` of every method starts from the same route and crowd (checked).
+A PTDRL policy chooses among the sets it was trained on; its indices are mapped onto the
+evaluation env's sets by name.
 """
 
 from __future__ import annotations
@@ -20,16 +21,17 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ptdrl.collectors.random_switch import RandomSwitchPolicy
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
-from ptdrl.evaluation.policies import APPLD_SETS, ContextSetPolicy, context_set_table
-from ptdrl.evaluation.rollout import FixedSetPolicy, nav_env_of, rollout_episodes
+from ptdrl.evaluation.rollout import nav_env_of, rollout_episodes
 from ptdrl.params import ParameterSets
-from ptdrl.training.ddqn import load_q_actor
-from ptdrl.training.tuner_env import load_env_world_model, make_tuner_env
+from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
+from ptdrl.policies.fixed import FixedSetPolicy
+from ptdrl.policies.learned import load_q_actor
+from ptdrl.policies.random_switch import RandomSwitchPolicy
+from ptdrl.tuner.env import load_env_world_model, make_tuner_env
 
 KINDS = ("fixed", "appld", "appld_oracle", "random", "ptdrl")
 START_KEYS = ("robot_pos", "goal", "humans")

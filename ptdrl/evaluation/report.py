@@ -16,11 +16,12 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
-from ptdrl.evaluation.rollout import FixedSetPolicy, nav_env_of, rollout_episodes
+from ptdrl.evaluation.rollout import nav_env_of, rollout_episodes
 from ptdrl.evaluation.tables import outcome_table
 from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.params import ParameterSets
-from ptdrl.training.tuner_env import make_tuner_env
+from ptdrl.policies.fixed import FixedSetPolicy
+from ptdrl.tuner.env import make_tuner_env
 
 
 def greedy_report(

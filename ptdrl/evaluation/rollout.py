@@ -11,12 +11,12 @@ from collections.abc import Callable, Sequence
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from tqdm import tqdm
 
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.nav_env import NavEnv
+from ptdrl.envs.reward import step_reward
 
 OUTCOMES = ("success", "collision", "timeout")
 TRACE_KEYS = (
@@ -29,22 +29,6 @@ TRACE_KEYS = (
     "trace_active",
 )
 Policy = Callable[[TensorDictBase], TensorDictBase]
-
-
-class FixedSetPolicy(TensorDictModuleBase):
-    """Always parameter set ``index`` (the Default and fixed-set baselines)."""
-
-    def __init__(self, index: int) -> None:
-        super().__init__()
-        self.index = int(index)
-        self.in_keys: list[str] = []
-        self.out_keys = ["action"]
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = torch.full(
-            tensordict.batch_size, self.index, dtype=torch.long, device=tensordict.device
-        )
-        return tensordict.set("action", action)
 
 
 def nav_env_of(env: EnvBase) -> NavEnv:
@@ -77,7 +61,8 @@ def rollout_episodes(
     (with ``trace``, also ``trace_*`` tensors ``[T, B, ...]`` of every step, see below).
 
     Per record: ``outcome`` (success / collision / timeout), ``steps``, ``time_s``, the paper's
-    cumulative reward ``sum_t |v_t| (-w if min_dist_t < d else 1) - v_max`` for each ``w`` of
+    cumulative reward ``sum_t |v_t| (-w if min_dist_t < d else 1) - v_max``
+    (:func:`~ptdrl.envs.reward.step_reward`) for each ``w`` of
     ``w_values`` (``reward_w1`` ...; collisions are not in it), ``min_human_dist`` (smallest
     body-to-body gap, m), ``near_frac`` (steps with ``min_dist < d``), ``mean_speed`` (m/s),
     ``planner_fail_frac`` and ``set_usage`` (fraction of steps each parameter set was in force).
@@ -95,6 +80,7 @@ def rollout_episodes(
     rcfg, dt, num_sets = nav.reward_cfg, nav.episode_cfg.dt, len(nav.param_sets.names)
     check_w = float(rcfg.w)
     ws = sorted({float(x) for x in w_values} | {check_w})
+    w_column = torch.tensor(ws, device=dev)[:, None]  # [len(ws), 1]: step_reward broadcasts
     td = env.reset()
     start = start_state(nav)
     active = torch.ones(b, dtype=torch.bool, device=dev)
@@ -130,11 +116,13 @@ def rollout_episodes(
             td = env.step(td)
             nxt = td.get("next")
             a = active
-            speed = nxt["velocity"][:, 0].abs()
-            close = nxt["min_dist"][:, 0] < rcfg.d
-            for x in ws:  # the paper's per-step reward, as NavEnv computes it
-                r = speed * torch.where(close, -x, 1.0) - nav.v_max
-                reward_sum[x] += torch.where(a, r.double(), 0.0)
+            speed, min_dist = nxt["velocity"][:, 0].abs(), nxt["min_dist"][:, 0]
+            close = min_dist < rcfg.d
+            # The paper's per-step reward for every w at once [len(ws), B], as NavEnv computes it.
+            r_all = step_reward(speed, min_dist, w_column, rcfg.d, nav.v_max)
+            r_of = dict(zip(ws, r_all.unbind(0), strict=True))
+            for x in ws:
+                reward_sum[x] += torch.where(a, r_of[x].double(), 0.0)
             step_reward_sum += torch.where(a, nxt["step_reward"][:, 0].double(), 0.0)
             speed_sum += torch.where(a, speed.double(), 0.0)
             steps += a.long()
@@ -145,8 +133,7 @@ def rollout_episodes(
             for kind, ctx in context.items():
                 ctx_steps[kind][rows, ctx] += a.long()
                 for x in w_values:
-                    r = speed * torch.where(close, -float(x), 1.0) - nav.v_max
-                    ctx_reward[kind, x][rows, ctx] += torch.where(a, r.double(), 0.0)
+                    ctx_reward[kind, x][rows, ctx] += torch.where(a, r_of[float(x)].double(), 0.0)
             gap = nav.world.nearest_human_distance()
             min_gap = torch.where(a, torch.minimum(min_gap, gap), min_gap)
             done = nxt["done"][:, 0]

@@ -2,22 +2,22 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TypeVar
 
 import torch
 from torch import nn
 
+from ptdrl.io import atomic_torch_save
+
 M = TypeVar("M", bound=nn.Module)
 
 
 def save_model(model: nn.Module, path: str | Path, extra: dict | None = None) -> None:
-    """Write ``{"config": model.config(), "state_dict", **extra}`` atomically (tmp + ``os.replace``)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({"config": model.config(), "state_dict": model.state_dict(), **(extra or {})}, tmp)
-    os.replace(tmp, path)
+    """Write ``{"config": model.config(), "state_dict", **extra}`` atomically (:mod:`ptdrl.io`)."""
+    atomic_torch_save(
+        {"config": model.config(), "state_dict": model.state_dict(), **(extra or {})}, path
+    )
 
 
 def read_checkpoint(path: str | Path, what: str, map_location: str | torch.device = "cpu") -> dict:

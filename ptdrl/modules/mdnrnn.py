@@ -139,7 +139,7 @@ class MDNRNN(nn.Module):
 
 
 def save_mdnrnn(model: MDNRNN, path: str | Path, extra: dict | None = None) -> None:
-    """Write ``{"config", "state_dict", **extra}`` to ``path`` atomically (tmp + ``os.replace``)."""
+    """Write ``{"config", "state_dict", **extra}`` to ``path`` atomically."""
     save_model(model, path, extra)
 
 

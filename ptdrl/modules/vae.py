@@ -9,8 +9,10 @@ Architecture of the reference code (Ha & Schmidhuber's ``ConvVAE``):
   stride 2 and kernels 5, 5, 6, 6 (``128-64-32-1`` channels; 1 -> 5 -> 13 -> 30 -> 64 cells),
   ReLU between, a sigmoid at the end.
 
-Input: the cost-map as a float ``[B, 1, 64, 64]`` in ``[0, 1]`` (ROS's OccupancyGrid 0-100
-divided by 100, see :func:`costmap_to_unit`); output: its reconstruction, same shape and range.
+Input: the cost-map as a float ``[B, 1, 64, 64]`` in ``[0, 1]``: ROS's OccupancyGrid 0-100
+(uint8, unknown as 0: NavEnv's ``costmap`` observation and the collected datasets) divided by 100
+by :func:`costmap_to_unit`, the one place that changes the cost-map's unit; output: its
+reconstruction, same shape and range.
 """
 
 from __future__ import annotations
@@ -29,9 +31,10 @@ _CONV_KERNEL, _STRIDE = 4, 2
 
 
 def costmap_to_unit(costmap: torch.Tensor) -> torch.Tensor:
-    """The VAE input from a stored cost-map: uint8 (0-100, the collector's format) -> float
-    ``costmap / 100``; floating-point input is taken to be on the 0-1 scale already (NavEnv's
-    ``costmap`` observation) and only cast to float32."""
+    """The VAE input from a cost-map in ROS's OccupancyGrid unit: uint8 0-100 (NavEnv's
+    ``costmap`` observation, the collected datasets, a robot's cost-map) -> float32
+    ``costmap / 100`` in [0, 1]. Floating-point input is taken to be on the 0-1 scale already
+    (e.g. a bare float dataset) and only cast to float32."""
     if costmap.dtype == torch.uint8:
         return costmap.float() / COSTMAP_SCALE
     return costmap.float()

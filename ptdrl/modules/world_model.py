@@ -2,7 +2,7 @@
 
 At every step of the wrapped NavEnv:
 
-* ``z_t`` = the VAE's mean encoding of the cost-map observation (``costmap / 1``, already 0-1);
+* ``z_t`` = the VAE's mean encoding of the cost-map observation (uint8 0-100, ``costmap_to_unit``);
 * ``h_t`` (and the LSTM cell ``c_t``) = the MDN-RNN memory after reading ``[z_{t-1}, a_{t-1}]``,
   ``a = [cmd_vel (v, ω), inflation_radius]`` of the previous step (the paper's ``[i_t, a_{t-1}]``);
   zero where an episode (re)starts;

@@ -22,14 +22,12 @@ Counting, chosen so that a resumed run ends where an uninterrupted one does:
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
 import math
-import os
 import random
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,11 +42,17 @@ from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
+from ptdrl.config import bind
+from ptdrl.io import atomic_torch_save, atomic_write_csv
 from ptdrl.modules.qnet import make_exploration_policy, make_q_actor, set_epsilon
+from ptdrl.policies.learned import (
+    CHECKPOINT,
+    CHECKPOINT_VERSION,
+    CheckpointError,
+    read_ddqn_checkpoint,
+)
 from ptdrl.training.schedules import EpsilonSchedule, linear_anneal
 
-CHECKPOINT = "checkpoint.pt"
-CHECKPOINT_VERSION = 1
 TRANSITION_KEYS = (
     "state",
     "action",
@@ -62,32 +66,33 @@ EPISODE_FIELDS = ("frames", "reward", "steps", "success", "collision")
 
 @dataclass(frozen=True)
 class DDQNConfig:
-    """The DDQN stage's hyper-parameters (``conf/ddqn/*.yaml``); frames count env steps over all
+    """The DDQN algorithm's hyper-parameters: the ``ddqn`` section (``conf/stage/ddqn.yaml``,
+    the one source of their defaults) less the stage's own keys; frames count env steps over all
     envs."""
 
-    total_frames: int = 100_000
-    steps_per_batch: int = 10  # env steps per env between update phases
-    learning_starts: int = 1_000  # frames before the first update (ε-greedy data only)
-    updates_per_frame: float = 0.0625  # gradient updates per collected frame (may be < 1)
-    batch_size: int = 128  # transitions per update
-    lr: float = 1.0e-3  # Adam
-    grad_clip: float = 10.0  # max global gradient norm
-    gamma: float = 0.99
-    loss_function: str = "l2"  # l2 | smooth_l1 | l1 (TorchRL's names)
-    target_update: str = "hard"  # hard: copy every hard_update_interval updates; soft: Polyak
-    hard_update_interval: int = 1000
-    soft_update_tau: float = 0.005
-    buffer_capacity: int = 100_000
-    alpha: float = 0.6
-    beta_start: float = 0.4
-    beta_end: float = 1.0
-    priority_eps: float = 1.0e-6
-    qnet_hidden: tuple[int, ...] = (128, 128)
-    qnet_activation: str = "relu"
-    exploration: EpsilonSchedule = field(default_factory=EpsilonSchedule)
-    checkpoint_every: int = 50_000  # frames between checkpoints (and one at the end)
-    seed: int = 0
-    compile: bool = False  # torch.compile the gradient step and the world model's encoder
+    total_frames: int
+    steps_per_batch: int  # env steps per env between update phases
+    learning_starts: int  # frames before the first update (ε-greedy data only)
+    updates_per_frame: float  # gradient updates per collected frame (may be < 1)
+    batch_size: int  # transitions per update
+    lr: float  # Adam
+    grad_clip: float  # max global gradient norm
+    gamma: float
+    loss_function: str  # l2 | smooth_l1 | l1 (TorchRL's names)
+    target_update: str  # hard: copy every hard_update_interval updates; soft: Polyak
+    hard_update_interval: int
+    soft_update_tau: float
+    buffer_capacity: int
+    alpha: float
+    beta_start: float
+    beta_end: float
+    priority_eps: float
+    qnet_hidden: tuple[int, ...]
+    qnet_activation: str
+    exploration: EpsilonSchedule
+    checkpoint_every: int  # frames between checkpoints (and one at the end)
+    seed: int
+    compile: bool  # torch.compile the gradient step and the world model's encoder
 
     def __post_init__(self) -> None:
         checks = {
@@ -117,17 +122,9 @@ class DDQNConfig:
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> DDQNConfig:
-        """From a ``conf/ddqn`` mapping; unknown keys are an error that names them."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ValueError(f"config 'ddqn': unknown keys {unknown}")
-        kw = dict(values)
-        if "exploration" in kw:
-            kw["exploration"] = EpsilonSchedule(**dict(kw["exploration"]))
-        if "qnet_hidden" in kw:
-            kw["qnet_hidden"] = tuple(int(h) for h in kw["qnet_hidden"])
-        return cls(**kw)
+        """From the ``ddqn`` section's algorithm keys (:func:`ptdrl.config.bind`: unknown,
+        missing and mistyped keys are errors that name them)."""
+        return bind(cls, values, "ddqn")
 
 
 @dataclass
@@ -148,10 +145,6 @@ class DDQNResult:
     episodes: list[dict]  # one row per finished training episode (EPISODE_FIELDS)
     history: list[dict]  # one row per batch
     loss_module: DQNLoss
-
-
-class CheckpointError(RuntimeError):
-    """A missing, unreadable or mismatched DDQN checkpoint (the message names file and field)."""
 
 
 class DDQNTrainer:
@@ -375,8 +368,7 @@ class DDQNTrainer:
 
     # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, path: str | Path) -> None:
-        """Everything to resume, in one file written atomically (tmp + ``os.replace``)."""
-        path = Path(path)
+        """Everything to resume, in one file written atomically (:mod:`ptdrl.io`)."""
         state = {
             "version": CHECKPOINT_VERSION,
             "config": dataclasses.asdict(self.cfg),
@@ -395,9 +387,7 @@ class DDQNTrainer:
                 "python": random.getstate(),
             },
         }
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(state, tmp)
-        os.replace(tmp, path)
+        atomic_torch_save(state, path)
         self._write_tables()
 
     def load_checkpoint(self, path: str | Path) -> None:
@@ -444,69 +434,26 @@ class DDQNTrainer:
                 logger.log_scalar(key, value, step=row["frames"])
 
     def _write_tables(self) -> None:
-        _write_csv(self.out_dir / "episodes.csv", self.episodes, EPISODE_FIELDS)
+        atomic_write_csv(
+            self.out_dir / "episodes.csv", self.episodes, EPISODE_FIELDS, extrasaction="ignore"
+        )
         if self.history:
-            _write_csv(self.out_dir / "metrics.csv", self.history, tuple(self.history[0]))
+            atomic_write_csv(
+                self.out_dir / "metrics.csv",
+                self.history,
+                tuple(self.history[0]),
+                extrasaction="ignore",
+            )
 
     def _finish(self) -> DDQNResult:
         self._write_tables()
         return DDQNResult(self.counters, self.out_dir, self.episodes, self.history, self.loss)
 
 
-def read_ddqn_checkpoint(path: str | Path) -> dict:
-    """The raw checkpoint dict of :meth:`DDQNTrainer.save_checkpoint`, checked field by field."""
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"{path}: no DDQN checkpoint to resume from")
-    try:
-        # Our own file: it pickles the replay buffer's sum trees and RNG states, which
-        # weights_only loading refuses.
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:
-        raise CheckpointError(f"{path}: not a readable DDQN checkpoint ({err})") from err
-    if not isinstance(state, dict):
-        raise CheckpointError(f"{path}: a DDQN checkpoint is a dict, got {type(state).__name__}")
-    fields = ("version", "config", "shape", "counters", "actor", "loss_module", "optimizer")
-    for name in (*fields, "buffer", "episodes", "history", "rng"):
-        if name not in state:
-            raise CheckpointError(f"{path}: DDQN checkpoint has no field '{name}'")
-    if state["version"] != CHECKPOINT_VERSION:
-        raise CheckpointError(
-            f"{path}: field 'version' is {state['version']}, this code reads {CHECKPOINT_VERSION}"
-        )
-    return state
-
-
-def load_q_actor(path: str | Path, device: str | torch.device = "cpu"):
-    """The greedy Q-value actor (online network) of a DDQN checkpoint, in eval mode."""
-    state = read_ddqn_checkpoint(path)
-    cfg = state["config"]
-    actor = make_q_actor(
-        state["shape"]["state_dim"],
-        state["shape"]["num_actions"],
-        tuple(cfg["qnet_hidden"]),
-        cfg["qnet_activation"],
-    )
-    try:
-        actor.load_state_dict(state["actor"])
-    except (RuntimeError, KeyError, TypeError) as err:
-        raise CheckpointError(f"{path}: field 'actor' does not fit the Q-network: {err}") from err
-    return actor.to(device).eval()
-
-
 def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
     np.random.seed(seed % 2**32)  # noqa: NPY002 (TorchRL PER draws from it)
     random.seed(seed)
-
-
-def _write_csv(path: Path, rows: list[dict], fields: tuple) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(fields), extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, path)
 
 
 def _truncate_scalar_logs(log_dir: Path, max_step: int) -> None:

@@ -1,24 +1,22 @@
 """Stage 3: train the MDN-RNN on VAE latents of a collected dataset, against a persistence baseline.
 
-The entry point, its options and the files it writes: ``experiments/train_mdnrnn.py``; the
-functions here run the same without Hydra (the pipeline and the tests call them).
+The stage (its inputs and the files it writes): :mod:`ptdrl.stages.mdnrnn`, run by
+``experiments/mdnrnn.py`` and the pipeline; the functions here are plain (the tests call them).
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
-import os
-import time
 from pathlib import Path
 
-import matplotlib
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tqdm import tqdm
 
+from ptdrl.collectors.costmaps import load_costmap_dataset
 from ptdrl.collectors.sequences import WindowSampler, episode_chunks, split_windows
+from ptdrl.collectors.splits import split_episodes
+from ptdrl.io import atomic_torch_save, atomic_write_json
 from ptdrl.losses.mdnrnn_loss import (
     MDNRNNLoss,
     fit_persistence_variance,
@@ -26,28 +24,16 @@ from ptdrl.losses.mdnrnn_loss import (
     persistence_nll,
 )
 from ptdrl.modules.mdnrnn import MDNRNN, load_mdnrnn, save_mdnrnn
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+from ptdrl.modules.vae import costmap_to_unit, load_vae
+from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, training_device
+from ptdrl.training.plots import plot_mdnrnn_losses
 
 LATENT_KEYS = ("z", "action_feat", "episode", "step")
 CHECKPOINT = "mdnrnn.pt"
+METRICS = ("step", "train_nll", "val_nll", "val_persistence_nll", "best_val_nll", "elapsed_s")
 
 
 # --- data --------------------------------------------------------------------------------------
-
-
-def load_rows(path: str | Path) -> TensorDictBase:
-    """A collected dataset ``[N]``: the collector's folder (``meta.json`` + ``data/``) or a bare
-    memory-mapped TensorDict folder."""
-    path = Path(path)
-    if (path / "data").is_dir():
-        from ptdrl.collectors.dataset import load_dataset
-
-        return load_dataset(path)
-    if not path.is_dir():
-        raise FileNotFoundError(f"{path}: no dataset folder")
-    return TensorDict.load_memmap(path)
 
 
 @torch.no_grad()
@@ -61,8 +47,6 @@ def encode_latents(
 ) -> TensorDict:
     """Latents ``[N]``: ``z`` ``[N, L]`` (VAE mean of ``costmap / 100``), ``action_feat``
     (the ``action_keys`` concatenated, float), ``episode``, ``step`` — in the rows' order."""
-    from ptdrl.modules.vae import costmap_to_unit  # uint8 0-100 -> float 0-1
-
     for key in ("costmap", "episode", "step", *action_keys):
         if key not in rows.keys():
             raise KeyError(f"dataset has no field '{key}' (has {sorted(rows.keys())})")
@@ -86,10 +70,7 @@ def encode_latents(
 
 def save_latents(latents: TensorDictBase, path: str | Path, meta: dict | None = None) -> None:
     """``latents.pt``: a dict of the latent tensors (+ ``meta``), written atomically."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({**{k: latents.get(k) for k in LATENT_KEYS}, "meta": meta or {}}, tmp)
-    os.replace(tmp, path)
+    atomic_torch_save({**{k: latents.get(k) for k in LATENT_KEYS}, "meta": meta or {}}, path)
 
 
 def load_latents(path: str | Path) -> TensorDict:
@@ -103,27 +84,6 @@ def load_latents(path: str | Path) -> TensorDict:
             raise ValueError(f"{path}: latents file lacks the field '{key}'")
     n = blob["z"].shape[0]
     return TensorDict({k: blob[k] for k in LATENT_KEYS}, batch_size=[n])
-
-
-def split_episodes(
-    episode: torch.Tensor, val_fraction: float, test_fraction: float, seed: int
-) -> dict[str, torch.Tensor]:
-    """Disjoint sets of episode ids ``{"train", "val", "test"}`` (a seeded shuffle; val and test
-    get at least one episode each)."""
-    ids = torch.unique(episode)
-    n = ids.numel()
-    if n < 3:
-        raise ValueError(f"need at least 3 episodes to split train/val/test, got {n}")
-    perm = ids[torch.randperm(n, generator=torch.Generator().manual_seed(seed))]
-    n_test = max(1, round(test_fraction * n))
-    n_val = max(1, round(val_fraction * n))
-    if n_test + n_val >= n:
-        raise ValueError(f"val_fraction + test_fraction leave no training episode ({n} in all)")
-    return {
-        "test": perm[:n_test],
-        "val": perm[n_test : n_test + n_val],
-        "train": perm[n_test + n_val :],
-    }
 
 
 # --- evaluation -------------------------------------------------------------------------------
@@ -160,12 +120,6 @@ def persistence_eval(transitions: TensorDict, var: torch.Tensor) -> torch.Tensor
 # --- training ---------------------------------------------------------------------------------
 
 
-def _device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
-
-
 def _check_latents(latents: TensorDictBase) -> None:
     for key in LATENT_KEYS:
         if key not in latents.keys():
@@ -180,7 +134,7 @@ def train_mdnrnn(
     """Train an MDN-RNN on ``latents`` ``[N]`` (``z``, ``action_feat``, ``episode``, ``step``;
     any row order) and compare it with the persistence baseline on held-out episodes.
 
-    ``cfg``: the ``conf/train_mdnrnn.yaml`` dict (uses ``seed``, ``device``, ``mdnrnn``,
+    ``cfg``: the ``conf/stage/mdnrnn.yaml`` dict (uses ``seed``, ``device``, ``mdnrnn``,
     ``train``). Writes the checkpoint, ``metrics.csv``, ``loss_curve.png`` and
     ``results.json`` in ``out_dir``; returns the results (NLL in nats per latent dim).
     """
@@ -188,7 +142,7 @@ def train_mdnrnn(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tc, mc = cfg["train"], dict(cfg["mdnrnn"])
-    seed, device = int(cfg["seed"]), _device(cfg["device"])
+    seed, device = int(cfg["seed"]), training_device(cfg["device"])
     torch.manual_seed(seed)
     seq_len = int(tc["seq_len"])
     latents = latents.to_tensordict().to("cpu")
@@ -218,46 +172,52 @@ def train_mdnrnn(
     loss_fn = MDNRNNLoss(model)
     optim = torch.optim.Adam(model.parameters(), lr=float(tc["lr"]))
     max_steps, eval_every = int(tc["max_steps"]), int(tc["eval_every"])
-    patience, min_delta = int(tc["patience"]), float(tc["min_delta"])
     ckpt = out / CHECKPOINT
-    rows: list[dict] = []
-    best, best_step, bad, running, n_running = math.inf, 0, 0, 0.0, 0
-    start = time.time()
-    bar = tqdm(range(1, max_steps + 1), desc="mdnrnn", unit="step", disable=not progress)
-    for it in bar:
-        batch = split_windows(sampler.sample())
-        loss = loss_fn(batch)["loss_nll"]
-        optim.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), float(tc["grad_clip"]))
-        optim.step()
-        running += float(loss.detach()) / latent_dim
-        n_running += 1
-        if it % eval_every and it != max_steps:
-            continue
+    bar = tqdm(total=max_steps, desc="mdnrnn", unit="step", disable=not progress)
+
+    def train_round(r: int) -> dict[str, float]:
+        """Gradient steps up to the ``r``-th validation pass (every ``eval_every``, and the
+        last step); the running mean of their NLL per latent dim."""
+        last = min(r * eval_every, max_steps)
+        running = 0.0
+        for _ in range((r - 1) * eval_every + 1, last + 1):
+            batch = split_windows(sampler.sample())
+            loss = loss_fn(batch)["loss_nll"]
+            optim.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), float(tc["grad_clip"]))
+            optim.step()
+            running += float(loss.detach()) / latent_dim
+            bar.update(1)
+        return {"step": last, "train_nll": running / (last - (r - 1) * eval_every)}
+
+    def val_round(r: int) -> dict[str, float]:
         val = float(evaluate_nll(model, held["val"])[0].mean())
-        improved = val < best - min_delta
-        if improved:
-            best, best_step, bad = val, it, 0
-            save_mdnrnn(model, ckpt, {"step": it, "val_nll_per_dim": val})
-        else:
-            bad += 1
-        rows.append(
-            {
-                "step": it,
-                "train_nll": running / n_running,
-                "val_nll": val,
-                "val_persistence_nll": val_persistence,
-                "best_val_nll": best,
-                "elapsed_s": time.time() - start,
-            }
-        )
-        running, n_running = 0.0, 0
-        bar.set_postfix(train=f"{rows[-1]['train_nll']:.3f}", val=f"{val:.3f}", best=f"{best:.3f}")
-        _write_metrics(out / "metrics.csv", rows)
-        if bad >= patience:
-            break
-    bar.close()
+        return {"val_nll": val, "val_persistence_nll": val_persistence}
+
+    def save_best(row: dict) -> None:
+        save_mdnrnn(model, ckpt, {"step": row["step"], "val_nll_per_dim": row["val_nll"]})
+
+    run = fit(
+        train_round,
+        val_round,
+        rounds=math.ceil(max_steps / eval_every),
+        monitor="val_nll",
+        stopper=EarlyStopping(int(tc["patience"]), float(tc["min_delta"])),
+        log=MetricsCSV(out / "metrics.csv", METRICS),
+        on_best=save_best,
+        finite=("train_nll", "val_nll"),
+        name="train_mdnrnn",
+        round_key=None,
+        time_key="elapsed_s",
+        best_key="best_val_nll",
+        postfix=lambda row, stopper: {
+            "train": f"{row['train_nll']:.3f}",
+            "val": f"{row['val_nll']:.3f}",
+            "best": f"{stopper.best:.3f}",
+        },
+        bar=bar,
+    )
 
     best_model = load_mdnrnn(ckpt, map_location=device)
     test_mdn, n_test = evaluate_nll(best_model, held["test"])
@@ -268,45 +228,19 @@ def train_mdnrnn(
         "test_nll_mdnrnn_per_dim": test_mdn.tolist(),
         "test_nll_persistence_per_dim": test_pers.tolist(),
         "persistence_var": var.cpu().tolist(),
-        "best_step": best_step,
-        "best_val_nll": best,
+        "best_step": run.best_row["step"] if run.best_row else 0,
+        "best_val_nll": run.best,
         "val_nll_persistence": val_persistence,
-        "steps": rows[-1]["step"],
+        "steps": run.history[-1]["step"],
         "episodes": {k: int(v.numel()) for k, v in split.items()},
         "test_transitions": n_test,
         "train_windows": len(sampler),
         "checkpoint": str(ckpt),
         "units": "nats per latent dim (mean over dims of the per-dim NLL)",
     }
-    tmp = out / "results.json.tmp"
-    tmp.write_text(json.dumps(results, indent=1))
-    os.replace(tmp, out / "results.json")
-    _plot(out / "loss_curve.png", rows)
+    atomic_write_json(out / "results.json", results, indent=1)
+    plot_mdnrnn_losses(run.history, out / "loss_curve.png")
     return results
-
-
-def _write_metrics(path: Path, rows: list[dict]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, path)
-
-
-def _plot(path: Path, rows: list[dict]) -> None:
-    steps = [r["step"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(steps, [r["train_nll"] for r in rows], label="train (running mean)")
-    ax.plot(steps, [r["val_nll"] for r in rows], label="validation")
-    ax.axhline(rows[0]["val_persistence_nll"], color="k", ls="--", label="persistence (val)")
-    ax.set_xlabel("gradient step")
-    ax.set_ylabel("NLL [nats / latent dim]")
-    ax.set_title("MDN-RNN")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def print_results(results: dict) -> None:
@@ -331,16 +265,14 @@ def encode_dataset(
 ) -> TensorDict:
     """Encode a collected dataset with a VAE checkpoint (``cfg``: ``action_keys``,
     ``encode_batch``, ``device``) and cache the latents at ``latents_path``."""
-    from ptdrl.modules.vae import load_vae
-
-    rows = load_rows(dataset)
     vae = load_vae(vae_path)
+    rows = load_costmap_dataset(dataset, size=vae.in_size)
     latents = encode_latents(
         rows,
         vae,
         list(cfg["action_keys"]),
         int(cfg["encode_batch"]),
-        _device(cfg["device"]),
+        training_device(cfg["device"]),
         progress=progress,
     )
     meta = {"dataset": str(dataset), "vae": str(vae_path), "action_keys": list(cfg["action_keys"])}

@@ -1,4 +1,5 @@
-"""Learning-curve figure of a DDQN run."""
+"""Figures of the training stages: the DDQN learning curve, the VAE's loss curves and
+reconstructions, the MDN-RNN's loss curve, the context classifier's confusion matrix."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+import torch
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -65,6 +67,111 @@ def plot_learning_curve(
     fig.suptitle(f"DDQN: {len(episodes)} episodes, median {med:.0f} frames/s", fontsize=11)
     for a in axes.flat:
         a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_vae_losses(history: list[dict], kl_floor: float, baseline: dict, path: Path) -> None:
+    """Train / val objective, reconstruction, KL (with the free-bits floor) and the val
+    per-pixel errors (with the mean-map baseline) per epoch."""
+    epochs = [r["epoch"] for r in history]
+
+    def series(key: str) -> tuple[list, list]:
+        pts = [(r["epoch"], r[key]) for r in history if key in r]
+        return [p[0] for p in pts], [p[1] for p in pts]
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    panels = (("loss", "objective (recon + KL)"), ("recon", "reconstruction (sum over pixels)"))
+    for ax, (key, title) in zip(axes[0], panels, strict=True):
+        for split in ("train", "val"):
+            ax.plot(*series(f"{split}_{key}"), marker=".", label=split)
+        ax.set_title(title, fontsize=10)
+    ax = axes[1, 0]
+    for split in ("train", "val"):
+        ax.plot(*series(f"{split}_kl_raw"), marker=".", label=f"{split} KL")
+    ax.axhline(kl_floor, color="gray", ls="--", label="free bits")
+    ax.set_title("KL to N(0, I) per map (nats)", fontsize=10)
+    ax = axes[1, 1]
+    for key in ("mse", "mae"):
+        (line,) = ax.plot(*series(f"val_{key}_pixel"), marker=".", label=f"val {key.upper()}")
+        ax.axhline(
+            baseline[f"{key}_pixel"], color=line.get_color(), ls=":", label=f"mean map {key}"
+        )
+    ax.set_yscale("log")
+    ax.set_title("held-out per-pixel error (0-1 scale, z = mu)", fontsize=10)
+    for ax in axes.flat:
+        ax.set_xlabel("epoch")
+        ax.set_xlim(min(epochs) - 0.2, max(epochs) + 0.2)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_reconstructions(x: torch.Tensor, recon: torch.Tensor, path: Path) -> None:
+    """Cost-maps ``x`` ``[n, 1, H, W]`` (0-1, top row) above their reconstructions ``recon``
+    (bottom row, with the per-map MSE); black = lethal (1.0), white = free."""
+    n = x.shape[0]
+    mse = (recon - x).square().mean((1, 2, 3))
+    fig, axes = plt.subplots(2, n, figsize=(1.6 * n, 3.6), squeeze=False)
+    for j in range(n):
+        for i, (img, label) in enumerate(((x, "held-out"), (recon, "VAE"))):
+            ax = axes[i, j]
+            ax.imshow(img[j, 0].cpu().numpy(), cmap="gray_r", vmin=0.0, vmax=1.0, origin="lower")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if j == 0:
+                ax.set_ylabel(label)
+        axes[1, j].set_xlabel(f"MSE {float(mse[j]):.4f}", fontsize=8)
+    fig.suptitle("held-out cost-maps (top) and reconstructions (bottom)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_mdnrnn_losses(rows: list[dict], path: Path) -> None:
+    """Running train NLL and validation NLL per gradient step, beside the persistence
+    baseline's validation NLL (nats per latent dim)."""
+    steps = [r["step"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(steps, [r["train_nll"] for r in rows], label="train (running mean)")
+    ax.plot(steps, [r["val_nll"] for r in rows], label="validation")
+    ax.axhline(rows[0]["val_persistence_nll"], color="k", ls="--", label="persistence (val)")
+    ax.set_xlabel("gradient step")
+    ax.set_ylabel("NLL [nats / latent dim]")
+    ax.set_title("MDN-RNN")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_confusion(
+    conf: torch.Tensor, path: str | Path, names: tuple[str, ...], title: str = ""
+) -> None:
+    """Confusion matrix ``[C, C]`` (rows = true, columns = predicted, in the order of
+    ``names``): colours are row-normalised (recall), each cell shows its count and its share
+    of the row."""
+    counts = conf.double()
+    rows = counts.sum(1, keepdim=True)
+    share = torch.where(rows > 0, counts / rows.clamp_min(1), 0.0).numpy()
+    c = len(names)
+    fig, ax = plt.subplots(figsize=(1.3 * c + 1.8, 1.1 * c + 1.4))
+    im = ax.imshow(share, cmap="Blues", vmin=0.0, vmax=1.0)
+    for i in range(c):
+        for j in range(c):
+            colour = "white" if share[i, j] > 0.5 else "black"
+            text = f"{int(conf[i, j])}\n{100 * share[i, j]:.0f}%"
+            ax.text(j, i, text, ha="center", va="center", color=colour, fontsize=9)
+    ax.set_xticks(range(c), names, rotation=30, ha="right")
+    ax.set_yticks(range(c), names)
+    ax.set_xlabel("predicted context")
+    ax.set_ylabel("true context")
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="share of the true context")
+    if title:
+        ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -23,10 +23,10 @@ class EpsilonSchedule:
     * ``linear_frames``: from ``start`` to ``end`` linearly over ``decay`` frames, then ``end``.
     """
 
-    kind: str = "exp_episodes"
-    start: float = 1.0
-    end: float = 0.01
-    decay: float = 500.0
+    kind: str
+    start: float
+    end: float
+    decay: float
 
     def __post_init__(self) -> None:
         if self.kind not in SCHEDULES:

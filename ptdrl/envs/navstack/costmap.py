@@ -9,8 +9,9 @@ distance to the nearest obstacle cell:
   ``ceil(inflation_radius / res)`` cells), 0 beyond.
 
 Costs are ``uint8`` ``[B, S, S]`` (row = y, column = x, as ``nav_msgs/OccupancyGrid``);
-``to_occupancy_grid`` gives ROS's published 0-100 scale. Batched over environments, each with
-its own inflation radius.
+``to_occupancy_grid`` gives ROS's published 0-100 scale (int8, -1 unknown) and
+``to_occupancy_grid_uint8`` the same as uint8 with unknown as 0 (NavEnv's observation). Batched
+over environments, each with its own inflation radius.
 """
 
 from __future__ import annotations
@@ -238,11 +239,11 @@ def to_occupancy_grid(costs: torch.Tensor) -> torch.Tensor:
     return take(OCCUPANCY_GRID_TABLE.to(costs.device), costs.int())
 
 
-# The observation's scale: OccupancyGrid / 100 in [0, 1], unknown (-1) as 0.
-UNIT_OCCUPANCY_TABLE = OCCUPANCY_GRID_TABLE.float().clamp_min(0) / 100.0
+# NavEnv's observation and the datasets' unit: OccupancyGrid 0-100 as uint8, unknown (-1) as 0.
+OCCUPANCY_GRID_UINT8_TABLE = OCCUPANCY_GRID_TABLE.clamp_min(0).to(torch.uint8)
 
 
-def to_unit_occupancy(costs: torch.Tensor) -> torch.Tensor:
-    """uint8 costs ``[...]`` -> float32 ``to_occupancy_grid(costs).clamp_min(0) / 100`` (one
-    table lookup)."""
-    return take(UNIT_OCCUPANCY_TABLE.to(costs.device), costs.int())
+def to_occupancy_grid_uint8(costs: torch.Tensor) -> torch.Tensor:
+    """uint8 costs ``[...]`` -> uint8 ``to_occupancy_grid(costs).clamp_min(0)`` (0-100, unknown
+    as 0; one table lookup): what a robot's OccupancyGrid gives, and what the VAE reads."""
+    return take(OCCUPANCY_GRID_UINT8_TABLE.to(costs.device), costs.int())

@@ -1,4 +1,4 @@
-"""CPU kernel of the DWA's wavefront (:func:`ptdrl.envs.navstack.dwa.wavefront`), compiled with
+"""CPU kernel of the DWA's wavefront (:func:`ptdrl.envs.navstack.wavefront.wavefront`), compiled with
 numba: the same rounds of row and column min-plus sweeps, so the same distances to the cell.
 
 Why a kernel of our own: on CPU the torch version is a few hundred whole-tensor passes (doubling
@@ -15,14 +15,12 @@ import numpy as np
 import torch
 from numba import njit, prange
 
-from ptdrl.envs.navstack.dwa import BLOCKED_STEP
-
 
 @njit(cache=True, boundscheck=False)
 def _sweep_lines(d: np.ndarray, pen_down: np.ndarray, pen_up: np.ndarray) -> None:
     """Exact 1D min-plus transform of ``d [S, S]`` along its first axis, in place: a forward then
     a backward sweep, each vectorised across the second axis. ``pen_down[y, x]`` is 1 if the step
-    from ``y - 1`` to ``y`` stays on free cells (else ``BLOCKED_STEP``), ``pen_up[y, x]`` the same
+    from ``y - 1`` to ``y`` stays on free cells (else ``blocked_step``), ``pen_up[y, x]`` the same
     from ``y + 1``."""
     s = d.shape[0]
     for y in range(1, s):
@@ -34,15 +32,18 @@ def _sweep_lines(d: np.ndarray, pen_down: np.ndarray, pen_up: np.ndarray) -> Non
 
 
 @njit(cache=True, boundscheck=False)
-def _step_penalties(free: np.ndarray, pen_down: np.ndarray, pen_up: np.ndarray) -> None:
-    """The penalties of :func:`_sweep_lines` along the first axis of ``free [S, S]``."""
+def _step_penalties(
+    free: np.ndarray, pen_down: np.ndarray, pen_up: np.ndarray, blocked_step: int
+) -> None:
+    """The penalties of :func:`_sweep_lines` along the first axis of ``free [S, S]``: 1 for a
+    step between free cells, ``blocked_step`` otherwise."""
     s = free.shape[0]
     for x in range(s):
-        pen_down[0, x] = BLOCKED_STEP
-        pen_up[s - 1, x] = BLOCKED_STEP
+        pen_down[0, x] = blocked_step
+        pen_up[s - 1, x] = blocked_step
     for y in range(1, s):
         for x in range(s):
-            step = 1 if free[y, x] and free[y - 1, x] else BLOCKED_STEP
+            step = 1 if free[y, x] and free[y - 1, x] else blocked_step
             pen_down[y, x] = step
             pen_up[y - 1, x] = step
 
@@ -57,7 +58,9 @@ def _transpose(src: np.ndarray, dst: np.ndarray) -> None:
 
 
 @njit(cache=True, parallel=True, boundscheck=False)
-def _wavefront_kernel(dist: np.ndarray, free: np.ndarray, max_rounds: int) -> None:
+def _wavefront_kernel(
+    dist: np.ndarray, free: np.ndarray, max_rounds: int, blocked_step: int
+) -> None:
     """``dist [F, B, S, S]`` int16 (0 at seeds, UNREACHABLE elsewhere) to wavefront distances in
     place; ``free [B, S, S]`` bool. The grids' step penalties, then one task per field and grid:
     its rounds (row sweeps on the transposed grid, then column sweeps), stopping early like the
@@ -67,8 +70,10 @@ def _wavefront_kernel(dist: np.ndarray, free: np.ndarray, max_rounds: int) -> No
     for j in prange(b):
         free_t = np.empty((s, s), dtype=np.bool_)
         _transpose(free[j], free_t)
-        _step_penalties(free[j], pens[j, 0], pens[j, 1])  # columns
-        _step_penalties(free_t, pens[j, 2], pens[j, 3])  # rows, on the transposed grid
+        _step_penalties(free[j], pens[j, 0], pens[j, 1], blocked_step)  # columns
+        _step_penalties(
+            free_t, pens[j, 2], pens[j, 3], blocked_step
+        )  # rows, on the transposed grid
     for g in prange(f * b):
         d, pen = dist[g // b, g % b], pens[g % b]
         grid_t = np.empty((s, s), dtype=np.int16)
@@ -83,11 +88,15 @@ def _wavefront_kernel(dist: np.ndarray, free: np.ndarray, max_rounds: int) -> No
                 break
 
 
-def wavefront_cpu(dist: torch.Tensor, traversable: torch.Tensor, max_rounds: int) -> torch.Tensor:
+def wavefront_cpu(
+    dist: torch.Tensor, traversable: torch.Tensor, max_rounds: int, blocked_step: int
+) -> torch.Tensor:
     """Run the kernel on ``dist [F, B, S, S]`` (int16, contiguous, CPU; changed in place) with
-    ``traversable [B, S, S]`` bool, on torch's number of intra-op threads. Returns ``dist``."""
+    ``traversable [B, S, S]`` bool, on torch's number of intra-op threads; ``blocked_step``: the
+    penalty of a step into or out of a blocked cell (the torch version's ``BLOCKED_STEP``).
+    Returns ``dist``."""
     threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)
     if numba.get_num_threads() != threads:
         numba.set_num_threads(threads)
-    _wavefront_kernel(dist.numpy(), traversable.contiguous().numpy(), max_rounds)
+    _wavefront_kernel(dist.numpy(), traversable.contiguous().numpy(), max_rounds, blocked_step)
     return dist

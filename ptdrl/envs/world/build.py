@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import torch
 
+from ptdrl.config import bind
 from ptdrl.envs.world.crowd import CrowdConfig
 from ptdrl.envs.world.geodesic import GoalFields, build_goal_fields
 from ptdrl.envs.world.hospital import generate_hospital
@@ -18,20 +18,7 @@ from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.envs.world.ros_map import load_ros_map
 from ptdrl.envs.world.world import RouteConfig, World
 
-T = TypeVar("T")
-
 MAP_KINDS = ("procedural_hospital", "ros")
-
-
-def config_from_mapping(cls: type[T], values: Mapping[str, Any], group: str) -> T:
-    """Instantiate the dataclass ``cls`` from ``values``; unknown or missing keys are reported
-    with the config ``group`` name."""
-    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(values) - names)
-    missing = sorted(names - set(values))
-    if unknown or missing:
-        raise ValueError(f"config '{group}': unknown keys {unknown}, missing keys {missing}")
-    return cls(**dict(values))
 
 
 def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
@@ -90,15 +77,15 @@ def build_world(
 ) -> World:
     """A :class:`World` of ``batch_size`` envs from config mappings (map and fields may be
     passed in to share them between worlds; ``compile``: see :class:`World`)."""
-    robot = config_from_mapping(RobotConfig, robot_cfg, "robot")
+    robot = bind(RobotConfig, robot_cfg, "robot")
     occ_map = occ_map if occ_map is not None else load_map(map_cfg)
     fields = fields if fields is not None else plan_fields(occ_map, map_cfg, robot.radius)
     return World(
         occ_map,
         fields,
-        crowd=config_from_mapping(CrowdConfig, crowd_cfg, "crowd"),
+        crowd=bind(CrowdConfig, crowd_cfg, "crowd"),
         robot=robot,
-        lidar=config_from_mapping(LidarConfig, lidar_cfg, "lidar"),
+        lidar=bind(LidarConfig, lidar_cfg, "lidar"),
         routes=RouteConfig(min_length=float(map_cfg["route_min_length"])),
         batch_size=batch_size,
         seed=seed,

@@ -232,6 +232,96 @@ class _Strip:
     span: tuple[int, int]  # corridor extent along the strip axis (cells)
 
 
+@dataclass(frozen=True)
+class _Corridor:
+    """A straight corridor (cells): ``cross`` spans its width, ``along`` its length."""
+
+    name: str
+    axis: str  # "v": runs along rows (y), cross = cols; "h": runs along cols (x), cross = rows
+    cross: tuple[int, int]  # free extent across the corridor, wall to wall (cells)
+    along: tuple[int, int]  # extent along the corridor (cells)
+    carts: bool  # carts may be parked along its walls
+
+
+@dataclass(frozen=True)
+class _Arc:
+    """A rounded corner: a quarter annulus whose width varies linearly with the angle."""
+
+    name: str  # "curve_a" / "curve_b"; the last letter tags the ward corridor and day room
+    center: tuple[float, float]  # (row, col), cells
+    R: int  # centre-line radius (cells)
+    theta: tuple[float, float]  # angular extent (degrees, atan2(dy, dx) in the row/col frame)
+    w0: int  # width at theta[0] (cells)
+    w1: int  # width at theta[1] (cells)
+    outer: float  # angle of the diagonal ray through the day room door (degrees)
+
+    def width(self, theta: float | np.ndarray) -> float | np.ndarray:
+        """Band width (cells) at angle ``theta`` (degrees)."""
+        th0, th1 = self.theta
+        return self.w0 + (self.w1 - self.w0) * (theta - th0) / (th1 - th0)
+
+
+@dataclass(frozen=True, eq=False)
+class _Cut:
+    """A carved room (canonical cells); ``box``/``mask`` bound where its place may go."""
+
+    name: str
+    kind: str  # "patient", "office", "utility" or "day_room"
+    ward: str | None
+    rect: tuple[int, int, int, int] | None  # interior rows/cols; None for the day rooms
+    door_center: tuple[float, float]  # (row, col), cells
+    door_along: tuple[float, float]  # unit (row, col) direction along the wall
+    door_width: int  # cells
+    target: tuple[float, float]  # desired place (row, col), cells
+    box: tuple[int, int, int, int]  # rows/cols searched for the place
+    mask: np.ndarray | None  # room cells of ``box`` (None: all of it)
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """The seeded skeleton of a plan (canonical frame; cells unless noted).
+
+    Columns: ward corridor a is ``xL0:xL1``, b is ``xR0:xR1``, the central block between them
+    ``xC0:xC1``. Rows: the lobby ``y_lobby0:y_lobby1``, the wards start at ``yW0``, the end
+    corridor is ``yT0:yT1``. ``cA`` / ``cB``: (row, col) centres of the rounded corners.
+    """
+
+    mirror_x: bool
+    mirror_y: bool
+    curved_a: bool
+    curved_b: bool
+    left_offices: bool  # offices on both sides of the lobby (else only on side b)
+    wL: int  # corridor widths: ward a, ward b, end
+    wR: int
+    wT: int
+    dmin: int  # room depth bounds
+    dmax: int
+    RA: int  # corner radii
+    RB: int
+    xL0: int
+    xL1: int
+    xR0: int
+    xR1: int
+    xC0: int
+    xC1: int
+    y_lobby0: int
+    y_lobby1: int
+    yW0: int
+    yT0: int
+    yT1: int
+    cA: tuple[float, float]
+    cB: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class _Core:
+    """The central block's layout: ward strips, the middle strips (rows, closed top?), cols."""
+
+    strips: tuple[_Strip, ...]
+    mids: tuple[tuple[int, int, bool], ...]
+    cols: tuple[int, int]  # cols of the middle strips (utility rooms)
+
+
 class _Builder:
     def __init__(self, seed: int, p: HospitalParams) -> None:
         if p.resolution <= 0:
@@ -244,13 +334,13 @@ class _Builder:
         self.H = self.cells(p.length_m)
         self.t = max(1, self.cells(p.wall_thickness))
         self.occ = np.ones((self.H, self.W), dtype=bool)
-        self.rooms: list[dict] = []
+        self.rooms: list[_Cut] = []
         self.places: dict[str, tuple[float, float]] = {}  # canonical (row, col) float cells
         self.sections: list[tuple[str, tuple, tuple, int]] = []
         self.cart_sections: list[tuple[str, tuple, tuple, int]] = []
         self.areas: dict[str, tuple[int, int, int, int]] = {}
         self.furniture: list[tuple[str, str, int, tuple[int, int, int, int]]] = []
-        self.corridors: list[dict] = []
+        self.corridors: list[_Corridor | _Arc] = []
         self._group = 0
         self._edt: np.ndarray | None = None
 
@@ -291,21 +381,16 @@ class _Builder:
         theta = np.degrees(np.arctan2(dy, dx))
         return (r0, r1, c0, c1), rad, theta
 
-    def carve_arc(self, arc: dict) -> None:
+    def carve_arc(self, arc: _Arc) -> None:
         """Carve a quarter annulus whose width varies linearly with the angle (a curved band)."""
-        cy, cx = arc["center"]
-        big = arc["R"] + max(arc["w0"], arc["w1"]) / 2 + 2
+        cy, cx = arc.center
+        big = arc.R + max(arc.w0, arc.w1) / 2 + 2
         bbox = (int(cy - big), int(cy + big) + 2, int(cx - big), int(cx + big) + 2)
         (r0, r1, c0, c1), rad, theta = self.arc_polar((cy, cx), bbox)
-        th0, th1 = arc["theta"]
+        th0, th1 = arc.theta
         inside = (theta >= th0) & (theta <= th1)
-        width = arc["w0"] + (arc["w1"] - arc["w0"]) * (theta - th0) / (th1 - th0)
-        band = inside & (np.abs(rad - arc["R"]) <= width / 2)
+        band = inside & (np.abs(rad - arc.R) <= arc.width(theta) / 2)
         self.occ[r0:r1, c0:c1] &= ~band
-
-    def arc_width(self, arc: dict, theta: float) -> float:
-        th0, th1 = arc["theta"]
-        return arc["w0"] + (arc["w1"] - arc["w0"]) * (theta - th0) / (th1 - th0)
 
     # --- rooms ---------------------------------------------------------------------------
 
@@ -384,17 +469,8 @@ class _Builder:
         self.carve(*door)
         if bed:
             self.add_bed(name, rect, side)
-        self.rooms.append(
-            {
-                "name": name,
-                "kind": kind,
-                "ward": ward,
-                "rect": rect,
-                "door": (center, along, dw),
-                "target": ((r0 + r1) / 2, (c0 + c1) / 2),
-                "region": (rect, None),
-            }
-        )
+        target = ((r0 + r1) / 2, (c0 + c1) / 2)
+        self.rooms.append(_Cut(name, kind, ward, rect, center, along, dw, target, rect, None))
         return True
 
     def add_bed(self, name: str, rect: tuple[int, int, int, int], side: str) -> None:
@@ -418,7 +494,7 @@ class _Builder:
         """Partition a strip into rooms (each with a door onto the corridor)."""
         vertical = strip.side in ("left", "right")
         a0, a1 = (strip.r0, strip.r1) if vertical else (strip.c0, strip.c1)
-        count = sum(1 for r in self.rooms if r["ward"] == strip.ward and strip.ward)
+        count = sum(1 for r in self.rooms if r.ward == strip.ward and strip.ward)
         for k, (s0, s1) in enumerate(self.partition(a1 - a0)):
             if vertical:
                 rect = (a0 + s0, a0 + s1, strip.c0, strip.c1)
@@ -642,15 +718,15 @@ class _Builder:
 
     def park_carts(self) -> None:
         p, rng = self.p, self.rng
-        straight = [c for c in self.corridors if c["kind"] == "straight" and c["carts"]]
+        straight = [c for c in self.corridors if isinstance(c, _Corridor) and c.carts]
         if not straight:
             return
         placed: list[tuple[float, float]] = []
         for _ in range(max(0, int(p.carts))):
             for _attempt in range(40):
                 cor = straight[int(rng.integers(0, len(straight)))]
-                a0, a1 = cor["cross"]
-                s0, s1 = cor["along"]
+                a0, a1 = cor.cross
+                s0, s1 = cor.along
                 width = a1 - a0
                 depth = min(self.cells(0.6), width - math.ceil(p.cart_passage / self.res - 1e-6))
                 if depth < self.cells(0.3):
@@ -664,7 +740,7 @@ class _Builder:
                 q0, q1 = (a0, a0 + depth) if low else (a1 - depth, a1)
                 wall = a0 - 1 if low else a1
                 pad = self.cells(0.5)
-                if cor["axis"] == "v":  # corridor runs along rows; cross axis = cols
+                if cor.axis == "v":  # corridor runs along rows; cross axis = cols
                     rect = (s, s + length, q0, q1)
                     wall_cells = self.occ[s - pad : s + length + pad, wall]
                     body = self.occ[s - pad : s + length + pad, a0:a1]
@@ -679,36 +755,36 @@ class _Builder:
                 near = [*placed, *[v for k, v in self.places.items() if k.startswith("corridor")]]
                 if any(math.dist(centre, q) < self.cells(2.0) for q in near):
                     continue
-                self.add_furniture(cor["name"], "cart", rect, self.new_group())
+                self.add_furniture(cor.name, "cart", rect, self.new_group())
                 placed.append(centre)
                 s_mid = s + length / 2
                 e = 2
-                if cor["axis"] == "v":
+                if cor.axis == "v":
                     seg = ((s_mid, a0 - e), (s_mid, a1 + e))
                 else:
                     seg = ((a0 - e, s_mid), (a1 + e, s_mid))
-                self.cart_sections.append((cor["name"], seg[0], seg[1], width - depth))
+                self.cart_sections.append((cor.name, seg[0], seg[1], width - depth))
                 break
 
     def record_sections(self, per_corridor: int = 3) -> None:
         """Scan lines across straight corridors where both walls are solid, and across arcs."""
         e = 2
         for cor in self.corridors:
-            if cor["kind"] == "arc":
+            if isinstance(cor, _Arc):
                 for frac in (0.25, 0.75):
-                    th = cor["theta"][0] + frac * (cor["theta"][1] - cor["theta"][0])
+                    th = cor.theta[0] + frac * (cor.theta[1] - cor.theta[0])
                     u = (math.sin(math.radians(th)), math.cos(math.radians(th)))
-                    w = self.arc_width(cor, th)
-                    cy, cx = cor["center"]
-                    ra, rb = cor["R"] - w / 2 - e, cor["R"] + w / 2 + e
+                    w = cor.width(th)
+                    cy, cx = cor.center
+                    ra, rb = cor.R - w / 2 - e, cor.R + w / 2 + e
                     seg = ((cy + ra * u[0], cx + ra * u[1]), (cy + rb * u[0], cx + rb * u[1]))
-                    self.sections.append((cor["name"], seg[0], seg[1], w))
+                    self.sections.append((cor.name, seg[0], seg[1], w))
                 continue
-            a0, a1 = cor["cross"]
-            s0, s1 = cor["along"]
+            a0, a1 = cor.cross
+            s0, s1 = cor.along
             if s1 <= s0:
                 continue
-            if cor["axis"] == "v":
+            if cor.axis == "v":
                 body = self.occ[s0:s1, a0:a1].any(axis=1)
                 walls = self.occ[s0:s1, a0 - 1] & self.occ[s0:s1, a1]
             else:
@@ -720,15 +796,33 @@ class _Builder:
             picks = self.rng.choice(valid, size=min(per_corridor, valid.size), replace=False)
             for k in np.sort(picks):
                 s = s0 + int(k) + 0.5
-                if cor["axis"] == "v":
+                if cor.axis == "v":
                     seg = ((s, a0 - e), (s, a1 + e))
                 else:
                     seg = ((a0 - e, s), (a1 + e, s))
-                self.sections.append((cor["name"], seg[0], seg[1], a1 - a0))
+                self.sections.append((cor.name, seg[0], seg[1], a1 - a0))
 
     # --- the plan ------------------------------------------------------------------------
 
     def build(self) -> HospitalLayout:
+        """The plan, phase by phase; the order fixes the RNG stream (same seed -> same map)."""
+        f = self.draw_frame()
+        self.lay_out_corridors(f)
+        arcs = self.carve_corners(f)
+        core = self.lay_out_core(f)
+        self.fill_wards(f, core)
+        self.add_utility_rooms(core.mids, *core.cols)
+        self.add_offices(f)
+        day_rooms = [self.add_day_room(arc) for arc in arcs]
+        self.furnish_lobby()
+        station_target = self.furnish_station()
+        self.name_places(station_target)
+        self.park_carts()
+        self.record_sections()
+        return self.finish(f.mirror_x, f.mirror_y, arcs, day_rooms)
+
+    def draw_frame(self) -> _Frame:
+        """Seeded choices (mirroring, depths, widths, corners) and the skeleton's coordinates."""
         p, rng, t, W, H = self.p, self.rng, self.t, self.W, self.H
         mirror_x = bool(rng.random() < 0.5)
         mirror_y = bool(rng.random() < 0.5)
@@ -764,88 +858,114 @@ class _Builder:
         cB = (ycT - RB, xcR - RB)
         if min(cA[0], cB[0]) - yW0 < self.cells(12.0):
             raise ValueError(f"hospital: length_m={p.length_m} is too short for the wards")
+        return _Frame(
+            mirror_x=mirror_x,
+            mirror_y=mirror_y,
+            curved_a=curved_a,
+            curved_b=curved_b,
+            left_offices=left_offices,
+            wL=wL,
+            wR=wR,
+            wT=wT,
+            dmin=dmin,
+            dmax=dmax,
+            RA=RA,
+            RB=RB,
+            xL0=xL0,
+            xL1=xL1,
+            xR0=xR0,
+            xR1=xR1,
+            xC0=xC0,
+            xC1=xC1,
+            y_lobby0=y_lobby0,
+            y_lobby1=y_lobby1,
+            yW0=yW0,
+            yT0=yT0,
+            yT1=yT1,
+            cA=cA,
+            cB=cB,
+        )
 
-        # --- lobby and the corridor system ------------------------------------------------
-        lx0 = xL0 if left_offices else t
-        self.areas["lobby"] = (y_lobby0, y_lobby1, lx0, xR1)
+    def lay_out_corridors(self, f: _Frame) -> None:
+        """Carve the lobby, the two ward corridors and the end corridor (up to the corners)."""
+        t = self.t
+        lx0 = f.xL0 if f.left_offices else t
+        self.areas["lobby"] = (f.y_lobby0, f.y_lobby1, lx0, f.xR1)
         self.carve(*self.areas["lobby"])
-        a_end = math.ceil(cA[0]) if curved_a else yT1
-        b_end = math.ceil(cB[0]) if curved_b else yT1
-        self.carve(y_lobby1, a_end, xL0, xL1)
-        self.carve(y_lobby1, b_end, xR0, xR1)
-        top0 = math.floor(cA[1]) if curved_a else xL0
-        top1 = math.ceil(cB[1]) if curved_b else xR1
-        self.carve(yT0, yT1, top0, top1)
-        a_straight_end = math.floor(cA[0]) if curved_a else yT0
-        b_straight_end = math.floor(cB[0]) if curved_b else yT0
+        a_end = math.ceil(f.cA[0]) if f.curved_a else f.yT1
+        b_end = math.ceil(f.cB[0]) if f.curved_b else f.yT1
+        self.carve(f.y_lobby1, a_end, f.xL0, f.xL1)
+        self.carve(f.y_lobby1, b_end, f.xR0, f.xR1)
+        top0 = math.floor(f.cA[1]) if f.curved_a else f.xL0
+        top1 = math.ceil(f.cB[1]) if f.curved_b else f.xR1
+        self.carve(f.yT0, f.yT1, top0, top1)
+        a_straight_end = math.floor(f.cA[0]) if f.curved_a else f.yT0
+        b_straight_end = math.floor(f.cB[0]) if f.curved_b else f.yT0
+        end_along = (
+            math.ceil(f.cA[1]) if f.curved_a else f.xL1,
+            math.floor(f.cB[1]) if f.curved_b else f.xR0,
+        )
         self.corridors += [
-            {
-                "name": "ward_corridor_a",
-                "kind": "straight",
-                "axis": "v",
-                "cross": (xL0, xL1),
-                "along": (yW0, a_straight_end),
-                "carts": True,
-            },
-            {
-                "name": "ward_corridor_b",
-                "kind": "straight",
-                "axis": "v",
-                "cross": (xR0, xR1),
-                "along": (yW0, b_straight_end),
-                "carts": True,
-            },
-            {
-                "name": "end_corridor",
-                "kind": "straight",
-                "axis": "h",
-                "cross": (yT0, yT1),
-                "along": (
-                    math.ceil(cA[1]) if curved_a else xL1,
-                    math.floor(cB[1]) if curved_b else xR0,
-                ),
-                "carts": True,
-            },
+            _Corridor("ward_corridor_a", "v", (f.xL0, f.xL1), (f.yW0, a_straight_end), True),
+            _Corridor("ward_corridor_b", "v", (f.xR0, f.xR1), (f.yW0, b_straight_end), True),
+            _Corridor("end_corridor", "h", (f.yT0, f.yT1), end_along, True),
         ]
+
+    def carve_corners(self, f: _Frame) -> list[_Arc]:
+        """The rounded corners between the ward corridors and the end corridor."""
         arcs = []
-        if curved_a:
-            arcs.append(
-                {
-                    "name": "curve_a",
-                    "kind": "arc",
-                    "center": cA,
-                    "R": RA,
-                    "theta": (90.0, 180.0),
-                    "w0": wT,
-                    "w1": wL,
-                    "outer": 135.0,
-                }
-            )
-        if curved_b:
-            arcs.append(
-                {
-                    "name": "curve_b",
-                    "kind": "arc",
-                    "center": cB,
-                    "R": RB,
-                    "theta": (0.0, 90.0),
-                    "w0": wR,
-                    "w1": wT,
-                    "outer": 45.0,
-                }
-            )
+        if f.curved_a:
+            arcs.append(_Arc("curve_a", f.cA, f.RA, (90.0, 180.0), f.wT, f.wL, 135.0))
+        if f.curved_b:
+            arcs.append(_Arc("curve_b", f.cB, f.RB, (0.0, 90.0), f.wR, f.wT, 45.0))
         for arc in arcs:
             self.carve_arc(arc)
         self.corridors += arcs
+        return arcs
 
-        # --- central blocks between the ward corridors: cross corridors and the nurses' hub ---
-        dc_hi = max(dmin, min(dmax, (xC1 - xC0 - t) // 2))
-        dc_lo = max(dmin, dc_hi - self.cells(1.0))
+    def lay_out_core(self, f: _Frame) -> _Core:
+        """The central block: ward strips split by cross corridors and the nurses' hub."""
+        rng, t = self.rng, self.t
+        dc_hi = max(f.dmin, min(f.dmax, (f.xC1 - f.xC0 - t) // 2))
+        dc_lo = max(f.dmin, dc_hi - self.cells(1.0))
         dcL = int(rng.integers(dc_lo, dc_hi + 1))
         dcR = int(rng.integers(dc_lo, dc_hi + 1))
-        yCa = math.floor(cA[0]) - t - 1 if curved_a else yT0 - t
-        yCb = math.floor(cB[0]) - t - 1 if curved_b else yT0 - t
+        yCa = math.floor(f.cA[0]) - t - 1 if f.curved_a else f.yT0 - t
+        yCb = math.floor(f.cB[0]) - t - 1 if f.curved_b else f.yT0 - t
         yCtop = min(yCa, yCb)
+        passages, rem = self.draw_passages(yCtop - f.yW0)
+        blocks = self.split_blocks(rem, len(passages) + 1)
+        strips: list[_Strip] = []
+        mids: list[tuple[int, int, bool]] = []  # rows of each block's middle strip, closed top?
+        y = f.yW0
+        ward_letters = iter("defghijklmnop")
+        cross_id = 0
+        for k, blen in enumerate(blocks):
+            last = k == len(blocks) - 1
+            top_a = yCa if last else y + int(blen)
+            top_b = yCb if last else y + int(blen)
+            ward = f"ward_{next(ward_letters)}"
+            strips.append(_Strip(ward, y, top_a, f.xC0, f.xC0 + dcL, "left", (y, top_a)))
+            strips.append(_Strip(ward, y, top_b, f.xC1 - dcR, f.xC1, "right", (y, top_b)))
+            mids.append((y, yCtop if last else y + int(blen), last))
+            y += int(blen) + t
+            if last:
+                break
+            kind, pw = passages[k]
+            self.carve(y, y + pw, f.xL1, f.xR0)
+            if kind == "hub":
+                self.areas["nurses_station"] = (y, y + pw, f.xL1, f.xR0)
+            else:
+                cross_id += 1
+                name = f"cross_corridor_{cross_id}"
+                self.corridors.append(_Corridor(name, "h", (y, y + pw), (f.xC0, f.xC1), False))
+            y += pw + t
+        return _Core(tuple(strips), tuple(mids), (f.xC0 + dcL + t, f.xC1 - dcR - t))
+
+    def draw_passages(self, length: int) -> tuple[list[tuple[str, int]], int]:
+        """Cross corridors and the hub (kind, width in cells) along ``length`` rows of the core,
+        dropping cross corridors that leave too little for the wards; also the rows left."""
+        p, rng, t = self.p, self.rng, self.t
         wmin = math.ceil(p.room_width[0] / self.res - 1e-6)
         n_cross = int(rng.integers(p.cross_corridors[0], p.cross_corridors[1] + 1))
         passages = [("cross", self.draw(p.corridor_width)) for _ in range(max(0, n_cross))]
@@ -853,13 +973,18 @@ class _Builder:
         passages.insert(hub_at, ("hub", self.draw(p.nurses_station_length)))
 
         def remaining() -> int:
-            return yCtop - yW0 - sum(w for _, w in passages) - 2 * t * len(passages)
+            return length - sum(w for _, w in passages) - 2 * t * len(passages)
 
         while remaining() < (len(passages) + 1) * wmin and len(passages) > 1:
             passages.pop(next(i for i, (k, _) in enumerate(passages) if k == "cross"))
         if remaining() < (len(passages) + 1) * wmin:
             raise ValueError(f"hospital: length_m={p.length_m} is too short for the wards")
-        rem, nb = remaining(), len(passages) + 1
+        return passages, remaining()
+
+    def split_blocks(self, rem: int, nb: int) -> np.ndarray:
+        """Split ``rem`` rows into ``nb`` ward blocks (cells) that rooms can fill exactly."""
+        p, t = self.p, self.t
+        wmin = math.ceil(p.room_width[0] / self.res - 1e-6)
         wmax = math.floor(p.room_width[1] / self.res + 1e-6)
 
         def feasible(length: int) -> bool:
@@ -867,117 +992,74 @@ class _Builder:
             return n >= 1 and length <= n * wmax + (n - 1) * t
 
         for _ in range(50):
-            weights = rng.uniform(0.5, 1.5, nb)
+            weights = self.rng.uniform(0.5, 1.5, nb)
             blocks = np.floor(rem * weights / weights.sum()).astype(int)
             blocks[-1] += rem - blocks.sum()
             if (blocks >= wmin).all() and all(feasible(int(b)) for b in blocks):
                 break
-        strips: list[_Strip] = []
-        mids: list[tuple[int, int, bool]] = []  # rows of each block's middle strip, closed top?
-        y = yW0
-        ward_letters = iter("defghijklmnop")
-        cross_id = 0
-        for k, blen in enumerate(blocks):
-            last = k == nb - 1
-            top_a = yCa if last else y + int(blen)
-            top_b = yCb if last else y + int(blen)
-            ward = f"ward_{next(ward_letters)}"
-            span_a = (y, top_a)
-            span_b = (y, top_b)
-            strips.append(_Strip(ward, y, top_a, xC0, xC0 + dcL, "left", span_a))
-            strips.append(_Strip(ward, y, top_b, xC1 - dcR, xC1, "right", span_b))
-            mids.append((y, yCtop if last else y + int(blen), last))
-            y += int(blen) + t
-            if last:
-                break
-            kind, pw = passages[k]
-            self.carve(y, y + pw, xL1, xR0)
-            if kind == "hub":
-                self.areas["nurses_station"] = (y, y + pw, xL1, xR0)
-            else:
-                cross_id += 1
-                self.corridors.append(
-                    {
-                        "name": f"cross_corridor_{cross_id}",
-                        "kind": "straight",
-                        "axis": "h",
-                        "cross": (y, y + pw),
-                        "along": (xC0, xC1),
-                        "carts": False,
-                    }
-                )
-            y += pw + t
+        return blocks
 
-        # --- wards along the outer walls, the end wards and corner rooms ----------------------
-        a_rooms_end = math.floor(cA[0]) if curved_a else yT0 - t
-        b_rooms_end = math.floor(cB[0]) if curved_b else yT0 - t
+    def fill_wards(self, f: _Frame, core: _Core) -> None:
+        """Patient rooms: wards a / b on the outer walls, their corner rooms, end ward c, core."""
+        t, W, H, beds = self.t, self.W, self.H, self.p.patient_beds
+        a_rooms_end = math.floor(f.cA[0]) if f.curved_a else f.yT0 - t
+        b_rooms_end = math.floor(f.cB[0]) if f.curved_b else f.yT0 - t
         outer = [
-            _Strip("ward_a", yW0, a_rooms_end, t, xL0 - t, "right", (yW0, a_rooms_end)),
-            _Strip("ward_b", yW0, b_rooms_end, xR1 + t, W - t, "left", (yW0, b_rooms_end)),
+            _Strip("ward_a", f.yW0, a_rooms_end, t, f.xL0 - t, "right", (f.yW0, a_rooms_end)),
+            _Strip("ward_b", f.yW0, b_rooms_end, f.xR1 + t, W - t, "left", (f.yW0, b_rooms_end)),
         ]
-        top_c0 = math.ceil(cA[1]) if curved_a else xL0
-        top_c1 = math.floor(cB[1]) if curved_b else xR1
-        end_strip = _Strip("ward_c", yT1 + t, H - t, top_c0, top_c1, "bottom", (top_c0, top_c1))
-        beds = p.patient_beds
+        top_c0 = math.ceil(f.cA[1]) if f.curved_a else f.xL0
+        top_c1 = math.floor(f.cB[1]) if f.curved_b else f.xR1
+        end_strip = _Strip("ward_c", f.yT1 + t, H - t, top_c0, top_c1, "bottom", (top_c0, top_c1))
         for strip in outer:
             self.fill_strip(strip, bed=beds)
-        corner_span = (yT0, yT1)
-        if not curved_a:
-            n = sum(r["ward"] == "ward_a" for r in self.rooms) + 1
-            rect = (yT0, H - t, t, xL0 - t)
+        corner_span = (f.yT0, f.yT1)
+        if not f.curved_a:
+            n = sum(r.ward == "ward_a" for r in self.rooms) + 1
+            rect = (f.yT0, H - t, t, f.xL0 - t)
             self.add_room(f"ward_a_room_{n}", "patient", "ward_a", rect, "right", corner_span, beds)
-        if not curved_b:
-            n = sum(r["ward"] == "ward_b" for r in self.rooms) + 1
-            rect = (yT0, H - t, xR1 + t, W - t)
+        if not f.curved_b:
+            n = sum(r.ward == "ward_b" for r in self.rooms) + 1
+            rect = (f.yT0, H - t, f.xR1 + t, W - t)
             self.add_room(f"ward_b_room_{n}", "patient", "ward_b", rect, "left", corner_span, beds)
         self.fill_strip(end_strip, bed=beds)
-        for strip in strips:
+        for strip in core.strips:
             self.fill_strip(strip, bed=beds)
-        self.add_utility_rooms(mids, xC0 + dcL + t, xC1 - dcR - t)
-        names = [str(n) for n in rng.permutation(_OFFICE_NAMES)]
-        offices_b = _Strip("", y_lobby0, y_lobby1, xR1 + t, W - t, "left", (y_lobby0, y_lobby1))
-        self.fill_strip(offices_b, names=names[:4], bed=False)
-        if left_offices:
-            offices_a = _Strip("", y_lobby0, y_lobby1, t, xL0 - t, "right", (y_lobby0, y_lobby1))
-            self.fill_strip(offices_a, names=names[4:], bed=False)
-        day_rooms = []
-        for arc in arcs:
-            day_rooms.append(self.add_day_room(arc, arc["name"][-1], t))
 
-        # --- furniture, places, carts ------------------------------------------------------
-        self.furnish_lobby()
-        station_target = self.furnish_station()
+    def add_offices(self, f: _Frame) -> None:
+        """Named offices beside the lobby: on side b, and on side a unless the lobby fills it."""
+        t, W, y0, y1 = self.t, self.W, f.y_lobby0, f.y_lobby1
+        names = [str(n) for n in self.rng.permutation(_OFFICE_NAMES)]
+        self.fill_strip(_Strip("", y0, y1, f.xR1 + t, W - t, "left", (y0, y1)), names[:4], False)
+        if f.left_offices:
+            self.fill_strip(_Strip("", y0, y1, t, f.xL0 - t, "right", (y0, y1)), names[4:], False)
+
+    def name_places(self, station_target: tuple[float, float]) -> None:
+        """A place in every room, the lobby, the nurses' station and every corridor."""
         self._edt = self.clearance()
         for room in self.rooms:
-            (rr0, rr1, rc0, rc1), mask = room["region"]
-            self.place(room["name"], (rr0, rr1, rc0, rc1), room["target"], mask, (0.8, 0.6))
+            self.place(room.name, room.box, room.target, room.mask, (0.8, 0.6))
         lr = self.areas["lobby"]
         self.place("lobby", lr, ((lr[0] + lr[1]) / 2, (lr[2] + lr[3]) / 2), None, (1.0, 0.8, 0.6))
         self.place("nurses_station", self.areas["nurses_station"], station_target, None, (0.7,))
-        k = 0
-        for cor in self.corridors:
-            if cor["kind"] == "arc":
-                th = math.radians(sum(cor["theta"]) / 2 + float(rng.uniform(-15, 15)))
-                cy, cx = cor["center"]
-                target = (cy + cor["R"] * math.sin(th), cx + cor["R"] * math.cos(th))
-                box = (int(target[0]) - 20, int(target[0]) + 21, int(target[1]) - 20)
-                self.place(f"corridor_{k}", (*box, int(target[1]) + 21), target, None, (0.7,))
+        for k, cor in enumerate(self.corridors):
+            if isinstance(cor, _Arc):
+                th = math.radians(sum(cor.theta) / 2 + float(self.rng.uniform(-15, 15)))
+                cy, cx = cor.center
+                target = (cy + cor.R * math.sin(th), cx + cor.R * math.cos(th))
+                r, c = int(target[0]), int(target[1])
+                region = (r - 20, r + 21, c - 20, c + 21)
             else:
-                a0, a1 = cor["cross"]
-                s0, s1 = cor["along"]
-                s = s0 + (s1 - s0) * float(rng.uniform(0.25, 0.75))
-                if cor["axis"] == "v":
+                a0, a1 = cor.cross
+                s0, s1 = cor.along
+                s = s0 + (s1 - s0) * float(self.rng.uniform(0.25, 0.75))
+                if cor.axis == "v":
                     region, target = (s0, s1, a0, a1), (s, (a0 + a1) / 2)
                 else:
                     region, target = (a0, a1, s0, s1), ((a0 + a1) / 2, s)
-                self.place(f"corridor_{k}", region, target, None, (0.7,))
-            k += 1
-        self.park_carts()
-        self.record_sections()
+            self.place(f"corridor_{k}", region, target, None, (0.7,))
 
-        return self.finish(mirror_x, mirror_y, arcs, day_rooms)
-
-    def add_utility_rooms(self, mids: list[tuple[int, int, bool]], m0: int, m1: int) -> None:
+    def add_utility_rooms(self, mids: Sequence[tuple[int, int, bool]], m0: int, m1: int) -> None:
         """Small store rooms in the core between back-to-back wards, opening onto a passage."""
         t, umin = self.t, self.cells(1.5)
         umax = 2 * math.floor(self.p.room_width[1] / self.res + 1e-6)
@@ -999,31 +1081,31 @@ class _Builder:
                 if self.add_room(f"utility_{n + 1}", "utility", None, rect, side, (m0, m1), False):
                     n += 1
 
-    def add_day_room(self, arc: dict, tag: str, t: int) -> str:
+    def add_day_room(self, arc: _Arc) -> str:
         """The room behind a rounded corner: bounded by the outer walls and the curved wall."""
-        p, W, H = self.p, self.W, self.H
-        cy, cx = arc["center"]
+        p, t, W, H = self.p, self.t, self.W, self.H
+        tag = arc.name[-1]
+        cy, cx = arc.center
         if tag == "a":
             box = (math.floor(cy) + t, H - t, t, math.ceil(cx) - t)
         else:
             box = (math.floor(cy) + t, H - t, math.floor(cx) + t, W - t)
-        (r0, r1, c0, c1), rad, theta = self.arc_polar(arc["center"], box)
-        th = np.clip(theta, *arc["theta"])
-        width = arc["w0"] + (arc["w1"] - arc["w0"]) * (th - arc["theta"][0]) / 90.0
-        region = rad >= arc["R"] + width / 2 + t
+        (r0, r1, c0, c1), rad, theta = self.arc_polar(arc.center, box)
+        width = arc.width(np.clip(theta, *arc.theta))  # both corners span 90 degrees
+        region = rad >= arc.R + width / 2 + t
         self.occ[r0:r1, c0:c1] &= ~region
         # a door through the curved wall on the diagonal ray
         lo = math.ceil(p.door_width[0] / self.res - 1e-6) + 1
         hi = max(lo, math.floor(p.door_width[1] / self.res + 1e-6) - 1)
         dw = int(self.rng.integers(lo, hi + 1))
-        ang = math.radians(arc["outer"])
+        ang = math.radians(arc.outer)
         u = (math.sin(ang), math.cos(ang))
         tang = (u[1], -u[0])
-        w = self.arc_width(arc, arc["outer"])
-        r_in, r_out = arc["R"] + w / 2, arc["R"] + w / 2 + t
+        w = arc.width(arc.outer)
+        r_in, r_out = arc.R + w / 2, arc.R + w / 2 + t
         big = int(r_out) + 6
         dbox = (int(cy - big), int(cy + big) + 2, int(cx - big), int(cx + big) + 2)
-        (q0, q1, p0, p1), _, _ = self.arc_polar(arc["center"], dbox)
+        (q0, q1, p0, p1), _, _ = self.arc_polar(arc.center, dbox)
         yy, xx = self._centres(q0, q1, p0, p1)
         dy, dx = yy - cy, xx - cx
         s = dy * u[0] + dx * u[1]
@@ -1039,22 +1121,16 @@ class _Builder:
         mask = ~self.occ[r0:r1, c0:c1] & region
         ys, xs = np.nonzero(mask)
         target = (r0 + ys.mean() + 0.5, c0 + xs.mean() + 0.5)
-        self.rooms.append(
-            {
-                "name": name,
-                "kind": "day_room",
-                "ward": None,
-                "rect": None,
-                "door": (center, tang, dw),
-                "target": target,
-                "region": ((r0, r1, c0, c1), region),
-            }
-        )
+        cut = _Cut(name, "day_room", None, None, center, tang, dw, target, (r0, r1, c0, c1), region)
+        self.rooms.append(cut)
         return name
 
     # --- output --------------------------------------------------------------------------
 
-    def finish(self, mx: bool, my: bool, arcs: list[dict], day_rooms: list[str]) -> HospitalLayout:
+    def finish(
+        self, mx: bool, my: bool, arcs: Sequence[_Arc], day_rooms: Sequence[str]
+    ) -> HospitalLayout:
+        """Drop cut-off slivers, mirror, pad the margin, convert to metres and check the plan."""
         p, res, W, H = self.p, self.res, self.W, self.H
 
         def pt(y: float, x: float) -> Point:
@@ -1086,10 +1162,9 @@ class _Builder:
         places = {name: pt(*rc) for name, rc in self.places.items()}
         rooms = []
         for r in self.rooms:
-            (cy, cx), (ay, ax), dw = r["door"]
-            door = Door(r["name"], pt(cy, cx), vec(ay, ax), dw * res)
-            box = rect(*r["rect"]) if r["rect"] is not None else None
-            rooms.append(Room(r["name"], r["kind"], r["ward"], box, door))
+            door = Door(r.name, pt(*r.door_center), vec(*r.door_along), r.door_width * res)
+            box = rect(*r.rect) if r.rect is not None else None
+            rooms.append(Room(r.name, r.kind, r.ward, box, door))
         sections = tuple(Section(n, pt(*a), pt(*b), w * res) for n, a, b, w in self.sections)
         carts = tuple(Section(n, pt(*a), pt(*b), w * res) for n, a, b, w in self.cart_sections)
         furniture = tuple(Furniture(a, k, g, rect(*rc)) for a, k, g, rc in self.furniture)
@@ -1110,8 +1185,8 @@ class _Builder:
             info={
                 "mirror_x": mx,
                 "mirror_y": my,
-                "curved_corners": [a["name"] for a in arcs],
-                "day_rooms": day_rooms,
+                "curved_corners": [a.name for a in arcs],
+                "day_rooms": list(day_rooms),
             },
         )
         check_layout(layout)

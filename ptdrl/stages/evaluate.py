@@ -1,6 +1,8 @@
-"""The evaluate stage wired up: methods from config -> paired rollouts -> tables, CSV/JSON, plots.
+"""Stage evaluate: methods from config -> paired rollouts -> tables, CSV/JSON, plots.
 
-``experiments/evaluate.py`` and the pipeline call :func:`run_evaluate`.
+The methods: the baseline families of ``evaluate.baselines``, PTDRL from the ``ddqn`` (+ ``vae``,
+``mdnrnn``) inputs when given (named ``PTDRL-<number of sets>``, the sets of ``params``), and every
+entry of ``evaluate.ptdrl`` (checkpoint files of other runs). APPLD needs the ``appld`` input.
 """
 
 from __future__ import annotations
@@ -9,15 +11,16 @@ import csv
 import json
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
-import yaml
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm import tqdm
 
-from ptdrl.config import CONF_DIR
+from ptdrl.config import bind
+from ptdrl.envs.factory import check_nav_config
 from ptdrl.envs.render import render_env, save_episode
 from ptdrl.evaluation.plots import plot_trajectories, plot_value_function
 from ptdrl.evaluation.protocol import (
@@ -28,12 +31,17 @@ from ptdrl.evaluation.protocol import (
 )
 from ptdrl.evaluation.rollout import nav_env_of
 from ptdrl.evaluation.tables import outcome_table, paired_table, table_ii, usage_table
-from ptdrl.params import load_parameter_sets
+from ptdrl.params import inline_parameter_config, parameter_sets_from_config
+from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
+from ptdrl.stages import artifact, nav_config
+from ptdrl.training.context_classifier import CHECKPOINT as CLASSIFIER
+from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
+from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 
 
 def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
-    """Baselines of ``cfg['baselines']`` then every ``cfg['ptdrl']`` entry (``params``: the name
-    of the ``conf/params`` file it was trained with)."""
+    """Baselines of ``cfg['baselines']`` then every ``cfg['ptdrl']`` entry (``params``: the
+    ``params`` config it was trained with, an option name such as ``ptdrl8`` or a mapping)."""
     methods: list[MethodSpec] = []
     families = list(cfg["baselines"])
     unknown = sorted(set(families) - {"default", "appld", "appld_oracle", "random", "fixed"})
@@ -53,7 +61,7 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
         if entry.get("sets"):
             sets = tuple(str(s) for s in entry["sets"])
         else:
-            sets = load_parameter_sets(CONF_DIR / "params" / f"{entry['params']}.yaml").names
+            sets = parameter_sets_from_config(entry["params"]).names
         methods.append(
             MethodSpec(
                 str(entry["name"]),
@@ -80,21 +88,115 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
     return methods
 
 
-def env_parameter_config(name: str) -> dict:
-    """The ``conf/params/<name>.yaml`` entry: the sets of every evaluation env."""
-    path = CONF_DIR / "params" / f"{name}.yaml"
-    if not path.is_file():
-        raise ValueError(f"config 'env_params': no parameter-set file {path}")
-    data = yaml.safe_load(path.read_text())
-    return {"file": None, "sets": data["sets"]}
+def env_parameter_config(cfg: Mapping[str, Any]) -> dict:
+    """The ``params`` config (inline) of every evaluation env: the sets of the option
+    ``env_params``, then those of each PTDRL entry's ``params`` that it lacks (with ``params=user``:
+    the user's sets). A PTDRL set named like one of ``env_params`` must have its values."""
+    trained = [e["params"] for e in cfg.get("ptdrl") or [] if e.get("params") and not e.get("sets")]
+    return inline_parameter_config([str(cfg["env_params"]), *trained])
 
 
-def run_evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
-    """Evaluate every method of ``cfg`` (resolved ``conf/evaluate.yaml``, absolute paths) and
-    write the outputs listed there into ``out_dir``; returns the summary (tables as text)."""
+NAME = "evaluate"
+INPUTS = ("vae", "mdnrnn", "ddqn", "appld")  # all optional (see the module's docstring)
+FAMILIES = ("default", "appld", "appld_oracle", "random", "fixed")
+
+
+@dataclass(frozen=True)
+class RandomSwitchConfig:
+    """``evaluate.random``: random switching among ``sets``, each held U{min_hold..max_hold}."""
+
+    sets: tuple[str, ...]
+    min_hold: int
+    max_hold: int
+
+
+@dataclass(frozen=True)
+class ContextSetsConfig:
+    """``evaluate.appld``: APPLD's set per context."""
+
+    context_sets: dict[str, str]
+
+
+@dataclass(frozen=True)
+class PlotsConfig:
+    """``evaluate.plots``."""
+
+    methods: tuple[str, ...] | None  # rows of the value-function figure (None: the defaults)
+    trajectory_episodes: tuple[int, ...]
+    gif_method: str | None  # None: the first PTDRL; "": no GIF
+    gif_episode: int
+    gif_max_frames: int
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """The ``evaluate`` section (``conf/stage/evaluate.yaml``)."""
+
+    episodes: int  # paired routes per method
+    seed: int
+    env_params: Any  # a params option (name) or a params mapping
+    w_values: tuple[float, ...]
+    baselines: tuple[str, ...]  # FAMILIES
+    ptdrl: list  # more PTDRL policies: {name, ddqn, vae, mdnrnn, params | sets}
+    default_set: str
+    fixed_sets: tuple[str, ...]
+    random: RandomSwitchConfig
+    appld: ContextSetsConfig
+    plots: PlotsConfig
+    num_threads: int
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.baselines) - set(FAMILIES))
+        if unknown or self.episodes < 1:
+            raise ValueError(
+                f"config 'evaluate': need episodes >= 1 and baselines among {FAMILIES}; got "
+                f"{self.episodes}, unknown {unknown}"
+            )
+
+
+def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> EvaluateConfig:
+    """The bound ``evaluate`` section, checked before any rollout: every key's type, the
+    checkpoint files of ``evaluate.ptdrl`` and of ``inputs`` (when given) exist."""
+    check_nav_config(cfg)
+    c = bind(EvaluateConfig, cfg[NAME], NAME)
+    for i, entry in enumerate(c.ptdrl):
+        for key in ("ddqn", "vae", "mdnrnn"):
+            if entry.get(key) and not Path(entry[key]).is_file():
+                raise FileNotFoundError(f"config 'evaluate.ptdrl[{i}].{key}': no file {entry[key]}")
+    if inputs:
+        names = {"appld": CLASSIFIER, "ddqn": DDQN_CHECKPOINT, "vae": VAE_CHECKPOINT}
+        for stage, filename in (names | {"mdnrnn": MDNRNN_CHECKPOINT}).items():
+            if inputs.get(stage):
+                artifact(inputs, stage, filename)
+    return c
+
+
+def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
+    """Evaluate the methods of ``cfg`` and ``inputs`` (see the module) and write ``results.md``,
+    ``results.json``, ``records.csv``, ``value_function_w*.png``, ``trajectories.png`` and
+    ``episode.gif`` into ``out_dir``; returns the summary (tables as text)."""
+    torch.set_num_threads(check(cfg, inputs).num_threads)
+    c = cfg[NAME]
+    ecfg = nav_config(cfg) | dict(c) | {"progress": bool(cfg["progress"])}
+    ecfg["classifier"] = str(artifact(inputs, "appld", CLASSIFIER)) if inputs.get("appld") else None
+    ptdrl = list(c.get("ptdrl") or [])
+    if inputs.get("ddqn"):
+        trained = parameter_sets_from_config(cfg["params"])
+        entry = {"name": f"PTDRL-{len(trained)}", "params": cfg["params"]}
+        entry["ddqn"] = str(artifact(inputs, "ddqn", DDQN_CHECKPOINT))
+        entry["vae"] = str(artifact(inputs, "vae", VAE_CHECKPOINT))
+        entry["mdnrnn"] = str(artifact(inputs, "mdnrnn", MDNRNN_CHECKPOINT))
+        ptdrl.insert(0, entry)
+    ecfg["ptdrl"] = ptdrl
+    return evaluate(ecfg, out_dir)
+
+
+def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
+    """Evaluate every method of ``cfg`` (the NavEnv groups, the ``evaluate`` section's keys,
+    ``classifier`` and ``ptdrl`` with absolute paths) into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    cfg = dict(cfg) | {"params": env_parameter_config(str(cfg["env_params"]))}
+    cfg = dict(cfg) | {"params": env_parameter_config(cfg)}
     methods = build_methods(cfg)
     classifier = None
     if cfg.get("classifier"):

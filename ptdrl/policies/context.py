@@ -1,10 +1,10 @@
 """The evaluation's baseline policies over a NavEnv's parameter sets (batched, no env loop).
 
-* :class:`~ptdrl.evaluation.rollout.FixedSetPolicy` — Default and each fixed set;
+* :class:`~ptdrl.policies.fixed.FixedSetPolicy` — Default and each fixed set;
 * :class:`ContextSetPolicy` — APPLD: a context picks its set (open -> 0, curve -> 1,
   obstacles -> 2, corridor -> 3 by default), the context coming from a classifier on the lidar
   scan (APPLD) or from the simulator's ground truth (APPLD-oracle);
-* :class:`~ptdrl.collectors.random_switch.RandomSwitchPolicy` — random switching.
+* :class:`~ptdrl.policies.random_switch.RandomSwitchPolicy` — random switching.
 """
 
 from __future__ import annotations

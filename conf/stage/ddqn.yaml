@@ -1,4 +1,13 @@
-# The DDQN tuner (ptdrl.training.ddqn.DDQNConfig). Frames = env steps summed over all envs.
+# Stage ddqn (ptdrl/stages/ddqn.py), mounted as `ddqn:` by conf/ddqn.yaml and conf/pipeline.yaml:
+# the DDQN tuner (ptdrl.training.ddqn.DDQNConfig binds the algorithm keys) and the
+# stage around it (num_envs, logger, report, num_threads). Frames = env steps summed over all envs.
+num_envs: 64                 # parallel NavEnvs of the collector
+logger: csv                  # TorchRL logger: csv | tensorboard | "" (none)
+num_threads: 2               # torch intra-op threads
+report:                      # after training: the greedy tuner vs a fixed baseline on paired routes
+  episodes: 16               # routes (0: no report)
+  seed: 1234                 # route / crowd seed (training uses seed + 1, + 2, ...)
+  baseline: default          # params option (conf/params/<name>.yaml): the fixed set(s) to compare
 total_frames: 300000
 steps_per_batch: 10          # env steps per env between update phases (frames_per_batch = B x this)
 learning_starts: 5000        # frames of ε-greedy data before the first update

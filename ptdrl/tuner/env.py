@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import logging
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -16,6 +18,8 @@ from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.modules.mdnrnn import load_mdnrnn
 from ptdrl.modules.vae import load_vae
 from ptdrl.modules.world_model import WorldModelTransform
+
+log = logging.getLogger(__name__)
 
 
 def load_world_model(
@@ -40,22 +44,56 @@ def load_world_model(
     )
 
 
+PRECISIONS = ("auto", "bf16", "fp32")
+
+
+def native_bf16(device: str | torch.device) -> bool:
+    """Whether ``device`` computes bf16 natively: a CUDA GPU with bf16 support, or a CPU with
+    AVX512-BF16 or AMX-BF16 (Linux ``/proc/cpuinfo`` flags; elsewhere: no). Without them
+    oneDNN emulates bf16, several times slower than fp32 (an AVX2-only CPU: 408 against 63 ms
+    per batch of 64 cost-maps, 1 thread)."""
+    dev = torch.device(device)
+    if dev.type == "cuda":
+        return bool(torch.cuda.is_available() and torch.cuda.is_bf16_supported())
+    if dev.type != "cpu":
+        return False
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    return bool(re.search(r"\b(avx512_bf16|amx_bf16)\b", flags))
+
+
+def encoder_bf16(precision: str, device: str | torch.device) -> bool:
+    """Whether the VAE encoder runs under bf16 autocast for ``tuner.encoder_precision``
+    (``auto``: :func:`native_bf16`)."""
+    if precision not in PRECISIONS:
+        raise ValueError(
+            f"config 'tuner.encoder_precision': {precision!r} is not one of {', '.join(PRECISIONS)}"
+        )
+    return native_bf16(device) if precision == "auto" else precision == "bf16"
+
+
 def load_env_world_model(
     cfg: Mapping[str, Any],
     vae_path: str | Path,
     mdnrnn_path: str | Path,
     compile_encoder: bool = False,
 ) -> WorldModelTransform:
-    """:func:`load_world_model` on the device and in the precision (``world_model_bf16``) of the
-    resolved config's ``env`` group, as training and evaluation both need it."""
-    env_cfg = cfg["env"]
-    return load_world_model(
-        vae_path,
-        mdnrnn_path,
-        env_cfg["device"],
-        compile_encoder,
-        bool(env_cfg["world_model_bf16"]),
+    """:func:`load_world_model` on the ``env.device`` and in the precision of
+    ``tuner.encoder_precision`` of the resolved config, as training and evaluation both need it;
+    the choice is logged."""
+    device = cfg["env"]["device"]
+    precision = str(cfg["tuner"]["encoder_precision"])
+    bf16 = encoder_bf16(precision, device)
+    log.info(
+        "world-model encoder in %s on %s (tuner.encoder_precision=%s; native bf16: %s)",
+        "bf16" if bf16 else "fp32",
+        device,
+        precision,
+        native_bf16(device),
     )
+    return load_world_model(vae_path, mdnrnn_path, device, compile_encoder, bf16)
 
 
 def make_tuner_env(

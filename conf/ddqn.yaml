@@ -1,0 +1,16 @@
+# Stage ddqn: the DDQN tuner on NavEnv + the frozen world model.
+#   python experiments/ddqn.py inputs.vae=RUN inputs.mdnrnn=RUN
+#   python experiments/ddqn.py ... hydra.run.dir=<killed run>     # resumes from its checkpoint.pt
+defaults:
+  - nav
+  - stage/ddqn@ddqn
+  - _self_
+
+inputs:
+  vae: ???             # the vae stage's run folder (or its vae.pt)
+  mdnrnn: ???          # the mdnrnn stage's run folder (or its mdnrnn.pt)
+progress: true         # tqdm bars
+
+hydra:
+  run:
+    dir: outputs/ddqn/${now:%Y-%m-%d_%H-%M-%S}

@@ -1,0 +1,7 @@
+# The tuner's frozen world model inside the env (ptdrl/tuner/env.py), in training and evaluation
+# alike.
+encoder_precision: auto   # the VAE encoder's precision: auto | bf16 | fp32. auto: bf16 autocast
+                          # where the hardware has native bf16 (a CUDA GPU that supports it; a CPU
+                          # with AVX512-BF16 or AMX: ~1.7x faster there), else fp32 (bf16 is
+                          # emulated on an AVX2-only CPU, ~6x slower). bf16 moves z by ~1 % of the
+                          # VAE posterior's standard deviation (median; 11 % at most)

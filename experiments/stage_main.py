@@ -1,0 +1,54 @@
+"""The one shape of every stage's entry point: ``experiments/<stage>.py`` is this Hydra main over
+``conf/<stage>.yaml``, calling ``ptdrl.stages.<stage>.run(cfg, run folder, inputs)``.
+
+Paths given on the command line (``inputs.*``, ``map.path``, ``params.file``, the
+``evaluate.ptdrl`` checkpoints, the pipeline's ``stages_dir``) are relative to the launch directory; they are made absolute
+here, because the stages run inside Hydra's run folder.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import to_absolute_path
+from omegaconf import DictConfig, OmegaConf
+
+from ptdrl.stages import stage_module
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def absolute_paths(cfg: dict) -> dict:
+    """``cfg`` with its launch-relative paths made absolute (in place)."""
+    if (cfg.get("map") or {}).get("path"):
+        cfg["map"]["path"] = to_absolute_path(cfg["map"]["path"])
+    if (cfg.get("params") or {}).get("file"):
+        cfg["params"]["file"] = to_absolute_path(cfg["params"]["file"])
+    if "stages_dir" in cfg:
+        cfg["stages_dir"] = to_absolute_path(cfg["stages_dir"])
+    cfg["inputs"] = {k: to_absolute_path(str(v)) for k, v in (cfg.get("inputs") or {}).items() if v}
+    for entry in (cfg.get("evaluate") or {}).get("ptdrl") or []:
+        for key in ("ddqn", "vae", "mdnrnn"):
+            if entry.get(key):
+                entry[key] = to_absolute_path(entry[key])
+    return cfg
+
+
+def stage_main(name: str) -> Callable[[], None]:
+    """The Hydra main of stage ``name``."""
+
+    # An absolute path: Hydra reads a relative one against the calling module ('stage_main',
+    # not __main__), as a Python package 'conf'.
+    @hydra.main(version_base=None, config_path=str(CONF), config_name=name)
+    def main(cfg: DictConfig) -> None:
+        c = absolute_paths(OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True))
+        out = HydraConfig.get().runtime.output_dir
+        summary = stage_module(name).run(c, out, c["inputs"])
+        print(json.dumps(summary, indent=1, default=str))
+        print(f"wrote {out}")
+
+    return main

@@ -1,0 +1,59 @@
+"""The learned tuner's policy: the greedy Q-network of a DDQN checkpoint
+(:class:`ptdrl.training.ddqn.DDQNTrainer` writes it; evaluation and the deployable tuner read it
+here, so that neither imports the training code)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from ptdrl.modules.qnet import make_q_actor
+
+CHECKPOINT = "checkpoint.pt"  # the DDQN stage's file in its run folder
+CHECKPOINT_VERSION = 1
+
+
+class CheckpointError(RuntimeError):
+    """A missing, unreadable or mismatched DDQN checkpoint (the message names file and field)."""
+
+
+def read_ddqn_checkpoint(path: str | Path) -> dict:
+    """The raw checkpoint dict of :meth:`DDQNTrainer.save_checkpoint`, checked field by field."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no DDQN checkpoint to resume from")
+    try:
+        # Our own file: it pickles the replay buffer's sum trees and RNG states, which
+        # weights_only loading refuses.
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:
+        raise CheckpointError(f"{path}: not a readable DDQN checkpoint ({err})") from err
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: a DDQN checkpoint is a dict, got {type(state).__name__}")
+    fields = ("version", "config", "shape", "counters", "actor", "loss_module", "optimizer")
+    for name in (*fields, "buffer", "episodes", "history", "rng"):
+        if name not in state:
+            raise CheckpointError(f"{path}: DDQN checkpoint has no field '{name}'")
+    if state["version"] != CHECKPOINT_VERSION:
+        raise CheckpointError(
+            f"{path}: field 'version' is {state['version']}, this code reads {CHECKPOINT_VERSION}"
+        )
+    return state
+
+
+def load_q_actor(path: str | Path, device: str | torch.device = "cpu"):
+    """The greedy Q-value actor (online network) of a DDQN checkpoint, in eval mode."""
+    state = read_ddqn_checkpoint(path)
+    cfg = state["config"]
+    actor = make_q_actor(
+        state["shape"]["state_dim"],
+        state["shape"]["num_actions"],
+        tuple(cfg["qnet_hidden"]),
+        cfg["qnet_activation"],
+    )
+    try:
+        actor.load_state_dict(state["actor"])
+    except (RuntimeError, KeyError, TypeError) as err:
+        raise CheckpointError(f"{path}: field 'actor' does not fit the Q-network: {err}") from err
+    return actor.to(device).eval()

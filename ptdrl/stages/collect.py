@@ -1,0 +1,78 @@
+"""Stage collect: NavEnv + random parameter switching -> the world-model dataset on disk
+(``<out_dir>/dataset``, a memory-mapped TensorDict; a killed run resumes)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ptdrl.collectors.dataset import collect_dataset
+from ptdrl.config import bind
+from ptdrl.envs.factory import check_nav_config, make_nav_env
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.policies.random_switch import RandomSwitchPolicy
+
+NAME = "collect"
+INPUTS: tuple[str, ...] = ()
+DATASET = "dataset"  # the dataset's folder inside the stage folder
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """The ``collect`` section (``conf/stage/collect.yaml``)."""
+
+    total_frames: int  # control steps to collect, over all envs
+    batch_size: int  # parallel envs
+    frames_per_batch: int  # rows written per collector batch
+    min_hold: int  # a random set is held U{min_hold..max_hold} steps
+    max_hold: int
+    seed: int
+    num_threads: int  # torch intra-op threads
+
+    def __post_init__(self) -> None:
+        positive = ("total_frames", "batch_size", "frames_per_batch", "min_hold", "num_threads")
+        bad = [k for k in positive if getattr(self, k) < 1]
+        if bad or self.max_hold < self.min_hold:
+            raise ValueError(
+                f"config 'collect': {bad or ['max_hold']} must be >= 1 (max_hold >= min_hold), "
+                f"got {self}"
+            )
+
+
+def check(cfg: Mapping[str, Any]) -> CollectConfig:
+    """The bound ``collect`` section (errors name the key), before anything runs."""
+    check_nav_config(cfg)
+    return bind(CollectConfig, cfg[NAME], NAME)
+
+
+def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
+    """Collect ``collect.total_frames`` steps (``batch_size`` envs, ``frames_per_batch``, sets
+    held ``U{min_hold..max_hold}`` steps, ``seed``) into ``out_dir/dataset``; returns the row
+    and episode counts."""
+    c = check(cfg)
+    torch.set_num_threads(c.num_threads)
+    occ = load_map(cfg["map"])
+    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+
+    def make_env(seed: int):
+        return make_nav_env(cfg, batch_size=c.batch_size, seed=seed, occ_map=occ, fields=fields)
+
+    def make_policy(env, seed: int):
+        return RandomSwitchPolicy(
+            len(env.param_sets), env.batch_size[0], c.min_hold, c.max_hold, seed
+        )
+
+    data = collect_dataset(
+        make_env,
+        make_policy,
+        Path(out_dir) / DATASET,
+        c.total_frames,
+        c.frames_per_batch,
+        c.seed,
+        progress=bool(cfg["progress"]),
+    )
+    return {"rows": int(data.shape[0]), "episodes": int(data["episode"].unique().numel())}

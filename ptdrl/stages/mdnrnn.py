@@ -1,0 +1,98 @@
+"""Stage mdnrnn: encode the dataset with the frozen VAE (cached as ``latents.pt``), then train the
+MDN-RNN against a persistence baseline (:mod:`ptdrl.training.mdnrnn`; writes ``mdnrnn.pt``)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ptdrl.config import bind
+from ptdrl.stages import artifact
+from ptdrl.stages.collect import DATASET
+from ptdrl.training.mdnrnn import CHECKPOINT, encode_dataset, load_latents, train_mdnrnn
+from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
+
+NAME = "mdnrnn"
+INPUTS = ("collect", "vae")
+ARTIFACT = CHECKPOINT
+LATENTS = "latents.pt"
+
+
+@dataclass(frozen=True)
+class MDNRNNModelConfig:
+    """``mdnrnn.mdnrnn``: the network (:class:`ptdrl.modules.mdnrnn.MDNRNN`)."""
+
+    latent_dim: int | None  # must match the latents (None: take it from them)
+    hidden: int  # LSTM units
+    gaussians: int  # mixture components per latent dim
+    residual: bool  # predict the means relative to z_t
+    log_sigma_min: float  # soft bounds of the components' log std
+    log_sigma_max: float
+
+
+@dataclass(frozen=True)
+class MDNRNNTrainConfig:
+    """``mdnrnn.train``: Adam on windows of one episode, early stopping on validation NLL."""
+
+    lr: float
+    grad_clip: float
+    batch_size: int  # windows per batch
+    seq_len: int  # transitions per window
+    max_steps: int  # gradient steps at most
+    eval_every: int  # gradient steps between validation passes
+    patience: int  # validation passes without improvement before stopping
+    min_delta: float  # nats / latent dim
+    val_fraction: float
+    test_fraction: float
+
+    def __post_init__(self) -> None:
+        if not (0 < self.val_fraction and 0 < self.test_fraction) or (
+            self.val_fraction + self.test_fraction >= 1
+        ):
+            raise ValueError(
+                "config 'mdnrnn.train': val_fraction and test_fraction must be > 0 with a sum "
+                f"< 1, got {self.val_fraction}, {self.test_fraction}"
+            )
+
+
+@dataclass(frozen=True)
+class MDNRNNConfig:
+    """The ``mdnrnn`` section (``conf/stage/mdnrnn.yaml``)."""
+
+    action_keys: tuple[str, ...]  # observation keys of a_t (WorldModelTransform's)
+    encode_batch: int  # cost-maps per VAE forward
+    device: str  # auto | cpu | cuda[:i]
+    num_threads: int
+    seed: int
+    mdnrnn: MDNRNNModelConfig
+    train: MDNRNNTrainConfig
+
+
+def check(cfg: Mapping[str, Any]) -> MDNRNNConfig:
+    """The bound ``mdnrnn`` section (errors name the key), before anything runs."""
+    return bind(MDNRNNConfig, cfg[NAME], NAME)
+
+
+def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
+    """Encode (or reuse ``out_dir/latents.pt``) and train; returns the test NLLs of the MDN-RNN and
+    of the persistence baseline (scalars)."""
+    c = cfg[NAME]
+    torch.set_num_threads(check(cfg).num_threads)
+    progress = bool(cfg["progress"])
+    cached = Path(out_dir) / LATENTS
+    if cached.is_file():  # an earlier (killed) run of this folder encoded them already
+        latents = load_latents(cached)
+    else:
+        latents = encode_dataset(
+            c,
+            artifact(inputs, "collect", DATASET),
+            artifact(inputs, "vae", VAE_CHECKPOINT),
+            cached,
+            progress=progress,
+        )
+    res = train_mdnrnn(c, latents, out_dir, progress=progress)
+    return {k: v for k, v in res.items() if isinstance(v, int | float | str)}

@@ -1,0 +1,32 @@
+"""Stage vae: the ConvVAE of the world model on the collected cost-maps
+(:func:`ptdrl.training.vae.train_vae`; writes ``vae.pt``, metrics and figures)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ptdrl.stages import artifact
+from ptdrl.stages.collect import DATASET
+from ptdrl.training.vae import CHECKPOINT, VAEConfig, check_config, train_vae
+
+NAME = "vae"
+INPUTS = ("collect",)
+ARTIFACT = CHECKPOINT
+
+
+def check(cfg: Mapping[str, Any]) -> VAEConfig:
+    """The bound ``vae`` section (errors name the key), before anything runs."""
+    return check_config(cfg[NAME])
+
+
+def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
+    """Train on ``inputs['collect']``'s dataset; returns the held-out metrics (scalars)."""
+    c = cfg[NAME]
+    torch.set_num_threads(check(cfg).num_threads)
+    data = artifact(inputs, "collect", DATASET)
+    metrics = train_vae(dict(c) | {"data": str(data), "progress": bool(cfg["progress"])}, out_dir)
+    return {k: v for k, v in metrics.items() if isinstance(v, int | float | str)}

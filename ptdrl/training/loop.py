@@ -1,0 +1,189 @@
+"""The training loop the VAE, the MDN-RNN and the context classifier share.
+
+A run is a sequence of *rounds* (an epoch over the data, or a fixed number of gradient steps),
+each a training pass then a held-out evaluation. :func:`fit` runs them and does what every
+stage did by hand: a tqdm bar, one row of ``metrics.csv`` per round (rewritten atomically, so
+it can be read while training runs), an error on a non-finite loss, best tracking on one
+monitored metric (the checkpoint of the best round, through a callback) and early stopping.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from tqdm import tqdm
+
+from ptdrl.io import atomic_write_csv
+
+Metrics = dict[str, Any]
+
+
+class MetricsCSV:
+    """``metrics.csv``: a header of ``fields``, one line per :meth:`record` (fields a row lacks
+    are left empty); the whole file is rewritten atomically after each row."""
+
+    def __init__(self, path: str | Path, fields: Sequence[str]) -> None:
+        self.path, self.fields = Path(path), tuple(fields)
+        self.rows: list[Metrics] = []
+
+    def record(self, row: Mapping[str, Any]) -> None:
+        self.rows.append(dict(row))
+        atomic_write_csv(self.path, self.rows, self.fields)
+
+
+class EarlyStopping:
+    """Best tracking on one metric: a value improves on the best when it is below
+    ``best - min_delta`` (``mode="min"``) or above ``best + min_delta`` (``mode="max"``);
+    :attr:`should_stop` after ``patience`` updates in a row without improvement (never if
+    ``patience`` is ``None``). ``best_round``: the round of the best value (0 before any)."""
+
+    def __init__(
+        self, patience: int | None = None, min_delta: float = 0.0, mode: str = "min"
+    ) -> None:
+        if mode not in ("min", "max"):
+            raise ValueError(f"EarlyStopping: mode must be 'min' or 'max', got {mode!r}")
+        if patience is not None and patience < 0:
+            raise ValueError(f"EarlyStopping: patience must be >= 0 or None, got {patience}")
+        self.patience, self.min_delta, self.mode = patience, float(min_delta), mode
+        self.best = math.inf if mode == "min" else -math.inf
+        self.best_round = 0
+        self.bad = 0  # updates since the last improvement
+
+    def update(self, value: float, round_: int) -> bool:
+        """Take round ``round_``'s value; ``True`` if it is the new best."""
+        if self.mode == "min":
+            improved = value < self.best - self.min_delta
+        else:
+            improved = value > self.best + self.min_delta
+        if improved:
+            self.best, self.best_round, self.bad = value, round_, 0
+        else:
+            self.bad += 1
+        return improved
+
+    @property
+    def should_stop(self) -> bool:
+        return self.patience is not None and self.bad >= self.patience
+
+
+@dataclass
+class FitResult:
+    """What :func:`fit` ran: ``history`` (the rows of ``metrics.csv``, round 0 first if there
+    was an initial evaluation), ``best_row`` (the row of the best round, ``None`` if no round
+    improved on the start), ``best`` and ``best_round`` (the monitored metric's best value and
+    its round, 0 if none), ``initial`` (the initial evaluation's metrics, or ``None``),
+    ``rounds_run`` and ``stopped_early``."""
+
+    history: list[Metrics]
+    best_row: Metrics | None
+    best: float
+    best_round: int
+    initial: Metrics | None
+    rounds_run: int
+    stopped_early: bool
+
+
+def training_device(name: str) -> torch.device:
+    """The device a config names: ``"auto"`` is CUDA if available, else the CPU."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def fit(
+    train: Callable[[int], Mapping[str, Any]],
+    evaluate: Callable[[int], Mapping[str, Any]],
+    *,
+    rounds: int,
+    monitor: str,
+    stopper: EarlyStopping,
+    log: MetricsCSV,
+    on_best: Callable[[Metrics], None] | None = None,
+    initial: Callable[[], Mapping[str, Any]] | None = None,
+    finite: Sequence[str] = (),
+    name: str = "training",
+    round_key: str | None = "epoch",
+    time_key: str = "seconds",
+    best_key: str | None = None,
+    postfix: Callable[[Metrics, EarlyStopping], Mapping[str, Any]] | None = None,
+    bar: tqdm | None = None,
+    progress: bool = True,
+) -> FitResult:
+    """Run rounds ``1..rounds``: ``train(r)`` then ``evaluate(r)``, each returning the metrics
+    of the round under their ``metrics.csv`` names (e.g. ``train_loss``, ``val_loss``).
+
+    Per round: a metric named in ``finite`` that is not finite raises ``FloatingPointError``
+    (``"<name>: non-finite <metric> in <round_key> <r>"``); the row ``{round_key: r} | train
+    metrics | eval metrics | {time_key: seconds since the start}`` (plus ``{best_key: the best
+    monitored value so far}``) goes to ``log``; the eval metric ``monitor`` updates ``stopper``
+    and, on an improvement, ``on_best(row)`` runs (it saves the checkpoint); the run ends when
+    ``stopper.should_stop``.
+
+    ``initial()``, if given, evaluates the untrained model first: its metrics are row 0 (time
+    0), not a candidate for the best. ``bar``: a tqdm the caller advances itself (e.g. per
+    gradient step; :func:`fit` sets its postfix and closes it); by default a bar over the rounds
+    (hidden unless ``progress``). ``postfix(row, stopper)``: the bar's postfix after a round.
+    """
+    start = time.perf_counter()
+    initial_metrics = None
+    if initial is not None:
+        initial_metrics = dict(initial())
+        log.record(_row(round_key, 0, initial_metrics, {time_key: 0.0}))
+    own_bar = bar is None
+    if own_bar:
+        bar = tqdm(total=rounds, desc=f"{round_key or 'round'}s", disable=not progress)
+    best_row: Metrics | None = None
+    r = 0
+    try:
+        for r in range(1, rounds + 1):
+            train_m = dict(train(r))
+            _check_finite(train_m, finite, name, round_key, r)
+            eval_m = dict(evaluate(r))
+            _check_finite(eval_m, finite, name, round_key, r)
+            improved = stopper.update(float(eval_m[monitor]), r)
+            row = _row(round_key, r, train_m, eval_m, {time_key: time.perf_counter() - start})
+            if best_key is not None:
+                row[best_key] = stopper.best
+            if improved:
+                best_row = row
+                if on_best is not None:
+                    on_best(row)
+            log.record(row)
+            if own_bar:
+                bar.update(1)
+            if postfix is not None:
+                bar.set_postfix(postfix(row, stopper), refresh=False)
+            if stopper.should_stop:
+                break
+    finally:
+        bar.close()
+    return FitResult(
+        history=log.rows,
+        best_row=best_row,
+        best=stopper.best,
+        best_round=stopper.best_round,
+        initial=initial_metrics,
+        rounds_run=r,
+        stopped_early=r < rounds,
+    )
+
+
+def _row(round_key: str | None, r: int, *parts: Mapping[str, Any]) -> Metrics:
+    row: Metrics = {round_key: r} if round_key is not None else {}
+    for part in parts:
+        row.update(part)
+    return row
+
+
+def _check_finite(
+    metrics: Mapping[str, Any], keys: Sequence[str], name: str, round_key: str | None, r: int
+) -> None:
+    for key in keys:
+        if key in metrics and not math.isfinite(float(metrics[key])):
+            raise FloatingPointError(f"{name}: non-finite {key} in {round_key or 'round'} {r}")
