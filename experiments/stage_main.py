@@ -35,6 +35,8 @@ def absolute_paths(cfg: dict) -> dict:
         for key in ("ddqn", "vae", "mdnrnn"):
             if entry.get(key):
                 entry[key] = to_absolute_path(entry[key])
+        if isinstance(entry.get("params"), dict) and entry["params"].get("file"):
+            entry["params"]["file"] = to_absolute_path(entry["params"]["file"])
     return cfg
 
 

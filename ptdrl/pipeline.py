@@ -140,6 +140,7 @@ def run_pipeline(
             "reused": reused,
             "wall_s": wall,
             "summary": summary,
+            "git": git_state() if not reused else store.git(folder),
         }
         _link(run_dir / name, folder)
         _write_json(run_dir / "pipeline.json", results)

@@ -49,6 +49,8 @@ def test_collect_vae_mdnrnn_smoke(tmp_path):
         "vae.py",
         f"inputs.collect={collect_dir}",
         "vae.smoke=true",
+        "vae.vae.latent_dim=8",  # a small network: the stages' wiring is under test here
+        "vae.vae.channels=[8,16,32,64]",
         "progress=false",
         f"hydra.run.dir={vae_dir}",
     )
@@ -62,6 +64,8 @@ def test_collect_vae_mdnrnn_smoke(tmp_path):
         "mdnrnn.train.max_steps=40",
         "mdnrnn.train.eval_every=20",
         "mdnrnn.train.seq_len=16",
+        "mdnrnn.mdnrnn.latent_dim=8",
+        "mdnrnn.mdnrnn.hidden=32",
         "progress=false",
         f"hydra.run.dir={rnn_dir}",
     )

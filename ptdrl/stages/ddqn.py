@@ -21,7 +21,7 @@ from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
 from ptdrl.training.plots import plot_learning_curve
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
-from ptdrl.tuner.env import load_env_world_model, make_tuner_env
+from ptdrl.tuner.env import TunerConfig, load_env_world_model, make_tuner_env
 
 # Observations the DDQN loop never reads (the state holds what the tuner sees).
 UNUSED_IN_TRAINING = ("costmap", "scan")
@@ -65,6 +65,7 @@ class DDQNStageConfig:
 def check(cfg: Mapping[str, Any]) -> DDQNStageConfig:
     """The bound ``ddqn`` section (errors name the key), before anything runs."""
     check_nav_config(cfg)
+    bind(TunerConfig, cfg["tuner"], "tuner")
     section = cfg[NAME]
     algo = DDQNConfig.from_mapping({k: v for k, v in section.items() if k not in STAGE_KEYS})
     stage = bind(

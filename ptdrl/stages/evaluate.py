@@ -37,6 +37,7 @@ from ptdrl.stages import artifact, nav_config
 from ptdrl.training.context_classifier import CHECKPOINT as CLASSIFIER
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
+from ptdrl.tuner.env import TunerConfig
 
 
 def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
@@ -158,7 +159,10 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
     """The bound ``evaluate`` section, checked before any rollout: every key's type, the
     checkpoint files of ``evaluate.ptdrl`` and of ``inputs`` (when given) exist."""
     check_nav_config(cfg)
+    bind(TunerConfig, cfg["tuner"], "tuner")
     c = bind(EvaluateConfig, cfg[NAME], NAME)
+    # The evaluation envs' sets: a user set named like a library set with other values fails here.
+    env_parameter_config(dict(cfg[NAME]) | {"ptdrl": [*c.ptdrl, {"params": cfg["params"]}]})
     for i, entry in enumerate(c.ptdrl):
         for key in ("ddqn", "vae", "mdnrnn"):
             if entry.get(key) and not Path(entry[key]).is_file():

@@ -4,14 +4,15 @@
 from __future__ import annotations
 
 import logging
-import re
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
 from torchrl.envs import Compose, ExcludeTransform, RewardSum, TransformedEnv
 
+from ptdrl.config import bind
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
@@ -47,6 +48,20 @@ def load_world_model(
 PRECISIONS = ("auto", "bf16", "fp32")
 
 
+@dataclass(frozen=True)
+class TunerConfig:
+    """The ``tuner`` group (``conf/tuner/default.yaml``)."""
+
+    encoder_precision: str  # PRECISIONS; auto: bf16 where the device has it natively
+
+    def __post_init__(self) -> None:
+        if self.encoder_precision not in PRECISIONS:
+            raise ValueError(
+                f"config 'tuner.encoder_precision': {self.encoder_precision!r} is not one of "
+                f"{', '.join(PRECISIONS)}"
+            )
+
+
 def native_bf16(device: str | torch.device) -> bool:
     """Whether ``device`` computes bf16 natively: a CUDA GPU with bf16 support, or a CPU with
     AVX512-BF16 or AMX-BF16 (Linux ``/proc/cpuinfo`` flags; elsewhere: no). Without them
@@ -58,19 +73,23 @@ def native_bf16(device: str | torch.device) -> bool:
     if dev.type != "cpu":
         return False
     try:
-        flags = Path("/proc/cpuinfo").read_text()
+        return cpuinfo_has_native_bf16(Path("/proc/cpuinfo").read_text())
     except OSError:
         return False
-    return bool(re.search(r"\b(avx512_bf16|amx_bf16)\b", flags))
+
+
+def cpuinfo_has_native_bf16(cpuinfo: str) -> bool:
+    """Whether a ``/proc/cpuinfo`` text lists the AVX512-BF16 or AMX-BF16 flag."""
+    flags = (
+        line.split(":", 1)[-1].split() for line in cpuinfo.splitlines() if line.startswith("flags")
+    )
+    return any({"avx512_bf16", "amx_bf16"} & set(f) for f in flags)
 
 
 def encoder_bf16(precision: str, device: str | torch.device) -> bool:
     """Whether the VAE encoder runs under bf16 autocast for ``tuner.encoder_precision``
     (``auto``: :func:`native_bf16`)."""
-    if precision not in PRECISIONS:
-        raise ValueError(
-            f"config 'tuner.encoder_precision': {precision!r} is not one of {', '.join(PRECISIONS)}"
-        )
+    TunerConfig(precision)
     return native_bf16(device) if precision == "auto" else precision == "bf16"
 
 
@@ -84,7 +103,7 @@ def load_env_world_model(
     ``tuner.encoder_precision`` of the resolved config, as training and evaluation both need it;
     the choice is logged."""
     device = cfg["env"]["device"]
-    precision = str(cfg["tuner"]["encoder_precision"])
+    precision = bind(TunerConfig, cfg["tuner"], "tuner").encoder_precision
     bf16 = encoder_bf16(precision, device)
     log.info(
         "world-model encoder in %s on %s (tuner.encoder_precision=%s; native bf16: %s)",
