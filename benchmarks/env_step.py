@@ -21,12 +21,12 @@ env-steps/s in the last column (this machine's speed drifts by tens of percent w
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 from collections.abc import Callable
 
 import torch
+from common import batch_sweep_parser, sync
 
 import ptdrl.envs.nav_env as nav_env_module
 from ptdrl.config import compose_config
@@ -37,23 +37,10 @@ from ptdrl.params import parameter_sets_from_config
 PARTS = ("dwa", "world", "costmap", "obs")
 
 
-def sync(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize()
-
-
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--batch", type=int, nargs="+", default=[1, 16, 64, 256])
-    ap.add_argument("--steps", type=int, default=100, help="timed steps per batch size")
+    ap = batch_sweep_parser(__doc__, steps=100, config="nav")
     ap.add_argument("--warmup", type=int, default=10, help="untimed steps first")
-    ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
-    ap.add_argument("--device", default="cpu")
     ap.add_argument("--seed", type=int, default=0, help="world and action seed")
-    ap.add_argument("--rounds", type=int, default=1, help="timings per batch size (medians)")
-    ap.add_argument("overrides", nargs="*", help="Hydra overrides of conf/nav.yaml")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     dev = torch.device(args.device)

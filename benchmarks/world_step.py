@@ -14,11 +14,11 @@ its robot and crowd motion ``torch.compile``d (``World(compile=True)``, NavEnv's
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 
 import torch
+from common import batch_sweep_parser, sync
 
 from ptdrl.config import bind, compose_config
 from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
@@ -26,26 +26,16 @@ from ptdrl.envs.world.build import build_world, load_map, plan_fields
 
 
 def timed(fn, device: torch.device) -> float:
-    if device.type == "cuda":
-        torch.cuda.synchronize()
+    sync(device)
     t = time.perf_counter()
     fn()
-    if device.type == "cuda":
-        torch.cuda.synchronize()
+    sync(device)
     return time.perf_counter() - t
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--batch", type=int, nargs="+", default=[1, 16, 64, 256])
-    ap.add_argument("--steps", type=int, default=60, help="timed steps per batch size")
-    ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("--rounds", type=int, default=1, help="timings per batch size (medians)")
+    ap = batch_sweep_parser(__doc__, steps=60, config="world")
     ap.add_argument("--compile", action="store_true", help="torch.compile the motion")
-    ap.add_argument("overrides", nargs="*", help="Hydra overrides of conf/world.yaml")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     dev = torch.device(args.device)

@@ -1,0 +1,29 @@
+"""What the throughput benchmarks share: the command line of a batch-size sweep and a device
+sync before reading the clock."""
+
+from __future__ import annotations
+
+import argparse
+
+import torch
+
+
+def sync(device: torch.device) -> None:
+    """Wait for the device's queued work (CUDA kernels run asynchronously)."""
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+
+
+def batch_sweep_parser(doc: str | None, steps: int, config: str) -> argparse.ArgumentParser:
+    """``--batch B...``, ``--steps``, ``--threads``, ``--device``, ``--rounds`` and Hydra
+    ``overrides`` of ``conf/<config>.yaml``; a script adds its own options."""
+    ap = argparse.ArgumentParser(
+        description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--batch", type=int, nargs="+", default=[1, 16, 64, 256])
+    ap.add_argument("--steps", type=int, default=steps, help="timed steps per batch size")
+    ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--rounds", type=int, default=1, help="timings per batch size (medians)")
+    ap.add_argument("overrides", nargs="*", help=f"Hydra overrides of conf/{config}.yaml")
+    return ap
