@@ -15,7 +15,6 @@ from ptdrl.collectors.contexts import collect_context_data
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.training.context_classifier import (
-    CHECKPOINT,
     ClassifierModelConfig,
     ClassifierTrainConfig,
     train_context_classifier,
@@ -24,7 +23,6 @@ from ptdrl.training.metrics import format_confusion
 
 NAME = "appld"
 INPUTS: tuple[str, ...] = ()
-ARTIFACT = CHECKPOINT
 CONTEXT_DATA = "context_data"
 
 

@@ -29,7 +29,6 @@ UNUSED_IN_TRAINING = ("costmap", "scan")
 
 NAME = "ddqn"
 INPUTS = ("vae", "mdnrnn")
-ARTIFACT = CHECKPOINT
 # Keys of the ddqn section that configure the stage around the algorithm (DDQNConfig binds the rest).
 STAGE_KEYS = ("num_envs", "logger", "report", "num_threads")
 LOGGERS = ("", "csv", "tensorboard", "wandb")

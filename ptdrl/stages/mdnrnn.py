@@ -13,12 +13,11 @@ import torch
 from ptdrl.config import bind
 from ptdrl.stages import artifact
 from ptdrl.stages.collect import DATASET
-from ptdrl.training.mdnrnn import CHECKPOINT, encode_dataset, load_latents, train_mdnrnn
+from ptdrl.training.mdnrnn import encode_dataset, load_latents, train_mdnrnn
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 
 NAME = "mdnrnn"
 INPUTS = ("collect", "vae")
-ARTIFACT = CHECKPOINT
 LATENTS = "latents.pt"
 
 

@@ -11,11 +11,10 @@ import torch
 
 from ptdrl.stages import artifact
 from ptdrl.stages.collect import DATASET
-from ptdrl.training.vae import CHECKPOINT, VAEConfig, check_config, train_vae
+from ptdrl.training.vae import VAEConfig, check_config, train_vae
 
 NAME = "vae"
 INPUTS = ("collect",)
-ARTIFACT = CHECKPOINT
 
 
 def check(cfg: Mapping[str, Any]) -> VAEConfig:
