@@ -14,7 +14,7 @@ from ptdrl.envs.nav_env import EpisodeConfig, NavEnv
 from ptdrl.envs.navstack.costmap import CostmapConfig
 from ptdrl.envs.navstack.dwa import DWAConfig
 from ptdrl.envs.reward import RewardConfig
-from ptdrl.envs.world.build import build_world
+from ptdrl.envs.world.build import MapConfig, build_world
 from ptdrl.envs.world.crowd import CrowdConfig
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.lidar import LidarConfig
@@ -70,6 +70,7 @@ def check_nav_config(cfg: Mapping[str, Any], base_dir: str | Path = ".") -> Para
     without building a map or a world: what a stage checks at launch. Returns the sets."""
     env_cfg = cfg["env"]
     sections = (
+        (MapConfig, cfg["map"], "map"),
         (CrowdConfig, cfg["crowd"], "crowd"),
         (RobotConfig, cfg["robot"], "robot"),
         (LidarConfig, cfg["lidar"], "lidar"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,38 @@ from ptdrl.envs.world.ros_map import load_ros_map
 from ptdrl.envs.world.world import RouteConfig, World
 
 MAP_KINDS = ("procedural_hospital", "ros")
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    """The ``map`` group (``conf/map/``): what :func:`load_map` and :func:`plan_fields` read."""
+
+    kind: str  # MAP_KINDS
+    seed: int  # layout seed (procedural) and goal-place sampling
+    resolution: float  # m / cell of the simulation grid
+    path: str | None  # map_server YAML (kind ros)
+    planning_resolution: float  # m / cell of the geodesic fields
+    num_goals: int
+    lookahead_steps: int
+    route_min_length: float  # m
+    planning_clearance: float | None  # m (None: the robot radius)
+    start_clearance: float  # m
+    wall_cost_distance: float  # m
+    wall_cost_weight: float
+    hospital: dict  # generate_hospital()'s layout knobs
+
+    def __post_init__(self) -> None:
+        if self.kind not in MAP_KINDS:
+            raise MapError(
+                f"config 'map': field 'kind' must be one of {MAP_KINDS}, got {self.kind!r}"
+            )
+        if self.kind == "ros" and not self.path:
+            raise MapError("config 'map': kind 'ros' needs the field 'path' (a map_server YAML)")
+        if not (self.resolution > 0 and self.planning_resolution > 0):
+            raise MapError(
+                f"config 'map': resolution and planning_resolution must be > 0, got "
+                f"{self.resolution}, {self.planning_resolution}"
+            )
 
 
 def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
