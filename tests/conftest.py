@@ -3,6 +3,16 @@ real collection."""
 
 from __future__ import annotations
 
+import os
+
+# One numba thread, set before numba is imported: else the first call of the DWA's CPU
+# wavefront (numba's OpenMP layer) sets the process's OpenMP threads, torch's intra-op threads
+# included, to the core count, whatever torch.set_num_threads said, here and in the stages that
+# tests start as subprocesses (they inherit this). On a busy 2-core machine a second thread
+# mostly waits, at several times the CPU time.
+os.environ["NUMBA_NUM_THREADS"] = "1"
+
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -10,9 +20,11 @@ import pytest
 import torch
 
 from ptdrl.config import compose_config as compose_project_config
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
 
-__all__ = ["compose_config"]
+__all__ = ["SMALL_HOUSE", "compose_config"]
 
 # The simulator's tensors are small: one intra-op thread avoids waiting on a busy second core.
 torch.set_num_threads(1)
@@ -31,11 +43,53 @@ def compose_config(name: str = "nav", overrides: list[str] | None = None) -> dic
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_MAPS = REPO.parent / "shared" / "maps"
+# Overrides for a run on the AWS small house with 8 goal places: its goal fields are planned in
+# ~0.1 s (the procedural hospital's 50 take ~4 s), for tests that need some map, not that one.
+SMALL_HOUSE = [
+    "map=aws_small_house",
+    f"map.path={SHARED_MAPS / 'aws_small_house' / 'map.yaml'}",
+    "map.num_goals=8",
+]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _background_runs(request, tmp_path_factory) -> dict[str, Future]:
+    """The subprocess runs of the selected tests marked ``@pytest.mark.background(run=f)``, all
+    started when the session starts, one after the other in the tests' order, on a thread of
+    their own: ``f(tmp_dir)`` starts the subprocesses and returns what the test checks. The
+    suite's torch runs on one thread, so these use the machine's second core while pytest runs
+    the in-process tests on the first (on 2 cores, ~2.5 min of the suite's ~6.5 overlap)."""
+    lane = ThreadPoolExecutor(max_workers=1, thread_name_prefix="background")
+    runs = {}
+    for item in request.session.items:
+        marker = item.get_closest_marker("background")
+        if marker is not None:
+            run = marker.kwargs["run"]
+            runs[item.nodeid] = lane.submit(run, tmp_path_factory.mktemp(run.__name__.strip("_")))
+    yield runs
+    lane.shutdown(wait=True, cancel_futures=True)  # after a -x stop: the one running finishes
+
+
+@pytest.fixture
+def background(request, _background_runs):
+    """What the test's ``background`` run returned: waits for it (no deadline: a slow machine
+    makes the test slow, never failing); an assertion that failed in the run fails the test."""
+    return _background_runs[request.node.nodeid].result()
 
 
 @pytest.fixture(scope="session")
 def world_cfg() -> dict:
     return compose_config("world")
+
+
+@pytest.fixture(scope="session")
+def hospital() -> tuple[OccupancyMap, GoalFields]:
+    """The default map (the procedural hospital of ``conf/map/hospital.yaml``) and its goal
+    fields as the stages plan them, ``plan_fields(map, map config, robot radius)``: planned once
+    (~4 s) for every test module that drives in it (read-only: no test changes them)."""
+    cfg = compose_config("nav")
+    occ = load_map(cfg["map"])
+    return occ, plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
 
 
 # The tiny real collection of collected_dataset: 16 envs x 10 control steps in the small house
@@ -55,9 +109,7 @@ def collected_dataset(tmp_path_factory) -> Path:
     cfg = compose_config(
         "nav",
         [
-            "map=aws_small_house",
-            f"map.path={SHARED_MAPS / 'aws_small_house' / 'map.yaml'}",
-            "map.num_goals=8",
+            *SMALL_HOUSE,
             "crowd.num_humans=4",
             f"env.episode.max_steps={COLLECTED['max_steps']}",
         ],

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 import torch
 from conftest import compose_config
@@ -9,8 +11,6 @@ from tensordict import TensorDict
 
 from ptdrl.collectors.dataset import collect_dataset, load_dataset, read_meta
 from ptdrl.envs.factory import make_nav_env
-from ptdrl.envs.world.build import load_map, plan_fields, planning_clearance
-from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 
 
@@ -25,7 +25,7 @@ def _complete_runs(actions: torch.Tensor) -> list[int]:
     runs = []
     for a in actions.T.tolist():
         bounds = [0] + [t for t in range(1, len(a)) if a[t] != a[t - 1]] + [len(a)]
-        runs += [hi - lo for lo, hi in zip(bounds[1:-2], bounds[2:-1], strict=True)]
+        runs += [hi - lo for lo, hi in itertools.pairwise(bounds[1:-1])]
     return runs
 
 
@@ -67,14 +67,8 @@ class Interrupt(Exception):
 
 
 @pytest.fixture(scope="module")
-def small():
-    cfg = compose_config("nav", ["crowd.num_humans=4"])
-    m = load_map(cfg["map"])
-    return (
-        cfg,
-        m,
-        plan_fields(m, cfg["map"], planning_clearance(cfg["map"], RobotConfig(**cfg["robot"]))),
-    )
+def small(hospital):
+    return (compose_config("nav", ["crowd.num_humans=4"]), *hospital)
 
 
 def test_collection_resumes_after_a_kill(tmp_path, small):

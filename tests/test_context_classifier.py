@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import compose_config
+from conftest import SMALL_HOUSE, compose_config
 from tensordict import TensorDict
 
 from ptdrl.collectors.contexts import collect_context_data
@@ -223,24 +223,33 @@ def test_collect_context_data_from_nav_env():
     assert (torch.bincount(episode) == 40).any()  # at least one ran into the 40-step time-out
 
 
-@pytest.mark.slow
-def test_train_appld_main_writes_its_outputs(tmp_path):
-    run = tmp_path / "run"
+def _appld_main(tmp: Path) -> tuple[Path, str]:
+    """``experiments/appld.py`` on a small collection: (its run folder, its stdout)."""
+    run = tmp / "run"
     cmd = [
         sys.executable,
         str(REPO / "experiments" / "appld.py"),
         "appld.total_frames=200",
         "appld.batch_size=8",  # 25 steps of 8 envs: a short collection loop
+        *SMALL_HOUSE,  # a map whose goal fields are planned in 0.1 s
         "crowd.num_humans=3",
         "env.episode.max_steps=50",
         "env.compile=false",  # compiling the simulator would outlast this tiny collection
         "appld.train.epochs=2",
+        "appld.num_threads=1",
         "progress=false",
         f"hydra.run.dir={run}",
     ]
     out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "held-out accuracy" in out.stdout and "obstacles" in out.stdout
+    return run, out.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_appld_main)
+def test_train_appld_main_writes_its_outputs(background):
+    run, stdout = background
+    assert "held-out accuracy" in stdout and "obstacles" in stdout
     for name in ("context_classifier.pt", "results.json", "confusion.png", "metrics.csv"):
         assert (run / name).is_file(), name
     result = json.loads((run / "results.json").read_text())

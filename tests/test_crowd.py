@@ -9,7 +9,6 @@ import torch
 from conftest import box_map, corridor_map
 
 from ptdrl.config import bind
-from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.crowd import Crowd, CrowdConfig, CrowdState
 from ptdrl.envs.world.geodesic import build_goal_fields
 
@@ -64,12 +63,10 @@ def test_humans_start_from_rest_and_walk(world_cfg):
     assert float(speed.median()) > 0.5 * float(c.speed_mean)
 
 
-def test_64_humans_never_enter_a_wall_in_8_envs_x_1250_steps(world_cfg):
+def test_64_humans_never_enter_a_wall_in_8_envs_x_1250_steps(world_cfg, hospital):
     """64 humans in each of 8 envs walk 1,250 steps (2 min at 10 Hz): the 640,000 human-steps
     of 10,000 steps of one env, in an eighth of the Python loop's iterations."""
-    mcfg = world_cfg["map"]
-    occ = load_map(mcfg)
-    fields = plan_fields(occ, mcfg, robot_radius=0.2)
+    occ, fields = hospital  # world_cfg's map, planned for the robot's 0.2 m radius
     c = bind(CrowdConfig, world_cfg["crowd"], "crowd")
     crowd = Crowd(dataclasses.replace(c, num_humans=64), occ, fields)
     g = torch.Generator().manual_seed(0)

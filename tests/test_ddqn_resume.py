@@ -15,13 +15,14 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import SMALL_HOUSE
 
 from ptdrl.modules.mdnrnn import MDNRNN, save_mdnrnn
 from ptdrl.modules.vae import ConvVAE, save_vae
 from ptdrl.policies.learned import CHECKPOINT, read_ddqn_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
-TOTAL = 1600  # frames: 4 envs x 10 steps per batch -> 40 batches
+TOTAL = 800  # frames: 4 envs x 10 steps per batch -> 20 batches, checkpoints every 200
 
 
 def _tiny_world_model(tmp: Path) -> tuple[Path, Path]:
@@ -40,6 +41,7 @@ def _command(vae: Path, rnn: Path, run_dir: Path) -> list[str]:
         f"inputs.vae={vae}",
         f"inputs.mdnrnn={rnn}",
         "ddqn.num_envs=4",
+        *SMALL_HOUSE,  # a map whose goal fields are planned in 0.1 s
         "crowd.num_humans=2",
         "env.episode.max_steps=60",
         f"ddqn.total_frames={TOTAL}",
@@ -77,31 +79,38 @@ def _rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-@pytest.mark.slow
-def test_sigkill_then_resume_matches_uninterrupted_run(tmp_path):
-    vae, rnn = _tiny_world_model(tmp_path)
-    full, killed = tmp_path / "full", tmp_path / "killed"
+def _kill_and_resume(tmp: Path) -> tuple[Path, Path]:
+    """An uninterrupted run and one SIGKILLed after its first checkpoint, then resumed:
+    their run folders."""
+    vae, rnn = _tiny_world_model(tmp)
+    full, killed = tmp / "full", tmp / "killed"
     # The uninterrupted run and the one to kill run side by side (one thread each).
-    full_log, killed_log = tmp_path / "full.log", tmp_path / "killed.log"
+    full_log, killed_log = tmp / "full.log", tmp / "killed.log"
     uninterrupted = _start(_command(vae, rnn, full), full_log)
     proc = _start(_command(vae, rnn, killed), killed_log)
     ckpt = killed / CHECKPOINT
     while not ckpt.exists() and proc.poll() is None:  # no deadline: wait as long as it takes
         time.sleep(0.05)
     # Kill between checkpoints, in the middle of collecting or updating: the first checkpoint
-    # is at 200 of 1600 frames, so the run is far from its end whatever the machine's speed.
+    # is at 200 of 800 frames, so the run is far from its end whatever the machine's speed.
     time.sleep(0.3)
     proc.kill()  # SIGKILL: no handler, no flush
     assert proc.wait() == -9, "the run ended before it could be killed:\n" + _log(killed_log)
     at_kill = read_ddqn_checkpoint(ckpt)["counters"]
     assert 0 < at_kill["frames"] < TOTAL
 
-    resume_log = tmp_path / "resume.log"
+    resume_log = tmp / "resume.log"
     _finish(_start(_command(vae, rnn, killed), resume_log), resume_log)
     _finish(uninterrupted, full_log)
+    return full, killed
 
+
+@pytest.mark.slow
+@pytest.mark.background(run=_kill_and_resume)
+def test_sigkill_then_resume_matches_uninterrupted_run(background):
+    full, killed = background
     a = read_ddqn_checkpoint(full / CHECKPOINT)["counters"]
-    b = read_ddqn_checkpoint(ckpt)["counters"]
+    b = read_ddqn_checkpoint(killed / CHECKPOINT)["counters"]
     for key in ("frames", "updates", "batches"):
         assert a[key] == b[key], key
     assert a["frames"] == TOTAL and a["updates"] == int(0.25 * (TOTAL - 200))

@@ -84,7 +84,9 @@ def test_same_seed_same_observations(cfg):
 
 
 def test_default_config_and_render():
-    env = NavGymEnv(render_mode="rgb_array", overrides=SMALL)
+    # The adapter composes its own config; eager (compiling costs a minute for one step, and
+    # the compiled motion, ray casts and rollouts are checked against eager in their tests).
+    env = NavGymEnv(render_mode="rgb_array", overrides=[*SMALL, "env.compile=false"])
     env.reset(seed=1)
     env.step(0)
     frame = env.render()

@@ -354,9 +354,10 @@ def test_encode_latents_scales_costmaps_and_orders_action_features():
         train.encode_latents(rows, MeanPoolVAE(), ["odom"])
 
 
-def test_stage_main_trains_from_the_run_folders_cached_latents(tmp_path):
+def _stage_main_on_cached_latents(tmp: Path) -> tuple[Path, str]:
+    """``experiments/mdnrnn.py`` in a run folder that holds latents.pt: (the folder, stdout)."""
     train = _train_module()
-    run = tmp_path / "run"
+    run = tmp / "run"
     run.mkdir()
     train.save_latents(synthetic_latents(n_episodes=6, steps=40, latent_dim=4), run / "latents.pt")
     cmd = [
@@ -368,9 +369,17 @@ def test_stage_main_trains_from_the_run_folders_cached_latents(tmp_path):
         "mdnrnn.train.max_steps=20",
         "mdnrnn.train.eval_every=10",
         "mdnrnn.device=cpu",
+        "mdnrnn.num_threads=1",
         "progress=false",
     ]
     out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "persistence" in out.stdout and (run / "mdnrnn.pt").is_file()
+    return run, out.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_stage_main_on_cached_latents)
+def test_stage_main_trains_from_the_run_folders_cached_latents(background):
+    run, stdout = background
+    assert "persistence" in stdout and (run / "mdnrnn.pt").is_file()
     assert len(json.loads((run / "results.json").read_text())["test_nll_mdnrnn_per_dim"]) == 4

@@ -12,7 +12,7 @@ from torchrl.envs.utils import check_env_specs
 
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.navstack.costmap import build_costmap, to_occupancy_grid
-from ptdrl.envs.world.build import load_map, plan_fields, planning_clearance
+from ptdrl.envs.world.build import plan_fields, planning_clearance
 from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.params import INFLATION_RADIUS, inline_parameter_config
 
@@ -20,14 +20,6 @@ from ptdrl.params import INFLATION_RADIUS, inline_parameter_config
 @pytest.fixture(scope="module")
 def nav_cfg():
     return compose_config("nav", ["params=all"])
-
-
-@pytest.fixture(scope="module")
-def hospital(nav_cfg):
-    m = load_map(nav_cfg["map"])
-    return m, plan_fields(
-        m, nav_cfg["map"], planning_clearance(nav_cfg["map"], RobotConfig(**nav_cfg["robot"]))
-    )
 
 
 @pytest.fixture(scope="module")
@@ -286,8 +278,7 @@ def test_several_goals_per_episode(nav_cfg, corridor):
 def test_shared_fields_plan_the_same_routes_as_the_env_alone(nav_cfg, hospital):
     """Stages plan the map once and pass it in: with the same seed they must get the routes the
     env plans for itself (global paths keep map.planning_clearance, not just the robot radius)."""
-    m, _ = hospital
-    shared = plan_fields(m, nav_cfg["map"], nav_cfg["robot"]["radius"])
+    m, shared = hospital  # conftest: plan_fields(m, nav_cfg["map"], robot radius), as stages do
     assert nav_cfg["map"]["planning_clearance"] > nav_cfg["robot"]["radius"]
     alone = make_nav_env(nav_cfg, batch_size=3, seed=17)
     given = make_nav_env(nav_cfg, batch_size=3, seed=17, occ_map=m, fields=shared)

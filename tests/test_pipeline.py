@@ -8,7 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from conftest import compose_config
+import pytest
+from conftest import SMALL_HOUSE, compose_config
 
 from ptdrl.pipeline import StageStore, config_key, stage_configs
 
@@ -56,22 +57,50 @@ def test_stage_store_counts_only_finished_stages(tmp_path):
     assert json.loads((folder / "stage.json").read_text()) == {"x": 1}
 
 
-def test_smoke_pipeline_multirun_over_reward(tmp_path):
-    stages = tmp_path / "stages"
-    sweep = tmp_path / "multirun"
-    cmd = [
-        sys.executable,
-        str(REPO / "experiments" / "pipeline.py"),
-        "-m",
-        "preset=smoke",
-        "reward.w=1,2",
-        f"stages_dir={stages}",
-        "progress=false",
-        "num_threads=1",
-        f"hydra.sweep.dir={sweep}",
-    ]
+# The smoke preset, smaller still: what the test checks is the stages' wiring, keys and reuse.
+# The small house plans its goal fields in 0.1 s (the hospital's 50 take ~4 s, in 6 stage runs).
+DDQN_FRAMES = 800
+SMALLER = [
+    "preset=smoke",
+    *SMALL_HOUSE,
+    "crowd.num_humans=2",
+    "env.episode.max_steps=60",
+    "collect.total_frames=240",  # 30 steps of 8 envs
+    "collect.batch_size=8",
+    "appld.batch_size=8",  # 240 frames: 30 steps of 8 envs
+    "vae.vae.latent_dim=8",
+    "vae.vae.channels=[8,16,32,64]",
+    "mdnrnn.mdnrnn.latent_dim=8",
+    "mdnrnn.mdnrnn.hidden=32",
+    f"ddqn.total_frames={DDQN_FRAMES}",
+    "evaluate.w_values=[1.0]",
+    "evaluate.plots.gif_max_frames=4",
+    # One torch thread per stage: on a busy 2-core machine a second one mostly waits.
+    *(f"{stage}.num_threads=1" for stage in ("collect", "vae", "mdnrnn", "ddqn", "appld")),
+    "evaluate.num_threads=1",
+    "progress=false",
+]
+
+
+def _multirun_then_again(tmp: Path) -> tuple[Path, Path, Path]:
+    """A multirun over reward.w = 1, 2, then the second job again as a single run: the stages
+    folder, the sweep folder and the single run's folder."""
+    stages, sweep, again = tmp / "stages", tmp / "multirun", tmp / "again"
+    pipeline = [sys.executable, str(REPO / "experiments" / "pipeline.py")]
+    sweep_args = ["reward.w=1,2", f"stages_dir={stages}", f"hydra.sweep.dir={sweep}"]
+    cmd = [*pipeline, "-m", *SMALLER, *sweep_args]  # -m before the overrides
     out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-4000:]
+    cmd = [*pipeline, *SMALLER, "reward.w=2", f"stages_dir={stages}", f"hydra.run.dir={again}"]
+    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-4000:]
+    return stages, sweep, again
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_multirun_then_again)
+def test_smoke_pipeline_multirun_over_reward(background):
+    stages, sweep, again = background
     jobs = [json.loads((sweep / str(i) / "pipeline.json").read_text()) for i in (0, 1)]
     for name in ("collect", "vae", "mdnrnn", "appld"):
         assert jobs[0][name]["folder"] == jobs[1][name]["folder"]
@@ -81,7 +110,7 @@ def test_smoke_pipeline_multirun_over_reward(tmp_path):
         ddqn = Path(job["ddqn"]["folder"])
         for name in ("checkpoint.pt", "learning_curve.png", "report.md", "metrics.csv"):
             assert (ddqn / name).is_file(), name
-        assert job["ddqn"]["summary"]["frames"] == 1600
+        assert job["ddqn"]["summary"]["frames"] == DDQN_FRAMES
         assert "| ptdrl |" in job["ddqn"]["summary"]["report"]
         evaluation = Path(job["evaluate"]["folder"])
         for name in ("results.md", "records.csv", "value_function_w1.png", "episode.gif"):
@@ -97,22 +126,7 @@ def test_smoke_pipeline_multirun_over_reward(tmp_path):
         "mdnrnn",
         "vae",
     ]
-    # The same job again: every stage is reused.
-    again = subprocess.run(
-        [
-            sys.executable,
-            str(REPO / "experiments" / "pipeline.py"),
-            "preset=smoke",
-            "reward.w=2",
-            f"stages_dir={stages}",
-            "progress=false",
-            f"hydra.run.dir={tmp_path / 'again'}",
-        ],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-    )
-    assert again.returncode == 0, again.stderr[-4000:]
-    result = json.loads((tmp_path / "again" / "pipeline.json").read_text())
+    # The same job again (the single run): every stage is reused.
+    result = json.loads((again / "pipeline.json").read_text())
     assert all(stage["reused"] for stage in result.values())
     assert result["evaluate"]["folder"] == jobs[1]["evaluate"]["folder"]

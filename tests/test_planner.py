@@ -12,7 +12,6 @@ from conftest import box_map
 
 from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
 from ptdrl.envs.navstack.global_planner import local_goal, plan_paths, update_progress
-from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.geodesic import build_goal_fields
 from ptdrl.envs.world.maps import MapError, OccupancyMap
 
@@ -147,9 +146,8 @@ def test_local_goal_is_the_furthest_path_point_inside_the_window():
     assert abs(float(plan.points[0, plan.progress[0], 0]) - 3.0) < 0.1
 
 
-def test_procedural_hospital_routes_are_long_enough(world_cfg):
-    m = load_map(world_cfg["map"])
-    fields = plan_fields(m, world_cfg["map"], 0.2)
+def test_procedural_hospital_routes_are_long_enough(hospital):
+    m, fields = hospital  # plan_fields(m, the hospital's config, robot radius 0.2 m)
     start, goal = fields.sample_routes(64, 15.0, torch.Generator().manual_seed(0))
     plan = plan_paths(fields, goal, start)
     lengths = ((plan.points[:, 1:] - plan.points[:, :-1]).norm(dim=-1)).sum(1)

@@ -19,8 +19,10 @@ from ptdrl.envs.world.robot import RobotConfig
 
 
 @pytest.fixture(scope="module")
-def env():
-    return make_nav_env(compose_config("nav", ["crowd.num_humans=4"]), batch_size=2, seed=0)
+def env(hospital):
+    m, f = hospital
+    cfg = compose_config("nav", ["crowd.num_humans=4"])
+    return make_nav_env(cfg, batch_size=2, seed=0, occ_map=m, fields=f)
 
 
 def _step(env, td, set_index: int):
@@ -77,7 +79,7 @@ def _pixel(x: float, y: float, center: tuple[float, float], half: float) -> tupl
     """(row, col) of world point (x, y) in a zoomed frame, by hand: the view is the square
     (0.6 in, 0.105 x 4.8 in) + 0.81 x 4.8 in on a 8 x 4.8 in figure at 110 dpi, showing
     center +- half in x and y; rows count from the top."""
-    dpi, (fw, fh) = 110, ZOOM_FIGSIZE
+    dpi, fh = 110, ZOOM_FIGSIZE[1]
     side = 0.81 * fh
     left, bottom = 0.6, 0.105 * fh
     px = (left + (x - center[0] + half) / (2 * half) * side) * dpi

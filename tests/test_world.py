@@ -8,14 +8,8 @@ import pytest
 import torch
 from conftest import SHARED_MAPS
 
-from ptdrl.envs.world.build import build_world, load_map, plan_fields
+from ptdrl.envs.world.build import build_world, load_map
 from ptdrl.envs.world.crowd import CrowdState
-
-
-@pytest.fixture(scope="module")
-def hospital(world_cfg):
-    m = load_map(world_cfg["map"])
-    return m, plan_fields(m, world_cfg["map"], world_cfg["robot"]["radius"])
 
 
 def make(world_cfg, hospital, batch=4, seed=0, compile=False, **crowd):

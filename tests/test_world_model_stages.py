@@ -1,5 +1,5 @@
 """Smoke run of the three world-model stages through their Hydra entry points (CI):
-collect -> vae -> mdnrnn on a few hundred steps of the crowded hospital."""
+collect -> vae -> mdnrnn on a few hundred steps in the AWS small house with 6 humans."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import compose_config
+from conftest import SMALL_HOUSE, compose_config
 
 from ptdrl.collectors.dataset import load_dataset
 from ptdrl.collectors.splits import split_episodes
@@ -23,40 +23,39 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def run(script: str, *overrides: str) -> str:
+    """One stage's entry point (with one torch thread: on a busy 2-core machine a second
+    intra-op thread mostly waits, at several times the CPU time of these tiny runs)."""
     cmd = [sys.executable, str(REPO / "experiments" / script), *overrides]
     out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-4000:]
     return out.stdout
 
 
-@pytest.mark.slow
-def test_collect_vae_mdnrnn_smoke(tmp_path):
-    collect_dir = tmp_path / "collect"
+def _three_stages(tmp: Path) -> tuple[Path, Path, Path]:
+    """collect -> vae -> mdnrnn through their entry points: the three run folders."""
+    collect_dir, vae_dir, rnn_dir = tmp / "collect", tmp / "vae", tmp / "mdnrnn"
     run(
         "collect.py",
         "collect.total_frames=480",
         "collect.batch_size=8",
         "collect.frames_per_batch=160",
+        "collect.num_threads=1",
+        *SMALL_HOUSE,  # a map whose goal fields are planned in 0.1 s
         "crowd.num_humans=6",
         "env.compile=false",  # compiling would outlast this tiny collection
         "progress=false",
         f"hydra.run.dir={collect_dir}",
     )
-    rows = load_dataset(collect_dir / "dataset")
-    assert rows.shape[0] == 480 and rows["costmap"].dtype == torch.uint8
-    vae_dir = tmp_path / "vae"
     run(
         "vae.py",
         f"inputs.collect={collect_dir}",
         "vae.smoke=true",
+        "vae.num_threads=1",
         "vae.vae.latent_dim=8",  # a small network: the stages' wiring is under test here
         "vae.vae.channels=[8,16,32,64]",
         "progress=false",
         f"hydra.run.dir={vae_dir}",
     )
-    vae = load_vae(vae_dir / "vae.pt")
-    assert (vae_dir / "reconstructions.png").is_file() and (vae_dir / "metrics.csv").is_file()
-    rnn_dir = tmp_path / "mdnrnn"
     run(
         "mdnrnn.py",
         f"inputs.collect={collect_dir}",
@@ -64,11 +63,23 @@ def test_collect_vae_mdnrnn_smoke(tmp_path):
         "mdnrnn.train.max_steps=40",
         "mdnrnn.train.eval_every=20",
         "mdnrnn.train.seq_len=16",
+        "mdnrnn.num_threads=1",
         "mdnrnn.mdnrnn.latent_dim=8",
         "mdnrnn.mdnrnn.hidden=32",
         "progress=false",
         f"hydra.run.dir={rnn_dir}",
     )
+    return collect_dir, vae_dir, rnn_dir
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_three_stages)
+def test_collect_vae_mdnrnn_smoke(background):
+    collect_dir, vae_dir, rnn_dir = background
+    rows = load_dataset(collect_dir / "dataset")
+    assert rows.shape[0] == 480 and rows["costmap"].dtype == torch.uint8
+    vae = load_vae(vae_dir / "vae.pt")
+    assert (vae_dir / "reconstructions.png").is_file() and (vae_dir / "metrics.csv").is_file()
     results = json.loads((rnn_dir / "results.json").read_text())
     # The MDN-RNN's held-out NLL: finite numbers, one per latent dim, and their mean.
     per_dim = results["test_nll_mdnrnn_per_dim"]

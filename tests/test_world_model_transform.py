@@ -9,22 +9,14 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from ptdrl.envs.factory import make_nav_env
-from ptdrl.envs.world.build import load_map, plan_fields, planning_clearance
-from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.modules.mdnrnn import MDNRNN, action_features
 from ptdrl.modules.vae import ConvVAE
 from ptdrl.modules.world_model import WorldModelTransform
 
 
 @pytest.fixture(scope="module")
-def env_parts():
-    cfg = compose_config("nav", ["crowd.num_humans=6"])
-    m = load_map(cfg["map"])
-    return (
-        cfg,
-        m,
-        plan_fields(m, cfg["map"], planning_clearance(cfg["map"], RobotConfig(**cfg["robot"]))),
-    )
+def env_parts(hospital):
+    return (compose_config("nav", ["crowd.num_humans=6"]), *hospital)
 
 
 def make(env_parts, batch, compile_encoder=False, encoder_bf16=False):
