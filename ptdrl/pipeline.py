@@ -78,6 +78,12 @@ def _write_json(path: Path, payload: Any) -> None:
     atomic_write_json(path, payload, indent=1, sort_keys=True, default=str)
 
 
+def _section(cfg: Mapping[str, Any], stage: str) -> dict:
+    """The stage's section as it enters the stage key: without ``num_threads`` (how fast a stage
+    runs is not what it computes, so a changed thread count reuses the stage)."""
+    return {k: v for k, v in cfg[stage].items() if k != "num_threads"}
+
+
 def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     """The payload (hashed config) of every stage from the resolved ``conf/pipeline.yaml``: its
     own section, the config groups it depends on and the keys of the stages it reads. The
@@ -85,16 +91,16 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     and an invalid selection or user file is an error here, before any stage runs."""
     cfg = {**cfg, "params": inline_parameter_config(cfg["params"])}
     world = {g: cfg[g] for g in WORLD_GROUPS}
-    collect = {"version": DATA_VERSION, "world": world, "collect": cfg["collect"]}
-    vae = {"collect": config_key(collect), "vae": cfg["vae"]}
-    mdnrnn = {"vae": config_key(vae), "mdnrnn": cfg["mdnrnn"]}
-    ddqn = {"mdnrnn": config_key(mdnrnn), "nav": nav_config(cfg), "ddqn": cfg["ddqn"]}
-    appld = {"version": DATA_VERSION, "world": world, "appld": cfg["appld"]}
+    collect = {"version": DATA_VERSION, "world": world, "collect": _section(cfg, "collect")}
+    vae = {"collect": config_key(collect), "vae": _section(cfg, "vae")}
+    mdnrnn = {"vae": config_key(vae), "mdnrnn": _section(cfg, "mdnrnn")}
+    ddqn = {"mdnrnn": config_key(mdnrnn), "nav": nav_config(cfg), "ddqn": _section(cfg, "ddqn")}
+    appld = {"version": DATA_VERSION, "world": world, "appld": _section(cfg, "appld")}
     evaluate = {
         "ddqn": config_key(ddqn),
         "appld": config_key(appld),
         "nav": nav_config(cfg),
-        "evaluate": cfg["evaluate"],
+        "evaluate": _section(cfg, "evaluate"),
     }
     return {
         "collect": collect,

@@ -40,6 +40,8 @@ def test_reward_sweeps_share_the_world_model_and_world_changes_do_not():
     assert [ddqn[k] == base[k] for k in base] == [True, True, True, False, True, False]
     evaluate = _keys("evaluate.episodes=5")
     assert [evaluate[k] == base[k] for k in base] == [True] * 5 + [False]
+    threads = [f"{stage}.num_threads=1" for stage in base]  # speed, not results: reused
+    assert _keys(*threads) == base
 
 
 def test_config_key_is_canonical():
@@ -54,7 +56,7 @@ def test_stage_store_counts_only_finished_stages(tmp_path):
     assert store.summary(folder) is None  # started, not finished
     store.finish(folder, {"val": 0.5})
     assert store.summary(store.folder("vae", {"x": 1})) == {"val": 0.5}
-    assert json.loads((folder / "stage.json").read_text()) == {"x": 1}
+    assert json.loads((folder / "stage.json").read_text())["config"] == {"x": 1}
 
 
 # The smoke preset, smaller still: what the test checks is the stages' wiring, keys and reuse.
