@@ -152,3 +152,18 @@ def corridor_map(
     mid = (h * resolution) / 2
     places = {"west": (0.8, mid), "east": (length - 0.8, mid)}
     return OccupancyMap.from_occupancy(occ, resolution, (0.0, 0.0), "corridor", places)
+
+
+def assert_unreadable_checkpoints_fail(load, good: Path, tmp_path: Path, keep_bytes: int) -> None:
+    """``load`` names the file on a missing, a garbage and a truncated (first ``keep_bytes`` of
+    ``good``) checkpoint: FileNotFoundError for the first, ValueError for the others."""
+    with pytest.raises(FileNotFoundError, match=r"missing\.pt"):
+        load(tmp_path / "missing.pt")
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(ValueError, match=r"garbage\.pt"):
+        load(garbage)
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(good.read_bytes()[:keep_bytes])
+    with pytest.raises(ValueError, match=r"truncated\.pt"):
+        load(truncated)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import SMALL_HOUSE, compose_config
+from conftest import SMALL_HOUSE, assert_unreadable_checkpoints_fail, compose_config
 from tensordict import TensorDict
 
 from ptdrl.collectors.contexts import collect_context_data
@@ -173,16 +173,7 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     assert loaded.config() == model.config() and not loaded.training
     assert not (tmp_path / "cc.pt.tmp").exists()
 
-    with pytest.raises(FileNotFoundError, match=r"missing\.pt"):
-        load_context_classifier(tmp_path / "missing.pt")
-    garbage = tmp_path / "garbage.pt"
-    garbage.write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match=r"garbage\.pt"):
-        load_context_classifier(garbage)
-    truncated = tmp_path / "truncated.pt"
-    truncated.write_bytes(path.read_bytes()[:1000])
-    with pytest.raises(ValueError, match=r"truncated\.pt"):
-        load_context_classifier(truncated)
+    assert_unreadable_checkpoints_fail(load_context_classifier, path, tmp_path, keep_bytes=1000)
     wrong = tmp_path / "wrong.pt"
     ckpt = torch.load(path, weights_only=True)
     ckpt["config"]["num_beams"] = 360

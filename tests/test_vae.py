@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 import torch.nn.functional as F
-from conftest import COLLECTED, compose_config
+from conftest import COLLECTED, assert_unreadable_checkpoints_fail, compose_config
 from tensordict import TensorDict
 from torch import nn
 from torch.distributions import Normal, kl_divergence
@@ -310,16 +310,7 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     torch.testing.assert_close(loaded.encode(x), vae.encode(x))
     assert not loaded.training and not (tmp_path / "vae.pt.tmp").exists()
 
-    with pytest.raises(FileNotFoundError, match=r"missing\.pt"):
-        load_vae(tmp_path / "missing.pt")
-    garbage = tmp_path / "garbage.pt"
-    garbage.write_bytes(b"not a checkpoint at all")
-    with pytest.raises(ValueError, match=r"garbage\.pt"):
-        load_vae(garbage)
-    truncated = tmp_path / "truncated.pt"
-    truncated.write_bytes(path.read_bytes()[:2000])
-    with pytest.raises(ValueError, match=r"truncated\.pt"):
-        load_vae(truncated)
+    assert_unreadable_checkpoints_fail(load_vae, path, tmp_path, keep_bytes=2000)
     no_weights = tmp_path / "no_weights.pt"
     torch.save({"config": vae.config()}, no_weights)
     with pytest.raises(ValueError, match=r"no_weights\.pt.*'state_dict'"):
