@@ -1,11 +1,16 @@
-"""What the throughput benchmarks share: the command line of a batch-size sweep and a device
-sync before reading the clock."""
+"""What the throughput benchmarks share: the command line of a batch-size sweep, the map and
+config it sweeps, and a device sync before reading the clock."""
 
 from __future__ import annotations
 
 import argparse
 
 import torch
+
+from ptdrl.config import compose_config
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.geodesic import GoalFields
+from ptdrl.envs.world.maps import OccupancyMap
 
 
 def sync(device: torch.device) -> None:
@@ -27,3 +32,14 @@ def batch_sweep_parser(doc: str | None, steps: int, config: str) -> argparse.Arg
     ap.add_argument("--rounds", type=int, default=1, help="timings per batch size (medians)")
     ap.add_argument("overrides", nargs="*", help=f"Hydra overrides of conf/{config}.yaml")
     return ap
+
+
+def sweep_setup(
+    args: argparse.Namespace, config: str
+) -> tuple[dict, OccupancyMap, GoalFields, torch.device]:
+    """Apply ``--threads`` and compose ``conf/<config>.yaml`` with the overrides: the config, its
+    map, the map's goal fields and the ``--device``."""
+    torch.set_num_threads(args.threads)
+    cfg = compose_config(config, args.overrides)
+    occ = load_map(cfg["map"])
+    return cfg, occ, plan_fields(occ, cfg["map"], cfg["robot"]["radius"]), torch.device(args.device)

@@ -26,12 +26,10 @@ import time
 from collections.abc import Callable
 
 import torch
-from common import batch_sweep_parser, sync
+from common import batch_sweep_parser, sweep_setup, sync
 
 import ptdrl.envs.nav_env as nav_env_module
-from ptdrl.config import compose_config
 from ptdrl.envs.factory import make_nav_env
-from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.params import parameter_sets_from_config
 
 PARTS = ("dwa", "world", "costmap", "obs")
@@ -42,11 +40,7 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=10, help="untimed steps first")
     ap.add_argument("--seed", type=int, default=0, help="world and action seed")
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    dev = torch.device(args.device)
-    cfg = compose_config("nav", args.overrides)
-    occ = load_map(cfg["map"])
-    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    cfg, occ, fields, dev = sweep_setup(args, "nav")
     print(
         f"map {occ.name} {occ.shape}, {cfg['crowd']['num_humans']} humans/env, "
         f"{cfg['lidar']['num_beams']} beams, {len(parameter_sets_from_config(cfg['params']))} sets (random), "

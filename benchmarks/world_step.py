@@ -18,11 +18,11 @@ import statistics
 import time
 
 import torch
-from common import batch_sweep_parser, sync
+from common import batch_sweep_parser, sweep_setup, sync
 
-from ptdrl.config import bind, compose_config
+from ptdrl.config import bind
 from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
-from ptdrl.envs.world.build import build_world, load_map, plan_fields
+from ptdrl.envs.world.build import build_world
 
 
 def timed(fn, device: torch.device) -> float:
@@ -37,11 +37,7 @@ def main() -> None:
     ap = batch_sweep_parser(__doc__, steps=60, config="world")
     ap.add_argument("--compile", action="store_true", help="torch.compile the motion")
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    dev = torch.device(args.device)
-    cfg = compose_config("world", args.overrides)
-    occ = load_map(cfg["map"])
-    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    cfg, occ, fields, dev = sweep_setup(args, "world")
     cm_cfg = bind(CostmapConfig, cfg["costmap"], "costmap")
     print(
         f"map {occ.name} {occ.shape}, {cfg['crowd']['num_humans']} humans/env, "

@@ -4,6 +4,8 @@ real collection."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 # One numba thread, set before numba is imported: else the first call of the DWA's CPU
 # wavefront (numba's OpenMP layer) sets the process's OpenMP threads, torch's intra-op threads
@@ -50,6 +52,20 @@ SMALL_HOUSE = [
     f"map.path={SHARED_MAPS / 'aws_small_house' / 'map.yaml'}",
     "map.num_goals=8",
 ]
+
+
+def experiment_command(script: str, *overrides: str) -> list[str]:
+    """The command line of ``experiments/<script>`` with Hydra ``overrides``."""
+    return [sys.executable, str(REPO / "experiments" / script), *overrides]
+
+
+def run_experiment(script: str, *overrides: str) -> str:
+    """Run ``experiments/<script>`` to its end (it must succeed): its stdout."""
+    out = subprocess.run(
+        experiment_command(script, *overrides), cwd=REPO, capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-4000:]
+    return out.stdout
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -152,6 +168,17 @@ def corridor_map(
     mid = (h * resolution) / 2
     places = {"west": (0.8, mid), "east": (length - 0.8, mid)}
     return OccupancyMap.from_occupancy(occ, resolution, (0.0, 0.0), "corridor", places)
+
+
+def assert_rejects_checkpoint_config(load, good: Path, tmp_path: Path, key: str, value) -> None:
+    """``load`` refuses a copy of ``good`` whose saved ``config[key]`` is ``value`` (weights of
+    another shape), naming the file and ``'state_dict'``."""
+    wrong = tmp_path / "wrong.pt"
+    ckpt = torch.load(good, weights_only=True)
+    ckpt["config"][key] = value
+    torch.save(ckpt, wrong)
+    with pytest.raises(ValueError, match=r"wrong\.pt.*'state_dict'"):
+        load(wrong)
 
 
 def assert_unreadable_checkpoints_fail(load, good: Path, tmp_path: Path, keep_bytes: int) -> None:

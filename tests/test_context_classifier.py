@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import SMALL_HOUSE, assert_unreadable_checkpoints_fail, compose_config
+from conftest import (
+    SMALL_HOUSE,
+    assert_rejects_checkpoint_config,
+    assert_unreadable_checkpoints_fail,
+    compose_config,
+    run_experiment,
+)
 from tensordict import TensorDict
 
 from ptdrl.collectors.contexts import collect_context_data
@@ -174,12 +178,7 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     assert not (tmp_path / "cc.pt.tmp").exists()
 
     assert_unreadable_checkpoints_fail(load_context_classifier, path, tmp_path, keep_bytes=1000)
-    wrong = tmp_path / "wrong.pt"
-    ckpt = torch.load(path, weights_only=True)
-    ckpt["config"]["num_beams"] = 360
-    torch.save(ckpt, wrong)
-    with pytest.raises(ValueError, match=r"wrong\.pt.*'state_dict'"):
-        load_context_classifier(wrong)
+    assert_rejects_checkpoint_config(load_context_classifier, path, tmp_path, "num_beams", 360)
 
 
 def test_training_rejects_bad_data(tmp_path):
@@ -217,9 +216,8 @@ def test_collect_context_data_from_nav_env():
 def _appld_main(tmp: Path) -> tuple[Path, str]:
     """``experiments/appld.py`` on a small collection: (its run folder, its stdout)."""
     run = tmp / "run"
-    cmd = [
-        sys.executable,
-        str(REPO / "experiments" / "appld.py"),
+    stdout = run_experiment(
+        "appld.py",
         "appld.total_frames=200",
         "appld.batch_size=8",  # 25 steps of 8 envs: a short collection loop
         *SMALL_HOUSE,  # a map whose goal fields are planned in 0.1 s
@@ -230,10 +228,8 @@ def _appld_main(tmp: Path) -> tuple[Path, str]:
         "appld.num_threads=1",
         "progress=false",
         f"hydra.run.dir={run}",
-    ]
-    out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return run, out.stdout
+    )
+    return run, stdout
 
 
 @pytest.mark.slow

@@ -7,16 +7,19 @@ import math
 import torch
 from conftest import corridor_map
 
+from ptdrl.config import bind
 from ptdrl.envs.contexts import CONTEXTS, ContextConfig, context_labels, corridor_width, path_turn
 from ptdrl.envs.world.lidar import LidarConfig, scan
 
-CFG = ContextConfig(
-    human_distance=1.5,
-    corridor_width=2.5,
-    curve_angle_deg=45.0,
-    curve_lookahead=2.0,
-    curve_chord=0.5,
-)
+# The thresholds these hand-made situations are drawn for (conf/env/ may change its own).
+CONTEXT_THRESHOLDS = {
+    "human_distance": 1.5,
+    "corridor_width": 2.5,
+    "curve_angle_deg": 45.0,
+    "curve_lookahead": 2.0,
+    "curve_chord": 0.5,
+}
+CFG = bind(ContextConfig, CONTEXT_THRESHOLDS, "env.contexts")
 
 
 def test_corridor_width_is_wall_to_wall():

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import csv
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import SMALL_HOUSE
+from conftest import SMALL_HOUSE, experiment_command
 
 from ptdrl.modules.mdnrnn import MDNRNN, save_mdnrnn
 from ptdrl.modules.vae import ConvVAE, save_vae
@@ -35,9 +34,8 @@ def _tiny_world_model(tmp: Path) -> tuple[Path, Path]:
 
 def _command(vae: Path, rnn: Path, run_dir: Path) -> list[str]:
     """The ddqn stage's entry point; a run folder that holds a checkpoint is resumed."""
-    return [
-        sys.executable,
-        str(REPO / "experiments" / "ddqn.py"),
+    return experiment_command(
+        "ddqn.py",
         f"inputs.vae={vae}",
         f"inputs.mdnrnn={rnn}",
         "ddqn.num_envs=4",
@@ -57,7 +55,7 @@ def _command(vae: Path, rnn: Path, run_dir: Path) -> list[str]:
         "env.compile=false",
         "progress=false",
         f"hydra.run.dir={run_dir}",
-    ]
+    )
 
 
 def _start(cmd: list[str], log: Path) -> subprocess.Popen:

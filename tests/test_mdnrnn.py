@@ -6,13 +6,11 @@ from __future__ import annotations
 import csv
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import compose_config
+from conftest import compose_config, run_experiment
 from tensordict import TensorDict
 from torch.distributions import Categorical, MixtureSameFamily, Normal
 
@@ -38,32 +36,30 @@ def _train_module():
     return module
 
 
+# The synthetic dynamics: z relaxes at this rate towards W a, actions are held this many steps.
+RATE, HOLD = 0.2, 10
+
+
 def synthetic_latents(
-    n_episodes: int = 24,
-    steps: int = 120,
-    latent_dim: int = 8,
-    noise: float = 0.05,
-    rate: float = 0.2,
-    hold: int = 10,
-    seed: int = 0,
+    latent_dim: int = 8, noise: float = 0.05, n_episodes: int = 24, steps: int = 120
 ) -> TensorDict:
-    """Latents whose dynamics the action drives: ``z_{t+1} = z_t + rate (W a_t - z_t) + noise ε``
-    with ``a_t = [v, ω, inflation_radius]`` random, held for ``hold`` steps. Episodes of
+    """Latents whose dynamics the action drives: ``z_{t+1} = z_t + RATE (W a_t - z_t) + noise ε``
+    with ``a_t = [v, ω, inflation_radius]`` random, held for ``HOLD`` steps. Episodes of
     unequal lengths (``steps`` .. ``steps + 40``), rows interleaved as a batched collector
     writes them. The best possible NLL per dim is that of the noise, ``0.5 log(2πe noise²)``."""
-    g = torch.Generator().manual_seed(seed)
+    g = torch.Generator().manual_seed(0)
     w = torch.randn(latent_dim, 3, generator=g)
     lengths = steps + torch.randint(0, 41, (n_episodes,), generator=g)
     t_max = int(lengths.max())
     z = torch.randn(n_episodes, latent_dim, generator=g)
     zs, acts = [], []
     for t in range(t_max):
-        if t % hold == 0:
+        if t % HOLD == 0:
             u = torch.rand(n_episodes, 3, generator=g)
             a = torch.stack([1.6 * u[:, 0], 2.6 * (u[:, 1] - 0.5), 0.15 + 0.45 * u[:, 2]], -1)
         zs.append(z)
         acts.append(a)
-        z = z + rate * (a @ w.T - z) + noise * torch.randn(n_episodes, latent_dim, generator=g)
+        z = z + RATE * (a @ w.T - z) + noise * torch.randn(n_episodes, latent_dim, generator=g)
     steps_idx = torch.arange(t_max).expand(n_episodes, t_max)
     keep = steps_idx < lengths[:, None]
     td = TensorDict(
@@ -360,9 +356,8 @@ def _stage_main_on_cached_latents(tmp: Path) -> tuple[Path, str]:
     run = tmp / "run"
     run.mkdir()
     train.save_latents(synthetic_latents(n_episodes=6, steps=40, latent_dim=4), run / "latents.pt")
-    cmd = [
-        sys.executable,
-        str(REPO / "experiments" / "mdnrnn.py"),
+    stdout = run_experiment(
+        "mdnrnn.py",
         f"hydra.run.dir={run}",
         "mdnrnn.mdnrnn.latent_dim=null",
         "mdnrnn.mdnrnn.hidden=16",
@@ -371,10 +366,8 @@ def _stage_main_on_cached_latents(tmp: Path) -> tuple[Path, str]:
         "mdnrnn.device=cpu",
         "mdnrnn.num_threads=1",
         "progress=false",
-    ]
-    out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return run, out.stdout
+    )
+    return run, stdout
 
 
 @pytest.mark.slow

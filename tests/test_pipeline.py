@@ -4,12 +4,10 @@ as a Hydra multirun over the reward (a real subprocess, as a user runs it)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from conftest import SMALL_HOUSE, compose_config
+from conftest import SMALL_HOUSE, compose_config, run_experiment
 
 from ptdrl.pipeline import StageStore, config_key, stage_configs
 
@@ -88,14 +86,11 @@ def _multirun_then_again(tmp: Path) -> tuple[Path, Path, Path]:
     """A multirun over reward.w = 1, 2, then the second job again as a single run: the stages
     folder, the sweep folder and the single run's folder."""
     stages, sweep, again = tmp / "stages", tmp / "multirun", tmp / "again"
-    pipeline = [sys.executable, str(REPO / "experiments" / "pipeline.py")]
     sweep_args = ["reward.w=1,2", f"stages_dir={stages}", f"hydra.sweep.dir={sweep}"]
-    cmd = [*pipeline, "-m", *SMALLER, *sweep_args]  # -m before the overrides
-    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
-    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-4000:]
-    cmd = [*pipeline, *SMALLER, "reward.w=2", f"stages_dir={stages}", f"hydra.run.dir={again}"]
-    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr[-4000:]
+    run_experiment("pipeline.py", "-m", *SMALLER, *sweep_args)  # -m before the overrides
+    run_experiment(
+        "pipeline.py", *SMALLER, "reward.w=2", f"stages_dir={stages}", f"hydra.run.dir={again}"
+    )
     return stages, sweep, again
 
 

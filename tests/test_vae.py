@@ -10,7 +10,12 @@ from pathlib import Path
 import pytest
 import torch
 import torch.nn.functional as F
-from conftest import COLLECTED, assert_unreadable_checkpoints_fail, compose_config
+from conftest import (
+    COLLECTED,
+    assert_rejects_checkpoint_config,
+    assert_unreadable_checkpoints_fail,
+    compose_config,
+)
 from tensordict import TensorDict
 from torch import nn
 from torch.distributions import Normal, kl_divergence
@@ -315,13 +320,9 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     torch.save({"config": vae.config()}, no_weights)
     with pytest.raises(ValueError, match=r"no_weights\.pt.*'state_dict'"):
         load_vae(no_weights)
-    wrong = tmp_path / "wrong.pt"
-    ckpt = torch.load(path, weights_only=True)
-    ckpt["config"]["latent_dim"] = 16
-    torch.save(ckpt, wrong)
-    with pytest.raises(ValueError, match=r"wrong\.pt.*'state_dict'"):
-        load_vae(wrong)
+    assert_rejects_checkpoint_config(load_vae, path, tmp_path, "latent_dim", 16)
     bad_config = tmp_path / "bad_config.pt"
+    ckpt = torch.load(path, weights_only=True)
     ckpt["config"] = {"latent_dim": 8, "colour": "red"}
     torch.save(ckpt, bad_config)
     with pytest.raises(ValueError, match=r"bad_config\.pt.*'config'"):

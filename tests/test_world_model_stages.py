@@ -5,13 +5,11 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import SMALL_HOUSE, compose_config
+from conftest import SMALL_HOUSE, compose_config, run_experiment
 
 from ptdrl.collectors.dataset import load_dataset
 from ptdrl.collectors.splits import split_episodes
@@ -22,19 +20,10 @@ from ptdrl.training.mdnrnn import load_latents
 REPO = Path(__file__).resolve().parents[1]
 
 
-def run(script: str, *overrides: str) -> str:
-    """One stage's entry point (with one torch thread: on a busy 2-core machine a second
-    intra-op thread mostly waits, at several times the CPU time of these tiny runs)."""
-    cmd = [sys.executable, str(REPO / "experiments" / script), *overrides]
-    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-4000:]
-    return out.stdout
-
-
 def _three_stages(tmp: Path) -> tuple[Path, Path, Path]:
     """collect -> vae -> mdnrnn through their entry points: the three run folders."""
     collect_dir, vae_dir, rnn_dir = tmp / "collect", tmp / "vae", tmp / "mdnrnn"
-    run(
+    run_experiment(
         "collect.py",
         "collect.total_frames=480",
         "collect.batch_size=8",
@@ -46,7 +35,7 @@ def _three_stages(tmp: Path) -> tuple[Path, Path, Path]:
         "progress=false",
         f"hydra.run.dir={collect_dir}",
     )
-    run(
+    run_experiment(
         "vae.py",
         f"inputs.collect={collect_dir}",
         "vae.smoke=true",
@@ -56,7 +45,7 @@ def _three_stages(tmp: Path) -> tuple[Path, Path, Path]:
         "progress=false",
         f"hydra.run.dir={vae_dir}",
     )
-    run(
+    run_experiment(
         "mdnrnn.py",
         f"inputs.collect={collect_dir}",
         f"inputs.vae={vae_dir}",
