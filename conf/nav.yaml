@@ -6,6 +6,7 @@ defaults:
   - lidar: lds
   - costmap: rolling
   - dwa: default
+  - safety: disabled        # the collision monitor between the DWA and the base (safety=enabled)
   - params: ptdrl8
   - env: default
   - reward: default

@@ -35,7 +35,9 @@ def test_arc_integration_matches_fine_euler_reference():
 
 
 def test_acceleration_limits():
-    cfg = RobotConfig(radius=0.2, acc_lim_x=2.5, acc_lim_theta=3.2, collision_substeps=1)
+    cfg = RobotConfig(
+        radius=0.2, acc_lim_x=2.5, acc_lim_theta=3.2, collision_substeps=1, standing_speed=0.05
+    )
     v, w = limit_command(
         torch.tensor([0.0, 1.0]),
         torch.tensor([0.0, 0.5]),

@@ -18,8 +18,12 @@ fov_deg: 200.0
 fov_factor: 0.5           # weight of forces from behind
 wall_u0: 10.0             # wall potential U0
 wall_r: 0.2               # wall potential R
-robot_factor: 2.0         # humans react to the robot as to a person they give 2x the berth (with 1.0,
-                          # people walked into slow or stopped robots in 15-45 % of episodes)
+# People see the robot (docs/crowd.md): its repulsion is a person's (amplitude x robot_factor)
+# with the gap seen robot_distance_scale times smaller (pedsim_ros robotPosDiffScalingFactor, 5
+# there), and a guard keeps everyone robot_clearance off its body: nobody walks into a robot.
+robot_factor: 1.0         # amplitude of the robot's repulsion, relative to a person's
+robot_distance_scale: 2.0 # people keep about twice the berth they give a person
+robot_clearance: 0.05     # m, the smallest gap a person leaves to the robot's body
 max_speed_factor: 1.3     # speed cap = factor x preferred speed
 substeps: 2               # crowd sub-steps per 0.1 s world step
 arrival_distance: 0.5     # a goal place is reached within this path distance; then re-plan

@@ -13,6 +13,7 @@ from ptdrl.envs.contexts import ContextConfig
 from ptdrl.envs.nav_env import EpisodeConfig, NavEnv
 from ptdrl.envs.navstack.costmap import CostmapConfig
 from ptdrl.envs.navstack.dwa import DWAConfig
+from ptdrl.envs.navstack.safety import SafetyConfig
 from ptdrl.envs.reward import RewardConfig
 from ptdrl.envs.world.build import MapConfig, build_world
 from ptdrl.envs.world.crowd import CrowdConfig
@@ -61,6 +62,7 @@ def make_nav_env(
         episode=bind(EpisodeConfig, env_cfg["episode"], "env.episode"),
         reward=bind(RewardConfig, cfg["reward"], "reward"),
         contexts=bind(ContextConfig, env_cfg["contexts"], "env.contexts"),
+        safety=bind(SafetyConfig, cfg["safety"], "safety"),
     )
 
 
@@ -76,6 +78,7 @@ def check_nav_config(cfg: Mapping[str, Any], base_dir: str | Path = ".") -> Para
         (LidarConfig, cfg["lidar"], "lidar"),
         (CostmapConfig, cfg["costmap"], "costmap"),
         (DWAConfig, cfg["dwa"], "dwa"),
+        (SafetyConfig, cfg["safety"], "safety"),
         (EpisodeConfig, env_cfg["episode"], "env.episode"),
         (RewardConfig, cfg["reward"], "reward"),
         (ContextConfig, env_cfg["contexts"], "env.contexts"),

@@ -3,7 +3,9 @@
 One ``step`` for all ``B`` envs (tensors only, ``../shared/DESIGN.md``):
 
 1. the action (an index into the parameter sets) picks each env's set;
-2. the DWA scores its trajectories on the current cost-map and outputs ``cmd_vel``;
+2. the DWA scores its trajectories on the current cost-map and outputs ``cmd_vel``, which the
+   safety layer (``conf/safety/``, off by default) slows down or stops where the lidar sees
+   something in its zones along the commanded arc (:mod:`ptdrl.envs.navstack.safety`);
 3. the robot (acceleration limits) and the social-force crowd advance by ``dt``;
 4. the lidar scans; the cost-map is rebuilt with the chosen set's inflation radius; collisions,
    goal arrival and time-outs are detected;
@@ -50,8 +52,9 @@ from ptdrl.envs.navstack.global_planner import (
     plan_paths,
     update_progress,
 )
+from ptdrl.envs.navstack.safety import ZONE_STOP, SafetyConfig, limit_speed
 from ptdrl.envs.reward import RewardConfig, step_reward
-from ptdrl.envs.world.world import World
+from ptdrl.envs.world.world import COLLISION_KINDS, World
 from ptdrl.params import INFLATION_RADIUS, MAX_VEL_X, ParameterSets
 
 
@@ -93,6 +96,7 @@ class NavEnv(EnvBase):
         episode: EpisodeConfig,
         reward: RewardConfig,
         contexts: ContextConfig,
+        safety: SafetyConfig,
     ) -> None:
         b = world.batch_size
         super().__init__(device=world.device, batch_size=torch.Size([b]))
@@ -105,6 +109,7 @@ class NavEnv(EnvBase):
             contexts,
         )
         self.planner = DWAPlanner(dwa, compile=world.compile)
+        self.safety_cfg = safety
         if not 0 <= episode.initial_set < len(param_sets):
             raise ValueError(
                 f"env.initial_set {episode.initial_set} is not a set index (0..{len(param_sets) - 1})"
@@ -121,6 +126,7 @@ class NavEnv(EnvBase):
         self.fail_streak = torch.zeros(b, dtype=torch.long, device=dev)
         self.planner_failures = torch.zeros(b, dtype=torch.long, device=dev)
         self.cmd = torch.zeros(b, 2, device=dev)
+        self.safety_zone = torch.zeros(b, dtype=torch.long, device=dev)
         self.route_length = torch.ones(b, device=dev)
         self.plan: GlobalPlan = plan_paths(world.fields, world.goal, world.robot.pos)
         self.last_dwa: DWAResult | None = None
@@ -151,8 +157,14 @@ class NavEnv(EnvBase):
             progress=scalar(),
             context=Categorical(len(CONTEXTS), shape=(b,), dtype=torch.long, device=dev),
             param_set=Categorical(len(self.param_sets), shape=(b,), dtype=torch.long, device=dev),
+            safety_zone=Categorical(  # the safety layer's zone: 0 free, 1 slow-down, 2 stop
+                ZONE_STOP + 1, shape=(b,), dtype=torch.long, device=dev
+            ),
             step_reward=scalar(),
             collision=Binary(1, shape=(b, 1), dtype=torch.bool, device=dev),
+            collision_kind=Categorical(  # who moved at the contact: world.COLLISION_KINDS
+                len(COLLISION_KINDS), shape=(b,), dtype=torch.long, device=dev
+            ),
             success=Binary(1, shape=(b, 1), dtype=torch.bool, device=dev),
             planner_failed=Binary(1, shape=(b, 1), dtype=torch.bool, device=dev),
             episode_step=Unbounded(shape=(b, 1), dtype=torch.long, device=dev),
@@ -194,6 +206,7 @@ class NavEnv(EnvBase):
                 counter[mask] = 0
             self.param_set[mask] = self.episode_cfg.initial_set
             self.cmd[mask] = 0.0
+            self.safety_zone[mask] = 0
             self._rebuild_costmap(mask)
         zeros = torch.zeros(b, 1, dtype=torch.bool, device=dev)
         return self._observation(
@@ -207,7 +220,8 @@ class NavEnv(EnvBase):
         """One control step of every env: the five phases of the module docstring."""
         params = self._choose_sets(tensordict.get("action"))  # 1. [B, 8]
         dwa = self._plan_local(params)  # 2. cmd_vel, on the cost-map of the previous step
-        self._advance_world(dwa)  # 3. robot and crowd, dt
+        self._limit_speed()  # 2. the safety layer on cmd_vel
+        self._advance_world()  # 3. robot and crowd, dt
         self._sense(params[:, INFLATION_RADIUS])  # 4. new scan -> cost-map with a_t's radius
         ends = self._episode_ends()  # 4. collision, arrival, time-out
         per_step, reward = self._reward(ends)  # 5. (the context is part of the observation)
@@ -273,9 +287,26 @@ class NavEnv(EnvBase):
         self.cmd = torch.stack([result.cmd_v, result.cmd_w], -1)
         return result
 
-    def _advance_world(self, dwa: DWAResult) -> None:
-        """3. Robot (acceleration limits) and crowd advance by ``dt`` under ``cmd_vel``."""
-        self.world.step(dwa.cmd_v, dwa.cmd_w, self.episode_cfg.dt)
+    def _limit_speed(self) -> None:
+        """2. The safety layer: ``cmd`` slowed down or stopped where the current scan has a point
+        in a zone along the commanded arc (unchanged when ``safety.enabled`` is false)."""
+        w = self.world
+        v, om, zone = limit_speed(
+            self.safety_cfg,
+            self.cmd[:, 0],
+            self.cmd[:, 1],
+            w.ranges,
+            w.beam_angles,
+            w.lidar_cfg.max_range,
+            w.robot_cfg.radius,
+        )
+        if self.safety_cfg.enabled:
+            self.cmd = torch.stack([v, om], -1)
+        self.safety_zone = zone.long()
+
+    def _advance_world(self) -> None:
+        """3. Robot (acceleration limits) and crowd advance by ``dt`` under ``cmd``."""
+        self.world.step(self.cmd[:, 0], self.cmd[:, 1], self.episode_cfg.dt)
         self.step_count += 1
 
     def _sense(self, inflation_radius: torch.Tensor) -> None:
@@ -387,6 +418,8 @@ class NavEnv(EnvBase):
             "progress": (1 - remaining / self.route_length).clamp(max=1.0)[:, None],
             "context": context,
             "param_set": self.param_set.clone(),
+            "safety_zone": self.safety_zone.clone(),
+            "collision_kind": w.collision_kind.long(),
             "episode_step": self.step_count[:, None].clone(),
             **extra,
         }

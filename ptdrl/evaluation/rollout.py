@@ -17,6 +17,7 @@ from tqdm import tqdm
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.nav_env import NavEnv
 from ptdrl.envs.reward import step_reward
+from ptdrl.envs.world.world import COLLISION_KINDS
 
 OUTCOMES = ("success", "collision", "timeout")
 TRACE_KEYS = (
@@ -60,7 +61,9 @@ def rollout_episodes(
     """Every env's first episode under ``policy``; returns one record per env and the start state
     (with ``trace``, also ``trace_*`` tensors ``[T, B, ...]`` of every step, see below).
 
-    Per record: ``outcome`` (success / collision / timeout), ``steps``, ``time_s``, the paper's
+    Per record: ``outcome`` (success / collision / timeout), ``collision_kind`` (who moved at the
+    contact, :data:`~ptdrl.envs.world.world.COLLISION_KINDS`; ``none`` without one), ``steps``,
+    ``time_s``, the paper's
     cumulative reward ``sum_t |v_t| (-w if min_dist_t < d else 1) - v_max``
     (:func:`~ptdrl.envs.reward.step_reward`) for each ``w`` of
     ``w_values`` (``reward_w1`` ...; collisions are not in it), ``min_human_dist`` (smallest
@@ -103,6 +106,7 @@ def rollout_episodes(
     rows = torch.arange(b, device=dev)
     traces: dict[str, list[torch.Tensor]] = {k: [] for k in TRACE_KEYS} if trace else {}
     outcome = torch.full((b,), -1, dtype=torch.long, device=dev)  # index into OUTCOMES
+    collision_kind = torch.zeros(b, dtype=torch.long, device=dev)  # index into COLLISION_KINDS
     max_steps = nav.episode_cfg.max_steps
     with tqdm(
         total=max_steps, desc=f"{name:>9}", unit="step", leave=False, disable=not progress
@@ -139,6 +143,7 @@ def rollout_episodes(
             done = nxt["done"][:, 0]
             kind = torch.where(nxt["collision"][:, 0], 1, torch.where(nxt["success"][:, 0], 0, 2))
             outcome = torch.where(a & done, kind, outcome)
+            collision_kind = torch.where(a & done, nxt["collision_kind"].reshape(b), collision_kind)
             if trace:
                 step = {
                     "trace_pos": nav.world.robot.pos.clone(),
@@ -169,6 +174,7 @@ def rollout_episodes(
                 "method": name,
                 "episode": i,
                 "outcome": OUTCOMES[int(outcome[i])],
+                "collision_kind": COLLISION_KINDS[int(collision_kind[i])],
                 "steps": n,
                 "time_s": n * dt,
                 **{f"reward_w{x:g}": float(reward_sum[x][i]) for x in w_values},

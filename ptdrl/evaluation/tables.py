@@ -9,6 +9,7 @@ import numpy as np
 from scipy import stats
 
 from ptdrl.envs.contexts import CONTEXTS
+from ptdrl.envs.world.world import COLLISION_KINDS
 from ptdrl.evaluation.rollout import OUTCOMES
 from ptdrl.evaluation.stats import fmt, mean_ci
 
@@ -17,10 +18,14 @@ def outcome_table(
     records: list[dict], methods: Sequence[str], w_values: Sequence[float], label: str = "method"
 ) -> str:
     """Markdown table, one row per method of :func:`~ptdrl.evaluation.rollout.rollout_episodes`
-    records: outcome rates, time of successes and cumulative reward (mean ± 95% CI), median
-    minimum distance to humans, fraction of steps within ``d``, mean speed."""
+    records: outcome rates, the collision rate of each kind (:data:`COLLISION_KINDS`: robot into a
+    wall, robot into a person, person into a standing / a moving robot), time of successes and
+    cumulative reward (mean ± 95% CI), median minimum distance to humans, fraction of steps
+    within ``d``, mean speed."""
     head = (
-        [label, "success", "collision", "timeout", "time of successes (s)"]
+        [label, "success", "collision", "timeout"]
+        + [f"{_KIND_LABELS[k]}" for k in COLLISION_KINDS[1:]]
+        + ["time of successes (s)"]
         + [f"reward (w={x:g})" for x in w_values]
         + ["min human dist (m, median)", "steps < d", "mean speed (m/s)"]
     )
@@ -30,7 +35,9 @@ def outcome_table(
         n = len(rs)
         rate = {o: sum(r["outcome"] == o for r in rs) / n for o in OUTCOMES}
         times = [r["time_s"] for r in rs if r["outcome"] == "success"]
-        row = [name] + [f"{rate[o]:.2f}" for o in OUTCOMES] + [fmt(*mean_ci(times))]
+        kinds = [sum(r.get("collision_kind") == k for r in rs) / n for k in COLLISION_KINDS[1:]]
+        row = [name] + [f"{rate[o]:.2f}" for o in OUTCOMES] + [f"{x:.2f}" for x in kinds]
+        row += [fmt(*mean_ci(times))]
         row += [fmt(*mean_ci([r[f"reward_w{x:g}"] for r in rs])) for x in w_values]
         gaps = [r["min_human_dist"] for r in rs]
         row += [
@@ -40,6 +47,15 @@ def outcome_table(
         ]
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
+
+
+# Column heads of the collision kinds: who moved into whom.
+_KIND_LABELS = {
+    "wall": "robot→wall",
+    "robot_into_person": "robot→person",
+    "person_into_standing_robot": "person→standing robot",
+    "person_into_moving_robot": "person→moving robot",
+}
 
 
 def table_ii(

@@ -25,7 +25,7 @@ from typing import Any
 
 STAGES = ("collect", "vae", "mdnrnn", "ddqn", "appld", "evaluate")
 # NavEnv groups that shape the collected data (everything but the reward).
-WORLD_GROUPS = ("map", "crowd", "robot", "lidar", "costmap", "dwa", "params", "env")
+WORLD_GROUPS = ("map", "crowd", "robot", "lidar", "costmap", "dwa", "safety", "params", "env")
 NAV_GROUPS = (*WORLD_GROUPS, "reward", "tuner")
 
 

@@ -3,8 +3,16 @@
 Every tensor is ``[B, H, ...]`` (``B`` environments, ``H`` humans each, ``H = 0`` allowed). Humans
 walk between goal places along geodesic shortest paths (re-planned on arrival), repel each other
 and the robot with the elliptical pedestrian potential, and repel walls through the map's
-distance field (so the force does not depend on how walls are sampled). A position-level guard
-after each sub-step keeps every human out of the walls and, optionally, out of each other.
+distance field (so the force does not depend on how walls are sampled). Position-level guards
+after each sub-step keep every human out of the walls, off the robot's body
+(``robot_clearance``) and, optionally, out of each other.
+
+People see the robot (``docs/crowd.md`` compares this with pedsim_ros and the literature): the
+robot repels like a person whose gap is seen ``robot_distance_scale`` times smaller (pedsim_ros's
+``robotPosDiffScalingFactor``), with the robot's own velocity in the ellipse (people anticipate
+its motion), weighted by ``robot_factor``; and nobody steps into the robot: the guard moves a
+person who would overlap the robot back to ``robot_clearance`` from its body. A contact with a
+person therefore happens when the robot drives into one (or a crowd squeezes one against it).
 """
 
 from __future__ import annotations
@@ -42,6 +50,8 @@ class CrowdConfig:
     wall_u0: float  # U0 of the wall potential
     wall_r: float  # R of the wall potential
     robot_factor: float  # scale of the robot's repulsion on humans (1 = like a human)
+    robot_distance_scale: float  # the robot's gap is seen this many times smaller (1 = a person)
+    robot_clearance: float  # m: people never step closer than this to the robot's body
     max_speed_factor: float  # speed cap = factor * preferred speed
     substeps: int  # crowd sub-steps per world step
     arrival_distance: float  # a goal is reached within this path distance
@@ -61,6 +71,15 @@ class CrowdConfig:
             raise ValueError(
                 f"crowd.wheelchair_fraction must be in [0, 1], got {self.wheelchair_fraction}"
             )
+        if not self.robot_factor >= 0.0:  # (also rejects NaN)
+            raise ValueError(f"crowd.robot_factor must be >= 0, got {self.robot_factor}")
+        if not self.robot_distance_scale >= 1.0:
+            raise ValueError(
+                "crowd.robot_distance_scale must be >= 1 (1: the robot is seen like a person), "
+                f"got {self.robot_distance_scale}"
+            )
+        if not self.robot_clearance >= 0.0:
+            raise ValueError(f"crowd.robot_clearance must be >= 0 m, got {self.robot_clearance}")
 
 
 @dataclass
@@ -101,6 +120,7 @@ class Crowd:
             )
         self._cos_half_fov = math.cos(math.radians(cfg.fov_deg) / 2)
         self._pair_weights: dict[tuple[int, str], torch.Tensor] = {}  # see _pair_weight
+        self._gap_scales: dict[tuple[int, str], torch.Tensor] = {}  # see _gap_scale
         self._move = torch.compile(self._move_eager, dynamic=False) if compile else self._move_eager
 
     # --- sampling ------------------------------------------------------------------------------
@@ -195,7 +215,10 @@ class Crowd:
                 s.vel.shape, generator=generator, device=s.vel.device
             )
         weight = self._pair_weight(s.pos.shape[1], s.pos.device)
-        s.pos, s.vel = self._move(s, target, noise, weight, robot_pos, robot_vel, robot_radius, dt)
+        gap_scale = self._gap_scale(s.pos.shape[1], s.pos.device)
+        s.pos, s.vel = self._move(
+            s, target, noise, weight, gap_scale, robot_pos, robot_vel, robot_radius, dt
+        )
         s.slow_time = torch.where(
             s.vel.norm(dim=-1) < cfg.stuck_speed, s.slow_time + dt, torch.zeros_like(s.slow_time)
         )
@@ -206,18 +229,19 @@ class Crowd:
         target: torch.Tensor,
         noise: torch.Tensor | None,
         pair_weight: torch.Tensor,
+        gap_scale: torch.Tensor,
         robot_pos: torch.Tensor,
         robot_vel: torch.Tensor,
         robot_radius: float,
         dt: float,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Forces, velocity cap, overlap resolution and wall projection of one sub-step: new
-        ``(pos, vel)``."""
+        """Forces, velocity cap, overlap resolution, the robot guard and wall projection of one
+        sub-step: new ``(pos, vel)``."""
         cfg = self.cfg
         e = _unit(target - s.pos)
         force = (s.pref_speed[..., None] * e - s.vel) / cfg.relaxation_time
         force = force + self._pedestrian_force(
-            s, e, pair_weight, robot_pos, robot_vel, robot_radius
+            s, e, pair_weight, gap_scale, robot_pos, robot_vel, robot_radius
         )
         sdf, grad = self.map.distance(s.pos)
         wall = torch.exp((-sdf / cfg.wall_r).clamp_min(_MIN_EXPONENT))
@@ -231,6 +255,7 @@ class Crowd:
         pos = s.pos + vel * dt
         if cfg.resolve_overlaps:
             pos = self._separate(pos, s.radius)
+        pos, vel = self._keep_off_robot(pos, vel, s.radius, robot_pos, robot_radius)
         return self._keep_out_of_walls(pos, vel, s.radius)
 
     def _replan(self, s: CrowdState, cell: torch.Tensor, generator: torch.Generator) -> None:
@@ -251,13 +276,17 @@ class Crowd:
         s: CrowdState,
         e: torch.Tensor,
         pair_weight: torch.Tensor,
+        gap_scale: torch.Tensor,
         robot_pos: torch.Tensor,
         robot_vel: torch.Tensor,
         robot_radius: float,
     ) -> torch.Tensor:
         """Repulsion from other humans and the robot: ``-grad V0 exp(-b/sigma)`` with
         Helbing's ellipse ``2b = sqrt((|r| + |r - s|)^2 - |s|^2)``, ``s = v_beta Δt``,
-        weighted by the field of view of the affected human. ``[B, H, 2]``."""
+        weighted by the field of view of the affected human. The robot's gap is multiplied by
+        ``gap_scale``'s last entry (``1 / robot_distance_scale``) in the exponent, not in the
+        amplitude ``V0 / sigma``: at every gap it pushes at least as hard as a person.
+        ``[B, H, 2]``."""
         cfg = self.cfg
         # Component-wise on contiguous [B, H, H+1] tensors (the robot is the last "other").
         px, py = s.pos[..., 0], s.pos[..., 1]
@@ -279,7 +308,7 @@ class Crowd:
         # f = -dV/db * grad b, grad b = (|r| + |r-s|) / (4b) * (r/|r| + (r-s)/|r-s|)
         coef = (
             (cfg.ped_v0 / cfg.ped_sigma)
-            * torch.exp((-gap / cfg.ped_sigma).clamp_min(_MIN_EXPONENT))
+            * torch.exp((-gap * gap_scale / cfg.ped_sigma).clamp_min(_MIN_EXPONENT))
             * sum_n
             / (4 * b.clamp_min(1e-6))
         )
@@ -303,6 +332,40 @@ class Crowd:
             w[:, -1] = self.cfg.robot_factor
             self._pair_weights[key] = w
         return self._pair_weights[key]
+
+    def _gap_scale(self, n_humans: int, device: torch.device) -> torch.Tensor:
+        """``[H+1]``: 1 for the humans, ``1 / robot_distance_scale`` for the robot column."""
+        key = (n_humans, str(device))
+        if key not in self._gap_scales:
+            scale = torch.ones(n_humans + 1, device=device)
+            scale[-1] = 1.0 / self.cfg.robot_distance_scale
+            self._gap_scales[key] = scale
+        return self._gap_scales[key]
+
+    def _keep_off_robot(
+        self,
+        pos: torch.Tensor,
+        vel: torch.Tensor,
+        radius: torch.Tensor,
+        robot_pos: torch.Tensor,
+        robot_radius: float,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Nobody steps into the robot: a human closer than ``robot_clearance`` to the robot's
+        body moves back to that gap along the centre line, and loses its velocity component
+        towards the robot. ``pos, vel [B, H, 2]``, ``radius [B, H]``, ``robot_pos [B, 2]``."""
+        rel = pos - robot_pos[:, None]
+        dist = rel.norm(dim=-1)
+        # A human exactly on the robot's centre (never in practice) is pushed along +x.
+        n = torch.where(
+            dist[..., None] > 1e-9,
+            rel / dist.clamp_min(1e-9)[..., None],
+            pos.new_tensor([1.0, 0.0]),
+        )
+        depth = (radius + robot_radius + self.cfg.robot_clearance - dist).clamp_min(0.0)
+        pos = pos + depth[..., None] * n
+        into = (vel * n).sum(-1).clamp(max=0.0)
+        vel = vel - torch.where(depth > 0, into, torch.zeros_like(into))[..., None] * n
+        return pos, vel
 
     @staticmethod
     def _separate(pos: torch.Tensor, radius: torch.Tensor) -> torch.Tensor:

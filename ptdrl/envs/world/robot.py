@@ -17,12 +17,15 @@ class RobotConfig:
     acc_lim_x: float  # m/s²
     acc_lim_theta: float  # rad/s²
     collision_substeps: int  # sub-steps of the motion checked for collisions per world step
+    standing_speed: float  # m/s: slower than this, the robot counts as standing (bookkeeping)
 
     def __post_init__(self) -> None:
         if self.radius <= 0 or self.acc_lim_x <= 0 or self.acc_lim_theta <= 0:
             raise ValueError(f"robot: radius and acceleration limits must be positive, got {self}")
         if self.collision_substeps < 1:
             raise ValueError("robot.collision_substeps must be >= 1")
+        if not self.standing_speed >= 0:
+            raise ValueError(f"robot.standing_speed must be >= 0 m/s, got {self.standing_speed}")
 
 
 @dataclass

@@ -23,6 +23,19 @@ from ptdrl.envs.world.robot import (
     limit_command,
 )
 
+# Who moved at an episode's first contact (``World.collision_kind``, an index into this):
+# the robot drove into a wall or into a person, or a person reached the robot's body (only when
+# the crowd squeezes one against it: people never step into the robot, ``ptdrl.envs.world.crowd``)
+# while the robot stood (speed below ``robot.standing_speed``) or moved.
+COLLISION_KINDS = (
+    "none",
+    "wall",
+    "robot_into_person",
+    "person_into_standing_robot",
+    "person_into_moving_robot",
+)
+NO_COLLISION, WALL, ROBOT_INTO_PERSON, PERSON_INTO_STANDING, PERSON_INTO_MOVING = range(5)
+
 
 @dataclass(frozen=True)
 class RouteConfig:
@@ -35,8 +48,9 @@ class World:
     """``B`` environments sharing one static map, stepped together.
 
     State (all batch-first): ``robot`` (:class:`RobotState`), ``crowd`` (:class:`CrowdState`),
-    ``goal [B]`` index of the goal place in ``fields``, ``collided [B]`` bool, ``ranges [B, N]``,
-    ``side_clearance [B, 2]``.
+    ``goal [B]`` index of the goal place in ``fields``, ``collided [B]`` bool,
+    ``collision_kind [B]`` int8 (index into :data:`COLLISION_KINDS`, kept from the first contact
+    until reset), ``ranges [B, N]``, ``side_clearance [B, 2]``.
     """
 
     def __init__(
@@ -100,6 +114,7 @@ class World:
             self.crowd = humans
             self.goal = goal
             self.collided = torch.zeros(b, dtype=torch.bool, device=self.device)
+            self.collision_kind = torch.zeros(b, dtype=torch.int8, device=self.device)
         else:
             for name, value in (("pos", start), ("heading", heading), ("v", zeros), ("w", zeros)):
                 getattr(self.robot, name)[mask] = value
@@ -107,6 +122,7 @@ class World:
                 getattr(self.crowd, name)[mask] = getattr(humans, name)
             self.goal[mask] = goal
             self.collided[mask] = False
+            self.collision_kind[mask] = NO_COLLISION
         if hasattr(self, "ranges"):
             self.ranges[mask], self.side_clearance[mask] = self._scan(mask)
         else:
@@ -129,28 +145,35 @@ class World:
 
     def step(self, cmd_v: torch.Tensor, cmd_w: torch.Tensor, dt: float) -> None:
         """Advance every env by ``dt`` s under velocity commands ``cmd_v, cmd_w [B]`` (m/s, rad/s):
-        the robot moves, the crowd moves (reacting to the robot), the lidar scans."""
+        the robot moves, the crowd moves (reacting to the robot), the lidar scans. A contact
+        found while the robot moves is the robot's (wall or person); one found after the crowd
+        moved is a person's (:data:`COLLISION_KINDS`)."""
         self.step_robot(cmd_v, cmd_w, dt)
         r = self.robot
         self.crowd_model.step(
             self.crowd, dt, r.pos, r.velocity_xy, self.robot_cfg.radius, self.generator
         )
-        self.collided |= disk_hits_disks(
-            r.pos, self.robot_cfg.radius, self.crowd.pos, self.crowd.radius
-        )
+        touched = disk_hits_disks(r.pos, self.robot_cfg.radius, self.crowd.pos, self.crowd.radius)
+        standing = r.v.abs() < self.robot_cfg.standing_speed
+        person_kind = torch.where(standing, PERSON_INTO_STANDING, PERSON_INTO_MOVING)
+        new = touched & ~self.collided
+        self.collision_kind = torch.where(new, person_kind.to(torch.int8), self.collision_kind)
+        self.collided |= touched
         self.update_scan()
 
     def step_robot(self, cmd_v: torch.Tensor, cmd_w: torch.Tensor, dt: float) -> None:
         """Move the robots: they reach the commanded twist within their acceleration limits and
         move in ``collision_substeps`` arcs; at the first sub-step whose pose overlaps a wall or a
-        human a robot stops there and ``collided`` is set. Collided robots stay put until reset."""
+        human a robot stops there, ``collided`` is set and ``collision_kind`` says which (a wall
+        wins a tie). Collided robots stay put until reset."""
         r = self.robot
-        r.pos, r.heading, r.v, r.w, self.collided = self._move_robot(
+        r.pos, r.heading, r.v, r.w, self.collided, self.collision_kind = self._move_robot(
             r.pos,
             r.heading,
             r.v,
             r.w,
             self.collided,
+            self.collision_kind,
             cmd_v,
             cmd_w,
             self.crowd.pos,
@@ -165,13 +188,14 @@ class World:
         v: torch.Tensor,
         w: torch.Tensor,
         collided: torch.Tensor,
+        kind: torch.Tensor,
         cmd_v: torch.Tensor,
         cmd_w: torch.Tensor,
         humans: torch.Tensor,
         human_radius: torch.Tensor,
         dt: float,
     ) -> tuple[torch.Tensor, ...]:
-        """:meth:`step_robot` on tensors: new ``(pos, heading, v, w, collided)``."""
+        """:meth:`step_robot` on tensors: new ``(pos, heading, v, w, collided, kind)``."""
         cfg = self.robot_cfg
         v, w = limit_command(v, w, cmd_v, cmd_w, cfg, dt)
         hit = collided
@@ -180,14 +204,16 @@ class World:
         sub = dt / cfg.collision_substeps
         for _ in range(cfg.collision_substeps):
             new_pos, new_heading = integrate_unicycle(pos, heading, v, w, sub)
-            now_hit = ~hit & (
-                disk_hits_map(self.map, new_pos, cfg.radius)
-                | disk_hits_disks(new_pos, cfg.radius, humans, human_radius)
+            wall = disk_hits_map(self.map, new_pos, cfg.radius)
+            person = disk_hits_disks(new_pos, cfg.radius, humans, human_radius)
+            now_hit = ~hit & (wall | person)
+            kind = torch.where(
+                now_hit, torch.where(wall, WALL, ROBOT_INTO_PERSON).to(kind.dtype), kind
             )
             pos = torch.where(hit[:, None], pos, new_pos)
             heading = torch.where(hit, heading, new_heading)
             hit = hit | now_hit
-        return pos, heading, torch.where(hit, 0.0, v), torch.where(hit, 0.0, w), hit
+        return pos, heading, torch.where(hit, 0.0, v), torch.where(hit, 0.0, w), hit, kind
 
     def update_scan(self) -> None:
         """Scan from every robot's current pose (``ranges [B, N]``, ``side_clearance [B, 2]``)."""
