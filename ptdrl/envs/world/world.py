@@ -165,7 +165,8 @@ class World:
         """Move the robots: they reach the commanded twist within their acceleration limits and
         move in ``collision_substeps`` arcs; at the first sub-step whose pose overlaps a wall or a
         human a robot stops there, ``collided`` is set and ``collision_kind`` says which (a wall
-        wins a tie). Collided robots stay put until reset."""
+        wins a tie; a person touching a robot slower than ``standing_speed`` is the person's
+        contact). Collided robots stay put until reset."""
         r = self.robot
         r.pos, r.heading, r.v, r.w, self.collided, self.collision_kind = self._move_robot(
             r.pos,
@@ -202,14 +203,16 @@ class World:
         v = torch.where(hit, 0.0, v)
         w = torch.where(hit, 0.0, w)
         sub = dt / cfg.collision_substeps
+        # A person touching a robot that stands was not driven into: it is the person's contact.
+        with_person = torch.where(
+            v.abs() < cfg.standing_speed, PERSON_INTO_STANDING, ROBOT_INTO_PERSON
+        ).to(kind.dtype)
         for _ in range(cfg.collision_substeps):
             new_pos, new_heading = integrate_unicycle(pos, heading, v, w, sub)
             wall = disk_hits_map(self.map, new_pos, cfg.radius)
             person = disk_hits_disks(new_pos, cfg.radius, humans, human_radius)
             now_hit = ~hit & (wall | person)
-            kind = torch.where(
-                now_hit, torch.where(wall, WALL, ROBOT_INTO_PERSON).to(kind.dtype), kind
-            )
+            kind = torch.where(now_hit, torch.where(wall, WALL, with_person).to(kind.dtype), kind)
             pos = torch.where(hit[:, None], pos, new_pos)
             heading = torch.where(hit, heading, new_heading)
             hit = hit | now_hit
