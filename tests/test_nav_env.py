@@ -287,3 +287,28 @@ def test_shared_fields_plan_the_same_routes_as_the_env_alone(nav_cfg, hospital):
     assert torch.equal(alone.world.robot.pos, given.world.robot.pos)
     assert torch.equal(alone.world.goal, given.world.goal)
     assert torch.equal(alone.plan.points, given.plan.points)
+
+
+def test_safety_layer_scales_the_dwa_command_by_its_zone(nav_cfg, corridor):
+    """``safety=enabled``: the command sent to the base is the DWA's (free), 0.4 x it (slow-down)
+    or its turn alone (stop), as ``safety_zone`` says; people in a corridor make it slow down (a
+    stop is rarer: ``tests/test_safety.py`` checks the zones themselves). With the layer disabled
+    the base gets the DWA's command and the zone is always free."""
+    m, f, mc = corridor
+    for enabled in (True, False):
+        safety = compose_config("nav", ["safety=enabled" if enabled else "safety=disabled"])
+        cfg = dict(nav_cfg, map=mc, crowd=dict(nav_cfg["crowd"], num_humans=10))
+        cfg["safety"] = safety["safety"]
+        env = make_nav_env(cfg, batch_size=8, seed=3, occ_map=m, fields=f)
+        ratio = float(safety["safety"]["slow_ratio"])
+        td, seen = env.reset(), set()
+        for _ in range(120):
+            td["action"] = torch.full((8,), set_index(env, "0"))  # the fastest set
+            td = env.step_and_maybe_reset(td)[1]
+            zone, cmd = env.safety_zone, env.cmd
+            dwa_v, dwa_w = env.last_dwa.cmd_v, env.last_dwa.cmd_w
+            want_v = torch.where(zone == 0, dwa_v, torch.where(zone == 1, ratio * dwa_v, 0.0))
+            want_w = torch.where(zone == 1, ratio * dwa_w, dwa_w)
+            torch.testing.assert_close(cmd, torch.stack([want_v, want_w], -1))
+            seen |= set(zone.tolist())
+        assert {0, 1} <= seen if enabled else seen == {0}, seen
