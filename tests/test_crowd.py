@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
+import pytest
 import torch
 from conftest import box_map, corridor_map
 
@@ -115,3 +117,19 @@ def test_humans_keep_away_from_the_robot(world_cfg):
         gaps.append(float((s.pos[0, 0] - robot[0]).norm()) - 0.45)
         passed |= bool(s.pos[0, 0, 0] > 11.0)
     assert min(gaps) > 0.0 and passed
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ({"radius": 0.0}, "crowd.radius must be > 0, got 0.0"),
+        ({"wheelchair_radius": float("nan")}, "crowd.wheelchair_radius must be > 0"),
+        ({"speed_min": 2.0, "speed_max": 1.0}, "speed_min <= speed_max, got 2.0 and 1.0"),
+        ({"robot_distance_scale": 0.5}, "crowd.robot_distance_scale must be >= 1"),
+        ({"robot_clearance": -0.1}, "crowd.robot_clearance must be >= 0 m, got -0.1"),
+        ({"robot_factor": float("nan")}, "crowd.robot_factor must be >= 0"),
+    ],
+)
+def test_bad_crowd_values_are_named(world_cfg, override, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        bind(CrowdConfig, dict(world_cfg["crowd"], **override), "crowd")

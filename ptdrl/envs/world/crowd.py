@@ -71,6 +71,14 @@ class CrowdConfig:
             raise ValueError(
                 f"crowd.wheelchair_fraction must be in [0, 1], got {self.wheelchair_fraction}"
             )
+        for name in ("radius", "wheelchair_radius", "relaxation_time", "ped_sigma", "wall_r"):
+            if not getattr(self, name) > 0.0:  # (also rejects NaN)
+                raise ValueError(f"crowd.{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.speed_min <= self.speed_max:
+            raise ValueError(
+                "crowd.speed_min and crowd.speed_max must satisfy 0 <= speed_min <= speed_max, "
+                f"got {self.speed_min} and {self.speed_max}"
+            )
         if not self.robot_factor >= 0.0:  # (also rejects NaN)
             raise ValueError(f"crowd.robot_factor must be >= 0, got {self.robot_factor}")
         if not self.robot_distance_scale >= 1.0:
