@@ -20,6 +20,7 @@ name) becomes the ``[N, 8]`` table.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -243,6 +244,10 @@ def _parse_entry(entry: Any, i: int, source: str) -> tuple[str, list[float]]:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ParameterSetError(
                 f"{where}: field '{field_name}' must be a number, got {value!r}"
+            )
+        if not math.isfinite(value):
+            raise ParameterSetError(
+                f"{where}: field '{field_name}' must be a finite number, got {value}"
             )
         if field_name in _INTEGER and (float(value) != int(value) or value < 1):
             raise ParameterSetError(

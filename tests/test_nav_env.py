@@ -312,3 +312,44 @@ def test_safety_layer_scales_the_dwa_command_by_its_zone(nav_cfg, corridor):
             torch.testing.assert_close(cmd, torch.stack([want_v, want_w], -1))
             seen |= set(zone.tolist())
         assert {0, 1} <= seen if enabled else seen == {0}, seen
+
+
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [
+        (torch.tensor([99, 0]), r"action \[99\] is not a set index \(0\.\.8\)"),
+        (torch.tensor([0, -1]), r"action \[-1\] is not a set index"),
+        (torch.tensor([1.7, 0.0]), "must hold set indices .integers., got torch.float32"),
+    ],
+)
+def test_bad_actions_are_refused_before_the_step(nav_cfg, corridor, action, message):
+    env = corridor_env(nav_cfg, corridor)
+    td = env.reset()
+    pos = env.world.robot.pos.clone()
+    td["action"] = action
+    with pytest.raises(ValueError, match=message):
+        env._step(td)
+    assert torch.equal(env.world.robot.pos, pos)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("env.episode.dt=0", r"env\.episode\.dt must be > 0 s, got 0"),
+        ("env.episode.max_steps=0", r"env\.episode\.max_steps must be >= 1, got 0"),
+        ("reward.w=-1", r"reward\.w must be >= 0 .a negative w pays for closeness"),
+        ("reward.d=0", r"reward\.d must be > 0 m, got 0"),
+        ("reward.gamma=1", r"reward\.gamma must be in \[0, 1\), got 1"),
+        ("crowd.radius=0", r"crowd\.radius must be > 0, got 0"),
+    ],
+)
+def test_bad_config_values_are_refused_at_launch(override, message):
+    from ptdrl.envs.factory import check_nav_config
+
+    with pytest.raises(ValueError, match=message):
+        check_nav_config(compose_config("nav", [override]))
+
+
+def test_a_world_of_no_envs_is_refused(nav_cfg, corridor):
+    with pytest.raises(ValueError, match="batch_size must be >= 1 environment, got 0"):
+        corridor_env(nav_cfg, corridor, batch=0)

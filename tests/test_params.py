@@ -186,3 +186,13 @@ def test_the_evaluation_env_adds_a_user_runs_sets_to_env_params(tmp_path):
     user, ptdrl8 = [m for m in build_methods(cfg) if m.kind == "ptdrl"]
     assert user.sets == ("slow", "7") and ptdrl8.sets == tuple(GROUPS["ptdrl8"])
     assert set_indices(user.sets, env, user.name).tolist() == [9, 7]
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), float("-inf")])
+def test_non_finite_values_are_refused(tmp_path, value):
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml.safe_dump({"sets": [dict(good(), path_distance_bias=value)]}))
+    with pytest.raises(
+        ParameterSetError, match=r"mine\.yaml.*'path_distance_bias' must be a finite"
+    ):
+        load_parameter_sets(path)

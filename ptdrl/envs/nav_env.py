@@ -81,6 +81,20 @@ class EpisodeConfig:
     observation_size: int  # cost-map observation is zero-padded to this many cells per side
     progress_horizon: int  # path points searched ahead for the robot's progress
 
+    def __post_init__(self) -> None:
+        checks = {
+            "dt": (self.dt > 0, "> 0 s"),
+            "max_steps": (self.max_steps >= 1, ">= 1"),
+            "goal_tolerance": (self.goal_tolerance > 0, "> 0 m"),
+            "goals_per_episode": (self.goals_per_episode >= 1, ">= 1"),
+            "initial_set": (self.initial_set >= 0, "a set index >= 0"),
+            "observation_size": (self.observation_size >= 1, ">= 1 cells"),
+            "progress_horizon": (self.progress_horizon >= 1, ">= 1 path points"),
+        }
+        for name, (ok, allowed) in checks.items():
+            if not ok:  # (NaN fails every comparison)
+                raise ValueError(f"env.episode.{name} must be {allowed}, got {getattr(self, name)}")
+
 
 class NavEnv(EnvBase):
     """Batched navigation among people; the action is the parameter-set index of each env."""
@@ -246,7 +260,14 @@ class NavEnv(EnvBase):
     def _choose_sets(self, action: torch.Tensor) -> torch.Tensor:
         """1. ``action [B]`` (set indices) -> the chosen sets' rows ``[B, 8]``; from now on they
         are the sets in force (``param_set``)."""
-        action = action.reshape(-1).long()
+        action = action.reshape(-1)
+        n = len(self.param_sets)
+        if action.dtype.is_floating_point or action.dtype == torch.bool:
+            raise ValueError(f"NavEnv action must hold set indices (integers), got {action.dtype}")
+        if bool(((action < 0) | (action >= n)).any()):
+            bad = action[(action < 0) | (action >= n)]
+            raise ValueError(f"NavEnv action {bad.tolist()} is not a set index (0..{n - 1})")
+        action = action.long()
         self.param_set = action.clone()
         return self.param_sets.table[action]
 

@@ -30,6 +30,22 @@ class RewardConfig:
     success_reward: float
     gamma: float
 
+    def __post_init__(self) -> None:
+        checks = {
+            "w": (self.w >= 0, ">= 0 (a negative w pays for closeness to people)"),
+            "d": (self.d > 0, "> 0 m"),
+            "gamma": (0 <= self.gamma < 1, "in [0, 1)"),
+            "success_reward": (abs(self.success_reward) < float("inf"), "finite"),
+            "v_max": (self.v_max is None or self.v_max > 0, "> 0 m/s or null"),
+            "collision_penalty": (
+                self.collision_penalty is None or 0 <= self.collision_penalty < float("inf"),
+                ">= 0 (it is subtracted) or null",
+            ),
+        }
+        for name, (ok, allowed) in checks.items():
+            if not ok:  # (NaN fails every comparison)
+                raise ValueError(f"reward.{name} must be {allowed}, got {getattr(self, name)}")
+
     def resolve_v_max(self, max_vel_x: torch.Tensor) -> float:
         """``v_max`` (m/s): the configured one, else :func:`default_v_max` of the sets'
         ``max_vel_x [N]``."""

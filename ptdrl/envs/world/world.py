@@ -70,6 +70,8 @@ class World:
         phase (fixed-shape tensor code: ~2x faster on CPU, equal to eager up to float rounding,
         so trajectories differ slightly between the two; the first step compiles, a few seconds
         per batch shape)."""
+        if batch_size < 1:
+            raise ValueError(f"World batch_size must be >= 1 environment, got {batch_size}")
         self.device = torch.device(device)
         self.map = occ_map.to(self.device)
         self.fields = fields.to(self.device)
