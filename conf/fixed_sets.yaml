@@ -11,7 +11,8 @@ seed: 1234             # world seed shared by all sets (pairing)
 max_steps: 2000        # time-out of an episode (env.episode.max_steps)
 num_humans: 20         # humans per env (crowd.num_humans)
 w_values: [1.0, 2.0]   # proximity weights w of the paper's reward, recomputed per episode
-output: fixed_sets     # folder under the Hydra run dir: episodes.csv, table.md, time_vs_reward.png
+output: fixed_sets     # folder under the Hydra run dir: episodes.csv, table.md, *.png
+records: null          # an earlier run's episodes.csv: its tables and figures again, no rollouts
 
 env:
   episode:

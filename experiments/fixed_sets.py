@@ -2,6 +2,9 @@
 
 python experiments/fixed_sets.py                                   # 20 paired episodes per set
 python experiments/fixed_sets.py episodes=3 max_steps=150 num_humans=5   # smoke run
+python experiments/fixed_sets.py safety=enabled                    # with the safety layer
+python experiments/fixed_sets.py records=outputs/fixed_sets/<run>/fixed_sets/episodes.csv
+                                                                   # tables and figures again
 
 Options (``conf/fixed_sets.yaml``): ``episodes`` (batch size of each set's NavEnv), ``seed``,
 ``max_steps``, ``num_humans``, ``w_values`` (proximity weights of the recomputed paper reward),
@@ -9,8 +12,11 @@ Options (``conf/fixed_sets.yaml``): ``episodes`` (batch size of each set's NavEn
 size, so env ``i`` of every set starts from the same route and crowd (paired episodes; checked at
 reset). Only each env's first episode counts. Per episode: outcome, time, the paper's cumulative
 reward ``sum_t |v_t| (-w if min_dist_t < d else 1) - v_max`` for every ``w``, the smallest
-body-to-body gap to a human, the fraction of steps with ``min_dist < d`` and the mean speed.
-Writes ``episodes.csv``, ``table.md`` and ``time_vs_reward.png`` and prints the table.
+body-to-body gap to a human, the fraction of steps with ``min_dist < d``, the mean speed and who
+moved at a contact. Writes ``episodes.csv``, ``table.md`` (outcomes with the collision kinds;
+then speed against room: gaps and collision rates with 95% CIs), ``time_vs_reward.png`` and
+``speed_vs_gap.png``, and prints the tables. ``records=<episodes.csv>`` makes the tables and
+figures of an earlier run's episodes again, without rolling out.
 """
 
 from __future__ import annotations
@@ -31,7 +37,7 @@ from stage_main import absolute_paths
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.evaluation.rollout import rollout_episodes
 from ptdrl.evaluation.stats import mean_ci
-from ptdrl.evaluation.tables import outcome_table
+from ptdrl.evaluation.tables import outcome_table, speed_safety_table
 from ptdrl.policies.fixed import FixedSetPolicy
 
 matplotlib.use("Agg")
@@ -50,6 +56,11 @@ def main(cfg: DictConfig) -> None:
     if not out.is_absolute():  # relative to this run's Hydra output folder
         out = Path(HydraConfig.get().runtime.output_dir) / out
     out.mkdir(parents=True, exist_ok=True)
+    if c.get("records"):
+        records = read_csv(Path(c["records"]))
+        names = list(dict.fromkeys(r["method"] for r in records))  # the run's order
+        report(records, names, w_values, out)
+        return
 
     base_dir = get_original_cwd()
     first = make_nav_env(c, batch_size=episodes, seed=seed, base_dir=base_dir)
@@ -80,19 +91,69 @@ def main(cfg: DictConfig) -> None:
                 raise AssertionError(f"set {names[idx]}: episodes are not paired ({key} differs)")
         records += recs
 
-    write_csv(records, w_values, out / "episodes.csv")
-    table = outcome_table(records, [names[i] for i in order], w_values, label="set")
+    write_csv(records, out / "episodes.csv")
+    report(records, [names[i] for i in order], w_values, out)
+
+
+def report(records: list[dict], names: list[str], w_values: list[float], out: Path) -> None:
+    """``table.md``, ``time_vs_reward.png`` and ``speed_vs_gap.png`` of the sets ``names``."""
+    table = (
+        outcome_table(records, names, w_values, label="set")
+        + "\n\n"
+        + speed_safety_table(records, names, label="set")
+    )
     (out / "table.md").write_text(table + "\n")
-    plot(records, [names[i] for i in order], w_values[0], out / "time_vs_reward.png")
+    plot(records, names, w_values[0], out / "time_vs_reward.png")
+    plot_speed_vs_gap(records, names, out / "speed_vs_gap.png")
     print(table)
     print(f"wrote {out.resolve()}")
 
 
-def write_csv(records: list[dict], w_values: list[float], path: Path) -> None:
+def write_csv(records: list[dict], path: Path) -> None:
     with path.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(records[0]))
         writer.writeheader()
         writer.writerows(records)
+
+
+def read_csv(path: Path) -> list[dict]:
+    """The records of an ``episodes.csv``: numbers as floats, other cells as text."""
+    if not path.is_file():
+        raise FileNotFoundError(f"records={path}: no such episodes.csv")
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows or not {"method", "outcome", "min_human_dist", "mean_speed"} <= set(rows[0]):
+        raise ValueError(f"records={path}: not an episodes.csv of experiments/fixed_sets.py")
+    for row in rows:
+        for key, value in row.items():
+            if key != "method":
+                try:
+                    row[key] = float(value)
+                except ValueError:
+                    pass
+    return rows
+
+
+def plot_speed_vs_gap(records: list[dict], names: list[str], path: Path) -> None:
+    """Per set: mean speed vs. the mean smallest gap to a person (95% CIs), labelled with the
+    collision rate: slower sets should keep more room."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for name in names:
+        rs = [r for r in records if r["method"] == name]
+        v, v_ci = mean_ci([r["mean_speed"] for r in rs])
+        g, g_ci = mean_ci([r["min_human_dist"] for r in rs if np.isfinite(r["min_human_dist"])])
+        hits = sum(r["outcome"] == "collision" for r in rs) / len(rs)
+        ax.errorbar(v, g, xerr=np.nan_to_num(v_ci), yerr=np.nan_to_num(g_ci), fmt="o", capsize=3)
+        ax.annotate(
+            f"{name} ({hits:.0%})", (v, g), textcoords="offset points", xytext=(4, 4), fontsize=8
+        )
+    ax.set_xlabel("mean speed (m/s)")
+    ax.set_ylabel("smallest gap to a person per episode (m, mean)")
+    ax.set_title("fixed parameter sets: speed against room (collision rate), 95% CI", fontsize=10)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def plot(records: list[dict], names: list[str], w: float, path: Path) -> None:

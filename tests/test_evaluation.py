@@ -13,8 +13,14 @@ from scipy import stats
 from tensordict import TensorDict
 
 from ptdrl.evaluation.protocol import MappedActionPolicy, MethodSpec, run_evaluation
-from ptdrl.evaluation.stats import fmt, mean_ci
-from ptdrl.evaluation.tables import paired_difference, table_ii, usage_table
+from ptdrl.evaluation.stats import fmt, mean_ci, rate_ci
+from ptdrl.evaluation.tables import (
+    outcome_table,
+    paired_difference,
+    speed_safety_table,
+    table_ii,
+    usage_table,
+)
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
 from ptdrl.policies.fixed import FixedSetPolicy
 
@@ -152,3 +158,41 @@ def test_methods_run_on_the_same_routes_and_the_oracle_follows_its_table():
     for r in res.records:
         assert sum(r["reward_w1_gt"]) == pytest.approx(r["reward_w1"], abs=1e-6)
         assert sum(r["steps_gt"]) == r["steps"]
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 70), (1, 70), (7, 70), (70, 70), (3, 10)])
+def test_rate_ci_is_the_wilson_interval(k, n):
+    """Against the Wilson score interval written out by hand."""
+    z = stats.norm.ppf(0.975)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    rate, low, high = rate_ci(k, n)
+    assert rate == p
+    assert low == pytest.approx(max(0.0, centre - half), abs=1e-12)
+    assert high == pytest.approx(min(1.0, centre + half), abs=1e-12)
+
+
+def test_tables_split_the_collisions_by_who_moved():
+    """Hand-made records: 4 episodes of one set, 1 wall hit and 2 robot->person contacts."""
+    kinds = ["wall", "robot_into_person", "robot_into_person", "none"]
+    records = [
+        {
+            "method": "s",
+            "outcome": "collision" if kind != "none" else "success",
+            "collision_kind": kind,
+            "time_s": 10.0,
+            "reward_w1": -1.0,
+            "min_human_dist": gap,
+            "near_frac": 0.0,
+            "mean_speed": 0.5,
+        }
+        for kind, gap in zip(kinds, [1.0, 0.0, 0.0, 3.0], strict=True)
+    ]
+    row = outcome_table(records, ["s"], [1.0]).splitlines()[2].split(" | ")
+    # set, success, collision, timeout, robot→wall, robot→person, person→standing, →moving, ...
+    assert row[1:8] == ["0.25", "0.75", "0.00", "0.25", "0.50", "0.00", "0.00"]
+    row = speed_safety_table(records, ["s"]).splitlines()[2].split(" | ")
+    assert row[2] == fmt(*mean_ci([1.0, 0.0, 0.0, 3.0]), digits=2)
+    _, low, high = rate_ci(2, 4)
+    assert row[4] == f"0.500 [{low:.3f}, {high:.3f}]"

@@ -20,6 +20,15 @@ def mean_ci(values: Sequence[float], level: float = 0.95) -> tuple[float, float]
     return float(x.mean()), float(half)
 
 
+def rate_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float, float]:
+    """Rate ``k / n`` and its Wilson score interval ``(rate, low, high)`` (nan for ``n = 0``):
+    unlike mean ± t, it stays inside [0, 1] and is not empty when ``k`` is 0."""
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+    return k / n, float(ci.low), float(ci.high)
+
+
 def fmt(mean: float, half: float | None = None, digits: int = 1) -> str:
     """``mean ± half`` with ``digits`` decimals; "—" for an undefined mean or half-width."""
     if math.isnan(mean):

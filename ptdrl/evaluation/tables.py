@@ -11,7 +11,7 @@ from scipy import stats
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.world.world import COLLISION_KINDS
 from ptdrl.evaluation.rollout import OUTCOMES
-from ptdrl.evaluation.stats import fmt, mean_ci
+from ptdrl.evaluation.stats import fmt, mean_ci, rate_ci
 
 
 def outcome_table(
@@ -159,4 +159,34 @@ def usage_table(records: list[dict], methods: Sequence[str], set_names: Sequence
             fr = counts[c] / total if total else np.full(len(set_names), np.nan)
             cells = ["—" if np.isnan(f) else f"{f:.2f}" for f in fr]
             lines.append(f"| {m} | {ctx} | {int(total)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def speed_safety_table(records: list[dict], methods: Sequence[str], label: str = "method") -> str:
+    """Markdown table of how each method trades speed for room: mean speed (m/s), the smallest
+    body-to-body gap to a person per episode (m, mean ± 95% CI), the collision rate and the
+    robot→person rate, each with its 95% Wilson interval, and the time of successes."""
+    head = [
+        label,
+        "mean speed (m/s)",
+        "min human dist (m, mean ± CI)",
+        "collision [95% CI]",
+        "robot→person [95% CI]",
+        "time of successes (s)",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for name in methods:
+        rs = [r for r in records if r["method"] == name]
+        n = len(rs)
+        gaps = [r["min_human_dist"] for r in rs if math.isfinite(r["min_human_dist"])]
+        cells = [name, fmt(*mean_ci([r["mean_speed"] for r in rs]), digits=2)]
+        cells.append(fmt(*mean_ci(gaps), digits=2))
+        for hit in (
+            lambda r: r["outcome"] == "collision",
+            lambda r: r.get("collision_kind") == "robot_into_person",
+        ):
+            rate, low, high = rate_ci(sum(bool(hit(r)) for r in rs), n)
+            cells.append(f"{rate:.3f} [{low:.3f}, {high:.3f}]")
+        cells.append(fmt(*mean_ci(_success_times(rs))))
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
