@@ -195,7 +195,7 @@ class Crowd:
     ) -> CrowdState:
         """Advance ``state`` by ``dt`` seconds in ``cfg.substeps`` sub-steps (in place, returned).
 
-        ``robot_pos``/``robot_vel``: ``[B, 2]`` (m, m/s); the robot repels humans like a person.
+        ``robot_pos``/``robot_vel``: ``[B, 2]`` (m, m/s): people see the robot and keep off it.
         """
         if state.pos.shape[1] == 0:
             return state
@@ -293,7 +293,7 @@ class Crowd:
         Helbing's ellipse ``2b = sqrt((|r| + |r - s|)^2 - |s|^2)``, ``s = v_beta Δt``,
         weighted by the field of view of the affected human. The robot's gap is multiplied by
         ``gap_scale``'s last entry (``1 / robot_distance_scale``) in the exponent, not in the
-        amplitude ``V0 / sigma``: at every gap it pushes at least as hard as a person.
+        amplitude ``V0 / sigma``: at every gap >= 0 it pushes at least as hard as a person.
         ``[B, H, 2]``."""
         cfg = self.cfg
         # Component-wise on contiguous [B, H, H+1] tensors (the robot is the last "other").
