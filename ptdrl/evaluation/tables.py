@@ -35,8 +35,12 @@ def outcome_table(
         n = len(rs)
         rate = {o: sum(r["outcome"] == o for r in rs) / n for o in OUTCOMES}
         times = [r["time_s"] for r in rs if r["outcome"] == "success"]
-        kinds = [sum(r.get("collision_kind") == k for r in rs) / n for k in COLLISION_KINDS[1:]]
-        row = [name] + [f"{rate[o]:.2f}" for o in OUTCOMES] + [f"{x:.2f}" for x in kinds]
+        booked = all("collision_kind" in r for r in rs)  # (records of older runs lack it)
+        kinds = [
+            f"{sum(r['collision_kind'] == k for r in rs) / n:.2f}" if booked else "—"
+            for k in COLLISION_KINDS[1:]
+        ]
+        row = [name] + [f"{rate[o]:.2f}" for o in OUTCOMES] + kinds
         row += [fmt(*mean_ci(times))]
         row += [fmt(*mean_ci([r[f"reward_w{x:g}"] for r in rs])) for x in w_values]
         gaps = [r["min_human_dist"] for r in rs]
@@ -181,12 +185,13 @@ def speed_safety_table(records: list[dict], methods: Sequence[str], label: str =
         gaps = [r["min_human_dist"] for r in rs if math.isfinite(r["min_human_dist"])]
         cells = [name, fmt(*mean_ci([r["mean_speed"] for r in rs]), digits=2)]
         cells.append(fmt(*mean_ci(gaps), digits=2))
-        for hit in (
-            lambda r: r["outcome"] == "collision",
-            lambda r: r.get("collision_kind") == "robot_into_person",
-        ):
-            rate, low, high = rate_ci(sum(bool(hit(r)) for r in rs), n)
-            cells.append(f"{rate:.3f} [{low:.3f}, {high:.3f}]")
+        collisions = sum(r["outcome"] == "collision" for r in rs)
+        cells.append("{:.3f} [{:.3f}, {:.3f}]".format(*rate_ci(collisions, n)))
+        if all("collision_kind" in r for r in rs):  # (records of older runs lack it)
+            into = sum(r["collision_kind"] == "robot_into_person" for r in rs)
+            cells.append("{:.3f} [{:.3f}, {:.3f}]".format(*rate_ci(into, n)))
+        else:
+            cells.append("—")
         cells.append(fmt(*mean_ci(_success_times(rs))))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
