@@ -133,3 +133,15 @@ def test_humans_keep_away_from_the_robot(world_cfg):
 def test_bad_crowd_values_are_named(world_cfg, override, message):
     with pytest.raises(ValueError, match=re.escape(message)):
         bind(CrowdConfig, dict(world_cfg["crowd"], **override), "crowd")
+
+
+def test_a_crowd_denser_than_max_density_is_refused(world_cfg):
+    """A 12 m x 8 m room: about 75 m² of walkable floor, so 1 person/m² allows ~75, not 3,000."""
+    c = bind(CrowdConfig, world_cfg["crowd"], "crowd")
+    _, occ = box_map(12.0, 8.0)
+    fields = build_goal_fields(occ, clearance=0.2, num_goals=8)
+    floor = float(fields.traversable.sum()) * fields.resolution**2
+    assert 60.0 < floor < 96.0
+    Crowd(dataclasses.replace(c, num_humans=int(floor) - 1), occ, fields)
+    with pytest.raises(ValueError, match=r"crowd\.num_humans=3000 on .*crowd\.max_density=1\.0"):
+        Crowd(dataclasses.replace(c, num_humans=3000), occ, fields)

@@ -33,3 +33,4 @@ spawn_clearance: 0.1      # spawned humans keep this much beyond their radius fr
 robot_spawn_distance: 1.5 # ... and this far from the robot
 resolve_overlaps: true    # push overlapping bodies apart after each sub-step
 noise_std: 0.05           # random force (m/s^2) breaking symmetric deadlocks
+max_density: 1.0          # persons per m^2 of walkable floor: a denser crowd is refused at launch

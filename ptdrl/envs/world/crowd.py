@@ -61,6 +61,7 @@ class CrowdConfig:
     robot_spawn_distance: float  # min distance of spawned humans to the robot
     resolve_overlaps: bool  # push overlapping humans apart after each sub-step
     noise_std: float  # std of a random force (m/s²) that breaks symmetric deadlocks
+    max_density: float  # persons per m² of walkable floor; a denser crowd is refused
 
     def __post_init__(self) -> None:
         if self.num_humans < 0:
@@ -125,6 +126,13 @@ class Crowd:
         if cfg.num_humans > 0 and self.spawn_cells.numel() == 0:
             raise ValueError(
                 f"{occ_map.name}: no free cell can hold a human (crowd.spawn_clearance)"
+            )
+        floor = float(fields.traversable.sum()) * fields.resolution**2  # m², walkable
+        if cfg.num_humans > cfg.max_density * floor:
+            raise ValueError(
+                f"crowd.num_humans={cfg.num_humans} on {occ_map.name}: {cfg.num_humans / floor:.2f} "
+                f"persons per m² of its {floor:.0f} m² of walkable floor, more than "
+                f"crowd.max_density={cfg.max_density} (at most {int(cfg.max_density * floor)})"
             )
         self._cos_half_fov = math.cos(math.radians(cfg.fov_deg) / 2)
         self._pair_weights: dict[tuple[int, str], torch.Tensor] = {}  # see _pair_weight
