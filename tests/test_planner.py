@@ -153,3 +153,19 @@ def test_procedural_hospital_routes_are_long_enough(hospital):
     lengths = ((plan.points[:, 1:] - plan.points[:, :-1]).norm(dim=-1)).sum(1)
     assert float(lengths.min()) >= 15.0 - 1e-3
     assert len(set(fields.goal_names) & set(m.places)) >= 10  # named rooms are goals
+
+
+def test_a_room_joined_only_through_a_diagonal_gap_gets_no_goal():
+    """Two rooms whose free cells touch only corner to corner: the planner (no corner cutting)
+    cannot pass, so goals and routes lie in the larger room alone and every goal can be reached
+    from every traversable cell (the goal fields are finite on the whole component)."""
+    occ = np.ones((60, 60), dtype=bool)
+    occ[1:29, 1:29] = False  # room A, 2.8 m square
+    occ[29:46, 29:46] = False  # room B, 1.7 m square: its corner cell touches A's diagonally
+    m = OccupancyMap.from_occupancy(occ, 0.1, (0.0, 0.0), "diagonal rooms")
+    fields = build_goal_fields(m, clearance=0.01, resolution=0.1, num_goals=6)
+    goals = fields.goals.numpy()
+    assert (goals < 2.9).all(), f"a goal lies in the room that cannot be reached: {goals}"
+    assert fields.traversable.numpy()[30:45, 30:45].sum() == 0
+    reach = fields.distance[:, fields.traversable.reshape(-1)]
+    assert bool(torch.isfinite(reach).all())

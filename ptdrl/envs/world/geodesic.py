@@ -201,7 +201,11 @@ def build_goal_fields(
     Raises ``MapError`` naming the map when nothing is traversable.
     """
     trav, sdf, origin, shape = _traversable_grid(occ_map, clearance, resolution)
-    labels, n = ndimage.label(trav, structure=np.ones((3, 3), dtype=bool))
+    # Components with the planner's own connectivity: a diagonal move needs both side cells free
+    # (no corner cutting, _neighbour_pairs), so it can always be replaced by two straight moves,
+    # and the planner's components are the 4-connected ones (ndimage.label's default). Labelled
+    # 8-connected, a room joined only through a diagonal gap was in the component, unreachable.
+    labels, n = ndimage.label(trav)
     if n == 0:
         raise MapError(
             f"{occ_map.name}: no free space is at least {clearance} m from obstacles "
