@@ -275,3 +275,19 @@ def test_open_space_goal_ahead_drives_forward(cfgs):
     )
     assert bool(res.valid[0])
     assert float(res.cmd_v[0]) >= 0.5 - 1e-6 and abs(float(res.cmd_w[0])) < 0.2
+
+
+def test_the_numba_wavefront_keeps_torchs_thread_count():
+    """Numba's first parallel call would set torch's intra-op threads to all cores."""
+    from ptdrl.envs.navstack.wavefront_cpu import wavefront_cpu
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        dist = torch.full((1, 2, 16, 16), 1000, dtype=torch.int16)
+        dist[..., 8, 8] = 0
+        wavefront_cpu(dist, torch.ones(2, 16, 16, dtype=torch.bool), 4, 50)
+        assert torch.get_num_threads() == 1
+        assert int(dist[0, 0, 8, 9]) < 1000  # it did run
+    finally:
+        torch.set_num_threads(before)

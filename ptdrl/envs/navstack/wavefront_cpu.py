@@ -95,8 +95,13 @@ def wavefront_cpu(
     ``traversable [B, S, S]`` bool, on torch's number of intra-op threads; ``blocked_step``: the
     penalty of a step into or out of a blocked cell (the torch version's ``BLOCKED_STEP``).
     Returns ``dist``."""
-    threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)
+    torch_threads = torch.get_num_threads()
+    threads = min(torch_threads, numba.config.NUMBA_NUM_THREADS)
     if numba.get_num_threads() != threads:
         numba.set_num_threads(threads)
     _wavefront_kernel(dist.numpy(), traversable.contiguous().numpy(), max_rounds, blocked_step)
+    # Numba's first parallel call starts its OpenMP pool, which sets the process's OpenMP thread
+    # count (torch's intra-op threads) to all cores: a stage's num_threads would be lost.
+    if torch.get_num_threads() != torch_threads:
+        torch.set_num_threads(torch_threads)
     return dist
