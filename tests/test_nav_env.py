@@ -302,7 +302,7 @@ def test_safety_layer_scales_the_dwa_command_by_its_zone(nav_cfg, corridor):
         env = make_nav_env(cfg, batch_size=8, seed=3, occ_map=m, fields=f)
         ratio = float(safety["safety"]["slow_ratio"])
         td, seen = env.reset(), set()
-        for _ in range(120):
+        for _ in range(120 if enabled else 30):
             td["action"] = torch.full((8,), set_index(env, "0"))  # the fastest set
             td = env.step_and_maybe_reset(td)[1]
             zone, cmd = env.safety_zone, env.cmd

@@ -62,13 +62,23 @@ def standing_robot_in_a_corridor(world_cfg, steps: int = 10_000) -> dict:
     return {"worst_gap": worst, "crossings": crossings, "both_kinds": both_kinds}
 
 
-def _standing_robot_run(tmp: Path) -> dict:
-    """:func:`standing_robot_in_a_corridor` in a subprocess (this file as a script), on the
-    background lane: ~50 s of simulation."""
-    cmd = [sys.executable, str(Path(__file__).resolve()), "standing-robot"]
+def _script_run(tmp: Path, what: str) -> dict:
+    """This file as a script (``what``: ``standing-robot`` or ``contacts``) in a subprocess, on
+    the background lane: what it prints."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), what]
     out = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _standing_robot_run(tmp: Path) -> dict:
+    """:func:`standing_robot_in_a_corridor` (~50 s of simulation)."""
+    return _script_run(tmp, "standing-robot")
+
+
+def _contacts_run(tmp: Path) -> dict:
+    """Contacts per metre of a slow (0.15 m/s) and a fast (1.5 m/s) robot (~10 s)."""
+    return _script_run(tmp, "contacts")
 
 
 @pytest.mark.slow
@@ -109,9 +119,9 @@ def _contacts_per_metre(world_cfg, speed: float, seeds: int = 8, steps: int = 60
 
 
 @pytest.mark.slow
-def test_a_slow_robot_touches_fewer_people_per_metre_than_a_fast_one(world_cfg):
-    slow = _contacts_per_metre(world_cfg, 0.15)
-    fast = _contacts_per_metre(world_cfg, 1.5)
+@pytest.mark.background(run=_contacts_run)
+def test_a_slow_robot_touches_fewer_people_per_metre_than_a_fast_one(background):
+    slow, fast = background["slow"], background["fast"]
     assert fast > 0.0, "the fast robot met nobody: the test shows nothing"
     assert slow < fast, f"contacts per metre: slow {slow:.4f}, fast {fast:.4f}"
 
@@ -236,8 +246,13 @@ def test_a_person_already_on_a_standing_robot_is_the_persons(world_cfg):
     assert bool(world.collided[0]) and kind(world) == "person_into_standing_robot"
 
 
-if __name__ == "__main__":  # the background run of the 10,000-step test
+if __name__ == "__main__":  # the background runs of the two slow tests
     torch.set_num_threads(1)
-    if sys.argv[1:] != ["standing-robot"]:
-        raise SystemExit("usage: test_robot_crowd.py standing-robot")
-    print(json.dumps(standing_robot_in_a_corridor(compose_config("world"))))
+    cfg = compose_config("world")
+    if sys.argv[1:] == ["standing-robot"]:
+        print(json.dumps(standing_robot_in_a_corridor(cfg)))
+    elif sys.argv[1:] == ["contacts"]:
+        speeds = {"slow": 0.15, "fast": 1.5}
+        print(json.dumps({k: _contacts_per_metre(cfg, v) for k, v in speeds.items()}))
+    else:
+        raise SystemExit("usage: test_robot_crowd.py standing-robot | contacts")
