@@ -106,3 +106,12 @@ def _coerce(hint: Any, value: Any, key: str) -> Any:
             _coerce(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True))
         )
     return value  # mappings, lists of mappings, Literal...: checked by the dataclass itself
+
+
+def require(section: str, obj: Any, checks: Mapping[str, tuple[bool, str]]) -> None:
+    """Raise ``ValueError`` naming ``section.field``, its value and what is allowed for the first
+    field of ``obj`` whose check fails; ``checks`` maps a field to ``(ok, allowed)``. Write the
+    checks as comparisons that hold for good values: NaN fails every comparison."""
+    for name, (ok, allowed) in checks.items():
+        if not ok:
+            raise ValueError(f"{section}.{name} must be {allowed}, got {getattr(obj, name)}")

@@ -11,6 +11,7 @@ import pytest
 import torch
 import yaml
 
+from ptdrl.config import bind
 from ptdrl.envs.navstack.safety import (
     ZONE_FREE,
     ZONE_SLOW,
@@ -23,15 +24,16 @@ CONF = Path(__file__).resolve().parents[1] / "conf" / "safety"
 R = 0.2  # m, robot radius
 MAX_RANGE = 3.5  # m
 # stop disc 0.25 m over 0.5 s, slow-down disc 0.5 m over 1.5 s, poses every 0.1 s
-CFG = SafetyConfig(
-    enabled=True,
-    stop_margin=0.05,
-    slow_margin=0.3,
-    stop_time=0.5,
-    slow_time=1.5,
-    slow_ratio=0.4,
-    time_samples=15,
-)
+ZONES = {
+    "enabled": True,
+    "stop_margin": 0.05,
+    "slow_margin": 0.3,
+    "stop_time": 0.5,
+    "slow_time": 1.5,
+    "slow_ratio": 0.4,
+    "time_samples": 15,
+}
+CFG = bind(SafetyConfig, ZONES, "safety")
 STOP_R = R + CFG.stop_margin  # 0.25 m
 SLOW_R = R + CFG.slow_margin  # 0.5 m
 TIMES = [0.1 * k for k in range(1, 16)]  # s, the sampled poses

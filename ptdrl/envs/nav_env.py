@@ -36,6 +36,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from ptdrl.config import require
 from ptdrl.envs.contexts import CONTEXTS, ContextConfig, ground_truth_contexts
 from ptdrl.envs.navstack.costmap import (
     CostmapConfig,
@@ -91,9 +92,7 @@ class EpisodeConfig:
             "observation_size": (self.observation_size >= 1, ">= 1 cells"),
             "progress_horizon": (self.progress_horizon >= 1, ">= 1 path points"),
         }
-        for name, (ok, allowed) in checks.items():
-            if not ok:  # (NaN fails every comparison)
-                raise ValueError(f"env.episode.{name} must be {allowed}, got {getattr(self, name)}")
+        require("env.episode", self, checks)
 
 
 class NavEnv(EnvBase):

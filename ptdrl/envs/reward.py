@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import torch
 
+from ptdrl.config import require
+
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -42,9 +44,7 @@ class RewardConfig:
                 ">= 0 (it is subtracted) or null",
             ),
         }
-        for name, (ok, allowed) in checks.items():
-            if not ok:  # (NaN fails every comparison)
-                raise ValueError(f"reward.{name} must be {allowed}, got {getattr(self, name)}")
+        require("reward", self, checks)
 
     def resolve_v_max(self, max_vel_x: torch.Tensor) -> float:
         """``v_max`` (m/s): the configured one, else :func:`default_v_max` of the sets'

@@ -170,28 +170,26 @@ def speed_safety_table(records: list[dict], methods: Sequence[str], label: str =
     """Markdown table of how each method trades speed for room: mean speed (m/s), the smallest
     body-to-body gap to a person per episode (m, mean ± 95% CI), the collision rate and the
     robot→person rate, each with its 95% Wilson interval, and the time of successes."""
-    head = [
-        label,
-        "mean speed (m/s)",
-        "min human dist (m, mean ± CI)",
-        "collision [95% CI]",
-        "robot→person [95% CI]",
-        "time of successes (s)",
-    ]
-    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    rows = []
     for name in methods:
         rs = [r for r in records if r["method"] == name]
         n = len(rs)
         gaps = [r["min_human_dist"] for r in rs if math.isfinite(r["min_human_dist"])]
-        cells = [name, fmt(*mean_ci([r["mean_speed"] for r in rs]), digits=2)]
-        cells.append(fmt(*mean_ci(gaps), digits=2))
         collisions = sum(r["outcome"] == "collision" for r in rs)
-        cells.append("{:.3f} [{:.3f}, {:.3f}]".format(*rate_ci(collisions, n)))
-        if all("collision_kind" in r for r in rs):  # (records of older runs lack it)
-            into = sum(r["collision_kind"] == "robot_into_person" for r in rs)
-            cells.append("{:.3f} [{:.3f}, {:.3f}]".format(*rate_ci(into, n)))
-        else:
-            cells.append("—")
-        cells.append(fmt(*mean_ci(_success_times(rs))))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        into = "—"  # (records of older runs have no collision_kind)
+        if all("collision_kind" in r for r in rs):
+            k = sum(r["collision_kind"] == "robot_into_person" for r in rs)
+            into = "{:.3f} [{:.3f}, {:.3f}]".format(*rate_ci(k, n))
+        rows.append(
+            {
+                label: name,
+                "mean speed (m/s)": fmt(*mean_ci([r["mean_speed"] for r in rs]), digits=2),
+                "min human dist (m, mean ± CI)": fmt(*mean_ci(gaps), digits=2),
+                "collision [95% CI]": "{:.3f} [{:.3f}, {:.3f}]".format(*rate_ci(collisions, n)),
+                "robot→person [95% CI]": into,
+                "time of successes (s)": fmt(*mean_ci(_success_times(rs))),
+            }
+        )
+    head = list(rows[0]) if rows else [label]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(row.values()) + " |" for row in rows])

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ptdrl.config import require
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
 
@@ -72,23 +73,21 @@ class CrowdConfig:
             raise ValueError(
                 f"crowd.wheelchair_fraction must be in [0, 1], got {self.wheelchair_fraction}"
             )
-        for name in ("radius", "wheelchair_radius", "relaxation_time", "ped_sigma", "wall_r"):
-            if not getattr(self, name) > 0.0:  # (also rejects NaN)
-                raise ValueError(f"crowd.{name} must be > 0, got {getattr(self, name)}")
-        if not 0.0 <= self.speed_min <= self.speed_max:
-            raise ValueError(
-                "crowd.speed_min and crowd.speed_max must satisfy 0 <= speed_min <= speed_max, "
-                f"got {self.speed_min} and {self.speed_max}"
-            )
-        if not self.robot_factor >= 0.0:  # (also rejects NaN)
-            raise ValueError(f"crowd.robot_factor must be >= 0, got {self.robot_factor}")
-        if not self.robot_distance_scale >= 1.0:
-            raise ValueError(
-                "crowd.robot_distance_scale must be >= 1 (1: the robot is seen like a person), "
-                f"got {self.robot_distance_scale}"
-            )
-        if not self.robot_clearance >= 0.0:
-            raise ValueError(f"crowd.robot_clearance must be >= 0 m, got {self.robot_clearance}")
+        positive = ("radius", "wheelchair_radius", "relaxation_time", "ped_sigma", "wall_r")
+        checks = {name: (getattr(self, name) > 0.0, "> 0") for name in positive}
+        checks |= {
+            "speed_min": (
+                0.0 <= self.speed_min <= self.speed_max,
+                f"in [0, crowd.speed_max = {self.speed_max}]",
+            ),
+            "robot_factor": (self.robot_factor >= 0.0, ">= 0"),
+            "robot_distance_scale": (
+                self.robot_distance_scale >= 1.0,
+                ">= 1 (1: the robot is seen like a person)",
+            ),
+            "robot_clearance": (self.robot_clearance >= 0.0, ">= 0 m"),
+        }
+        require("crowd", self, checks)
 
 
 @dataclass

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ptdrl.config import require
 from ptdrl.envs.world.maps import OccupancyMap
 
 
@@ -24,8 +25,7 @@ class RobotConfig:
             raise ValueError(f"robot: radius and acceleration limits must be positive, got {self}")
         if self.collision_substeps < 1:
             raise ValueError("robot.collision_substeps must be >= 1")
-        if not self.standing_speed >= 0:
-            raise ValueError(f"robot.standing_speed must be >= 0 m/s, got {self.standing_speed}")
+        require("robot", self, {"standing_speed": (self.standing_speed >= 0, ">= 0 m/s")})
 
 
 @dataclass
