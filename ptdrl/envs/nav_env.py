@@ -263,9 +263,11 @@ class NavEnv(EnvBase):
         n = len(self.param_sets)
         if action.dtype.is_floating_point or action.dtype == torch.bool:
             raise ValueError(f"NavEnv action must hold set indices (integers), got {action.dtype}")
-        if bool(((action < 0) | (action >= n)).any()):
-            bad = action[(action < 0) | (action >= n)]
-            raise ValueError(f"NavEnv action {bad.tolist()} is not a set index (0..{n - 1})")
+        outside = (action < 0) | (action >= n)
+        if bool(outside.any()):
+            raise ValueError(
+                f"NavEnv action {action[outside].tolist()} is not a set index (0..{n - 1})"
+            )
         action = action.long()
         self.param_set = action.clone()
         return self.param_sets.table[action]
@@ -309,7 +311,10 @@ class NavEnv(EnvBase):
 
     def _limit_speed(self) -> None:
         """2. The safety layer: ``cmd`` slowed down or stopped where the current scan has a point
-        in a zone along the commanded arc (unchanged when ``safety.enabled`` is false)."""
+        in a zone along the commanded arc (nothing to do when ``safety.enabled`` is false: the
+        zone stays free)."""
+        if not self.safety_cfg.enabled:
+            return
         w = self.world
         v, om, zone = limit_speed(
             self.safety_cfg,
@@ -320,8 +325,7 @@ class NavEnv(EnvBase):
             w.lidar_cfg.max_range,
             w.robot_cfg.radius,
         )
-        if self.safety_cfg.enabled:
-            self.cmd = torch.stack([v, om], -1)
+        self.cmd = torch.stack([v, om], -1)
         self.safety_zone = zone.long()
 
     def _advance_world(self) -> None:

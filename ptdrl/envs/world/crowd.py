@@ -370,12 +370,7 @@ class Crowd:
         towards the robot. ``pos, vel [B, H, 2]``, ``radius [B, H]``, ``robot_pos [B, 2]``."""
         rel = pos - robot_pos[:, None]
         dist = rel.norm(dim=-1)
-        # A human exactly on the robot's centre (never in practice) is pushed along +x.
-        n = torch.where(
-            dist[..., None] > 1e-9,
-            rel / dist.clamp_min(1e-9)[..., None],
-            pos.new_tensor([1.0, 0.0]),
-        )
+        n = rel / dist.clamp_min(1e-9)[..., None]  # (_unit's formula, reusing the norm)
         depth = (radius + robot_radius + self.cfg.robot_clearance - dist).clamp_min(0.0)
         pos = pos + depth[..., None] * n
         into = (vel * n).sum(-1).clamp(max=0.0)
