@@ -146,6 +146,36 @@ def test_local_goal_is_the_furthest_path_point_inside_the_window():
     assert abs(float(plan.points[0, plan.progress[0], 0]) - 3.0) < 0.1
 
 
+def test_free_local_goal_backs_off_from_a_person_on_the_path():
+    """A lidar hit on the path at x = 4.3 m (cell centre 4.325): cells within the inscribed zone
+    (0.2 + 0.035 m of their centres) are blocked, so the first free cell centre is 4.075 and a
+    free local goal lies below x = 4.1; ROS's local goal stays at the window's edge, inside the
+    zone. With nothing on the path, both agree; with every point blocked, nothing changes."""
+    _, m = box_map(12.0, 4.0, places={"w": (1.0, 2.0), "e": (11.0, 2.0)})
+    fields = build_goal_fields(m, clearance=0.2, num_goals=2)
+    plan = plan_paths(fields, torch.tensor([1]), torch.tensor([[1.0, 2.0]]))
+    robot = torch.tensor([[3.0, 2.0]])
+    plan.progress = update_progress(plan, robot, horizon=100)
+    cfg = CostmapConfig(60, 0.05, 10.0, 0.2, 0.035, 3.5, False)
+
+    def cmap_with_hit(rng: float):
+        ranges = torch.full((1, 8), 3.5)
+        ranges[0, 0] = rng
+        return build_costmap(
+            robot, torch.zeros(1), ranges, torch.zeros(8), 3.5, torch.tensor([0.42]), cfg
+        )
+
+    blocked = cmap_with_hit(1.3)
+    ros, free = local_goal(plan, blocked), local_goal(plan, blocked, free=True)
+    assert 4.3 <= float(ros[0, 0]) <= 4.45
+    assert 3.9 <= float(free[0, 0]) < 4.1 and abs(float(free[0, 1]) - 2.0) < 0.1
+    clear = cmap_with_hit(3.5)
+    assert torch.equal(local_goal(plan, clear), local_goal(plan, clear, free=True))
+    everywhere = cmap_with_hit(3.5)
+    everywhere.costs.fill_(254)
+    assert torch.equal(local_goal(plan, everywhere), local_goal(plan, everywhere, free=True))
+
+
 def test_procedural_hospital_routes_are_long_enough(hospital):
     m, fields = hospital  # plan_fields(m, the hospital's config, robot radius 0.2 m)
     start, goal = fields.sample_routes(64, 15.0, torch.Generator().manual_seed(0))

@@ -14,3 +14,7 @@ occdist_scale_by_resolution: true   # ROS (APPLD tuned its sets this way); false
 recovery_rotate_vel: 1.0      # rad/s, rotate in place when no trajectory is valid ...
 recovery_rotate_steps: 30     # ... for this many control steps, then stop
 wavefront_rounds: 2           # row+column sweep rounds: exact for local paths with up to 3 turns
+free_local_goal: true         # the local goal backs off along the path to a cell below the
+                              # inscribed cost (ROS takes it even inside a person, then rejects
+                              # every rollout; move_base re-plans around people, our plan is static;
+                              # false: ROS's local goal, which froze the robot in 18 % of its steps)

@@ -289,7 +289,9 @@ class NavEnv(EnvBase):
         idx = torch.arange(self.plan.points.shape[1], device=self.device)[None]
         path_valid = (idx >= self.plan.progress[:, None]) & (idx < self.plan.lengths[:, None])
         path_xy = path_in_window(self.plan, self.costmap)  # for the local goal and the DWA
-        goal = local_goal(self.plan, self.costmap, path_xy=path_xy)
+        goal = local_goal(
+            self.plan, self.costmap, path_xy=path_xy, free=self.planner.cfg.free_local_goal
+        )
         result = self.planner.plan(
             self.costmap,
             r.pos,

@@ -70,6 +70,7 @@ class DWAConfig:
     recovery_rotate_vel: float  # rad/s, in-place rotation when no trajectory is valid
     recovery_rotate_steps: int  # control steps of rotation before the recovery stops the robot
     wavefront_rounds: int  # sweep rounds of the wavefront (exact for paths with 2r - 1 turns)
+    free_local_goal: bool  # local goal backed off to a free cell (global_planner.local_goal)
 
     def __post_init__(self) -> None:
         if self.sim_time <= 0 or self.sim_granularity <= 0 or self.angular_sim_granularity <= 0:

@@ -12,7 +12,7 @@ from functools import cached_property
 
 import torch
 
-from ptdrl.envs.navstack.costmap import LocalCostmap
+from ptdrl.envs.navstack.costmap import INSCRIBED, LocalCostmap
 from ptdrl.envs.world.geodesic import GoalFields
 
 
@@ -94,10 +94,17 @@ def local_goal(
     cmap: LocalCostmap,
     margin_cells: float = 1.0,
     path_xy: tuple[torch.Tensor, torch.Tensor] | None = None,
+    free: bool = False,
 ) -> torch.Tensor:
     """The furthest path point ``[B, 2]`` reachable from ``plan.progress`` without leaving the
     cost-map window (``margin_cells`` inside its border); the progress point if it is outside.
-    ``path_xy``: :func:`path_in_window` if the caller has it (the DWA's path seed needs it too)."""
+    ``path_xy``: :func:`path_in_window` if the caller has it (the DWA's path seed needs it too).
+
+    ``free``: back off along that leading run to the furthest point whose cell is below the
+    inscribed cost (unchanged if there is none). ROS's DWA takes the last path point in the
+    window even inside an inflated person, and then rejects every rollout (the goal wavefront
+    reaches no cell); move_base avoids it by re-planning the global path on a cost-map that
+    holds the people. The plan here is static, so the free local goal stands in for that."""
     size = cmap.costs.shape[-1]
     x, y = path_in_window(plan, cmap) if path_xy is None else path_xy  # [B, L] cells
     lo, hi = margin_cells, size - margin_cells
@@ -106,4 +113,13 @@ def local_goal(
     ok = (inside | (idx < plan.progress[:, None])) & (idx < plan.lengths[:, None])
     last = ok.long().cumprod(1).sum(1) - 1  # end of the leading run of points inside
     last = torch.maximum(last, plan.progress)
+    if free:
+        col = x.floor().long().clamp(0, size - 1)
+        row = y.floor().long().clamp(0, size - 1)
+        cost = cmap.costs.flatten(1).gather(1, row * size + col)
+        cand = (
+            inside & (cost < INSCRIBED) & (idx >= plan.progress[:, None]) & (idx <= last[:, None])
+        )
+        best = torch.where(cand, idx, -1).amax(1)
+        last = torch.where(best >= 0, best, last)
     return plan.points[torch.arange(plan.points.shape[0], device=last.device), last]
