@@ -314,6 +314,32 @@ def test_safety_layer_scales_the_dwa_command_by_its_zone(nav_cfg, corridor):
         assert {0, 1} <= seen if enabled else seen == {0}, seen
 
 
+@pytest.mark.parametrize("ignore_static_map", [True, False])
+def test_safety_layer_ignores_mapped_walls_but_not_people(nav_cfg, corridor, ignore_static_map):
+    """Hand-placed scenes in the corridor (inner wall faces at y = 0.1 and 2.5 m), command
+    0.5 m/s straight ahead. Env 0 faces the wall 0.35 m from its centre: after 0.5 s it is 0.1 m
+    from it, inside the 0.25 m stop disc, so the layer stops it unless the wall, which is on the
+    static map, is ignored. Env 1 faces a person 0.55 m ahead on the corridor's axis (walls 1.2 m
+    away): the person is not on the map, so it stops either way."""
+    m, f, mc = corridor
+    safety = compose_config("nav", ["safety=enabled"])["safety"]
+    cfg = dict(nav_cfg, map=mc, crowd=dict(nav_cfg["crowd"], num_humans=1))
+    cfg["safety"] = dict(safety, ignore_static_map=ignore_static_map)
+    env = make_nav_env(cfg, batch_size=2, seed=0, occ_map=m, fields=f)
+    env.reset()
+    w = env.world
+    w.robot.pos[:] = torch.tensor([[5.0, 0.45], [5.0, 1.3]])
+    w.robot.heading[:] = torch.tensor([-math.pi / 2, math.pi / 2])
+    w.crowd.pos[:, 0] = torch.tensor([[12.0, 1.3], [5.0, 1.3 + 0.55]])
+    w.crowd.radius[:] = 0.25
+    w.update_scan()
+    env.cmd = torch.tensor([[0.5, 0.0], [0.5, 0.0]])
+    env._limit_speed()
+    wall_zone = 0 if ignore_static_map else 2
+    assert env.safety_zone.tolist() == [wall_zone, 2]
+    assert env.cmd[:, 0].tolist() == [0.5 if ignore_static_map else 0.0, 0.0]
+
+
 @pytest.mark.parametrize(
     ("action", "message"),
     [

@@ -32,6 +32,8 @@ ZONES = {
     "slow_time": 1.5,
     "slow_ratio": 0.4,
     "time_samples": 15,
+    "ignore_static_map": True,
+    "static_tolerance": 0.1,
 }
 CFG = bind(SafetyConfig, ZONES, "safety")
 STOP_R = R + CFG.stop_margin  # 0.25 m
@@ -208,6 +210,18 @@ def test_w_zero_and_tiny_give_no_nan():
     assert v.dtype == torch.float32 and zone.dtype == torch.int8
 
 
+def test_ignored_points_do_not_count():
+    """The point 0.3 m ahead stops the robot (see above) unless it is passed as ignored; a point
+    that is not ignored still counts beside an ignored one."""
+    ranges, angles = scan([(0.0, 0.3), (0.0, 0.3)], extra_angles=(0.1,))
+    ranges[1, 4] = 0.3  # env 1 also sees a point on the beam at 0.1 rad
+    ignored = torch.zeros_like(ranges, dtype=torch.bool)
+    ignored[:, 0] = True
+    cmd = torch.tensor([1.0, 1.0])
+    v, _, zone = limit_speed(CFG, cmd, torch.zeros(2), ranges, angles, MAX_RANGE, R, ignored)
+    assert zone.tolist() == [ZONE_FREE, ZONE_STOP] and v.tolist() == [1.0, 0.0]
+
+
 def test_disabled_returns_inputs_unchanged():
     cfg = dataclasses.replace(CFG, enabled=False)
     ranges, angles = scan([(0.0, 0.3), (0.0, 0.3)])
@@ -233,6 +247,9 @@ def test_disabled_returns_inputs_unchanged():
         ("time_samples", 2),  # 0.75 s apart: none within stop_time 0.5 s
         ("time_samples", 2.5),
         ("enabled", "yes"),
+        ("ignore_static_map", "yes"),
+        ("static_tolerance", -0.1),
+        ("static_tolerance", math.nan),
         *[(f, math.nan) for f in ("stop_margin", "slow_margin", "stop_time", "slow_time")],
         ("slow_ratio", math.nan),
         ("time_samples", math.nan),

@@ -13,3 +13,8 @@ slow_ratio: 0.4     # twist scale in the slow-down zone: 1 m/s -> 0.4 m/s, which
 time_samples: 15    # poses over slow_time: 0.1 s apart (the control period), stop_time on the
                     # 5th; at 1 m/s 0.1 m apart, far less than the 0.5 m stop disc, so no point
                     # slips between two poses
+ignore_static_map: true   # leave out scan points on the static map's walls: the monitor guards
+                          # against people and unmapped things; the cost-map keeps the DWA off
+                          # walls (seeing them, the monitor slowed the robot in every door:
+                          # timeouts 162 -> 232 of 630 fixed-set episodes)
+static_tolerance: 0.1     # m: a scan point this close to a mapped wall is the wall (2 cells at 0.05)

@@ -318,6 +318,14 @@ class NavEnv(EnvBase):
         if not self.safety_cfg.enabled:
             return
         w = self.world
+        ignored = None
+        if self.safety_cfg.ignore_static_map:
+            bearing = w.robot.heading[:, None] + w.beam_angles  # [B, N], world frame
+            reach = w.ranges.clamp_max(w.lidar_cfg.max_range)
+            hits = w.robot.pos[:, None] + reach[..., None] * torch.stack(
+                [bearing.cos(), bearing.sin()], -1
+            )
+            ignored = w.map.distance(hits)[0] < self.safety_cfg.static_tolerance
         v, om, zone = limit_speed(
             self.safety_cfg,
             self.cmd[:, 0],
@@ -326,6 +334,7 @@ class NavEnv(EnvBase):
             w.beam_angles,
             w.lidar_cfg.max_range,
             w.robot_cfg.radius,
+            ignored,
         )
         self.cmd = torch.stack([v, om], -1)
         self.safety_zone = zone.long()

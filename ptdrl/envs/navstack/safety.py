@@ -19,6 +19,12 @@ robot turning in place cannot hit anything).
 * slow-down zone: else a point counts with ``slow_margin`` for any sampled pose: the twist is
   scaled by ``slow_ratio`` (the same arc, slower);
 * free: else the command is unchanged.
+
+``ignore_static_map``: scan points within ``static_tolerance`` of a wall of the static map are
+left out (the caller passes them as ``ignored``): the monitor then guards against what the map
+does not explain, people and unmapped things, as nav2's collision monitor does when fed a source
+filtered of the map. Walls are the planner's business: its cost-map keeps it off them, and a
+monitor that sees them stops the robot in every door it passes.
 """
 
 from __future__ import annotations
@@ -45,19 +51,23 @@ class SafetyConfig:
     slow_time: float  # s of the commanded arc checked for the slow-down zone (>= stop_time)
     slow_ratio: float  # in (0, 1]: the commanded twist is scaled by this in the slow-down zone
     time_samples: int  # poses sampled along the arc over slow_time (>= 1)
+    ignore_static_map: bool  # leave out scan points that the static map explains (walls)
+    static_tolerance: float  # m: a point this close to a static wall is explained by it
 
     def __post_init__(self) -> None:
         def bad(name: str, allowed: str) -> ValueError:
             return ValueError(f"safety.{name} = {getattr(self, name)!r}: must be {allowed}")
 
-        if not isinstance(self.enabled, bool):
-            raise bad("enabled", "true or false")
+        for name in ("enabled", "ignore_static_map"):
+            if not isinstance(getattr(self, name), bool):
+                raise bad(name, "true or false")
         if isinstance(self.time_samples, bool) or not isinstance(self.time_samples, int):
             raise bad("time_samples", "an integer >= 1")
         for f in fields(self):
             value = getattr(self, f.name)
             number = isinstance(value, int | float) and not isinstance(value, bool)
-            if f.name != "enabled" and not (number and math.isfinite(value)):
+            flag = f.name in ("enabled", "ignore_static_map")
+            if not flag and not (number and math.isfinite(value)):
                 raise bad(f.name, "a finite number")
         if self.stop_margin < 0:
             raise bad("stop_margin", ">= 0 (m)")
@@ -73,6 +83,8 @@ class SafetyConfig:
             raise bad("slow_ratio", "in (0, 1]")
         if self.time_samples < 1:
             raise bad("time_samples", ">= 1")
+        if self.static_tolerance < 0:
+            raise bad("static_tolerance", ">= 0 (m)")
         if self.num_stop_samples < 1:
             raise bad(
                 "time_samples",
@@ -108,12 +120,14 @@ def limit_speed(
     beam_angles: Tensor,
     max_range: float,
     robot_radius: float,
+    ignored: Tensor | None = None,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """Apply the stop and slow-down zones to the commanded twists.
 
     ``cmd_v, cmd_w [B]`` (m/s, rad/s); ``ranges [B, N]`` lidar ranges (m) along ``beam_angles
     [N]`` (rad, robot frame: 0 ahead, counter-clockwise); rays ``>= max_range`` (m), or not
-    finite, are no return and ignored; ``robot_radius`` (m). Returns ``(v, w, zone)``: ``v, w
+    finite, are no return and ignored; ``robot_radius`` (m); ``ignored [B, N]`` bool: points
+    left out too (those the static map explains, see the module docstring). Returns ``(v, w, zone)``: ``v, w
     [B]`` the limited twist and ``zone [B]`` int8 (``ZONE_FREE``, ``ZONE_SLOW``,
     ``ZONE_STOP``). Disabled: the inputs themselves and zeros.
     """
@@ -126,6 +140,8 @@ def limit_speed(
 
     ranges = ranges.to(dtype)
     hit = torch.isfinite(ranges) & (ranges < max_range)  # [B, N]
+    if ignored is not None:
+        hit = hit & ~ignored
     r = torch.where(hit, ranges, torch.zeros((), dtype=dtype, device=device))
     angles = beam_angles.to(device=device, dtype=dtype)
     points = torch.stack((r * torch.cos(angles), r * torch.sin(angles)), dim=-1)  # [B, N, 2]
