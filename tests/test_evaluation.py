@@ -13,6 +13,7 @@ from scipy import stats
 from tensordict import TensorDict
 
 from ptdrl.evaluation.protocol import MappedActionPolicy, MethodSpec, run_evaluation
+from ptdrl.evaluation.rollout import _running_quantile
 from ptdrl.evaluation.stats import fmt, mean_ci, rate_ci
 from ptdrl.evaluation.tables import (
     outcome_table,
@@ -194,5 +195,22 @@ def test_tables_split_the_collisions_by_who_moved():
     assert row[1:8] == ["0.25", "0.75", "0.00", "0.25", "0.50", "0.00", "0.00"]
     row = speed_safety_table(records, ["s"]).splitlines()[2].split(" | ")
     assert row[2] == fmt(*mean_ci([1.0, 0.0, 0.0, 3.0]), digits=2)
+    assert row[3] == "—"  # records without gap_p05 (older runs)
     _, low, high = rate_ci(2, 4)
-    assert row[4] == f"0.500 [{low:.3f}, {high:.3f}]"
+    assert row[5] == f"0.500 [{low:.3f}, {high:.3f}]"
+
+
+def test_gap_percentile_of_the_running_steps_matches_numpy():
+    """``gap_p05``: numpy's 'lower' quantile of each episode's own steps; the steps after its end
+    (inf) do not count, and an episode without people gives inf."""
+    rng = np.random.default_rng(3)
+    counts = torch.tensor([1, 7, 40, 40, 0])
+    values = torch.full((40, 5), math.inf, dtype=torch.float64)
+    for b, n in enumerate(counts.tolist()):
+        values[:n, b] = torch.from_numpy(rng.uniform(0.0, 3.0, n))
+    values[:5, 3] = math.inf  # env 3 saw nobody in its first 5 steps
+    got = _running_quantile(values, counts, 0.05)
+    for b, n in enumerate(counts.tolist()[:4]):
+        want = np.quantile(values[:n, b].numpy(), 0.05, method="lower")
+        assert float(got[b]) == want
+    assert math.isinf(float(got[4]))

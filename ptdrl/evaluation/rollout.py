@@ -67,7 +67,9 @@ def rollout_episodes(
     cumulative reward ``sum_t |v_t| (-w if min_dist_t < d else 1) - v_max``
     (:func:`~ptdrl.envs.reward.step_reward`) for each ``w`` of
     ``w_values`` (``reward_w1`` ...; collisions are not in it), ``min_human_dist`` (smallest
-    body-to-body gap, m), ``near_frac`` (steps with ``min_dist < d``), ``mean_speed`` (m/s),
+    body-to-body gap, m), ``gap_p05`` (the gap the robot was closer than in 5 % of its steps,
+    m: unlike the minimum, it does not shrink with the episode's length), ``near_frac`` (steps
+    with ``min_dist < d``), ``mean_speed`` (m/s),
     ``planner_fail_frac`` and ``set_usage`` (fraction of steps each parameter set was in force).
     Per context (``CONTEXTS`` order; a step counts in the context of the state it acted in):
     ``reward_w1_gt`` [4] (ground-truth labels), ``steps_gt`` [4], ``usage_gt`` [4][N] (steps per
@@ -95,6 +97,7 @@ def rollout_episodes(
     step_reward_sum = torch.zeros(b, dtype=torch.float64, device=dev)
     reward_sum = {x: torch.zeros(b, dtype=torch.float64, device=dev) for x in ws}
     min_gap = torch.full((b,), math.inf, device=dev)
+    step_gaps: list[torch.Tensor] = []  # [B] per step (inf once an episode has ended)
     nc = len(CONTEXTS)
     ctx_reward = {
         (kind, x): torch.zeros(b, nc, dtype=torch.float64, device=dev)
@@ -140,6 +143,7 @@ def rollout_episodes(
                     ctx_reward[kind, x][rows, ctx] += torch.where(a, r_of[float(x)].double(), 0.0)
             gap = nav.world.nearest_human_distance()
             min_gap = torch.where(a, torch.minimum(min_gap, gap), min_gap)
+            step_gaps.append(torch.where(a, gap, math.inf))
             done = nxt["done"][:, 0]
             kind = torch.where(nxt["collision"][:, 0], 1, torch.where(nxt["success"][:, 0], 0, 2))
             outcome = torch.where(a & done, kind, outcome)
@@ -166,6 +170,7 @@ def rollout_episodes(
         raise AssertionError(
             f"{name}: recomputed reward (w={check_w}) differs from the sum of step_reward"
         )
+    gap_p05 = _running_quantile(torch.stack(step_gaps), steps, 0.05)
     records = []
     for i in range(b):
         n = int(steps[i])
@@ -179,6 +184,7 @@ def rollout_episodes(
                 "time_s": n * dt,
                 **{f"reward_w{x:g}": float(reward_sum[x][i]) for x in w_values},
                 "min_human_dist": float(min_gap[i]),
+                "gap_p05": float(gap_p05[i]),
                 "near_frac": int(near[i]) / n,
                 "mean_speed": float(speed_sum[i]) / n,
                 "planner_fail_frac": int(failed[i]) / n,
@@ -195,3 +201,12 @@ def rollout_episodes(
     if trace:
         start = start | {k: torch.stack(v) for k, v in traces.items()}
     return records, start
+
+
+def _running_quantile(values: torch.Tensor, counts: torch.Tensor, q: float) -> torch.Tensor:
+    """Per env, the ``q`` quantile (lower, no interpolation) of its first ``counts [B]`` values
+    of ``values [T, B]`` (later entries are +inf and sort last); inf if they are all inf (no
+    person in the world)."""
+    ordered = values.sort(0).values
+    index = (q * (counts - 1).clamp_min(0)).floor().long()
+    return ordered.gather(0, index[None]).squeeze(0)

@@ -166,9 +166,18 @@ def usage_table(records: list[dict], methods: Sequence[str], set_names: Sequence
     return "\n".join(lines)
 
 
+def _gap_p05(rs: list[dict]) -> str:
+    """Mean ± CI of the episodes' ``gap_p05`` ("—" for records of runs that predate it)."""
+    if not all("gap_p05" in r for r in rs):
+        return "—"
+    values = [r["gap_p05"] for r in rs if math.isfinite(r["gap_p05"])]
+    return fmt(*mean_ci(values), digits=2)
+
+
 def speed_safety_table(records: list[dict], methods: Sequence[str], label: str = "method") -> str:
     """Markdown table of how each method trades speed for room: mean speed (m/s), the smallest
-    body-to-body gap to a person per episode (m, mean ± 95% CI), the collision rate and the
+    body-to-body gap to a person per episode (m, mean ± 95% CI) and its 5th percentile over the
+    episode's steps (which does not shrink with the episode's length), the collision rate and the
     robot→person rate, each with its 95% Wilson interval, and the time of successes."""
     rows = []
     for name in methods:
@@ -185,6 +194,7 @@ def speed_safety_table(records: list[dict], methods: Sequence[str], label: str =
                 label: name,
                 "mean speed (m/s)": fmt(*mean_ci([r["mean_speed"] for r in rs]), digits=2),
                 "min human dist (m, mean ± CI)": fmt(*mean_ci(gaps), digits=2),
+                "5 % gap (m, mean ± CI)": _gap_p05(rs),
                 "collision [95% CI]": "{:.3f} [{:.3f}, {:.3f}]".format(*rate_ci(collisions, n)),
                 "robot→person [95% CI]": into,
                 "time of successes (s)": fmt(*mean_ci(_success_times(rs))),
