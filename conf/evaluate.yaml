@@ -7,11 +7,12 @@ defaults:
   - stage/evaluate@evaluate
   - _self_
 
-inputs:               # all optional: PTDRL from ddqn (+ vae, mdnrnn), APPLD from appld
-  vae: null
+inputs:               # all optional: PTDRL from ddqn (+ vae, mdnrnn), APPLD from appld, the
+  vae: null           # best fixed set and the tuned oracle from baselines
   mdnrnn: null
   ddqn: null
   appld: null
+  baselines: null
 progress: true         # tqdm bars
 
 hydra:

@@ -1,4 +1,4 @@
-# The whole method, one command: collect -> vae -> mdnrnn -> ddqn -> appld -> evaluate.
+# The whole method, one command: collect -> vae -> mdnrnn -> ddqn -> appld -> baselines -> evaluate.
 #   python experiments/pipeline.py                      # the default preset (~30 min, 2 cores)
 #   python experiments/pipeline.py preset=smoke         # end to end in a few minutes (CI)
 #   python experiments/pipeline.py preset=paper         # the paper's scale (1e6 frames, 1 update/frame)
@@ -12,6 +12,7 @@ defaults:
   - stage/mdnrnn@mdnrnn
   - stage/ddqn@ddqn
   - stage/appld@appld           # APPLD's context classifier
+  - stage/baselines@baselines   # the best fixed set and the tuned oracle, on training routes
   - stage/evaluate@evaluate     # paired evaluation
   - _self_
   - preset: default

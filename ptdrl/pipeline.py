@@ -1,5 +1,5 @@
-"""The staged PTDRL pipeline: collect -> vae -> mdnrnn -> ddqn -> appld -> evaluate, with stage
-outputs reused.
+"""The staged PTDRL pipeline: collect -> vae -> mdnrnn -> ddqn -> appld -> baselines -> evaluate,
+with stage outputs reused.
 
 Each stage writes into ``stages_dir/<stage>-<key>/``, where ``key`` hashes the stage's own
 config together with the keys of the stages it reads. So a rerun with an unchanged config reuses
@@ -96,9 +96,16 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     mdnrnn = {"vae": config_key(vae), "mdnrnn": _section(cfg, "mdnrnn")}
     ddqn = {"mdnrnn": config_key(mdnrnn), "nav": nav_config(cfg), "ddqn": _section(cfg, "ddqn")}
     appld = {"version": DATA_VERSION, "world": world, "appld": _section(cfg, "appld")}
+    baselines = {
+        "version": DATA_VERSION,
+        "world": world,
+        "reward": cfg["reward"],
+        "baselines": _section(cfg, "baselines"),
+    }
     evaluate = {
         "ddqn": config_key(ddqn),
         "appld": config_key(appld),
+        "baselines": config_key(baselines),
         "nav": nav_config(cfg),
         "evaluate": _section(cfg, "evaluate"),
     }
@@ -108,6 +115,7 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
         "mdnrnn": mdnrnn,
         "ddqn": ddqn,
         "appld": appld,
+        "baselines": baselines,
         "evaluate": evaluate,
     }
 

@@ -28,16 +28,19 @@ def test_reward_sweeps_share_the_world_model_and_world_changes_do_not():
         "mdnrnn": True,
         "ddqn": False,
         "appld": True,
+        "baselines": False,  # tuned for the run's reward
         "evaluate": False,
     }
     crowd = _keys("crowd.num_humans=7")
     assert all(crowd[k] != base[k] for k in base)  # new data -> every stage again
     vae = _keys("vae.lr=0.01")
-    assert [vae[k] == base[k] for k in base] == [True, False, False, False, True, False]
+    assert [vae[k] == base[k] for k in base] == [True, False, False, False, True, True, False]
     ddqn = _keys("ddqn.lr=0.01")
-    assert [ddqn[k] == base[k] for k in base] == [True, True, True, False, True, False]
+    assert [ddqn[k] == base[k] for k in base] == [True, True, True, False, True, True, False]
     evaluate = _keys("evaluate.episodes=5")
-    assert [evaluate[k] == base[k] for k in base] == [True] * 5 + [False]
+    assert [evaluate[k] == base[k] for k in base] == [True] * 6 + [False]
+    baselines = _keys("baselines.episodes=5")
+    assert [baselines[k] == base[k] for k in base] == [True] * 5 + [False, False]
     threads = [f"{stage}.num_threads=1" for stage in base]  # speed, not results: reused
     assert _keys(*threads) == base
 
@@ -76,7 +79,10 @@ SMALLER = [
     "evaluate.w_values=[1.0]",
     "evaluate.plots.gif_max_frames=4",
     # One torch thread per stage: on a busy 2-core machine a second one mostly waits.
-    *(f"{stage}.num_threads=1" for stage in ("collect", "vae", "mdnrnn", "ddqn", "appld")),
+    *(
+        f"{stage}.num_threads=1"
+        for stage in ("collect", "vae", "mdnrnn", "ddqn", "appld", "baselines")
+    ),
     "evaluate.num_threads=1",
     "progress=false",
 ]
@@ -112,9 +118,12 @@ def test_smoke_pipeline_multirun_over_reward(background):
         evaluation = Path(job["evaluate"]["folder"])
         for name in ("results.md", "records.csv", "value_function_w1.png", "episode.gif"):
             assert (evaluation / name).is_file(), name
-        assert "| Total |" in (evaluation / "results.md").read_text()
+        results = (evaluation / "results.md").read_text()
+        assert "| Total |" in results and "Tuned oracle" in results and "Best fixed (" in results
     assert sorted(p.name.split("-")[0] for p in stages.iterdir()) == [
         "appld",
+        "baselines",
+        "baselines",
         "collect",
         "ddqn",
         "ddqn",

@@ -34,9 +34,14 @@ appld:
   batch_size: 4
   train:
     epochs: 2
+baselines:
+  episodes: 2
+  sets: [default, "0", "3"]
+  candidates_per_context: 2
+  max_passes: 1
 evaluate:
   episodes: 2
-  baselines: [default, appld, appld_oracle]
+  baselines: [default, appld, appld_oracle, best_fixed, tuned_oracle]
   plots:
     trajectory_episodes: [0]
     gif_max_frames: 20

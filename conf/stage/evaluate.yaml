@@ -8,8 +8,10 @@ env_params: all          # params option (conf/params/<name>.yaml): the sets of 
                          # A user set named like a library set must have its values (else an
                          # error). reward.v_max null: the largest max_vel_x of all these sets.
 w_values: [1.0, 2.0]     # proximity weights of the reported reward (d: reward.d)
-baselines: [default, appld, appld_oracle, random]   # families beside PTDRL; add "fixed" for one
-                         # method per fixed_sets entry (~2-3 min each at 70 episodes on 2 cores)
+baselines: [default, appld, appld_oracle, best_fixed, tuned_oracle, random]   # families beside
+                         # PTDRL (appld: needs inputs.appld; best_fixed, tuned_oracle: inputs.baselines,
+                         # the baselines stage); add "fixed" for one method per fixed_sets entry
+                         # (~2-3 min each at 70 episodes on 2 cores)
 ptdrl: []                # more PTDRL policies (other runs): {name, ddqn, vae, mdnrnn (checkpoint
                          # files), params (the params option it was trained with, or a mapping
                          # {file, select}) or sets: [names among the env's sets]}

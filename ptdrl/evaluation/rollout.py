@@ -6,8 +6,10 @@ records of two policies are paired episode by episode (``start_state`` lets call
 
 from __future__ import annotations
 
+import csv
 import math
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
@@ -201,6 +203,15 @@ def rollout_episodes(
     if trace:
         start = start | {k: torch.stack(v) for k, v in traces.items()}
     return records, start
+
+
+def write_records_csv(records: list[dict], path: Path) -> None:
+    """The scalar fields of ``records`` (those of the first) as a CSV file at ``path``."""
+    scalar = [k for k, v in records[0].items() if not isinstance(v, list)]
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=scalar, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(records)
 
 
 def _running_quantile(values: torch.Tensor, counts: torch.Tensor, q: float) -> torch.Tensor:

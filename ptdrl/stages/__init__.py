@@ -1,4 +1,4 @@
-"""The six stages of PTDRL, one module each, all of one shape.
+"""The seven stages of PTDRL, one module each, all of one shape.
 
 Every stage module defines ``NAME`` (its name in the config, the stage folder, ``conf/stage/`` and
 ``experiments/``), ``INPUTS`` (the stages whose output folders it reads),
@@ -12,7 +12,7 @@ the NavEnv groups (``map``, ``crowd``, ...), the stage's own section ``cfg[NAME]
 on the command line, to the artifact file itself). ``summary`` is a JSON-able dict; the pipeline
 stores it as the stage folder's ``done.json``.
 
-    collect -> vae -> mdnrnn -> ddqn -> evaluate        appld -> evaluate
+    collect -> vae -> mdnrnn -> ddqn -> evaluate        appld -> evaluate    baselines -> evaluate
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-STAGES = ("collect", "vae", "mdnrnn", "ddqn", "appld", "evaluate")
+STAGES = ("collect", "vae", "mdnrnn", "ddqn", "appld", "baselines", "evaluate")
 # NavEnv groups that shape the collected data (everything but the reward).
 WORLD_GROUPS = ("map", "crowd", "robot", "lidar", "costmap", "dwa", "safety", "params", "env")
 NAV_GROUPS = (*WORLD_GROUPS, "reward", "tuner")

@@ -2,12 +2,13 @@
 
 The methods: the baseline families of ``evaluate.baselines``, PTDRL from the ``ddqn`` (+ ``vae``,
 ``mdnrnn``) inputs when given (named ``PTDRL-<number of sets>``, the sets of ``params``), and every
-entry of ``evaluate.ptdrl`` (checkpoint files of other runs). APPLD needs the ``appld`` input.
+entry of ``evaluate.ptdrl`` (checkpoint files of other runs). APPLD needs the ``appld`` input; the
+best fixed set and the tuned oracle (families ``best_fixed``, ``tuned_oracle``) the ``baselines``
+input, tuned for the run's ``reward.w``. A family whose input is missing is left out.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from collections.abc import Mapping
@@ -29,11 +30,13 @@ from ptdrl.evaluation.protocol import (
     build_env_and_policy,
     run_evaluation,
 )
-from ptdrl.evaluation.rollout import nav_env_of
+from ptdrl.evaluation.rollout import nav_env_of, write_records_csv
 from ptdrl.evaluation.tables import outcome_table, paired_table, table_ii, usage_table
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
 from ptdrl.stages import artifact, nav_config
+from ptdrl.stages.baselines import RESULT as BASELINES
+from ptdrl.stages.baselines import load_baselines
 from ptdrl.training.context_classifier import CHECKPOINT as CLASSIFIER
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
@@ -45,7 +48,7 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
     ``params`` config it was trained with, an option name such as ``ptdrl8`` or a mapping)."""
     methods: list[MethodSpec] = []
     families = list(cfg["baselines"])
-    unknown = sorted(set(families) - {"default", "appld", "appld_oracle", "random", "fixed"})
+    unknown = sorted(set(families) - set(FAMILIES))
     if unknown:
         raise ValueError(f"config 'baselines': unknown families {unknown}")
     if "default" in families:
@@ -55,6 +58,13 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
         methods.append(MethodSpec("APPLD", "appld", context_sets=ctx_sets))
     if "appld_oracle" in families:
         methods.append(MethodSpec("APPLD-oracle", "appld_oracle", context_sets=ctx_sets))
+    tuned = cfg.get("tuned")  # the baselines stage's choices (baselines.json), if given
+    if "best_fixed" in families and tuned:
+        best = str(tuned["best_fixed"]["set"])
+        methods.append(MethodSpec(f"Best fixed ({best})", "fixed", set_name=best))
+    if "tuned_oracle" in families and tuned:
+        sets = {k: str(v) for k, v in tuned["tuned_oracle"]["sets"].items()}
+        methods.append(MethodSpec(TUNED_ORACLE, "appld_oracle", context_sets=sets))
     for i, entry in enumerate(cfg.get("ptdrl") or []):
         missing = [k for k in ("name", "ddqn", "vae", "mdnrnn") if not entry.get(k)]
         if missing or not (entry.get("params") or entry.get("sets")):
@@ -98,8 +108,9 @@ def env_parameter_config(cfg: Mapping[str, Any]) -> dict:
 
 
 NAME = "evaluate"
-INPUTS = ("vae", "mdnrnn", "ddqn", "appld")  # all optional (see the module's docstring)
-FAMILIES = ("default", "appld", "appld_oracle", "random", "fixed")
+INPUTS = ("vae", "mdnrnn", "ddqn", "appld", "baselines")  # all optional (see the module)
+FAMILIES = ("default", "appld", "appld_oracle", "best_fixed", "tuned_oracle", "random", "fixed")
+TUNED_ORACLE = "Tuned oracle"
 
 
 @dataclass(frozen=True)
@@ -172,6 +183,8 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
         for stage, filename in (names | {"mdnrnn": MDNRNN_CHECKPOINT}).items():
             if inputs.get(stage):
                 artifact(inputs, stage, filename)
+        if inputs.get("baselines"):
+            load_baselines(artifact(inputs, "baselines", BASELINES), float(cfg["reward"]["w"]))
     return c
 
 
@@ -183,6 +196,9 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     c = cfg[NAME]
     ecfg = nav_config(cfg) | dict(c) | {"progress": bool(cfg["progress"])}
     ecfg["classifier"] = str(artifact(inputs, "appld", CLASSIFIER)) if inputs.get("appld") else None
+    if inputs.get("baselines"):
+        path = artifact(inputs, "baselines", BASELINES)
+        ecfg["tuned"] = load_baselines(path, float(cfg["reward"]["w"]))
     ptdrl = list(c.get("ptdrl") or [])
     if inputs.get("ddqn"):
         trained = parameter_sets_from_config(cfg["params"])
@@ -221,7 +237,8 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     records, traces, env_sets = res.records, res.traces, res.param_sets
     names = [m.name for m in methods]
     ptdrl = [m.name for m in methods if m.kind == "ptdrl"]
-    baselines = [n for n in ("Default", "APPLD", "APPLD-oracle", "Random") if n in names]
+    simple = ("Default", "APPLD", "APPLD-oracle", "Random", TUNED_ORACLE)
+    baselines = [n for n in names if n in simple or n.startswith("Best fixed")]
     attribution = "cls" if classifier is not None else "gt"
     sections = [
         f"# Evaluation: {cfg['episodes']} paired episodes per method (seed {cfg['seed']}, "
@@ -254,7 +271,7 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     text = "\n\n".join(sections) + "\n"
     (out / "results.md").write_text(text)
     (out / "results.json").write_text(json.dumps(records, indent=1))
-    _write_records_csv(records, out / "records.csv")
+    write_records_csv(records, out / "records.csv")
 
     plot_methods = cfg["plots"].get("methods") or [
         n for n in ("Default", "APPLD", *ptdrl) if n in names
@@ -316,11 +333,3 @@ def record_episode_gif(
             if done:
                 break
     return save_episode(frames, path, fps=1.0 / (nav.episode_cfg.dt * every))
-
-
-def _write_records_csv(records: list[dict], path: Path) -> None:
-    scalar = [k for k, v in records[0].items() if not isinstance(v, list)]
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=scalar, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(records)

@@ -1,0 +1,264 @@
+"""Stage baselines: the strongest simple baselines, tuned on training routes (never the test
+routes) for the run's reward.
+
+* **Best fixed set**: every candidate set held for whole episodes on ``episodes`` paired training
+  routes (seed ``seed``); the one with the highest mean objective wins.
+* **Tuned oracle**: the best mapping from the ground-truth context to a set, found by coordinate
+  ascent over mappings on the same routes. It starts from the best fixed set in every context;
+  a pass tries, for each context in turn, each of that context's candidate sets with the other
+  contexts held, and keeps a change that raises the mean objective; it stops after a pass
+  without a change or after ``max_passes``. A context's candidates are the
+  ``candidates_per_context`` sets that earned the most reward per step in that context while
+  held fixed (all candidate sets: an exhaustive coordinate ascent). Every mapping tried is
+  rolled out on the same routes, so the scores are paired and exact for these routes.
+
+The objective of an episode is what the tuner is trained for, undiscounted: the paper's reward
+for the run's ``reward.w`` and ``reward.d``, minus the collision penalty on a crash (else a set
+that crashes early would score well: each step's reward is <= 0). Writes ``baselines.json``
+(the choices, every mapping tried with its score, the value of switching: tuned oracle minus
+best fixed, paired over the training routes) and ``records.csv`` (every rollout). The
+evaluation's ``best_fixed`` and ``tuned_oracle`` families read ``baselines.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from tqdm import tqdm
+
+from ptdrl.config import bind
+from ptdrl.envs.contexts import CONTEXTS
+from ptdrl.envs.factory import check_nav_config
+from ptdrl.envs.reward import RewardConfig
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.evaluation.protocol import START_KEYS, MethodSpec, build_env_and_policy
+from ptdrl.evaluation.rollout import nav_env_of, rollout_episodes, write_records_csv
+from ptdrl.evaluation.stats import mean_ci
+from ptdrl.params import inline_parameter_config
+
+NAME = "baselines"
+INPUTS: tuple[str, ...] = ()
+RESULT = "baselines.json"
+
+
+@dataclass(frozen=True)
+class BaselinesConfig:
+    """The ``baselines`` section (``conf/stage/baselines.yaml``)."""
+
+    episodes: int  # paired training routes per candidate
+    seed: int  # their routes and crowds: not the evaluation's seed
+    env_params: Any  # a params option: the sets of the rollout envs (as evaluate.env_params)
+    sets: tuple[str, ...]  # candidate sets (names among env_params' sets)
+    candidates_per_context: int  # sets tried per context by the tuned oracle's search
+    max_passes: int  # coordinate-ascent passes at most
+    num_threads: int
+
+    def __post_init__(self) -> None:
+        bad = [
+            k
+            for k in ("episodes", "candidates_per_context", "max_passes", "num_threads")
+            if getattr(self, k) < 1
+        ]
+        if bad:
+            raise ValueError(f"config 'baselines': {bad} must be >= 1 in {self}")
+        if not self.sets or len(set(self.sets)) != len(self.sets):
+            raise ValueError(f"config 'baselines.sets': needs distinct set names, got {self.sets}")
+
+
+def check(cfg: Mapping[str, Any]) -> BaselinesConfig:
+    """The bound ``baselines`` section, its candidate sets among the env's sets (errors name
+    the key), before anything runs."""
+    check_nav_config(cfg)
+    c = bind(BaselinesConfig, cfg[NAME], NAME)
+    names = [s["name"] for s in inline_parameter_config([str(c.env_params)])["sets"]]
+    unknown = [s for s in c.sets if s not in names]
+    if unknown:
+        raise ValueError(f"config 'baselines.sets': {unknown} are not among {list(names)}")
+    return c
+
+
+def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
+    """Tune both baselines (see the module) into ``out_dir``; returns ``baselines.json``'s
+    summary (the choices and scores)."""
+    c = check(cfg)
+    torch.set_num_threads(c.num_threads)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ecfg = dict(cfg) | {"params": inline_parameter_config([str(c.env_params)])}
+    search = MappingSearch(ecfg, c, progress=bool(cfg["progress"]))
+    result = search.run()
+    (out / RESULT).write_text(json.dumps(result, indent=1))
+    write_records_csv(search.records, out / "records.csv")
+    print(
+        f"[baselines] w = {result['w']:g}: best fixed set {result['best_fixed']['set']!r} "
+        f"({result['best_fixed']['score']:.1f}); tuned oracle {result['tuned_oracle']['sets']} "
+        f"({result['tuned_oracle']['score']:.1f}, {len(result['tried'])} mappings tried); "
+        f"switching is worth {result['switching_value']['mean']:+.1f} "
+        f"± {result['switching_value']['ci']:.1f} on {c.episodes} training routes"
+    )
+    return {k: result[k] for k in ("w", "best_fixed", "tuned_oracle", "switching_value")}
+
+
+class MappingSearch:
+    """Rollouts of context -> set mappings on one batch of paired training routes, memoised."""
+
+    def __init__(self, cfg: Mapping[str, Any], c: BaselinesConfig, progress: bool) -> None:
+        self.cfg, self.c, self.progress = cfg, c, progress
+        reward = bind(RewardConfig, cfg["reward"], "reward")
+        self.w = float(reward.w)
+        self.occ = load_map(cfg["map"])
+        self.fields = plan_fields(self.occ, cfg["map"], cfg["robot"]["radius"])
+        self.scores: dict[tuple[str, ...], list[float]] = {}  # mapping -> per-route objective
+        self.records: list[dict] = []
+        self.reference: dict[str, torch.Tensor] | None = None
+        self.penalty: float | None = None
+        self.reward = reward
+
+    def episode_scores(self, mapping: tuple[str, ...]) -> list[float]:
+        """Per training route, the objective of ``mapping`` (a set name per context, CONTEXTS
+        order), rolled out once."""
+        if mapping not in self.scores:
+            name = "/".join(mapping)
+            spec = MethodSpec(
+                name, "appld_oracle", context_sets=dict(zip(CONTEXTS, mapping, strict=True))
+            )
+            if len(set(mapping)) == 1:
+                spec = MethodSpec(name, "fixed", set_name=mapping[0])
+            env, policy = build_env_and_policy(
+                self.cfg, spec, self.c.episodes, self.c.seed, self.occ, self.fields
+            )
+            nav = nav_env_of(env)
+            if self.penalty is None:
+                self.penalty = self.reward.resolve_collision_penalty(float(nav.v_max))
+            recs, start = rollout_episodes(env, policy, name, (self.w,), progress=False)
+            self._check_paired(name, start)
+            key = f"reward_w{self.w:g}"
+            self.scores[mapping] = [
+                r[key] - (self.penalty if r["outcome"] == "collision" else 0.0) for r in recs
+            ]
+            self.records += recs
+        return self.scores[mapping]
+
+    def score(self, mapping: tuple[str, ...]) -> float:
+        values = self.episode_scores(mapping)
+        return sum(values) / len(values)
+
+    def run(self) -> dict[str, Any]:
+        c = self.c
+        with tqdm(desc="baselines", unit="mapping", disable=not self.progress) as bar:
+            fixed = {}
+            for s in c.sets:
+                fixed[s] = self.score((s,) * len(CONTEXTS))
+                bar.update(1)
+            best = max(c.sets, key=lambda s: fixed[s])  # first in c.sets on ties
+            candidates = self._candidates()
+            current, score, passes = coordinate_ascent(
+                self._counted(bar), (best,) * len(CONTEXTS), candidates, c.max_passes
+            )
+        gain = [
+            a - b
+            for a, b in zip(
+                self.episode_scores(current),
+                self.episode_scores((best,) * len(CONTEXTS)),
+                strict=True,
+            )
+        ]
+        mean, half = mean_ci(gain)
+        return {
+            "w": self.w,
+            "d": float(self.reward.d),
+            "episodes": c.episodes,
+            "seed": c.seed,
+            "collision_penalty": self.penalty,
+            "best_fixed": {"set": best, "score": fixed[best], "fixed_scores": fixed},
+            "tuned_oracle": {
+                "sets": dict(zip(CONTEXTS, current, strict=True)),
+                "score": score,
+                "passes": passes,
+                "candidates": {ctx: list(cs) for ctx, cs in zip(CONTEXTS, candidates, strict=True)},
+            },
+            "switching_value": {"mean": mean, "ci": None if math.isnan(half) else half},
+            "tried": [
+                {"sets": dict(zip(CONTEXTS, m, strict=True)), "score": sum(v) / len(v)}
+                for m, v in self.scores.items()
+            ],
+        }
+
+    def _counted(self, bar: tqdm) -> Callable[[tuple[str, ...]], float]:
+        """:meth:`score` that advances ``bar`` once per new rollout."""
+
+        def score(mapping: tuple[str, ...]) -> float:
+            bar.update(int(mapping not in self.scores))
+            return self.score(mapping)
+
+        return score
+
+    def _candidates(self) -> list[tuple[str, ...]]:
+        """Per context, the ``candidates_per_context`` sets with the highest reward per step in
+        that context while held fixed (ground-truth contexts; a set never in it ranks last)."""
+        key = f"reward_w{self.w:g}_gt"
+        out = []
+        for i in range(len(CONTEXTS)):
+            rate = {}
+            for s in self.c.sets:
+                name = "/".join((s,) * len(CONTEXTS))
+                recs = [r for r in self.records if r["method"] == name]
+                steps = sum(r["steps_gt"][i] for r in recs)
+                rate[s] = sum(r[key][i] for r in recs) / steps if steps else float("-inf")
+            ranked = sorted(self.c.sets, key=lambda s: -rate[s])  # stable: ties keep c.sets order
+            out.append(tuple(ranked[: self.c.candidates_per_context]))
+        return out
+
+    def _check_paired(self, name: str, start: dict[str, torch.Tensor]) -> None:
+        if self.reference is None:
+            self.reference = {k: start[k] for k in START_KEYS}
+        for k in START_KEYS:
+            if not torch.equal(start[k], self.reference[k]):
+                raise AssertionError(f"baselines: mapping {name} ran on other routes ({k})")
+
+
+def coordinate_ascent(
+    score: Callable[[tuple[str, ...]], float],
+    start: tuple[str, ...],
+    candidates: Sequence[Sequence[str]],
+    max_passes: int,
+) -> tuple[tuple[str, ...], float, int]:
+    """Maximise ``score`` over mappings (one set per slot) by coordinate ascent from ``start``:
+    each pass tries, slot by slot, every one of ``candidates[slot]`` with the other slots held,
+    and keeps a strict improvement at once. Returns the mapping, its score and the passes run
+    (it stops after a pass without a change, or after ``max_passes``)."""
+    current, best = tuple(start), score(tuple(start))
+    for passes in range(1, max_passes + 1):
+        changed = False
+        for i, options in enumerate(candidates):
+            for s in options:
+                trial = (*current[:i], s, *current[i + 1 :])
+                if trial == current:
+                    continue
+                value = score(trial)
+                if value > best:
+                    current, best, changed = trial, value, True
+        if not changed:
+            return current, best, passes
+    return current, best, max_passes
+
+
+def load_baselines(path: str | Path, w: float) -> dict[str, Any]:
+    """``baselines.json`` of a finished stage, checked to be tuned for ``w``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"input 'baselines': {path} does not exist (expected {RESULT})")
+    result = json.loads(path.read_text())
+    if not isinstance(result, dict) or "best_fixed" not in result or "tuned_oracle" not in result:
+        raise ValueError(f"{path}: not a {RESULT} of the baselines stage")
+    if abs(float(result["w"]) - w) > 1e-9:
+        raise ValueError(
+            f"{path}: tuned for reward.w = {result['w']:g}, but this run's reward.w is {w:g}"
+        )
+    return result

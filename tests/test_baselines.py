@@ -1,0 +1,115 @@
+"""The baselines stage: the coordinate ascent against brute force over every mapping, and a real
+run whose choices and scores are recomputed from its own rollout records."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import random
+from pathlib import Path
+
+import pytest
+from conftest import SMALL_HOUSE, run_experiment
+
+from ptdrl.envs.contexts import CONTEXTS
+from ptdrl.stages.baselines import coordinate_ascent, load_baselines
+
+SETS = ("a", "b", "c", "d")
+
+
+def test_coordinate_ascent_finds_the_optimum_of_a_separable_score():
+    """A score that adds one term per slot: one pass over every candidate reaches the optimum,
+    which brute force over all 4^4 mappings confirms; the second pass changes nothing."""
+    rng = random.Random(0)
+    table = [{s: rng.uniform(-10, 10) for s in SETS} for _ in CONTEXTS]
+
+    def score(m):
+        return sum(table[i][s] for i, s in enumerate(m))
+
+    brute = max(itertools.product(SETS, repeat=len(CONTEXTS)), key=score)
+    found, value, passes = coordinate_ascent(score, ("a",) * 4, [SETS] * 4, max_passes=5)
+    assert found == brute and value == pytest.approx(score(brute)) and passes == 2
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_coordinate_ascent_ends_where_no_single_change_helps(seed):
+    """Any score: the result is no worse than the start and, unless the pass budget ran out,
+    no change of one slot to one of its candidates beats it (checked by brute force)."""
+    rng = random.Random(seed)
+    values = {m: rng.uniform(0, 1) for m in itertools.product(SETS, repeat=len(CONTEXTS))}
+    calls = []
+
+    def score(m):
+        calls.append(m)
+        return values[m]
+
+    candidates = [SETS[:3], SETS, SETS[1:], SETS]
+    start = ("b",) * 4
+    found, value, passes = coordinate_ascent(score, start, candidates, max_passes=20)
+    assert value == values[found] >= values[start] and passes < 20
+    for i, options in enumerate(candidates):
+        for s in options:
+            assert values[(*found[:i], s, *found[i + 1 :])] <= value
+    assert all(m[i] in candidates[i] or m[i] == start[i] for m in calls for i in range(4))
+
+
+def test_load_baselines_refuses_another_w_and_other_files(tmp_path):
+    path = tmp_path / "baselines.json"
+    path.write_text(json.dumps({"w": 2.0, "best_fixed": {}, "tuned_oracle": {}}))
+    assert load_baselines(path, 2.0)["w"] == 2.0
+    with pytest.raises(ValueError, match=r"tuned for reward.w = 2, but this run's reward.w is 1"):
+        load_baselines(path, 1.0)
+    path.write_text("[1, 2]")
+    with pytest.raises(ValueError, match=r"not a baselines\.json"):
+        load_baselines(path, 2.0)
+    with pytest.raises(FileNotFoundError, match=r"nope\.json"):
+        load_baselines(tmp_path / "nope.json", 2.0)
+
+
+def _run_stage(tmp: Path) -> Path:
+    out = tmp / "run"
+    run_experiment(
+        "baselines.py",
+        *SMALL_HOUSE,
+        "crowd.num_humans=2",
+        "env.episode.max_steps=80",
+        "env.compile=false",
+        "baselines.episodes=3",
+        "baselines.sets=[default,'0','3']",
+        "baselines.candidates_per_context=3",
+        "baselines.max_passes=2",
+        "baselines.num_threads=1",
+        "progress=false",
+        f"hydra.run.dir={out}",
+    )
+    return out
+
+
+@pytest.mark.background(run=_run_stage)
+def test_stage_choices_follow_its_own_rollouts(background):
+    """From records.csv alone: each mapping's score is the mean over its 3 routes of the reward
+    for w = 1 minus the collision penalty on a crash; the best fixed set has the highest fixed
+    score; the tuned oracle is the best mapping tried and no worse than the best fixed set."""
+    result = json.loads((background / "baselines.json").read_text())
+    with (background / "records.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    penalty = result["collision_penalty"]
+    by_mapping: dict[str, list[float]] = {}
+    for r in rows:
+        crash = penalty if r["outcome"] == "collision" else 0.0
+        by_mapping.setdefault(r["method"], []).append(float(r["reward_w1"]) - crash)
+    assert all(len(v) == 3 for v in by_mapping.values())
+    score = {k: sum(v) / 3 for k, v in by_mapping.items()}
+    fixed = {s: score["/".join([s] * 4)] for s in ("default", "0", "3")}
+    assert result["best_fixed"]["set"] == max(fixed, key=fixed.get)
+    for s, value in result["best_fixed"]["fixed_scores"].items():
+        assert value == pytest.approx(fixed[s])
+    tried = {"/".join(t["sets"][c] for c in CONTEXTS): t["score"] for t in result["tried"]}
+    assert tried.keys() == score.keys()
+    for name, value in tried.items():
+        assert value == pytest.approx(score[name])
+    oracle = "/".join(result["tuned_oracle"]["sets"][c] for c in CONTEXTS)
+    assert score[oracle] == pytest.approx(max(score.values()))
+    assert score[oracle] >= max(fixed.values()) - 1e-9
+    assert result["w"] == 1.0
