@@ -1,0 +1,254 @@
+"""One summary of a Hydra multirun of the pipeline: training seeds as an axis.
+
+A multirun folder holds one job per override combination (``<sweep>/<n>/`` with
+``.hydra/overrides.yaml``, ``.hydra/config.yaml`` and ``pipeline.json``, whose evaluate stage
+wrote ``records.csv``). Jobs that differ only in a *seed key* (``ddqn.seed`` by default: the
+world model, which does not depend on it, is shared by them) are the training seeds of one
+*configuration*. Per configuration and method:
+
+* the mean over seeds of each seed's mean total reward (for the job's own ``reward.w``), time of
+  successes, success and collision rates, with the 95 % t interval **across seeds**;
+* against a reference method: the difference, with the CI across seeds (of the seeds' mean
+  differences) beside the **paired per-route** CI (every seed's runs share the evaluation's
+  routes: per route the difference averaged over seeds, then a t interval over routes).
+
+Methods that are not trained (Default, APPLD, the tuned baselines) give the same records in every
+seed's job; their CI across seeds is then 0 or undefined, as it should be.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ptdrl.evaluation.stats import fmt, mean_ci
+
+RECORDS = "records.csv"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One multirun job: its folder, overrides (``key -> value`` text), reward ``w`` and the
+    evaluation records (numbers as floats)."""
+
+    folder: Path
+    overrides: dict[str, str]
+    w: float
+    records: list[dict]
+
+
+def read_records(path: Path) -> list[dict]:
+    """An evaluation ``records.csv``: numeric cells as floats, the rest as text."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such records file")
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    need = {"method", "episode", "outcome", "time_s"}
+    if not rows or not need <= set(rows[0]):
+        raise ValueError(f"{path}: not an evaluation records.csv (needs columns {sorted(need)})")
+    for row in rows:
+        for key, value in row.items():
+            if key != "method":
+                try:
+                    row[key] = float(value)
+                except (TypeError, ValueError):
+                    pass
+    return rows
+
+
+def load_sweep(folder: str | Path) -> list[Job]:
+    """Every finished job of the multirun ``folder`` (a job without an evaluation is an error
+    naming it: a summary that silently drops a seed would mislead)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"sweep folder {folder} does not exist")
+    jobs = []
+    for job in sorted(p for p in folder.iterdir() if (p / ".hydra" / "overrides.yaml").is_file()):
+        overrides = {}
+        for item in yaml.safe_load((job / ".hydra" / "overrides.yaml").read_text()) or []:
+            key, _, value = str(item).partition("=")
+            overrides[key.lstrip("+~")] = value
+        config = yaml.safe_load((job / ".hydra" / "config.yaml").read_text())
+        pipeline = job / "pipeline.json"
+        if not pipeline.is_file():
+            raise FileNotFoundError(f"job {job}: no pipeline.json (unfinished or not a pipeline)")
+        evaluate = json.loads(pipeline.read_text()).get("evaluate")
+        if not evaluate:
+            raise ValueError(f"job {job}: its pipeline.json has no evaluate stage")
+        records = read_records(Path(evaluate["folder"]) / RECORDS)
+        jobs.append(Job(job, overrides, float(config["reward"]["w"]), records))
+    if not jobs:
+        raise ValueError(f"{folder}: no multirun jobs (no <job>/.hydra/overrides.yaml)")
+    return jobs
+
+
+@dataclass(frozen=True)
+class MethodSummary:
+    """One configuration's method over its seeds: per-seed means and the seeds' aggregate."""
+
+    config: str
+    method: str
+    seeds: int
+    reward: tuple[float, float]  # mean over seeds, CI half-width across seeds
+    time: tuple[float, float]
+    success: tuple[float, float]
+    collision: tuple[float, float]
+    min_dist: tuple[float, float]
+
+
+def group_by_config(jobs: Sequence[Job], seed_keys: Sequence[str]) -> dict[str, list[Job]]:
+    """Jobs keyed by their overrides without the seed keys (``"key=value, ..."``; "(base)")."""
+    groups: dict[str, list[Job]] = {}
+    for job in jobs:
+        rest = {k: v for k, v in job.overrides.items() if k not in seed_keys}
+        name = ", ".join(f"{k}={v}" for k, v in sorted(rest.items())) or "(base)"
+        groups.setdefault(name, []).append(job)
+    return groups
+
+
+def summarize_method(config: str, jobs: Sequence[Job], method: str) -> MethodSummary:
+    """``method`` over the seeds ``jobs`` of one configuration (see the module)."""
+    per_seed = []
+    for job in jobs:
+        rs = [r for r in job.records if r["method"] == method]
+        if not rs:
+            raise ValueError(f"job {job.folder}: no records of method {method!r}")
+        times = [r["time_s"] for r in rs if r["outcome"] == "success"]
+        gaps = [r["min_human_dist"] for r in rs if math.isfinite(r.get("min_human_dist", math.inf))]
+        per_seed.append(
+            (
+                float(np.mean([r[f"reward_w{job.w:g}"] for r in rs])),
+                float(np.mean(times)) if times else math.nan,
+                sum(r["outcome"] == "success" for r in rs) / len(rs),
+                sum(r["outcome"] == "collision" for r in rs) / len(rs),
+                float(np.mean(gaps)) if gaps else math.nan,
+            )
+        )
+    cols = list(zip(*per_seed, strict=True))
+    agg = [mean_ci([x for x in col if not math.isnan(x)]) for col in cols]
+    return MethodSummary(config, method, len(jobs), *agg)
+
+
+def paired_over_seeds(jobs: Sequence[Job], method: str, reference: str) -> dict[str, float]:
+    """``method − reference`` total reward: the mean, the CI across seeds (t over the seeds'
+    mean differences) and the paired per-route CI (t over routes of the difference averaged over
+    seeds). Every job must hold both methods on the same episodes."""
+    diffs = []  # [seeds][routes]
+    for job in jobs:
+        key = f"reward_w{job.w:g}"
+        a = {r["episode"]: r[key] for r in job.records if r["method"] == method}
+        b = {r["episode"]: r[key] for r in job.records if r["method"] == reference}
+        if not a or set(a) != set(b):
+            raise ValueError(f"job {job.folder}: {method} and {reference} are not paired")
+        diffs.append([a[e] - b[e] for e in sorted(a)])
+    routes = len(diffs[0])
+    if any(len(d) != routes for d in diffs):
+        raise ValueError(f"{method} − {reference}: the seeds' jobs ran different route counts")
+    x = np.asarray(diffs)  # [S, R]
+    mean, seed_ci = mean_ci(x.mean(1))
+    _, route_ci = mean_ci(x.mean(0))
+    return {"mean": mean, "seed_ci": seed_ci, "route_ci": route_ci, "seeds": len(jobs)}
+
+
+def summary_table(
+    jobs: Sequence[Job], seed_keys: Sequence[str], reference: str | None = None
+) -> tuple[str, list[MethodSummary]]:
+    """Markdown: one table per configuration (methods in the jobs' order), and, with a
+    ``reference`` method, the difference of every other method from it."""
+    sections, rows = [], []
+    for config, group in group_by_config(jobs, seed_keys).items():
+        methods = list(dict.fromkeys(r["method"] for r in group[0].records))
+        w = {job.w for job in group}
+        head = [
+            "method",
+            "seeds",
+            f"total reward (w={'/'.join(f'{x:g}' for x in sorted(w))})",
+            "time of successes (s)",
+            "success",
+            "collision",
+            "min human dist (m)",
+        ]
+        lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+        for m in methods:
+            s = summarize_method(config, group, m)
+            rows.append(s)
+            cells = [
+                fmt(*s.reward),
+                fmt(*s.time),
+                fmt(*s.success, digits=3),
+                fmt(*s.collision, digits=3),
+                fmt(*s.min_dist, digits=2),
+            ]
+            lines.append(f"| {m} | {s.seeds} | " + " | ".join(cells) + " |")
+        seeds = ", ".join(
+            "/".join(job.overrides.get(k, "default") for k in seed_keys) for job in group
+        )
+        text = f"### {config}\n\n{len(group)} seeds ({', '.join(seed_keys)}: {seeds}); mean over"
+        text += " seeds ± 95 % CI across seeds\n\n" + "\n".join(lines)
+        if reference and reference in methods:
+            diff_lines = [
+                "| comparison | seeds | Δ total reward | CI across seeds | paired per-route CI |",
+                "|---|---|---|---|---|",
+            ]
+            for m in methods:
+                if m == reference:
+                    continue
+                d = paired_over_seeds(group, m, reference)
+                diff_lines.append(
+                    f"| {m} − {reference} | {d['seeds']} | {d['mean']:+.1f} | "
+                    f"± {_num(d['seed_ci'])} | ± {_num(d['route_ci'])} |"
+                )
+            text += "\n\n" + "\n".join(diff_lines)
+        sections.append(text)
+    return "\n\n".join(sections) + "\n", rows
+
+
+def _num(x: float) -> str:
+    return "—" if math.isnan(x) else f"{x:.1f}"
+
+
+def plot_time_vs_distance(rows: Sequence[MethodSummary], path: Path) -> None:
+    """Time of successes against the smallest gap to people: one point per method and
+    configuration (the seeds' mean, with their CIs as error bars)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 5.0))
+    configs = list(dict.fromkeys(r.config for r in rows))
+    markers = "osD^v<>ph*"
+    for row in rows:
+        if math.isnan(row.time[0]) or math.isnan(row.min_dist[0]):
+            continue
+        marker = markers[configs.index(row.config) % len(markers)]
+        ax.errorbar(
+            row.min_dist[0],
+            row.time[0],
+            xerr=np.nan_to_num(row.min_dist[1]),
+            yerr=np.nan_to_num(row.time[1]),
+            fmt=marker,
+            capsize=3,
+        )
+        label = row.method if len(configs) == 1 else f"{row.method} [{row.config}]"
+        ax.annotate(
+            label,
+            (row.min_dist[0], row.time[0]),
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=7,
+        )
+    ax.set_xlabel("smallest gap to a person per episode (m, mean over seeds)")
+    ax.set_ylabel("time of successful episodes (s, mean over seeds)")
+    ax.set_title("sweep summary: time against room, 95% CI across seeds", fontsize=10)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
