@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from conftest import compose_config
 from PIL import Image
 
+from ptdrl.envs.world.build import load_map
 from ptdrl.envs.world.maps import MapError, OccupancyMap
 from ptdrl.envs.world.ros_map import (
     RosMapMeta,
@@ -382,3 +384,52 @@ def test_save_load_round_trip(tmp_path: Path) -> None:
     assert loaded.resolution == original.resolution
     assert loaded.origin == original.origin
     assert loaded.name == str(yaml_path)
+
+
+# --- map semantics: unknown_is, outside_is ----------------------------------------------------
+
+
+def map_cfg(yaml_path: Path, **overrides: object) -> dict:
+    cfg = compose_config("nav", [f"map.path={yaml_path}", "map=aws_small_house"])["map"]
+    return {**cfg, "path": str(yaml_path), "resolution": 0.05, **overrides}
+
+
+def test_unknown_is_free_frees_exactly_the_unknown_pixels(tmp_path: Path) -> None:
+    yaml_path = make_map(tmp_path)
+    occupied = load_map(map_cfg(yaml_path)).occupied.numpy()
+    free = load_map(map_cfg(yaml_path, unknown_is="free")).occupied.numpy()
+    unknown = np.flipud(PIXELS == 205)  # rows bottom-up; 128 (p = 0.498) is unknown too
+    unknown |= np.flipud(PIXELS == 128)
+    np.testing.assert_array_equal(occupied, np.flipud(PIXELS != 254))
+    np.testing.assert_array_equal(free, occupied & ~unknown)
+
+
+def test_outside_is_free_adds_a_free_ring_and_moves_the_origin(tmp_path: Path) -> None:
+    """A 2 x 2 m field of free pixels with no wall: by default its edge is a wall (the distance
+    field treats what lies past the array as occupied); with outside_is free, a 1 m ring of
+    free ground surrounds it (20 cells at 0.05 m), whose outer edge ends the world."""
+    yaml_path = make_map(tmp_path, np.full((40, 40), 254, np.uint8), origin=[0.0, 0.0, 0.0])
+    closed = load_map(map_cfg(yaml_path))
+    opened = load_map(map_cfg(yaml_path, outside_is="free", outside_margin=1.0))
+    assert closed.occupied.shape == (40, 40) and opened.occupied.shape == (80, 80)
+    assert opened.origin == pytest.approx((-1.0, -1.0))
+    assert not bool(opened.occupied.any())
+    edge = torch.tensor([[1.0, 0.025]])  # the centre of a cell on the field's lower edge
+    sdf_closed = float(closed.distance(edge)[0][0])
+    sdf_open = float(opened.distance(edge)[0][0])
+    assert sdf_closed == pytest.approx(0.025, abs=0.01)  # the array's edge: 0.025 m below
+    assert sdf_open == pytest.approx(1.025, abs=0.03)  # the ring's edge: 1 m further
+    assert bool(opened.is_occupied(torch.tensor([[1.0, -0.5]]))[0]) is False
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("unknown_is", "maybe", r"field 'unknown_is' must be one of \('occupied', 'free'\)"),
+        ("outside_is", "wall", r"field 'outside_is' must be one of"),
+        ("outside_margin", 0.0, r"field 'outside_margin' must be > 0 m, got 0.0"),
+    ],
+)
+def test_bad_map_semantics_are_refused(tmp_path: Path, key: str, value, message: str) -> None:
+    with pytest.raises(MapError, match=message):
+        load_map(map_cfg(make_map(tmp_path), **{key: value}))

@@ -13,3 +13,8 @@ start_clearance: 0.5       # m from walls for route starts and sampled goal plac
 wall_cost_distance: 0.8    # m: like a ROS global planner on an inflated cost-map, moves closer
 wall_cost_weight: 0.3      # than this to a wall cost up to (1 + weight) x their length
 hospital: {}               # overrides of generate_hospital()'s layout knobs, e.g. {carts: 0}
+unknown_is: occupied       # unknown pixels of a ROS map (between its thresholds): occupied | free
+outside_is: occupied       # the space past the map's edge: occupied | free (e.g. a field that
+                           # opens onto free ground, as BARN's)
+outside_margin: 3.0        # m of free ground added around the map when outside_is is free; the
+                           # world ends at its outer edge

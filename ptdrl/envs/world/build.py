@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,12 +15,13 @@ from ptdrl.envs.world.crowd import CrowdConfig
 from ptdrl.envs.world.geodesic import GoalFields, build_goal_fields
 from ptdrl.envs.world.hospital import generate_hospital
 from ptdrl.envs.world.lidar import LidarConfig
-from ptdrl.envs.world.maps import MapError, OccupancyMap
+from ptdrl.envs.world.maps import MapError, OccupancyMap, pad_free
 from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.envs.world.ros_map import load_ros_map
 from ptdrl.envs.world.world import RouteConfig, World
 
 MAP_KINDS = ("procedural_hospital", "ros")
+SEMANTICS = ("occupied", "free")  # map.unknown_is, map.outside_is
 
 
 @dataclass(frozen=True)
@@ -39,6 +41,9 @@ class MapConfig:
     wall_cost_distance: float  # m
     wall_cost_weight: float
     hospital: dict  # generate_hospital()'s layout knobs
+    unknown_is: str  # SEMANTICS: what unknown map pixels are (ROS maps)
+    outside_is: str  # SEMANTICS: what the space past the map's edge is
+    outside_margin: float  # m of free ground around the map when outside_is is free
 
     def __post_init__(self) -> None:
         if self.kind not in MAP_KINDS:
@@ -47,6 +52,16 @@ class MapConfig:
             )
         if self.kind == "ros" and not self.path:
             raise MapError("config 'map': kind 'ros' needs the field 'path' (a map_server YAML)")
+        for name in ("unknown_is", "outside_is"):
+            if getattr(self, name) not in SEMANTICS:
+                raise MapError(
+                    f"config 'map': field '{name}' must be one of {SEMANTICS}, "
+                    f"got {getattr(self, name)!r}"
+                )
+        if not (math.isfinite(self.outside_margin) and self.outside_margin > 0):
+            raise MapError(
+                f"config 'map': field 'outside_margin' must be > 0 m, got {self.outside_margin}"
+            )
         if not (self.resolution > 0 and self.planning_resolution > 0):
             raise MapError(
                 f"config 'map': resolution and planning_resolution must be > 0, got "
@@ -55,19 +70,20 @@ class MapConfig:
 
 
 def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
-    """The map described by a ``conf/map`` entry: a procedural hospital or a ROS map file."""
-    kind = map_cfg.get("kind")
-    if kind == "procedural_hospital":
-        return generate_hospital(
-            seed=int(map_cfg["seed"]),
-            resolution=float(map_cfg["resolution"]),
-            **dict(map_cfg.get("hospital") or {}),
+    """The map described by a ``conf/map`` entry: a procedural hospital or a ROS map file, with
+    ``unknown_is`` (ROS maps) and ``outside_is`` (a free ring ``outside_margin`` m wide when
+    free) applied."""
+    c = bind(MapConfig, map_cfg, "map")
+    if c.kind == "procedural_hospital":
+        occ = generate_hospital(seed=c.seed, resolution=c.resolution, **dict(c.hospital or {}))
+    else:
+        occ = load_ros_map(
+            Path(str(c.path)),
+            resolution=c.resolution,
+            unknown_occupied=c.unknown_is == "occupied",
+            outside_occupied=c.outside_is == "occupied",
         )
-    if kind == "ros":
-        if not map_cfg.get("path"):
-            raise MapError("config 'map': kind 'ros' needs the field 'path' (a map_server YAML)")
-        return load_ros_map(Path(str(map_cfg["path"])), resolution=float(map_cfg["resolution"]))
-    raise MapError(f"config 'map': field 'kind' must be one of {MAP_KINDS}, got {kind!r}")
+    return pad_free(occ, c.outside_margin) if c.outside_is == "free" else occ
 
 
 def planning_clearance(map_cfg: Mapping[str, Any], robot: RobotConfig | float) -> float:

@@ -169,6 +169,23 @@ class OccupancyMap:
         return val[..., 0], val[..., 1:]
 
 
+def pad_free(occ_map: OccupancyMap, margin: float) -> OccupancyMap:
+    """``occ_map`` inside a ring of free ground ``margin`` m wide (whole cells, rounded up): the
+    space past the map's edge is free (``map.outside_is: free``, e.g. a BARN field that opens
+    onto open ground) up to the ring's outer edge, where the world ends as everywhere (the
+    distance field treats cells past the array as occupied). The origin moves out by the
+    ring's width; places are kept."""
+    if not (math.isfinite(margin) and margin > 0):
+        raise MapError(f"{occ_map.name}: map.outside_margin must be > 0 m, got {margin}")
+    n = math.ceil(margin / occ_map.resolution - 1e-9)
+    occ = np.pad(occ_map.occupied.cpu().numpy(), n, constant_values=False)
+    shift = n * occ_map.resolution
+    origin = (occ_map.origin[0] - shift, occ_map.origin[1] - shift)
+    return OccupancyMap.from_occupancy(
+        occ, occ_map.resolution, origin, occ_map.name, occ_map.places
+    )
+
+
 def signed_distance_field(occupied: np.ndarray, resolution: float) -> np.ndarray:
     """Signed distance (m) at cell centres to the boundary of the occupied cells, ``[H, W]`` float32.
 

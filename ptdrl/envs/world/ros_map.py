@@ -212,9 +212,10 @@ def ros_cell_values(gray: np.ndarray, meta: RosMapMeta) -> np.ndarray:
     return values.astype(np.int16)
 
 
-def occupied_from_values(values: np.ndarray) -> np.ndarray:
-    """ROS cell values -> ``[H, W]`` bool occupied (unknown counts as occupied)."""
-    return (values < 0) | (values >= OCCUPIED_VALUE)
+def occupied_from_values(values: np.ndarray, unknown_occupied: bool = True) -> np.ndarray:
+    """ROS cell values -> ``[H, W]`` bool occupied; unknown (``-1``) counts as occupied unless
+    ``unknown_occupied`` is False (``map.unknown_is: free``)."""
+    return ((values < 0) & unknown_occupied) | (values >= OCCUPIED_VALUE)
 
 
 # --- resampling ----------------------------------------------------------------------------
@@ -232,12 +233,15 @@ def _spans(n_src: int, ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return start, end, beyond
 
 
-def resample_occupancy(occupied: np.ndarray, src_res: float, dst_res: float) -> np.ndarray:
+def resample_occupancy(
+    occupied: np.ndarray, src_res: float, dst_res: float, beyond_occupied: bool = True
+) -> np.ndarray:
     """Resample a ``[H, W]`` bool grid from ``src_res`` to ``dst_res`` metres per cell.
 
     The output ``[ceil(H*src/dst), ceil(W*src/dst)]`` keeps the lower-left corner; a target
     cell is occupied if any source cell it overlaps is occupied, or if it reaches past the
-    source extent (off-map is unknown). Integer upsampling is plain repetition.
+    source extent and ``beyond_occupied`` (off the map counts as occupied unless
+    ``map.outside_is: free``). Integer upsampling is plain repetition.
     """
     if abs(dst_res / src_res - 1.0) < 1e-9:
         return occupied.copy()
@@ -247,16 +251,24 @@ def resample_occupancy(occupied: np.ndarray, src_res: float, dst_res: float) -> 
     integral = np.zeros((occupied.shape[0] + 1, occupied.shape[1] + 1), dtype=np.int64)
     integral[1:, 1:] = occupied.astype(np.int64).cumsum(0).cumsum(1)
     counts = integral[r1][:, c1] - integral[r0][:, c1] - integral[r1][:, c0] + integral[r0][:, c0]
-    return (counts > 0) | r_out[:, None] | c_out[None, :]
+    beyond = (r_out[:, None] | c_out[None, :]) & beyond_occupied
+    return (counts > 0) | beyond
 
 
 # --- public API ----------------------------------------------------------------------------
 
 
-def load_ros_map(yaml_path: str | Path, resolution: float | None = 0.05) -> OccupancyMap:
+def load_ros_map(
+    yaml_path: str | Path,
+    resolution: float | None = 0.05,
+    unknown_occupied: bool = True,
+    outside_occupied: bool = True,
+) -> OccupancyMap:
     """Load a ROS ``map_server`` map, resampled to ``resolution`` metres (None: the file's).
 
     The origin (lower-left corner, metres) is kept; the map's ``name`` is the YAML path.
+    ``unknown_occupied`` / ``outside_occupied``: whether unknown pixels / the part of an edge
+    cell past the image count as occupied (``map.unknown_is``, ``map.outside_is``).
     Raises MapError, naming the YAML file and the field, on any invalid input.
     """
     path = Path(yaml_path)
@@ -264,9 +276,9 @@ def load_ros_map(yaml_path: str | Path, resolution: float | None = 0.05) -> Occu
         raise _field_error(path, "resolution", f"(requested) must be positive, got {resolution}")
     meta = read_ros_map_yaml(path)
     gray = read_map_image(meta.image, path)
-    occupied = np.flipud(occupied_from_values(ros_cell_values(gray, meta)))
+    occupied = np.flipud(occupied_from_values(ros_cell_values(gray, meta), unknown_occupied))
     res = meta.resolution if resolution is None else float(resolution)
-    occupied = resample_occupancy(occupied, meta.resolution, res)
+    occupied = resample_occupancy(occupied, meta.resolution, res, outside_occupied)
     if min(occupied.shape) < 2:  # the distance-field gradient needs 2 cells per axis
         raise _field_error(
             path, "image", f"gives a {occupied.shape} grid at {res} m; need at least 2x2 cells"
