@@ -18,6 +18,10 @@ defaults:
   - preset: default
 
 stages_dir: runs/stages     # relative to the launch directory
+stage_lock:                 # concurrent jobs that need one stage: one computes it, the others wait
+  heartbeat_s: 10           # the holder rewrites its lock this often ...
+  stale_s: 120              # ... and a lock older than this (or whose pid on this host is dead) is
+  poll_s: 1                 # taken over; waiters look this often
 progress: true              # tqdm bars
 
 

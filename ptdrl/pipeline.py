@@ -6,7 +6,9 @@ config together with the keys of the stages it reads. So a rerun with an unchang
 every stage, a sweep over ``reward.*`` (which the world model never sees: the dataset, VAE and
 MDN-RNN do not depend on the reward) shares one world model between its jobs, and a changed
 crowd re-collects everything. A stage folder counts as finished once it holds ``done.json``
-(written last); an unfinished one is resumed (collect, ddqn) or redone (the others).
+(written last); an unfinished one is resumed (collect, ddqn) or redone (the others). Concurrent
+jobs (a parallel launcher, SLURM jobs on a shared file system) that need the same stage take
+turns on its lock: one computes it, the others wait and reuse it.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any
 from ptdrl.io import atomic_write_json
 from ptdrl.params import inline_parameter_config
 from ptdrl.provenance import git_state
+from ptdrl.stage_lock import StageLock
 from ptdrl.stages import STAGES, WORLD_GROUPS, nav_config, stage_module
 
 # Bump when the simulator's or a stage's behaviour changes under an unchanged config, so that old
@@ -133,6 +136,7 @@ def run_pipeline(
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     store = StageStore(cfg["stages_dir"])
+    lock_cfg = {k: float(v) for k, v in cfg["stage_lock"].items()}
     payloads = stage_configs(cfg)
     folders = {name: store.folder(name, payload) for name, payload in payloads.items()}
     results: dict[str, Any] = {}
@@ -141,13 +145,23 @@ def run_pipeline(
         folder = folders[name]
         summary = store.summary(folder)
         t0 = time.perf_counter()
-        reused = summary is not None
+        if summary is None:
+            # One job computes a stage; the others wait for it and reuse it (a killed holder's
+            # lock is taken over, ptdrl/stage_lock.py).
+            with StageLock(folder, log=log, **lock_cfg):
+                summary = store.summary(folder)  # finished while this job waited
+                if summary is None:
+                    log(f"[pipeline] {name}: running in {folder}")
+                    inputs = {dep: folders[dep] for dep in module.INPUTS}
+                    summary = module.run(cfg, folder, inputs)
+                    store.finish(folder, summary)
+                    reused = False
+                else:
+                    reused = True
+        else:
+            reused = True
         if reused:
             log(f"[pipeline] {name}: reusing {folder}")
-        else:
-            log(f"[pipeline] {name}: running in {folder}")
-            summary = module.run(cfg, folder, {dep: folders[dep] for dep in module.INPUTS})
-            store.finish(folder, summary)
         wall = time.perf_counter() - t0
         results[name] = {
             "folder": str(folder),

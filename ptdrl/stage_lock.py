@@ -1,0 +1,139 @@
+"""An exclusive lock on a stage folder that concurrent jobs can share: processes of one machine
+or jobs of a cluster on a shared file system.
+
+The lock is a file, ``<folder>/lock.json``, created with ``O_CREAT | O_EXCL`` (atomic on local
+file systems and on NFS v3+), holding its owner (host, pid, a random token). While it holds the
+lock, the owner's heartbeat thread rewrites the file every ``heartbeat_s`` seconds. A waiter
+takes over a lock whose holder is gone: one on its own host whose pid is dead (at once), or any
+whose heartbeat is older than ``stale_s`` seconds (a holder on another node that was killed, or
+lost its node). ``fcntl`` locks would not do: they are not reliable on every shared file system
+and do not say who holds them; nothing in the ecosystem's standard stack (TorchRL, Hydra,
+submitit) offers a lock on a folder, so it is written here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import socket
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+LOCK = "lock.json"
+
+
+class StageLock:
+    """``with StageLock(folder): ...`` holds ``folder``'s lock for the block (waiting for it)."""
+
+    def __init__(
+        self,
+        folder: str | Path,
+        heartbeat_s: float = 10.0,
+        stale_s: float = 120.0,
+        poll_s: float = 1.0,
+        log: Callable[[str], None] = print,
+    ) -> None:
+        if not 0 < heartbeat_s < stale_s:
+            raise ValueError(f"need 0 < heartbeat_s < stale_s, got {heartbeat_s}, {stale_s}")
+        self.path = Path(folder) / LOCK
+        self.heartbeat_s, self.stale_s, self.poll_s, self.log = heartbeat_s, stale_s, poll_s, log
+        self.owner = {
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "token": secrets.token_hex(8),
+        }
+        self._stop = threading.Event()
+        self._beat: threading.Thread | None = None
+
+    def __enter__(self) -> StageLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+    def acquire(self) -> None:
+        """Wait until the lock is ours (no deadline: a slow holder makes a waiter slow)."""
+        waited = False
+        while not self._try_create():
+            holder = self._read()
+            if holder is not None and self._is_stale(holder):
+                self.log(f"[lock] {self.path.parent.name}: taking over from {_who(holder)}")
+                self._break(holder)
+                continue
+            if not waited:
+                who = _who(holder) if holder else "another job"
+                self.log(f"[lock] {self.path.parent.name}: waiting for {who}")
+                waited = True
+            time.sleep(self.poll_s)
+        self._stop.clear()
+        self._beat = threading.Thread(target=self._heartbeat, daemon=True)
+        self._beat.start()
+
+    def release(self) -> None:
+        self._stop.set()
+        if self._beat is not None:
+            self._beat.join()
+            self._beat = None
+        holder = self._read()
+        if holder is not None and holder.get("token") == self.owner["token"]:
+            self.path.unlink(missing_ok=True)
+
+    # --- internals ---------------------------------------------------------------------------
+
+    def _try_create(self) -> bool:
+        try:
+            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            return False
+        with os.fdopen(fd, "w") as f:
+            json.dump(self.owner | {"beat": time.time()}, f)
+        return True
+
+    def _read(self) -> dict | None:
+        """The holder's record; None if the lock is gone or half written (treated as held, and
+        as stale once its file is older than ``stale_s``)."""
+        try:
+            holder = json.loads(self.path.read_text())
+        except FileNotFoundError:
+            return None
+        except (OSError, json.JSONDecodeError):
+            try:
+                return {"beat": self.path.stat().st_mtime}
+            except FileNotFoundError:
+                return None
+        return holder if isinstance(holder, dict) else {"beat": self.path.stat().st_mtime}
+
+    def _is_stale(self, holder: dict) -> bool:
+        if holder.get("host") == self.owner["host"] and isinstance(holder.get("pid"), int):
+            if not _pid_alive(holder["pid"]):
+                return True
+        return time.time() - float(holder.get("beat", 0.0)) > self.stale_s
+
+    def _break(self, holder: dict) -> None:
+        """Remove a stale lock, unless it changed since it was read (its holder came back)."""
+        if self._read() == holder:
+            self.path.unlink(missing_ok=True)
+
+    def _heartbeat(self) -> None:
+        while not self._stop.wait(self.heartbeat_s):
+            tmp = self.path.with_name(f"{LOCK}.{self.owner['token']}")
+            tmp.write_text(json.dumps(self.owner | {"beat": time.time()}))
+            os.replace(tmp, self.path)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def _who(holder: dict) -> str:
+    return f"pid {holder.get('pid', '?')} on {holder.get('host', '?')}"
