@@ -15,7 +15,8 @@ reward ``sum_t |v_t| (-w if min_dist_t < d else 1) - v_max`` for every ``w``, th
 body-to-body gap to a human, the fraction of steps with ``min_dist < d``, the mean speed and who
 moved at a contact. Writes ``episodes.csv``, ``table.md`` (outcomes with the collision kinds;
 then speed against room: gaps and collision rates with 95% CIs), ``time_vs_reward.png`` and
-``speed_vs_gap.png``, and prints the tables. ``records=<episodes.csv>`` makes the tables and
+``speed_vs_gap.png``, and prints the tables (with, per ground-truth context, each set's reward
+per step: what the reward makes optimal there). ``records=<episodes.csv>`` makes the tables and
 figures of an earlier run's episodes again, without rolling out.
 """
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import json
 from pathlib import Path
 
 import hydra
@@ -37,7 +39,7 @@ from stage_main import absolute_paths
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.evaluation.rollout import rollout_episodes
 from ptdrl.evaluation.stats import mean_ci
-from ptdrl.evaluation.tables import outcome_table, speed_safety_table
+from ptdrl.evaluation.tables import context_reward_table, outcome_table, speed_safety_table
 from ptdrl.policies.fixed import FixedSetPolicy
 
 matplotlib.use("Agg")
@@ -97,10 +99,18 @@ def main(cfg: DictConfig) -> None:
 
 def report(records: list[dict], names: list[str], w_values: list[float], out: Path) -> None:
     """``table.md``, ``time_vs_reward.png`` and ``speed_vs_gap.png`` of the sets ``names``."""
-    table = (
-        outcome_table(records, names, w_values, label="set")
-        + "\n\n"
-        + speed_safety_table(records, names, label="set")
+    per_context = [
+        "Reward per step in each ground-truth context (bold: the best set there)\n\n"
+        + context_reward_table(records, names, w, label="set")
+        for w in w_values
+        if all(f"reward_w{w:g}_gt" in r for r in records)
+    ]
+    table = "\n\n".join(
+        [
+            outcome_table(records, names, w_values, label="set"),
+            speed_safety_table(records, names, label="set"),
+            *per_context,
+        ]
     )
     (out / "table.md").write_text(table + "\n")
     plot(records, names, w_values[0], out / "time_vs_reward.png")
@@ -126,11 +136,15 @@ def read_csv(path: Path) -> list[dict]:
         raise ValueError(f"records={path}: not an episodes.csv of experiments/fixed_sets.py")
     for row in rows:
         for key, value in row.items():
-            if key != "method":
-                try:
-                    row[key] = float(value)
-                except ValueError:
-                    pass
+            if key == "method":
+                continue
+            if value.startswith("["):  # per-context lists ([4], [4][N])
+                row[key] = json.loads(value)
+                continue
+            try:
+                row[key] = float(value)
+            except ValueError:
+                pass
     return rows
 
 

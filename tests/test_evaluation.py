@@ -16,6 +16,7 @@ from ptdrl.evaluation.protocol import MappedActionPolicy, MethodSpec, run_evalua
 from ptdrl.evaluation.rollout import _running_quantile
 from ptdrl.evaluation.stats import fmt, mean_ci, rate_ci
 from ptdrl.evaluation.tables import (
+    context_reward_table,
     outcome_table,
     paired_difference,
     speed_safety_table,
@@ -214,3 +215,22 @@ def test_gap_percentile_of_the_running_steps_matches_numpy():
         want = np.quantile(values[:n, b].numpy(), 0.05, method="lower")
         assert float(got[b]) == want
     assert math.isinf(float(got[4]))
+
+
+def test_context_reward_table_is_reward_per_step_by_hand():
+    """Two sets, two episodes each: per context, the summed reward over the summed steps."""
+
+    def rec(method, reward, steps):
+        return {"method": method, "reward_w1_gt": reward, "steps_gt": steps}
+
+    records = [
+        rec("a", [-10.0, 0.0, -4.0, 0.0], [10, 0, 2, 0]),
+        rec("a", [-20.0, 0.0, -2.0, 0.0], [10, 0, 4, 0]),
+        rec("b", [-9.0, -3.0, -12.0, 0.0], [20, 3, 6, 0]),
+        rec("b", [-1.0, 0.0, 0.0, 0.0], [5, 0, 0, 0]),
+    ]
+    lines = context_reward_table(records, ["a", "b"], 1.0, label="set").splitlines()
+    # open: a -30/20 = -1.5, b -10/25 = -0.4 (best); corridor: a never there, b -1.0;
+    # curve: a -6/6 = -1.0 (best), b -12/6 = -2.0; obstacles: neither
+    assert lines[2] == "| a | -1.500 | — | **-1.000** | — |"
+    assert lines[3] == "| b | **-0.400** | **-1.000** | -2.000 | — |"

@@ -166,6 +166,36 @@ def usage_table(records: list[dict], methods: Sequence[str], set_names: Sequence
     return "\n".join(lines)
 
 
+def context_reward_table(
+    records: list[dict], methods: Sequence[str], w: float, label: str = "method"
+) -> str:
+    """What the reward makes optimal, per ground-truth context: each method's reward per step
+    there (the sum over its episodes of the context's reward for ``w`` over the steps spent in
+    it; "—" where it never went), the best per context in bold. A context's best fixed set is
+    what a perfect context switcher would drive there, if the time spent in a context did not
+    depend on the set (it does: a slow set spends more steps, each of them less negative)."""
+    key = f"reward_w{w:g}_gt"
+    rate: dict[str, list[float]] = {}
+    for m in methods:
+        rs = [r for r in records if r["method"] == m]
+        reward = np.sum([r[key] for r in rs], axis=0)
+        steps = np.sum([r["steps_gt"] for r in rs], axis=0)
+        rate[m] = [float(x / n) if n else math.nan for x, n in zip(reward, steps, strict=True)]
+    best = [
+        max((rate[m][c] for m in methods if not math.isnan(rate[m][c])), default=math.nan)
+        for c in range(len(CONTEXTS))
+    ]
+    head = [label, *(f"{ctx} (w={w:g})" for ctx in CONTEXTS)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for m in methods:
+        cells = []
+        for c, x in enumerate(rate[m]):
+            text = "—" if math.isnan(x) else f"{x:.3f}"
+            cells.append(f"**{text}**" if x == best[c] else text)
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _gap_p05(rs: list[dict]) -> str:
     """Mean ± CI of the episodes' ``gap_p05`` ("—" for records of runs that predate it)."""
     if not all("gap_p05" in r for r in rs):
