@@ -15,7 +15,13 @@ from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from ptdrl.envs.toy import ChainEnv, ContextEnv
-from ptdrl.policies.learned import CHECKPOINT, CheckpointError, load_q_actor, read_ddqn_checkpoint
+from ptdrl.policies.learned import (
+    CHECKPOINT,
+    CheckpointError,
+    load_q_actor,
+    policy_state_kind,
+    read_ddqn_checkpoint,
+)
 from ptdrl.stages.ddqn import STAGE_KEYS
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.training.schedules import EpsilonSchedule, linear_anneal
@@ -275,6 +281,16 @@ def test_config_errors_name_the_field():
         DDQNConfig.from_mapping(values | {"batch_size": "many"})
     with pytest.raises(TypeError, match=r"ddqn\.exploration\.decay.*a number"):
         DDQNConfig.from_mapping(values | {"exploration": values["exploration"] | {"decay": "x"}})
+
+
+def test_the_checkpoint_says_which_state_its_policy_reads(tmp_path):
+    cfg = _quick_cfg(total_frames=160, learning_starts=80)
+    DDQNTrainer(
+        _context_env, cfg, tmp_path / "a", progress=False, logger="", tuner={"state": "oracle"}
+    ).train()
+    assert policy_state_kind(tmp_path / "a" / CHECKPOINT) == "oracle"
+    DDQNTrainer(_context_env, cfg, tmp_path / "b", progress=False, logger="").train()
+    assert policy_state_kind(tmp_path / "b" / CHECKPOINT) == "zhv"  # (older checkpoints too)
 
 
 def test_missing_and_corrupt_checkpoints_fail_clearly(tmp_path):

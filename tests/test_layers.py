@@ -17,6 +17,7 @@ RANKS: dict[str, float] = {
     "ptdrl.io": 0,
     "ptdrl.params": 0,
     "ptdrl.provenance": 0,
+    "ptdrl.stage_lock": 0,
     "ptdrl.envs.compiling": 1.0,
     "ptdrl.envs.lookup": 1.0,
     "ptdrl.envs.world": 1.1,

@@ -19,12 +19,12 @@ def env_parts(hospital):
     return (compose_config("nav", ["crowd.num_humans=6"]), *hospital)
 
 
-def make(env_parts, batch, compile_encoder=False, encoder_bf16=False):
+def make(env_parts, batch, compile_encoder=False, encoder_bf16=False, state="zhv"):
     cfg, m, f = env_parts
     torch.manual_seed(0)
     vae, rnn = ConvVAE(latent_dim=32), MDNRNN(latent_dim=32, action_dim=3, hidden=256, gaussians=5)
     base = make_nav_env(cfg, batch_size=batch, seed=1, occ_map=m, fields=f)
-    wm = WorldModelTransform(vae, rnn, 32, 256, compile_encoder, encoder_bf16)
+    wm = WorldModelTransform(vae, rnn, 32, 256, compile_encoder, encoder_bf16, state)
     return TransformedEnv(base, wm), vae, rnn
 
 
@@ -33,6 +33,37 @@ def test_transformed_env_specs(env_parts, batch):
     env, _, _ = make(env_parts, batch)
     check_env_specs(env, seed=0)
     assert env.observation_spec["state"].shape == (batch, 290)
+
+
+@pytest.mark.parametrize(("state", "dim"), [("zv", 34), ("oracle", 7)])
+def test_diagnosis_states(env_parts, state, dim):
+    """``zv``: [z, v]; ``oracle``: [context one-hot, v, human_gap], where human_gap is the gap
+    from the robot's body to the nearest person's, capped at the lidar range (brute force)."""
+    env, _, _ = make(env_parts, 3, state=state)
+    check_env_specs(env, seed=0)
+    assert env.observation_spec["state"].shape == (3, dim)
+    td = env.reset()
+    nav = env.base_env
+    for _ in range(3):
+        td = env.step_mdp(env.rand_step(td.clone()))
+        v = td["velocity"]
+        if state == "zv":
+            assert torch.equal(td["state"], torch.cat([td["z"], v], -1))
+            continue
+        w, max_range = nav.world, nav.world.lidar_cfg.max_range
+        for b in range(3):
+            gaps = [
+                float((w.crowd.pos[b, i] - w.robot.pos[b]).norm())
+                - float(w.crowd.radius[b, i])
+                - w.robot_cfg.radius
+                for i in range(w.crowd.pos.shape[1])
+            ]
+            want = min(max(min(gaps), 0.0), max_range)
+            assert float(td["human_gap"][b, 0]) == pytest.approx(want, abs=1e-5)
+            onehot = [0.0] * 4
+            onehot[int(td["context"][b])] = 1.0
+            expected = torch.tensor([*onehot, *v[b].tolist(), want])
+            torch.testing.assert_close(td["state"][b], expected, atol=1e-5, rtol=0)
 
 
 @pytest.mark.parametrize("compile_encoder", [False, True])

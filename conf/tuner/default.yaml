@@ -5,3 +5,6 @@ encoder_precision: auto   # the VAE encoder's precision: auto | bf16 | fp32. aut
                           # with AVX512-BF16 or AMX: ~1.7x faster there), else fp32 (bf16 is
                           # emulated on an AVX2-only CPU, ~6x slower). bf16 moves z by ~1 % of the
                           # VAE posterior's standard deviation (median; 11 % at most)
+state: zhv                # what the tuner sees: zhv ([z, h, v], the paper's), zv ([z, v]: no
+                          # memory) or oracle ([ground-truth context one-hot, v, gap to the nearest
+                          # person]: a diagnosis of the learner with a perfect state)

@@ -166,6 +166,7 @@ class NavEnv(EnvBase):
             cmd_vel=Unbounded(shape=(b, 2), device=dev),
             inflation_radius=scalar(),
             min_dist=scalar(0.0, self.world.lidar_cfg.max_range),
+            human_gap=scalar(0.0, self.world.lidar_cfg.max_range),  # privileged (oracle state)
             distance_to_goal=scalar(),
             progress=scalar(),
             context=Categorical(len(CONTEXTS), shape=(b,), dtype=torch.long, device=dev),
@@ -449,6 +450,9 @@ class NavEnv(EnvBase):
             "cmd_vel": self.cmd.clone(),
             "inflation_radius": self.param_sets.table[self.param_set, INFLATION_RADIUS][:, None],
             "min_dist": w.ranges.amin(1, keepdim=True),
+            # the gap (m) to the nearest person's body, capped at the lidar's range (also with
+            # nobody there): ground truth the robot cannot sense, for the oracle state only
+            "human_gap": w.nearest_human_distance().clamp(0.0, w.lidar_cfg.max_range)[:, None],
             "distance_to_goal": remaining[:, None],
             "progress": (1 - remaining / self.route_length).clamp(max=1.0)[:, None],
             "context": context,

@@ -29,7 +29,7 @@ from ptdrl.evaluation.rollout import nav_env_of, rollout_episodes
 from ptdrl.params import ParameterSets
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
 from ptdrl.policies.fixed import FixedSetPolicy
-from ptdrl.policies.learned import load_q_actor
+from ptdrl.policies.learned import load_q_actor, policy_state_kind
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 from ptdrl.tuner.env import load_env_world_model, make_tuner_env
 
@@ -163,7 +163,8 @@ def build_env_and_policy(
 ) -> tuple[EnvBase, Callable[[TensorDictBase], TensorDictBase]]:
     """The env (``episodes`` envs, seed ``seed``) and the policy of one method."""
     if spec.kind == "ptdrl":
-        wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn)
+        # the state the policy was trained on, whatever this config's tuner.state says
+        wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn, state=policy_state_kind(spec.ddqn))
         env = make_tuner_env(cfg, wm, episodes, seed, occ, fields)
         sets = env.base_env.param_sets
         actor = load_q_actor(spec.ddqn, cfg["env"]["device"])

@@ -8,6 +8,9 @@ At every step of the wrapped NavEnv:
   zero where an episode (re)starts;
 * ``state = [z_t, h_t, v_t]`` with ``v_t`` the measured ``velocity`` (v, ω): 32 + 256 + 2 = 290.
 
+``tuner.state`` chooses other states for diagnosis: ``zv`` (``[z, v]``, no memory) and
+``oracle`` (ground-truth context one-hot, ``v`` and the gap to the nearest person).
+
 ``h`` and ``c`` ride in the tensordict (so partial resets and collectors handle them like any
 observation). Both networks are frozen (no gradients, eval mode).
 """
@@ -20,7 +23,10 @@ from torch import nn
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
+from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.modules.vae import costmap_to_unit
+
+STATES = ("zhv", "zv", "oracle")  # tuner.state: what the tuner sees (WorldModelTransform)
 
 
 class WorldModelTransform(Transform):
@@ -38,8 +44,14 @@ class WorldModelTransform(Transform):
         hidden: int,
         compile_encoder: bool = False,
         encoder_bf16: bool = False,
+        state: str = "zhv",
     ) -> None:
-        """``compile_encoder``: ``torch.compile`` the VAE encoder for the every-step encoding of
+        """``state`` (:data:`STATES`): what ``state`` holds. ``zhv``: ``[z, h, v]``, the paper's;
+        ``zv``: ``[z, v]``, without the MDN-RNN's memory; ``oracle``: ``[context one-hot (4),
+        v (2), human_gap (1)]``, the ground truth (a diagnosis: can the learner reach the tuned
+        oracle when its state is perfect?). ``z``, ``h`` and ``c`` are computed in every case.
+
+        ``compile_encoder``: ``torch.compile`` the VAE encoder for the every-step encoding of
         the whole batch (equal to eager to float rounding; the first step compiles, a few
         seconds). Partial resets (other batch sizes) stay eager.
 
@@ -48,10 +60,13 @@ class WorldModelTransform(Transform):
         faster on a CPU with native bf16 (AVX512-BF16 / AMX; slower on one without). ``z`` moves
         by ~1 % of the VAE posterior's standard deviation (median; 11 % at most on a pipeline's
         cost-maps, docs/results/2026-12-14_compiled_sim)."""
+        if state not in STATES:
+            raise ValueError(f"config 'tuner.state': {state!r} is not one of {', '.join(STATES)}")
         super().__init__(
-            in_keys=["costmap", "velocity", "cmd_vel", "inflation_radius"],
+            in_keys=["costmap", "velocity", "cmd_vel", "inflation_radius", "context", "human_gap"],
             out_keys=["z", "h", "c", "state"],
         )
+        self.state = state
         self.vae, self.mdnrnn = vae.eval(), mdnrnn.eval()
         for p in list(self.vae.parameters()) + list(self.mdnrnn.parameters()):
             p.requires_grad_(False)
@@ -63,7 +78,9 @@ class WorldModelTransform(Transform):
 
     @property
     def state_dim(self) -> int:
-        return self.latent_dim + self.hidden + 2
+        if self.state == "oracle":
+            return len(CONTEXTS) + 3
+        return self.latent_dim + (self.hidden if self.state == "zhv" else 0) + 2
 
     @torch.no_grad()
     def _encode(self, costmap: torch.Tensor, every_step: bool = False) -> torch.Tensor:
@@ -78,7 +95,15 @@ class WorldModelTransform(Transform):
         td.set("z", z)
         td.set("h", h)
         td.set("c", c)
-        return td.set("state", torch.cat([z, h, td.get("velocity")], -1))
+        v = td.get("velocity")
+        if self.state == "zhv":
+            parts = [z, h, v]
+        elif self.state == "zv":
+            parts = [z, v]
+        else:
+            context = torch.nn.functional.one_hot(td.get("context").long(), len(CONTEXTS))
+            parts = [context.to(v.dtype), v, td.get("human_gap").to(v.dtype)]
+        return td.set("state", torch.cat(parts, -1))
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase

@@ -57,3 +57,9 @@ def load_q_actor(path: str | Path, device: str | torch.device = "cpu"):
     except (RuntimeError, KeyError, TypeError) as err:
         raise CheckpointError(f"{path}: field 'actor' does not fit the Q-network: {err}") from err
     return actor.to(device).eval()
+
+
+def policy_state_kind(path: str | Path) -> str:
+    """The state a DDQN checkpoint's policy reads (``tuner.state`` when it was trained; ``zhv``
+    for checkpoints that predate the option)."""
+    return str((read_ddqn_checkpoint(path).get("tuner") or {}).get("state", "zhv"))

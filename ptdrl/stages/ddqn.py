@@ -102,6 +102,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         logger=c.logger or "",
         progress=bool(cfg["progress"]),
         device=cfg["env"]["device"],
+        tuner={"state": world_model.state},
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:

@@ -165,8 +165,10 @@ class DDQNTrainer:
         logger: str = "csv",
         progress: bool = True,
         device: str | torch.device = "cpu",
+        tuner: dict | None = None,
     ) -> None:
         self.make_env, self.cfg, self.out_dir = make_env, cfg, Path(out_dir)
+        self.tuner = dict(tuner or {})  # saved with the weights: what the state is (tuner.state)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.device = torch.device(device)
         self.progress = progress
@@ -373,6 +375,7 @@ class DDQNTrainer:
             "version": CHECKPOINT_VERSION,
             "config": dataclasses.asdict(self.cfg),
             "shape": {"state_dim": self.state_dim, "num_actions": self.num_actions},
+            "tuner": self.tuner,
             "counters": dataclasses.asdict(self.counters),
             "actor": self.actor.state_dict(),  # the online network alone (for load_q_actor)
             "loss_module": self.loss.state_dict(),

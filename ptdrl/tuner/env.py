@@ -18,7 +18,7 @@ from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.modules.mdnrnn import load_mdnrnn
 from ptdrl.modules.vae import load_vae
-from ptdrl.modules.world_model import WorldModelTransform
+from ptdrl.modules.world_model import STATES, WorldModelTransform
 
 log = logging.getLogger(__name__)
 
@@ -29,9 +29,10 @@ def load_world_model(
     device: str | torch.device = "cpu",
     compile_encoder: bool = False,
     encoder_bf16: bool = False,
+    state: str = "zhv",
 ) -> WorldModelTransform:
     """The frozen world-model transform from the VAE and MDN-RNN checkpoints of stages 2 and 3
-    (``compile_encoder``, ``encoder_bf16``: see :class:`WorldModelTransform`). Errors name the
+    (``compile_encoder``, ``encoder_bf16``, ``state``: see :class:`WorldModelTransform`). Errors name the
     file; a latent size that differs between the two is an error too."""
     vae = load_vae(vae_path, map_location=device)
     mdnrnn = load_mdnrnn(mdnrnn_path, map_location=device)
@@ -41,7 +42,7 @@ def load_world_model(
             f"{vae.latent_dim} ({vae_path})"
         )
     return WorldModelTransform(
-        vae, mdnrnn, vae.latent_dim, mdnrnn.hidden, compile_encoder, encoder_bf16
+        vae, mdnrnn, vae.latent_dim, mdnrnn.hidden, compile_encoder, encoder_bf16, state
     )
 
 
@@ -53,8 +54,13 @@ class TunerConfig:
     """The ``tuner`` group (``conf/tuner/default.yaml``)."""
 
     encoder_precision: str  # PRECISIONS; auto: bf16 where the device has it natively
+    state: str  # STATES: what the tuner's state holds (WorldModelTransform)
 
     def __post_init__(self) -> None:
+        if self.state not in STATES:
+            raise ValueError(
+                f"config 'tuner.state': {self.state!r} is not one of {', '.join(STATES)}"
+            )
         if self.encoder_precision not in PRECISIONS:
             raise ValueError(
                 f"config 'tuner.encoder_precision': {self.encoder_precision!r} is not one of "
@@ -89,7 +95,10 @@ def cpuinfo_has_native_bf16(cpuinfo: str) -> bool:
 def encoder_bf16(precision: str, device: str | torch.device) -> bool:
     """Whether the VAE encoder runs under bf16 autocast for ``tuner.encoder_precision``
     (``auto``: :func:`native_bf16`)."""
-    TunerConfig(precision)
+    if precision not in PRECISIONS:
+        raise ValueError(
+            f"config 'tuner.encoder_precision': {precision!r} is not one of {', '.join(PRECISIONS)}"
+        )
     return native_bf16(device) if precision == "auto" else precision == "bf16"
 
 
@@ -98,12 +107,15 @@ def load_env_world_model(
     vae_path: str | Path,
     mdnrnn_path: str | Path,
     compile_encoder: bool = False,
+    state: str | None = None,
 ) -> WorldModelTransform:
-    """:func:`load_world_model` on the ``env.device`` and in the precision of
-    ``tuner.encoder_precision`` of the resolved config, as training and evaluation both need it;
-    the choice is logged."""
+    """:func:`load_world_model` on the ``env.device``, in the precision of
+    ``tuner.encoder_precision`` and with the state ``tuner.state`` of the resolved config (or
+    ``state``: a trained policy's own), as training and evaluation both need it; the choice is
+    logged."""
     device = cfg["env"]["device"]
-    precision = bind(TunerConfig, cfg["tuner"], "tuner").encoder_precision
+    tuner = bind(TunerConfig, cfg["tuner"], "tuner")
+    precision = tuner.encoder_precision
     bf16 = encoder_bf16(precision, device)
     log.info(
         "world-model encoder in %s on %s (tuner.encoder_precision=%s; native bf16: %s)",
@@ -112,7 +124,9 @@ def load_env_world_model(
         precision,
         native_bf16(device),
     )
-    return load_world_model(vae_path, mdnrnn_path, device, compile_encoder, bf16)
+    return load_world_model(
+        vae_path, mdnrnn_path, device, compile_encoder, bf16, state or tuner.state
+    )
 
 
 def make_tuner_env(
