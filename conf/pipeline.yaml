@@ -1,4 +1,4 @@
-# The whole method, one command: collect -> vae -> mdnrnn -> ddqn -> appld -> baselines -> evaluate.
+# The whole method, one command: collect -> vae -> mdnrnn -> appld -> baselines -> ddqn -> evaluate.
 #   python experiments/pipeline.py                      # the default preset (~30 min, 2 cores)
 #   python experiments/pipeline.py preset=smoke         # end to end in a few minutes (CI)
 #   python experiments/pipeline.py preset=paper         # the paper's scale (1e6 frames, 1 update/frame)

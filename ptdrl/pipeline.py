@@ -1,4 +1,4 @@
-"""The staged PTDRL pipeline: collect -> vae -> mdnrnn -> ddqn -> appld -> baselines -> evaluate,
+"""The staged PTDRL pipeline: collect -> vae -> mdnrnn -> appld -> baselines -> ddqn -> evaluate,
 with stage outputs reused.
 
 Each stage writes into ``stages_dir/<stage>-<key>/``, where ``key`` hashes the stage's own
@@ -97,13 +97,18 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     collect = {"version": DATA_VERSION, "world": world, "collect": _section(cfg, "collect")}
     vae = {"collect": config_key(collect), "vae": _section(cfg, "vae")}
     mdnrnn = {"vae": config_key(vae), "mdnrnn": _section(cfg, "mdnrnn")}
-    ddqn = {"mdnrnn": config_key(mdnrnn), "nav": nav_config(cfg), "ddqn": _section(cfg, "ddqn")}
     appld = {"version": DATA_VERSION, "world": world, "appld": _section(cfg, "appld")}
     baselines = {
         "version": DATA_VERSION,
         "world": world,
         "reward": cfg["reward"],
         "baselines": _section(cfg, "baselines"),
+    }
+    ddqn = {
+        "mdnrnn": config_key(mdnrnn),
+        "baselines": config_key(baselines),  # the learning curve's lines
+        "nav": nav_config(cfg),
+        "ddqn": _section(cfg, "ddqn"),
     }
     evaluate = {
         "ddqn": config_key(ddqn),

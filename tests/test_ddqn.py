@@ -3,6 +3,7 @@ against hand computations, checkpoints (corrupt, missing, mismatched)."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
 
@@ -281,6 +282,31 @@ def test_config_errors_name_the_field():
         DDQNConfig.from_mapping(values | {"batch_size": "many"})
     with pytest.raises(TypeError, match=r"ddqn\.exploration\.decay.*a number"):
         DDQNConfig.from_mapping(values | {"exploration": values["exploration"] | {"decay": "x"}})
+
+
+def test_greedy_evaluations_follow_their_schedule_and_survive_a_resume(tmp_path):
+    """Every 240 frames of a 1000-frame run (batches of 80: at 240, 480, 720, 960) and at the
+    end (1040), with the actor in eval mode; the rows are in greedy.csv and the checkpoint, and
+    a resume of the finished run returns them."""
+    seen = []
+
+    def probe(actor):
+        seen.append(actor.training)
+        return {"calls": float(len(seen))}
+
+    cfg = _quick_cfg(total_frames=1000, learning_starts=100)
+    run = DDQNTrainer(
+        _context_env, cfg, tmp_path, progress=False, logger="", greedy_eval=probe, eval_every=240
+    )
+    result = run.train()
+    assert [g["frames"] for g in result.greedy] == [240, 480, 720, 960, 1040]
+    assert [g["calls"] for g in result.greedy] == [1, 2, 3, 4, 5] and seen == [False] * 5
+    rows = list(csv.DictReader((tmp_path / "greedy.csv").open()))
+    assert [int(r["frames"]) for r in rows] == [240, 480, 720, 960, 1040]
+    again = DDQNTrainer(
+        _context_env, cfg, tmp_path, progress=False, logger="", greedy_eval=probe, eval_every=240
+    ).train(resume=True)
+    assert again.greedy == result.greedy and len(seen) == 5  # nothing evaluated twice
 
 
 def test_the_checkpoint_says_which_state_its_policy_reads(tmp_path):

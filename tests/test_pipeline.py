@@ -39,8 +39,8 @@ def test_reward_sweeps_share_the_world_model_and_world_changes_do_not():
     assert [ddqn[k] == base[k] for k in base] == [True, True, True, False, True, True, False]
     evaluate = _keys("evaluate.episodes=5")
     assert [evaluate[k] == base[k] for k in base] == [True] * 6 + [False]
-    baselines = _keys("baselines.episodes=5")
-    assert [baselines[k] == base[k] for k in base] == [True] * 5 + [False, False]
+    baselines = _keys("baselines.episodes=5")  # the ddqn stage's curve draws its lines
+    assert [baselines[k] == base[k] for k in base] == [True, True, True, False, True, False, False]
     threads = [f"{stage}.num_threads=1" for stage in base]  # speed, not results: reused
     assert _keys(*threads) == base
 
@@ -111,7 +111,14 @@ def test_smoke_pipeline_multirun_over_reward(background):
     assert jobs[0]["ddqn"]["folder"] != jobs[1]["ddqn"]["folder"]
     for job in jobs:
         ddqn = Path(job["ddqn"]["folder"])
-        for name in ("checkpoint.pt", "learning_curve.png", "report.md", "metrics.csv"):
+        for name in (
+            "checkpoint.pt",
+            "learning_curve.png",
+            "report.md",
+            "metrics.csv",
+            "greedy.csv",
+            "greedy_curve.png",
+        ):
             assert (ddqn / name).is_file(), name
         assert job["ddqn"]["summary"]["frames"] == DDQN_FRAMES
         assert "| ptdrl |" in job["ddqn"]["summary"]["report"]

@@ -29,6 +29,9 @@ ddqn:
   num_envs: 8
   report:
     episodes: 2
+  curve:
+    every: 800
+    episodes: 2
 appld:
   total_frames: 240
   batch_size: 4

@@ -8,6 +8,10 @@ report:                      # after training: the greedy tuner vs a fixed basel
   episodes: 16               # routes (0: no report)
   seed: 1234                 # route / crowd seed (training uses seed + 1, + 2, ...)
   baseline: default          # params option (conf/params/<name>.yaml): the fixed set(s) to compare
+curve:                       # learning curve: the greedy tuner on fixed held-out routes (greedy.csv,
+  every: 100000              # greedy_curve.png) every this many frames (0: none) and at the end,
+  episodes: 16               # beside Default, the best fixed set and the tuned oracle on the same
+  seed: 2468                 # routes (the last two with the baselines input); routes' seed
 total_frames: 300000
 steps_per_batch: 10          # env steps per env between update phases (frames_per_batch = B x this)
 learning_starts: 5000        # frames of ε-greedy data before the first update

@@ -16,6 +16,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.evaluation.protocol import START_KEYS, build_env_and_policy
 from ptdrl.evaluation.rollout import nav_env_of, rollout_episodes
 from ptdrl.evaluation.tables import outcome_table
 from ptdrl.modules.world_model import WorldModelTransform
@@ -74,3 +75,78 @@ def greedy_report(
     (out / "report.md").write_text(text)
     (out / "report.json").write_text(json.dumps(records, indent=1))
     return text
+
+
+class GreedyCurve:
+    """The learning curve's probe: the greedy tuner on ``episodes`` fixed held-out routes (seed
+    ``seed``), and once, on the same routes, each baseline of ``baselines`` (name ->
+    :class:`~ptdrl.evaluation.protocol.MethodSpec` over the sets of ``baseline_params``) for the
+    curve's horizontal lines. Scores are the paper's total reward for the run's ``reward.w``
+    (mean over routes) and the success and collision rates; the baselines' envs get the tuner
+    env's ``v_max``, so every reward is on the same scale."""
+
+    def __init__(
+        self,
+        cfg: Mapping[str, Any],
+        world_model: WorldModelTransform,
+        episodes: int,
+        seed: int,
+        occ_map: OccupancyMap,
+        fields: GoalFields,
+        baselines: Mapping[str, Any],
+        baseline_params: Mapping[str, Any],
+    ) -> None:
+        self.cfg, self.world_model = cfg, world_model
+        self.episodes, self.seed, self.occ, self.fields = episodes, seed, occ_map, fields
+        self.w = float(cfg["reward"]["w"])
+        self.baselines, self.baseline_params = dict(baselines), baseline_params
+        self._start: dict[str, torch.Tensor] | None = None
+        self._v_max: float | None = None
+
+    def __call__(self, actor: torch.nn.Module) -> dict[str, float]:
+        """The greedy ``actor``'s scores on the curve's routes."""
+        env = make_tuner_env(
+            self.cfg, self.world_model, self.episodes, self.seed, self.occ, self.fields
+        )
+        with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+            records, start = rollout_episodes(env, actor, "greedy", (self.w,), progress=False)
+        self._check_paired("greedy", start)
+        self._v_max = float(nav_env_of(env).v_max)
+        env.close()
+        return self._scores(records)
+
+    def lines(self) -> dict[str, dict[str, float]]:
+        """Each baseline's scores on the curve's routes (rolled out when called)."""
+        if self._v_max is None:
+            probe = make_tuner_env(self.cfg, self.world_model, 1, self.seed, self.occ, self.fields)
+            self._v_max = float(nav_env_of(probe).v_max)
+            probe.close()
+        cfg = copy.deepcopy(dict(self.cfg))
+        cfg["params"] = self.baseline_params
+        cfg["reward"] = {**cfg["reward"], "v_max": self._v_max}
+        out = {}
+        for name, spec in self.baselines.items():
+            env, policy = build_env_and_policy(
+                cfg, spec, self.episodes, self.seed, self.occ, self.fields
+            )
+            with set_exploration_type(ExplorationType.DETERMINISTIC):
+                records, start = rollout_episodes(env, policy, name, (self.w,), progress=False)
+            self._check_paired(name, start)
+            env.close()
+            out[name] = self._scores(records)
+        return out
+
+    def _scores(self, records: list[dict]) -> dict[str, float]:
+        n = len(records)
+        return {
+            "reward": float(np.mean([r[f"reward_w{self.w:g}"] for r in records])),
+            "success": sum(r["outcome"] == "success" for r in records) / n,
+            "collision": sum(r["outcome"] == "collision" for r in records) / n,
+        }
+
+    def _check_paired(self, name: str, start: dict[str, torch.Tensor]) -> None:
+        if self._start is None:
+            self._start = {k: start[k] for k in START_KEYS}
+        for k in START_KEYS:
+            if not torch.equal(start[k], self._start[k]):
+                raise AssertionError(f"learning curve: {name} ran on other routes ({k} differs)")

@@ -12,7 +12,7 @@ the NavEnv groups (``map``, ``crowd``, ...), the stage's own section ``cfg[NAME]
 on the command line, to the artifact file itself). ``summary`` is a JSON-able dict; the pipeline
 stores it as the stage folder's ``done.json``.
 
-    collect -> vae -> mdnrnn -> ddqn -> evaluate        appld -> evaluate    baselines -> evaluate
+    collect -> vae -> mdnrnn -> ddqn -> evaluate     appld -> evaluate     baselines -> ddqn, evaluate
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-STAGES = ("collect", "vae", "mdnrnn", "ddqn", "appld", "baselines", "evaluate")
+STAGES = ("collect", "vae", "mdnrnn", "appld", "baselines", "ddqn", "evaluate")
 # NavEnv groups that shape the collected data (everything but the reward).
 WORLD_GROUPS = ("map", "crowd", "robot", "lidar", "costmap", "dwa", "safety", "params", "env")
 NAV_GROUPS = (*WORLD_GROUPS, "reward", "tuner")

@@ -1,8 +1,12 @@
 """Stage ddqn: the DDQN tuner on NavEnv + the frozen world model -> :class:`DDQNTrainer` ->
-learning curve and the greedy report. A stage folder that holds a checkpoint is resumed."""
+learning curves (training returns; the greedy tuner on fixed held-out routes every
+``ddqn.curve.every`` frames, beside Default and, with the ``baselines`` input, the best fixed set
+and the tuned oracle on the same routes) and the greedy report. A stage folder that holds a
+checkpoint is resumed."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,13 +17,16 @@ import torch
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.envs.world.build import load_map, plan_fields
-from ptdrl.evaluation.report import greedy_report
-from ptdrl.params import parameter_sets_from_config
+from ptdrl.evaluation.protocol import MethodSpec
+from ptdrl.evaluation.report import GreedyCurve, greedy_report
+from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.learned import CHECKPOINT, load_q_actor
 from ptdrl.stages import artifact
+from ptdrl.stages.baselines import RESULT as BASELINES
+from ptdrl.stages.baselines import load_baselines
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
-from ptdrl.training.plots import plot_learning_curve
+from ptdrl.training.plots import plot_greedy_curve, plot_learning_curve
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 from ptdrl.tuner.env import TunerConfig, load_env_world_model, make_tuner_env
 
@@ -28,9 +35,9 @@ UNUSED_IN_TRAINING = ("costmap", "scan")
 
 
 NAME = "ddqn"
-INPUTS = ("vae", "mdnrnn")
+INPUTS = ("vae", "mdnrnn", "baselines")  # baselines optional: the learning curve's lines
 # Keys of the ddqn section that configure the stage around the algorithm (DDQNConfig binds the rest).
-STAGE_KEYS = ("num_envs", "logger", "report", "num_threads")
+STAGE_KEYS = ("num_envs", "logger", "report", "curve", "num_threads")
 LOGGERS = ("", "csv", "tensorboard", "wandb")
 
 
@@ -44,6 +51,22 @@ class ReportConfig:
 
 
 @dataclass(frozen=True)
+class CurveConfig:
+    """``ddqn.curve``: the greedy tuner on fixed held-out routes during training."""
+
+    every: int  # frames between evaluations (0: none); also one at the end
+    episodes: int  # routes
+    seed: int  # their seed: neither training's nor the report's nor the evaluation's
+
+    def __post_init__(self) -> None:
+        if self.every < 0 or self.episodes < 1:
+            raise ValueError(
+                f"config 'ddqn.curve': need every >= 0 and episodes >= 1, got {self.every}, "
+                f"{self.episodes}"
+            )
+
+
+@dataclass(frozen=True)
 class DDQNStageConfig:
     """The ``ddqn`` section (``conf/stage/ddqn.yaml``): the algorithm and the stage around it."""
 
@@ -51,6 +74,7 @@ class DDQNStageConfig:
     num_envs: int  # parallel NavEnvs of the collector
     logger: str | None  # TorchRL logger (LOGGERS; None or "": none)
     report: ReportConfig
+    curve: CurveConfig
     num_threads: int
 
     def __post_init__(self) -> None:
@@ -74,6 +98,19 @@ def check(cfg: Mapping[str, Any]) -> DDQNStageConfig:
     return stage
 
 
+def curve_baselines(cfg: Mapping[str, Any], inputs: Mapping[str, Path]) -> dict[str, MethodSpec]:
+    """The learning curve's horizontal lines: Default, and with the ``baselines`` input the best
+    fixed set and the tuned oracle (tuned for the run's ``reward.w``)."""
+    lines = {"Default": MethodSpec("Default", "fixed", set_name="default")}
+    if inputs.get("baselines"):
+        tuned = load_baselines(artifact(inputs, "baselines", BASELINES), float(cfg["reward"]["w"]))
+        best = str(tuned["best_fixed"]["set"])
+        lines[f"Best fixed ({best})"] = MethodSpec("best", "fixed", set_name=best)
+        sets = {k: str(v) for k, v in tuned["tuned_oracle"]["sets"].items()}
+        lines["Tuned oracle"] = MethodSpec("tuned", "appld_oracle", context_sets=sets)
+    return lines
+
+
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
     """Train (or resume, when ``out_dir`` holds a checkpoint) and report; returns the summary
     figures (frames, updates, episodes, frames/s, the greedy report)."""
@@ -95,6 +132,18 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
             cfg, world_model, c.num_envs, seed, occ, fields, drop_keys=UNUSED_IN_TRAINING
         )
 
+    curve = None
+    if c.curve.every > 0:
+        curve = GreedyCurve(
+            cfg,
+            world_model,
+            c.curve.episodes,
+            c.curve.seed,
+            occ,
+            fields,
+            curve_baselines(cfg, inputs),
+            inline_parameter_config(["all"]),
+        )
     trainer = DDQNTrainer(
         make_env,
         algo,
@@ -103,12 +152,18 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         progress=bool(cfg["progress"]),
         device=cfg["env"]["device"],
         tuner={"state": world_model.state},
+        greedy_eval=curve,
+        eval_every=c.curve.every,
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:
         print(f"[ddqn] resuming {out / CHECKPOINT}")
     result = trainer.train(resume=resume)
     plot_learning_curve(result.episodes, result.history, out / "learning_curve.png")
+    if curve is not None and result.greedy:
+        lines = curve.lines()
+        (out / "greedy_lines.json").write_text(json.dumps(lines, indent=1))
+        plot_greedy_curve(result.greedy, lines, float(cfg["reward"]["w"]), out / "greedy_curve.png")
     fps = sorted(h["fps"] for h in result.history)
     summary = {
         "frames": result.counters.frames,

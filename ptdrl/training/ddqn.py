@@ -145,6 +145,7 @@ class DDQNResult:
     episodes: list[dict]  # one row per finished training episode (EPISODE_FIELDS)
     history: list[dict]  # one row per batch
     loss_module: DQNLoss
+    greedy: list[dict] = dataclasses.field(default_factory=list)  # greedy evaluations
 
 
 class DDQNTrainer:
@@ -166,9 +167,17 @@ class DDQNTrainer:
         progress: bool = True,
         device: str | torch.device = "cpu",
         tuner: dict | None = None,
+        greedy_eval: Callable[[torch.nn.Module], dict[str, float]] | None = None,
+        eval_every: int = 0,
     ) -> None:
+        """``greedy_eval(actor) -> {metric: value}``: scores the greedy online network (e.g. on
+        fixed held-out routes), every ``eval_every`` frames and at the end; the rows (with
+        ``frames`` and ``eval_s``) go to ``greedy.csv``, the logger and the checkpoint."""
         self.make_env, self.cfg, self.out_dir = make_env, cfg, Path(out_dir)
         self.tuner = dict(tuner or {})  # saved with the weights: what the state is (tuner.state)
+        if eval_every < 0:
+            raise ValueError(f"eval_every must be >= 0 frames, got {eval_every}")
+        self.greedy_eval, self.eval_every = greedy_eval, int(eval_every)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.device = torch.device(device)
         self.progress = progress
@@ -219,6 +228,7 @@ class DDQNTrainer:
         self.counters = Counters()
         self.episodes: list[dict] = []
         self.history: list[dict] = []
+        self.greedy: list[dict] = []  # one row per greedy evaluation
 
     # ------------------------------------------------------------------ schedules
     def target_updates(self, frames: int) -> int:
@@ -283,6 +293,7 @@ class DDQNTrainer:
                     fps=f"{row['fps']:.0f}",
                 )
                 set_epsilon(self.policy, self.epsilon())
+                self._maybe_evaluate(logger, final=False)
                 if self.counters.frames - last_ckpt >= self.cfg.checkpoint_every:
                     self.save_checkpoint(ckpt_path)
                     last_ckpt = self.counters.frames
@@ -290,8 +301,27 @@ class DDQNTrainer:
         finally:
             bar.close()
             collector.shutdown()
+        self._maybe_evaluate(logger, final=True)
         self.save_checkpoint(ckpt_path)
         return self._finish()
+
+    def _maybe_evaluate(self, logger: Logger | None, final: bool) -> None:
+        """The greedy evaluation, when a multiple of ``eval_every`` frames was passed since the
+        last one (or at the end, unless the last one was at the final frame count)."""
+        if self.greedy_eval is None or self.eval_every <= 0:
+            return
+        last = self.greedy[-1]["frames"] if self.greedy else 0
+        frames = self.counters.frames
+        due = frames // self.eval_every > last // self.eval_every
+        if not (due or (final and last != frames)):
+            return
+        t0 = time.perf_counter()
+        self.actor.eval()
+        metrics = self.greedy_eval(self.actor)
+        self.actor.train()
+        row = {"frames": frames, **metrics, "eval_s": time.perf_counter() - t0}
+        self.greedy.append(row)
+        self._log(logger, {"frames": frames, **{f"greedy_{k}": v for k, v in metrics.items()}})
 
     def _consume(self, batch: TensorDictBase) -> dict:
         """Store one collector batch ``[B, T]``, record its episodes, run the updates due."""
@@ -384,6 +414,7 @@ class DDQNTrainer:
             "buffer": self.buffer.state_dict(),
             "episodes": self.episodes,
             "history": self.history,
+            "greedy": self.greedy,
             "rng": {
                 "torch": torch.get_rng_state(),
                 "numpy": np.random.get_state(),  # noqa: NPY002 (PER samples with it)
@@ -416,6 +447,7 @@ class DDQNTrainer:
             self.updater.counter = int(state["updater_counter"])
         self.counters = Counters(**state["counters"])
         self.episodes, self.history = list(state["episodes"]), list(state["history"])
+        self.greedy = list(state.get("greedy") or [])  # (older checkpoints have none)
         torch.set_rng_state(state["rng"]["torch"])
         np.random.set_state(state["rng"]["numpy"])  # noqa: NPY002
         random.setstate(state["rng"]["python"])
@@ -448,9 +480,14 @@ class DDQNTrainer:
                 extrasaction="ignore",
             )
 
+        if self.greedy:
+            atomic_write_csv(self.out_dir / "greedy.csv", self.greedy, tuple(self.greedy[0]))
+
     def _finish(self) -> DDQNResult:
         self._write_tables()
-        return DDQNResult(self.counters, self.out_dir, self.episodes, self.history, self.loss)
+        return DDQNResult(
+            self.counters, self.out_dir, self.episodes, self.history, self.loss, self.greedy
+        )
 
 
 def _seed_everything(seed: int) -> None:

@@ -72,6 +72,31 @@ def plot_learning_curve(
     plt.close(fig)
 
 
+def plot_greedy_curve(
+    greedy: list[dict], lines: dict[str, dict[str, float]], w: float, path: str | Path
+) -> None:
+    """The greedy tuner's mean total reward (w) and success rate on fixed held-out routes
+    against frames, each baseline on the same routes as a horizontal line."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    frames = [g["frames"] for g in greedy]
+    for ax, key, label in (
+        (axes[0], "reward", f"total reward (w={w:g}), mean over routes"),
+        (axes[1], "success", "success rate"),
+    ):
+        ax.plot(frames, [g[key] for g in greedy], "o-", color="tab:blue", label="greedy tuner")
+        for i, (name, scores) in enumerate(lines.items()):
+            ax.axhline(scores[key], color=f"C{i + 1}", ls="--", lw=1, label=name)
+        ax.set_xlabel("frames")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[1].set_ylim(-0.02, 1.02)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("learning curve on fixed held-out routes", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_vae_losses(history: list[dict], kl_floor: float, baseline: dict, path: Path) -> None:
     """Train / val objective, reconstruction, KL (with the free-bits floor) and the val
     per-pixel errors (with the mean-map baseline) per epoch."""
