@@ -29,6 +29,7 @@ from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
 from ptdrl.training.plots import plot_greedy_curve, plot_learning_curve
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 from ptdrl.tuner.env import TunerConfig, load_env_world_model, make_tuner_env
+from ptdrl.tuner.inference import tuner_record
 
 # Observations the DDQN loop never reads (the state holds what the tuner sees).
 UNUSED_IN_TRAINING = ("costmap", "scan")
@@ -151,7 +152,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         logger=c.logger or "",
         progress=bool(cfg["progress"]),
         device=cfg["env"]["device"],
-        tuner={"state": world_model.state},
+        tuner=tuner_record(cfg, world_model.state, world_model.encoder_bf16),
         greedy_eval=curve,
         eval_every=c.curve.every,
     )

@@ -1,0 +1,174 @@
+"""The trained tuner outside the simulator: load a finished run, feed it cost-maps and velocities,
+get parameter sets (what a robot's node calls at the planner rate).
+
+    tuner = Tuner.load("outputs/pipeline/<date>")         # or Tuner.load(vae=..., mdnrnn=..., ddqn=...)
+    tuner.reset()                                          # a new route
+    choice = tuner.step(costmap, velocity)                 # the first call of a route
+    choice = tuner.step(costmap, velocity, cmd_vel)        # then: the twist sent since the last call
+    choice.name, choice.params["max_vel_x"]
+
+It runs the recurrence the simulator's ``WorldModelTransform`` runs (``z_t`` = the VAE mean of the
+cost-map, ``h_t`` the MDN-RNN memory after ``[z_{t-1}, cmd_vel_{t-1}, inflation_radius of the set
+chosen at t-1]``, ``state = [z, h, v]`` or the run's ``tuner.state``) and the greedy Q-network.
+Everything comes from the checkpoints: the DDQN checkpoint's ``tuner`` record holds the sets (names
+and values, in action order), the state, the encoder's precision and the cost-map geometry the
+VAE was trained on; a checkpoint from an older run says what it lacks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from ptdrl.modules.mdnrnn import action_features
+from ptdrl.modules.vae import costmap_to_unit
+from ptdrl.params import INFLATION_RADIUS, PARAM_NAMES, parameter_sets_from_config
+from ptdrl.policies.learned import CHECKPOINT, CheckpointError, load_q_actor, read_ddqn_checkpoint
+from ptdrl.tuner.env import load_world_model
+
+TUNER_FIELDS = ("state", "encoder_bf16", "param_sets", "costmap")
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The chosen parameter set: its ``index`` (action), ``name`` and ``params`` (the 8 DWA /
+    inflation values by name), and the Q-values of all sets."""
+
+    index: int
+    name: str
+    params: dict[str, float]
+    q_values: tuple[float, ...]
+
+
+def tuner_record(cfg: Mapping[str, Any], state: str, encoder_bf16: bool) -> dict[str, Any]:
+    """What a DDQN checkpoint stores for :class:`Tuner` (from the run's resolved config): the
+    state kind, the encoder's precision, the parameter sets in action order and the cost-map
+    geometry (window cells, resolution m, observation cells)."""
+    sets = parameter_sets_from_config(cfg["params"])
+    return {
+        "state": state,
+        "encoder_bf16": bool(encoder_bf16),
+        "param_sets": {"names": list(sets.names), "table": sets.table.tolist()},
+        "costmap": {
+            "size_cells": int(cfg["costmap"]["size_cells"]),
+            "resolution": float(cfg["costmap"]["resolution"]),
+            "observation_size": int(cfg["env"]["episode"]["observation_size"]),
+        },
+    }
+
+
+class Tuner:
+    """The greedy tuner with its own recurrent state (see the module). Batch of one robot."""
+
+    def __init__(self, world_model, actor, record: Mapping[str, Any], device: str = "cpu"):
+        self.world_model, self.actor, self.device = world_model, actor, torch.device(device)
+        self.names = tuple(record["param_sets"]["names"])
+        self.table = torch.tensor(record["param_sets"]["table"], dtype=torch.float32)
+        self.costmap_geometry = dict(record["costmap"])
+        self.state_kind = str(record["state"])
+        if self.state_kind == "oracle":
+            raise ValueError("an oracle-state policy needs the simulator's ground truth")
+        self.reset()
+
+    @classmethod
+    def load(
+        cls,
+        run: str | Path | None = None,
+        *,
+        vae: str | Path | None = None,
+        mdnrnn: str | Path | None = None,
+        ddqn: str | Path | None = None,
+        device: str = "cpu",
+    ) -> Tuner:
+        """From a finished pipeline run folder (its ``vae``, ``mdnrnn`` and ``ddqn`` stage links)
+        or from the three checkpoint files."""
+        if run is not None:
+            run = Path(run)
+            vae = vae or run / "vae" / "vae.pt"
+            mdnrnn = mdnrnn or run / "mdnrnn" / "mdnrnn.pt"
+            ddqn = ddqn or run / "ddqn" / CHECKPOINT
+        if not (vae and mdnrnn and ddqn):
+            raise ValueError("Tuner.load needs a run folder or the vae, mdnrnn and ddqn files")
+        record = read_ddqn_checkpoint(ddqn).get("tuner") or {}
+        missing = [k for k in TUNER_FIELDS if k not in record]
+        if missing:
+            raise CheckpointError(
+                f"{ddqn}: field 'tuner' lacks {missing} (a checkpoint from before the inference "
+                "API): retrain the ddqn stage to deploy it"
+            )
+        wm = load_world_model(vae, mdnrnn, device, False, record["encoder_bf16"], record["state"])
+        return cls(wm, load_q_actor(ddqn, device), record, device)
+
+    def reset(self) -> None:
+        """Forget the route: the memory starts again at zero."""
+        hidden = self.world_model.hidden
+        self.h = torch.zeros(1, hidden, device=self.device)
+        self.c = torch.zeros(1, hidden, device=self.device)
+        self.z: torch.Tensor | None = None
+        self.last: int | None = None
+
+    @torch.no_grad()
+    def step(
+        self,
+        costmap: np.ndarray | torch.Tensor,
+        velocity: tuple[float, float] | np.ndarray | torch.Tensor,
+        cmd_vel: tuple[float, float] | np.ndarray | torch.Tensor | None = None,
+    ) -> Choice:
+        """The set for now. ``costmap [S, S]``: ROS OccupancyGrid values (0-100, -1 unknown is
+        read as 0), the training window's size and resolution, rows bottom-up as
+        ``OccupancyGrid.data``; ``velocity`` (v m/s, ω rad/s) measured; ``cmd_vel`` (v, ω) the
+        twist sent to the base since the last call (required after the first call of a route)."""
+        grid = self._grid(costmap)
+        v = torch.as_tensor(np.asarray(velocity, dtype=np.float32), device=self.device)
+        if v.shape != (2,) or not bool(torch.isfinite(v).all()):
+            raise ValueError(f"velocity must be 2 finite numbers (v, ω), got {velocity!r}")
+        if self.z is not None:
+            if cmd_vel is None:
+                raise ValueError("cmd_vel (the twist sent since the last call) is required")
+            cmd = torch.as_tensor(np.asarray(cmd_vel, dtype=np.float32), device=self.device)
+            if cmd.shape != (2,) or not bool(torch.isfinite(cmd).all()):
+                raise ValueError(f"cmd_vel must be 2 finite numbers (v, ω), got {cmd_vel!r}")
+            infl = self.table[self.last, INFLATION_RADIUS].reshape(1, 1).to(self.device)
+            a = action_features(cmd[None], infl)
+            _, _, _, (self.h, self.c) = self.world_model.mdnrnn.step(self.z, a, (self.h, self.c))
+        x = costmap_to_unit(grid[None, None])
+        with torch.autocast(x.device.type, torch.bfloat16, enabled=self.world_model.encoder_bf16):
+            self.z = self.world_model.vae.encode(x)[0].float()
+        parts = [self.z, self.h, v[None]] if self.state_kind == "zhv" else [self.z, v[None]]
+        td = TensorDict(state=torch.cat(parts, -1), batch_size=[1])
+        q = self.actor(td)["action_value"][0]
+        index = int(q.argmax())
+        self.last = index
+        values = self.table[index].tolist()
+        return Choice(
+            index, self.names[index], dict(zip(PARAM_NAMES, values, strict=True)), tuple(q.tolist())
+        )
+
+    def _grid(self, costmap: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """The cost-map as the VAE's uint8 0-100 input, zero-padded as the simulator does."""
+        g = self.costmap_geometry
+        s, size = g["size_cells"], g["observation_size"]
+        x = torch.as_tensor(np.asarray(costmap))
+        if x.shape != (s, s):
+            raise ValueError(
+                f"costmap must be {s} x {s} cells at {g['resolution']} m (the training window), "
+                f"got shape {tuple(x.shape)}"
+            )
+        if x.is_floating_point():
+            if not bool(torch.isfinite(x).all()):
+                raise ValueError("costmap holds non-finite values")
+        elif x.dtype != torch.bool:
+            x = x.to(torch.int16)  # (uint8 would read -1 as 255)
+        if bool((x > 100).any()) or bool((x < -1).any()):
+            raise ValueError("costmap values must be OccupancyGrid's -1 (unknown) or 0-100")
+        grid = x.clamp_min(0).to(torch.uint8).to(self.device)
+        lo = (size - s) // 2
+        if size > s:
+            grid = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))
+        return grid

@@ -1,0 +1,115 @@
+"""The deployable tuner: its choices equal the evaluation policy's on a recorded simulator
+episode, step by step; bad inputs and old checkpoints are refused clearly."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+from conftest import SMALL_HOUSE, compose_config
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.modules.mdnrnn import MDNRNN, save_mdnrnn
+from ptdrl.modules.vae import ConvVAE, save_vae
+from ptdrl.policies.learned import CHECKPOINT, CheckpointError, load_q_actor
+from ptdrl.stages.ddqn import STAGE_KEYS
+from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
+from ptdrl.tuner.env import load_world_model, make_tuner_env
+from ptdrl.tuner.inference import Tuner, tuner_record
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """Random VAE / MDN-RNN checkpoints and a short DDQN run (with a few updates) on them."""
+    tmp = tmp_path_factory.mktemp("tuner")
+    torch.manual_seed(0)
+    save_vae(ConvVAE(latent_dim=8), tmp / "vae.pt")
+    save_mdnrnn(MDNRNN(latent_dim=8, action_dim=3, hidden=16, gaussians=2), tmp / "mdnrnn.pt")
+    cfg = compose_config(
+        "ddqn",
+        [
+            *SMALL_HOUSE,
+            "crowd.num_humans=3",
+            "env.compile=false",
+            "params=ptdrl4",
+            "inputs.vae=x",
+            "inputs.mdnrnn=x",
+        ],
+    )
+    occ = load_map(cfg["map"])
+    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    wm = load_world_model(tmp / "vae.pt", tmp / "mdnrnn.pt")
+    section = {k: v for k, v in cfg["ddqn"].items() if k not in STAGE_KEYS}
+    algo = dataclasses.replace(
+        DDQNConfig.from_mapping(section),
+        total_frames=160,
+        learning_starts=40,
+        batch_size=16,
+        compile=False,
+        qnet_hidden=(16, 16),
+        checkpoint_every=10**9,
+    )
+    DDQNTrainer(
+        lambda seed: make_tuner_env(cfg, wm, 4, seed, occ, fields),
+        algo,
+        tmp / "ddqn",
+        progress=False,
+        logger="",
+        tuner=tuner_record(cfg, "zhv", False),
+    ).train()
+    return tmp, cfg, occ, fields, wm
+
+
+def test_choices_equal_the_evaluation_policy_step_by_step(run):
+    tmp, cfg, occ, fields, wm = run
+    ckpt = tmp / "ddqn" / CHECKPOINT
+    env = make_tuner_env(cfg, wm, 1, 77, occ, fields)
+    actor = load_q_actor(ckpt)
+    tuner = Tuner.load(vae=tmp / "vae.pt", mdnrnn=tmp / "mdnrnn.pt", ddqn=ckpt)
+    s, size = cfg["costmap"]["size_cells"], cfg["env"]["episode"]["observation_size"]
+    lo = (size - s) // 2
+    td, cmd = env.reset(), None
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        for step in range(120):
+            td = actor(td)
+            window = td["costmap"][0, 0, lo : lo + s, lo : lo + s]  # what a robot publishes
+            choice = tuner.step(window.numpy(), td["velocity"][0].numpy(), cmd)
+            assert choice.index == int(td["action"][0]), f"step {step}"
+            # the whole recurrence, not only the argmax: the Q-values agree
+            want = td["action_value"][0]
+            torch.testing.assert_close(torch.tensor(choice.q_values), want, atol=1e-5, rtol=1e-5)
+            assert choice.name == ("0", "1", "2", "3")[choice.index]
+            td = env.step(td)
+            nxt = td["next"]
+            if bool(nxt["done"][0]):
+                break
+            cmd = nxt["cmd_vel"][0].numpy()
+            td = env.step_mdp(td)
+    assert step > 20  # an episode of some length was compared
+    params = tuner.step(window.numpy(), (0.1, 0.0), (0.1, 0.0)).params
+    assert set(params) >= {"max_vel_x", "inflation_radius"}
+
+
+def test_bad_inputs_and_old_checkpoints_are_refused(run, tmp_path):
+    tmp, cfg, *_ = run
+    ckpt = tmp / "ddqn" / CHECKPOINT
+    tuner = Tuner.load(vae=tmp / "vae.pt", mdnrnn=tmp / "mdnrnn.pt", ddqn=ckpt)
+    s = cfg["costmap"]["size_cells"]
+    with pytest.raises(ValueError, match=rf"costmap must be {s} x {s} cells"):
+        tuner.step(torch.zeros(10, 10), (0.0, 0.0))
+    with pytest.raises(ValueError, match="OccupancyGrid's -1"):
+        tuner.step(torch.full((s, s), 200), (0.0, 0.0))
+    with pytest.raises(ValueError, match="velocity must be 2 finite"):
+        tuner.step(torch.zeros(s, s), (float("nan"), 0.0))
+    tuner.step(torch.zeros(s, s), (0.0, 0.0))
+    with pytest.raises(ValueError, match=r"cmd_vel .* is required"):
+        tuner.step(torch.zeros(s, s), (0.0, 0.0))
+    tuner.reset()
+    tuner.step(torch.full((s, s), -1), (0.0, 0.0))  # unknown reads as free
+    old = torch.load(ckpt, weights_only=False)
+    del old["tuner"]
+    torch.save(old, tmp_path / "old.pt")
+    with pytest.raises(CheckpointError, match=r"old\.pt: field 'tuner' lacks"):
+        Tuner.load(vae=tmp / "vae.pt", mdnrnn=tmp / "mdnrnn.pt", ddqn=tmp_path / "old.pt")
