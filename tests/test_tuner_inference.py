@@ -13,6 +13,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.modules.mdnrnn import MDNRNN, save_mdnrnn
 from ptdrl.modules.vae import ConvVAE, save_vae
+from ptdrl.params import INFLATION_RADIUS
 from ptdrl.policies.learned import CHECKPOINT, CheckpointError, load_q_actor
 from ptdrl.stages.ddqn import STAGE_KEYS
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
@@ -113,3 +114,56 @@ def test_bad_inputs_and_old_checkpoints_are_refused(run, tmp_path):
     torch.save(old, tmp_path / "old.pt")
     with pytest.raises(CheckpointError, match=r"old\.pt: field 'tuner' lacks"):
         Tuner.load(vae=tmp / "vae.pt", mdnrnn=tmp / "mdnrnn.pt", ddqn=tmp_path / "old.pt")
+
+
+def test_exported_step_matches_the_tuner_on_a_recorded_episode(run, tmp_path):
+    """torch.export and ONNX (onnxruntime) versions of the step, fed their own recurrent outputs,
+    give the Q-values of :class:`Tuner` at every step of a simulator episode."""
+    from ptdrl.tuner.export import INPUT_NAMES, export
+
+    tmp, cfg, occ, fields, wm = run
+    ckpt = tmp / "ddqn" / CHECKPOINT
+    tuner = Tuner.load(vae=tmp / "vae.pt", mdnrnn=tmp / "mdnrnn.pt", ddqn=ckpt)
+    onnxruntime = _optional("onnxruntime")  # the onnx extra (installed by .ci/run)
+    paths = export(tuner, tmp_path, onnx=onnxruntime is not None)
+    program = torch.export.load(paths["pt2"]).module()
+    session = None
+    if onnxruntime is not None:
+        session = onnxruntime.InferenceSession(str(paths["onnx"]))
+    env = make_tuner_env(cfg, wm, 1, 78, occ, fields)
+    actor = load_q_actor(ckpt)
+    s, size = cfg["costmap"]["size_cells"], cfg["env"]["episode"]["observation_size"]
+    lo = (size - s) // 2
+    hidden, latent = wm.hidden, wm.latent_dim
+    z, h, c = torch.zeros(1, latent), torch.zeros(1, hidden), torch.zeros(1, hidden)
+    cmd, infl, started = torch.zeros(1, 2), torch.zeros(1, 1), torch.zeros(1, 1)
+    td = env.reset()
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        for _ in range(60):
+            td = actor(td)
+            window = td["costmap"][0, 0, lo : lo + s, lo : lo + s]
+            want = tuner.step(
+                window.numpy(), td["velocity"][0].numpy(), cmd[0] if started else None
+            )
+            x = td["costmap"].float() / 100
+            inputs = (x, td["velocity"], cmd, infl, z, h, c, started)
+            q, z_next, h_next, c_next = program(*inputs)
+            torch.testing.assert_close(q[0], torch.tensor(want.q_values), atol=1e-5, rtol=1e-5)
+            if session is not None:
+                feed = {n: t.numpy() for n, t in zip(INPUT_NAMES, inputs, strict=True)}
+                q_onnx = session.run(None, feed)[0]
+                torch.testing.assert_close(torch.from_numpy(q_onnx)[0], q[0], atol=1e-4, rtol=1e-4)
+            z, h, c = z_next, h_next, c_next
+            infl = tuner.table[want.index, INFLATION_RADIUS].reshape(1, 1)
+            td = env.step(td)
+            if bool(td["next"]["done"][0]):
+                break
+            cmd, started = td["next"]["cmd_vel"].clone(), torch.ones(1, 1)
+            td = env.step_mdp(td)
+
+
+def _optional(name: str):
+    try:
+        return __import__(name)
+    except ImportError:
+        return None
