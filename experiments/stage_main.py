@@ -24,8 +24,9 @@ CONF = Path(__file__).resolve().parents[1] / "conf"
 
 def absolute_paths(cfg: dict) -> dict:
     """``cfg`` with its launch-relative paths made absolute (in place)."""
-    if (cfg.get("map") or {}).get("path"):
-        cfg["map"]["path"] = to_absolute_path(cfg["map"]["path"])
+    path = (cfg.get("map") or {}).get("path")
+    if path and not str(path).startswith("pkg://"):  # pkg://: a map shipped in ptdrl/maps/
+        cfg["map"]["path"] = to_absolute_path(path)
     if (cfg.get("params") or {}).get("file"):
         cfg["params"]["file"] = to_absolute_path(cfg["params"]["file"])
     if "stages_dir" in cfg:

@@ -433,3 +433,18 @@ def test_outside_is_free_adds_a_free_ring_and_moves_the_origin(tmp_path: Path) -
 def test_bad_map_semantics_are_refused(tmp_path: Path, key: str, value, message: str) -> None:
     with pytest.raises(MapError, match=message):
         load_map(map_cfg(make_map(tmp_path), **{key: value}))
+
+
+@pytest.mark.parametrize("name", ["aws_hospital", "aws_small_house"])
+def test_shipped_maps_are_the_shared_ones_and_load_by_name(name: str) -> None:
+    """``map=<name>`` reads ``pkg://<name>/map.yaml`` (ptdrl/maps/), byte-for-byte the project's
+    shared copy, whatever the working directory."""
+    from ptdrl.envs.world.build import PACKAGE_MAPS
+
+    for f in (SHARED_MAPS / name).iterdir():
+        assert (PACKAGE_MAPS / name / f.name).read_bytes() == f.read_bytes(), f.name
+    cfg = compose_config("nav", [f"map={name}"])["map"]
+    assert cfg["path"] == f"pkg://{name}/map.yaml"
+    shipped = load_map(cfg)
+    shared = load_map({**cfg, "path": str(SHARED_MAPS / name / "map.yaml")})
+    assert torch.equal(shipped.occupied, shared.occupied) and shipped.origin == shared.origin

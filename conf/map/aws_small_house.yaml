@@ -3,6 +3,6 @@ defaults:
   - hospital
   - _self_
 kind: ros
-path: ../shared/maps/aws_small_house/map.yaml
+path: pkg://aws_small_house/map.yaml   # the package's copy (ptdrl/maps/); or any map_server YAML
 num_goals: 24
 route_min_length: 6.0

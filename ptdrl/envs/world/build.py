@@ -69,6 +69,18 @@ class MapConfig:
             )
 
 
+PACKAGE_MAPS = Path(__file__).resolve().parents[2] / "maps"  # ptdrl/maps/: the shipped maps
+PACKAGE_SCHEME = "pkg://"
+
+
+def map_path(path: str) -> Path:
+    """A map path of the config: ``pkg://<folder>/map.yaml`` is a map shipped in ``ptdrl/maps/``;
+    anything else is a file path."""
+    if path.startswith(PACKAGE_SCHEME):
+        return PACKAGE_MAPS / path[len(PACKAGE_SCHEME) :]
+    return Path(path)
+
+
 def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
     """The map described by a ``conf/map`` entry: a procedural hospital or a ROS map file, with
     ``unknown_is`` (ROS maps) and ``outside_is`` (a free ring ``outside_margin`` m wide when
@@ -78,7 +90,7 @@ def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
         occ = generate_hospital(seed=c.seed, resolution=c.resolution, **dict(c.hospital or {}))
     else:
         occ = load_ros_map(
-            Path(str(c.path)),
+            map_path(str(c.path)),
             resolution=c.resolution,
             unknown_occupied=c.unknown_is == "occupied",
             outside_occupied=c.outside_is == "occupied",
