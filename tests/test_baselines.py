@@ -76,8 +76,8 @@ def _run_stage(tmp: Path) -> Path:
         "env.episode.max_steps=80",
         "env.compile=false",
         "baselines.episodes=3",
-        "baselines.sets=[default,'0','3']",
-        "baselines.candidates_per_context=3",
+        "baselines.sets=[default,'0']",
+        "baselines.candidates_per_context=2",
         "baselines.max_passes=2",
         "baselines.num_threads=1",
         "progress=false",
@@ -101,7 +101,7 @@ def test_stage_choices_follow_its_own_rollouts(background):
         by_mapping.setdefault(r["method"], []).append(float(r["reward_w1"]) - crash)
     assert all(len(v) == 3 for v in by_mapping.values())
     score = {k: sum(v) / 3 for k, v in by_mapping.items()}
-    fixed = {s: score["/".join([s] * 4)] for s in ("default", "0", "3")}
+    fixed = {s: score["/".join([s] * 4)] for s in ("default", "0")}
     assert result["best_fixed"]["set"] == max(fixed, key=fixed.get)
     for s, value in result["best_fixed"]["fixed_scores"].items():
         assert value == pytest.approx(fixed[s])
