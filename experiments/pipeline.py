@@ -1,4 +1,5 @@
-"""The whole PTDRL method in one command: collect -> vae -> mdnrnn -> ddqn (-> evaluate).
+"""The whole PTDRL method in one command: collect -> vae -> mdnrnn -> appld -> baselines -> ddqn
+-> evaluate.
 
     python experiments/pipeline.py                    # default preset on the procedural hospital
     python experiments/pipeline.py preset=smoke       # minutes (CI)
