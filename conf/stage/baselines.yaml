@@ -2,12 +2,12 @@
 # conf/pipeline.yaml: the best fixed set and the tuned oracle (context -> set, by coordinate ascent),
 # both chosen on training routes for the run's reward.w / reward.d; the evaluation's best_fixed and
 # tuned_oracle families read them. Cost: one rollout of `episodes` routes per mapping tried, at most
-# len(sets) + max_passes * 4 * (candidates_per_context - 1) (9 + 24 by default; ~1 min each at 30
-# routes on 2 cores, most of it the slow sets' time-outs).
-episodes: 30             # paired training routes per mapping
+# len(sets) + max_passes * 4 * (candidates_per_context - 1) (9 + 8 by default; under a minute each
+# at 20 routes on 2 cores, most of it the slow sets' time-outs: an estimate, not timed yet).
+episodes: 20             # paired training routes per mapping
 seed: 1                  # training routes (the evaluation uses 4321, the fixed-set report 1234)
 env_params: all          # params option: the sets of the rollout envs (as evaluate.env_params)
 sets: [default, "0", "1", "2", "3", "4", "5", "6", "7"]   # candidates (names among env_params' sets)
-candidates_per_context: 3  # per context, the sets with the most reward per step there when held fixed
-max_passes: 3            # coordinate-ascent passes at most (it stops after a pass without a change)
+candidates_per_context: 2  # per context, the sets with the most reward per step there when held fixed
+max_passes: 2            # coordinate-ascent passes at most (it stops after a pass without a change)
 num_threads: 2           # torch intra-op threads
