@@ -76,6 +76,8 @@ SMALLER = [
     "mdnrnn.mdnrnn.latent_dim=8",
     "mdnrnn.mdnrnn.hidden=32",
     f"ddqn.total_frames={DDQN_FRAMES}",
+    "baselines.sets=[default]",  # the wiring, not the search (tests/test_baselines.py has it)
+    "baselines.candidates_per_context=1",
     "evaluate.w_values=[1.0]",
     "evaluate.plots.gif_max_frames=4",
     # One torch thread per stage: on a busy 2-core machine a second one mostly waits.
