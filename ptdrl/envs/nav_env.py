@@ -414,8 +414,9 @@ class NavEnv(EnvBase):
         for name in ("costs", "origin", "yaw", "center", "distance_sq"):
             getattr(self.costmap, name)[mask] = getattr(cmap, name)[mask]
 
-    def ground_truth_contexts(self) -> torch.Tensor:
-        """Context index ``[B]`` of every env's current state (``ptdrl.envs.contexts``)."""
+    def ground_truth_contexts(self, human_gap: torch.Tensor | None = None) -> torch.Tensor:
+        """Context index ``[B]`` of every env's current state (``ptdrl.envs.contexts``);
+        ``human_gap [B]``: ``world.nearest_human_distance()`` if the caller has it."""
         w = self.world
         # The scan's side rays serve the corridor test when they reach its threshold.
         sides = (
@@ -426,7 +427,7 @@ class NavEnv(EnvBase):
             w.map,
             w.robot.pos,
             w.robot.heading,
-            w.nearest_human_distance(),
+            w.nearest_human_distance() if human_gap is None else human_gap,
             self.plan,
             sides,
         )
@@ -442,7 +443,8 @@ class NavEnv(EnvBase):
             grid = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))
         costmap = grid[:, None]
         remaining = w.distance_to_goal()
-        context = self.ground_truth_contexts()
+        gap = w.nearest_human_distance()  # (once per step: the context and human_gap read it)
+        context = self.ground_truth_contexts(gap)
         obs = {
             "costmap": costmap,
             "scan": w.ranges.clone(),
@@ -452,7 +454,7 @@ class NavEnv(EnvBase):
             "min_dist": w.ranges.amin(1, keepdim=True),
             # the gap (m) to the nearest person's body, capped at the lidar's range (also with
             # nobody there): ground truth the robot cannot sense, for the oracle state only
-            "human_gap": w.nearest_human_distance().clamp(0.0, w.lidar_cfg.max_range)[:, None],
+            "human_gap": gap.clamp(0.0, w.lidar_cfg.max_range)[:, None],
             "distance_to_goal": remaining[:, None],
             "progress": (1 - remaining / self.route_length).clamp(max=1.0)[:, None],
             "context": context,

@@ -25,7 +25,7 @@ from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
-from ptdrl.evaluation.rollout import nav_env_of, rollout_episodes
+from ptdrl.evaluation.rollout import check_paired, nav_env_of, rollout_episodes
 from ptdrl.params import ParameterSets
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
 from ptdrl.policies.fixed import FixedSetPolicy
@@ -34,7 +34,6 @@ from ptdrl.policies.random_switch import RandomSwitchPolicy
 from ptdrl.tuner.env import load_env_world_model, make_tuner_env
 
 KINDS = ("fixed", "appld", "appld_oracle", "random", "ptdrl")
-START_KEYS = ("robot_pos", "goal", "humans")
 
 
 @dataclass(frozen=True)
@@ -134,11 +133,7 @@ def run_evaluation(
             recs, extra = rollout_episodes(
                 env, policy, spec.name, w_values, progress, classifier=classifier, trace=True
             )
-        if reference is None:
-            reference = {k: extra[k] for k in START_KEYS}
-        for key in START_KEYS:
-            if not torch.equal(extra[key], reference[key]):
-                raise AssertionError(f"method {spec.name}: episodes are not paired ({key} differs)")
+        reference = check_paired(reference, extra, f"method {spec.name}")
         records += recs
         traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
         env.close()

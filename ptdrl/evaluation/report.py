@@ -16,8 +16,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
-from ptdrl.evaluation.protocol import START_KEYS, build_env_and_policy
-from ptdrl.evaluation.rollout import nav_env_of, rollout_episodes
+from ptdrl.evaluation.protocol import build_env_and_policy
+from ptdrl.evaluation.rollout import check_paired, nav_env_of, rollout_episodes
 from ptdrl.evaluation.tables import outcome_table
 from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.params import ParameterSets
@@ -110,7 +110,7 @@ class GreedyCurve:
         )
         with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
             records, start = rollout_episodes(env, actor, "greedy", (self.w,), progress=False)
-        self._check_paired("greedy", start)
+        self._start = check_paired(self._start, start, "learning curve: greedy")
         self._v_max = float(nav_env_of(env).v_max)
         env.close()
         return self._scores(records)
@@ -131,7 +131,7 @@ class GreedyCurve:
             )
             with set_exploration_type(ExplorationType.DETERMINISTIC):
                 records, start = rollout_episodes(env, policy, name, (self.w,), progress=False)
-            self._check_paired(name, start)
+            self._start = check_paired(self._start, start, f"learning curve: {name}")
             env.close()
             out[name] = self._scores(records)
         return out
@@ -143,10 +143,3 @@ class GreedyCurve:
             "success": sum(r["outcome"] == "success" for r in records) / n,
             "collision": sum(r["outcome"] == "collision" for r in records) / n,
         }
-
-    def _check_paired(self, name: str, start: dict[str, torch.Tensor]) -> None:
-        if self._start is None:
-            self._start = {k: start[k] for k in START_KEYS}
-        for k in START_KEYS:
-            if not torch.equal(start[k], self._start[k]):
-                raise AssertionError(f"learning curve: {name} ran on other routes ({k} differs)")

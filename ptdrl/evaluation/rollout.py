@@ -205,6 +205,23 @@ def rollout_episodes(
     return records, start
 
 
+START_KEYS = ("robot_pos", "goal", "humans")  # what makes two episodes paired (start_state)
+
+
+def check_paired(
+    reference: dict[str, torch.Tensor] | None, start: dict[str, torch.Tensor], name: str
+) -> dict[str, torch.Tensor]:
+    """The pairing reference: ``start``'s routes and crowds (:data:`START_KEYS`) when there is
+    none yet, else ``reference`` after checking that ``start`` has the same (an
+    AssertionError naming ``name`` and the key otherwise)."""
+    if reference is None:
+        return {k: start[k] for k in START_KEYS}
+    for k in START_KEYS:
+        if not torch.equal(start[k], reference[k]):
+            raise AssertionError(f"{name}: episodes are not paired ({k} differs)")
+    return reference
+
+
 def write_records_csv(records: list[dict], path: Path) -> None:
     """The scalar fields of ``records`` (those of the first) as a CSV file at ``path``."""
     scalar = [k for k, v in records[0].items() if not isinstance(v, list)]

@@ -37,8 +37,13 @@ from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.envs.reward import RewardConfig
 from ptdrl.envs.world.build import load_map, plan_fields
-from ptdrl.evaluation.protocol import START_KEYS, MethodSpec, build_env_and_policy
-from ptdrl.evaluation.rollout import nav_env_of, rollout_episodes, write_records_csv
+from ptdrl.evaluation.protocol import MethodSpec, build_env_and_policy
+from ptdrl.evaluation.rollout import (
+    check_paired,
+    nav_env_of,
+    rollout_episodes,
+    write_records_csv,
+)
 from ptdrl.evaluation.stats import mean_ci
 from ptdrl.params import inline_parameter_config
 
@@ -137,7 +142,7 @@ class MappingSearch:
             if self.penalty is None:
                 self.penalty = self.reward.resolve_collision_penalty(float(nav.v_max))
             recs, start = rollout_episodes(env, policy, name, (self.w,), progress=False)
-            self._check_paired(name, start)
+            self.reference = check_paired(self.reference, start, f"baselines: mapping {name}")
             key = f"reward_w{self.w:g}"
             self.scores[mapping] = [
                 r[key] - (self.penalty if r["outcome"] == "collision" else 0.0) for r in recs
@@ -214,13 +219,6 @@ class MappingSearch:
             ranked = sorted(self.c.sets, key=lambda s: -rate[s])  # stable: ties keep c.sets order
             out.append(tuple(ranked[: self.c.candidates_per_context]))
         return out
-
-    def _check_paired(self, name: str, start: dict[str, torch.Tensor]) -> None:
-        if self.reference is None:
-            self.reference = {k: start[k] for k in START_KEYS}
-        for k in START_KEYS:
-            if not torch.equal(start[k], self.reference[k]):
-                raise AssertionError(f"baselines: mapping {name} ran on other routes ({k})")
 
 
 def coordinate_ascent(
