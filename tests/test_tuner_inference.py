@@ -7,7 +7,7 @@ import dataclasses
 
 import pytest
 import torch
-from conftest import SMALL_HOUSE, compose_config
+from conftest import SMALL_HOUSE, compose_config, run_experiment
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ptdrl.envs.world.build import load_map, plan_fields
@@ -160,6 +160,27 @@ def test_exported_step_matches_the_tuner_on_a_recorded_episode(run, tmp_path):
                 break
             cmd, started = td["next"]["cmd_vel"].clone(), torch.ones(1, 1)
             td = env.step_mdp(td)
+
+
+def test_render_episode_drives_with_the_trained_tuner(run, tmp_path):
+    """``render_episode.py policy=tuner run=<folder>``: the deployment path (Tuner on what a robot
+    publishes) drives the rendered episode with the run's own sets and writes the GIF."""
+    tmp, *_ = run
+    folder = tmp_path / "run"
+    for stage, name in (("vae", "vae.pt"), ("mdnrnn", "mdnrnn.pt"), ("ddqn", CHECKPOINT)):
+        (folder / stage).mkdir(parents=True)
+        src = tmp / name if stage != "ddqn" else tmp / "ddqn" / CHECKPOINT
+        (folder / stage / name).symlink_to(src)
+    gif = tmp_path / "tuner.gif"
+    common = [*SMALL_HOUSE, "crowd.num_humans=3", "env.compile=false", "steps=6", "every=1"]
+    out = run_experiment(
+        "render_episode.py", *common, "policy=tuner", f"run={folder}", f"output={gif}",
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+    )  # fmt: skip
+    assert gif.stat().st_size > 0
+    line = next(x for x in out.splitlines() if x.startswith("the tuner chose: "))
+    shares = [part.split()[1] for part in line.removeprefix("the tuner chose: ").split(", ")]
+    assert shares and set(shares) <= {"0", "1", "2", "3"}  # the run's sets (params=ptdrl4)
 
 
 def _optional(name: str):
