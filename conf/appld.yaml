@@ -10,5 +10,7 @@ inputs: {}
 progress: true         # tqdm bars
 
 hydra:
+  job:
+    name: appld          # the job log: <run folder>/appld.log (every stage logs through `logging`)
   run:
     dir: outputs/appld/${now:%Y-%m-%d_%H-%M-%S}

@@ -10,5 +10,7 @@ inputs: {}
 progress: true         # tqdm bars
 
 hydra:
+  job:
+    name: baselines          # the job log: <run folder>/baselines.log (every stage logs through `logging`)
   run:
     dir: outputs/baselines/${now:%Y-%m-%d_%H-%M-%S}

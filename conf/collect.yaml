@@ -11,5 +11,7 @@ inputs: {}
 progress: true         # tqdm bars
 
 hydra:
+  job:
+    name: collect          # the job log: <run folder>/collect.log (every stage logs through `logging`)
   run:
     dir: outputs/collect/${now:%Y-%m-%d_%H-%M-%S}

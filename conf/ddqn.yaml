@@ -12,5 +12,7 @@ inputs:
 progress: true         # tqdm bars
 
 hydra:
+  job:
+    name: ddqn          # the job log: <run folder>/ddqn.log (every stage logs through `logging`)
   run:
     dir: outputs/ddqn/${now:%Y-%m-%d_%H-%M-%S}

@@ -16,5 +16,7 @@ inputs:               # all optional: PTDRL from ddqn (+ vae, mdnrnn), APPLD fro
 progress: true         # tqdm bars
 
 hydra:
+  job:
+    name: evaluate          # the job log: <run folder>/evaluate.log (every stage logs through `logging`)
   run:
     dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}

@@ -12,5 +12,7 @@ inputs:                # not needed when the run folder already holds latents.pt
 progress: true         # tqdm bars
 
 hydra:
+  job:
+    name: mdnrnn          # the job log: <run folder>/mdnrnn.log (every stage logs through `logging`)
   run:
     dir: outputs/mdnrnn/${now:%Y-%m-%d_%H-%M-%S}

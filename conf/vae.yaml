@@ -12,5 +12,7 @@ inputs:
 progress: true         # tqdm bars
 
 hydra:
+  job:
+    name: vae          # the job log: <run folder>/vae.log (every stage logs through `logging`)
   run:
     dir: outputs/vae/${now:%Y-%m-%d_%H-%M-%S}

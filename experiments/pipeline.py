@@ -11,6 +11,7 @@ See ``conf/pipeline.yaml`` and :mod:`ptdrl.pipeline` (stage folders keyed by con
 from __future__ import annotations
 
 import json
+import logging
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -19,13 +20,18 @@ from stage_main import absolute_paths
 
 from ptdrl.pipeline import run_pipeline
 
+log = logging.getLogger(__name__)
+
 
 @hydra.main(version_base=None, config_path="../conf", config_name="pipeline")
 def main(cfg: DictConfig) -> None:
     c = absolute_paths(OmegaConf.to_container(cfg, resolve=True))
     results = run_pipeline(c, HydraConfig.get().runtime.output_dir)
     walls = {name: round(r["wall_s"], 1) for name, r in results.items()}
-    print(json.dumps({"wall_s": walls, "total_s": round(sum(walls.values()), 1)}))
+    log.info(
+        "wall-clock (s): %s",
+        json.dumps({"wall_s": walls, "total_s": round(sum(walls.values()), 1)}),
+    )
 
 
 if __name__ == "__main__":

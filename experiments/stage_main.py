@@ -9,6 +9,7 @@ here, because the stages run inside Hydra's run folder.
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Callable
 from pathlib import Path
 
@@ -20,6 +21,8 @@ from omegaconf import DictConfig, OmegaConf
 from ptdrl.stages import stage_module
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
+
+log = logging.getLogger(__name__)
 
 
 def absolute_paths(cfg: dict) -> dict:
@@ -51,7 +54,7 @@ def stage_main(name: str) -> Callable[[], None]:
         c = absolute_paths(OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True))
         out = HydraConfig.get().runtime.output_dir
         summary = stage_module(name).run(c, out, c["inputs"])
-        print(json.dumps(summary, indent=1, default=str))
-        print(f"wrote {out}")
+        log.info("%s: %s", name, json.dumps(summary, indent=1, default=str))
+        log.info("wrote %s", out)
 
     return main

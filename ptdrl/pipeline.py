@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -31,6 +32,7 @@ from ptdrl.stages import STAGES, WORLD_GROUPS, nav_config, stage_module
 DATA_VERSION = 2
 DONE = "done.json"
 STAGE_CONFIG = "stage.json"
+_log = logging.getLogger(__name__)
 
 
 def config_key(payload: Mapping[str, Any]) -> str:
@@ -129,13 +131,15 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
 
 
 def run_pipeline(
-    cfg: Mapping[str, Any], run_dir: str | Path, log: Callable[[str], None] = print
+    cfg: Mapping[str, Any], run_dir: str | Path, log: Callable[[str], None] | None = None
 ) -> dict[str, Any]:
     """Run (or reuse) every stage of :data:`ptdrl.stages.STAGES` in order, each through its
     ``run(cfg, folder, inputs)`` with the folders of the stages it reads; write
     ``pipeline.json`` and links to the stage folders in ``run_dir``; return
     ``{stage: {"folder", "reused", "wall_s", "summary", "git"}}`` (``git``: the commit and dirty
-    flag of the code that computed the stage)."""
+    flag of the code that computed the stage). Progress goes to ``log`` (default: this module's
+    :mod:`logging` logger, which a Hydra job writes to its log file)."""
+    log = log or _log.info
     for name in STAGES:  # every section checked at launch, before an hour of work
         stage_module(name).check(cfg)
     run_dir = Path(run_dir)

@@ -14,6 +14,7 @@ submitit) offers a lock on a folder, so it is written here.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import secrets
 import socket
@@ -23,6 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 LOCK = "lock.json"
+_log = logging.getLogger(__name__)
 
 
 class StageLock:
@@ -34,12 +36,13 @@ class StageLock:
         heartbeat_s: float = 10.0,
         stale_s: float = 120.0,
         poll_s: float = 1.0,
-        log: Callable[[str], None] = print,
+        log: Callable[[str], None] | None = None,
     ) -> None:
         if not 0 < heartbeat_s < stale_s:
             raise ValueError(f"need 0 < heartbeat_s < stale_s, got {heartbeat_s}, {stale_s}")
         self.path = Path(folder) / LOCK
-        self.heartbeat_s, self.stale_s, self.poll_s, self.log = heartbeat_s, stale_s, poll_s, log
+        self.heartbeat_s, self.stale_s, self.poll_s = heartbeat_s, stale_s, poll_s
+        self.log = log or _log.info
         self.owner = {
             "host": socket.gethostname(),
             "pid": os.getpid(),

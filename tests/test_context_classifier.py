@@ -237,6 +237,9 @@ def _appld_main(tmp: Path) -> tuple[Path, str]:
 def test_train_appld_main_writes_its_outputs(background):
     run, stdout = background
     assert "held-out accuracy" in stdout and "obstacles" in stdout
+    # the stage logs through `logging`: Hydra's job log (what a launcher keeps) has it as well
+    job_log = (run / "appld.log").read_text()
+    assert "held-out accuracy" in job_log and "[ptdrl.stages.appld][INFO]" in job_log
     for name in ("context_classifier.pt", "results.json", "confusion.png", "metrics.csv"):
         assert (run / name).is_file(), name
     result = json.loads((run / "results.json").read_text())

@@ -3,6 +3,7 @@ as a Hydra multirun over the reward (a real subprocess, as a user runs it)."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from pathlib import Path
 
@@ -90,11 +91,18 @@ SMALLER = [
 ]
 
 
+# The parallel launcher (the `sweep` extra, installed by .ci/run): both jobs at once, sharing the
+# world-model stages through the stage lock. Without it, Hydra's basic launcher runs them in turn.
+JOBLIB = importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not None
+
+
 def _multirun_then_again(tmp: Path) -> tuple[Path, Path, Path]:
-    """A multirun over reward.w = 1, 2, then the second job again as a single run: the stages
-    folder, the sweep folder and the single run's folder."""
+    """A multirun over reward.w = 1, 2 (2 parallel jobs under joblib), then the second job again
+    as a single run: the stages folder, the sweep folder and the single run's folder."""
     stages, sweep, again = tmp / "stages", tmp / "multirun", tmp / "again"
     sweep_args = ["reward.w=1,2", f"stages_dir={stages}", f"hydra.sweep.dir={sweep}"]
+    if JOBLIB:
+        sweep_args += ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
     run_experiment("pipeline.py", "-m", *SMALLER, *sweep_args)  # -m before the overrides
     run_experiment(
         "pipeline.py", *SMALLER, "reward.w=2", f"stages_dir={stages}", f"hydra.run.dir={again}"
@@ -107,11 +115,14 @@ def _multirun_then_again(tmp: Path) -> tuple[Path, Path, Path]:
 def test_smoke_pipeline_multirun_over_reward(background):
     stages, sweep, again = background
     jobs = [json.loads((sweep / str(i) / "pipeline.json").read_text()) for i in (0, 1)]
-    for name in ("collect", "vae", "mdnrnn", "appld"):
+    for name in ("collect", "vae", "mdnrnn", "appld"):  # one job computed it, the other reused it
         assert jobs[0][name]["folder"] == jobs[1][name]["folder"]
-        assert not jobs[0][name]["reused"] and jobs[1][name]["reused"]
+        assert sorted(job[name]["reused"] for job in jobs) == [False, True], name
     assert jobs[0]["ddqn"]["folder"] != jobs[1]["ddqn"]["folder"]
-    for job in jobs:
+    for i, job in enumerate(jobs):
+        # every stage logs through `logging`: the job's own log (what a launcher keeps) has it
+        log = (sweep / str(i) / "pipeline.log").read_text()
+        assert "[pipeline] ddqn: running in" in log and "[ptdrl.stages.evaluate][INFO]" in log
         ddqn = Path(job["ddqn"]["folder"])
         for name in (
             "checkpoint.pt",

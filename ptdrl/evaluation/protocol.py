@@ -9,6 +9,7 @@ evaluation env's sets by name.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -32,6 +33,8 @@ from ptdrl.policies.fixed import FixedSetPolicy
 from ptdrl.policies.learned import load_q_actor, policy_state_kind
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 from ptdrl.tuner.env import load_env_world_model, make_tuner_env
+
+log = logging.getLogger(__name__)
 
 KINDS = ("fixed", "appld", "appld_oracle", "random", "ptdrl")
 
@@ -138,10 +141,9 @@ def run_evaluation(
         traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
         env.close()
         arrived = sum(r["outcome"] == "success" for r in recs)
-        print(
+        log.info(
             f"[evaluate] {spec.name}: {len(recs)} episodes, {arrived} arrived, "
-            f"{time.perf_counter() - start:.0f} s",
-            flush=True,
+            f"{time.perf_counter() - start:.0f} s"
         )
     assert nav is not None
     return EvaluationResult(records, traces, nav.param_sets, float(nav.v_max), occ, fields)

@@ -4,6 +4,7 @@ random switching, then a scan -> context MLP (:mod:`ptdrl.training.context_class
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +21,8 @@ from ptdrl.training.context_classifier import (
     train_context_classifier,
 )
 from ptdrl.training.metrics import format_confusion
+
+log = logging.getLogger(__name__)
 
 NAME = "appld"
 INPUTS: tuple[str, ...] = ()
@@ -63,11 +66,11 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     res = train_context_classifier(
         dict(section) | {"lidar": cfg["lidar"], "progress": progress}, data, out_dir
     )
-    print(
+    log.info(
         f"held-out accuracy {res['val_accuracy']:.3f} (balanced "
         f"{res['val_balanced_accuracy']:.3f}; majority class '{res['majority_class']}': "
         f"{res['majority_baseline_accuracy']:.3f}) on {res['n_val']} scans from "
         f"{res['n_val_episodes']} episodes, best epoch {res['best_epoch']}"
     )
-    print(format_confusion(torch.tensor(res["confusion_matrix"]), tuple(res["contexts"])))
+    log.info(format_confusion(torch.tensor(res["confusion_matrix"]), tuple(res["contexts"])))
     return {k: v for k, v in res.items() if isinstance(v, int | float | str)}

@@ -23,6 +23,7 @@ evaluation's ``best_fixed`` and ``tuned_oracle`` families read ``baselines.json`
 from __future__ import annotations
 
 import json
+import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -46,6 +47,8 @@ from ptdrl.evaluation.rollout import (
 )
 from ptdrl.evaluation.stats import mean_ci
 from ptdrl.params import inline_parameter_config
+
+log = logging.getLogger(__name__)
 
 NAME = "baselines"
 INPUTS: tuple[str, ...] = ()
@@ -100,7 +103,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     result = search.run()
     (out / RESULT).write_text(json.dumps(result, indent=1))
     write_records_csv(search.records, out / "records.csv")
-    print(
+    log.info(
         f"[baselines] w = {result['w']:g}: best fixed set {result['best_fixed']['set']!r} "
         f"({result['best_fixed']['score']:.1f}); tuned oracle {result['tuned_oracle']['sets']} "
         f"({result['tuned_oracle']['score']:.1f}, {len(result['tried'])} mappings tried); "

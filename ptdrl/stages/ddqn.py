@@ -7,6 +7,7 @@ checkpoint is resumed."""
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,8 @@ from ptdrl.training.plots import plot_greedy_curve, plot_learning_curve
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 from ptdrl.tuner.env import TunerConfig, load_env_world_model, make_tuner_env
 from ptdrl.tuner.inference import tuner_record
+
+log = logging.getLogger(__name__)
 
 # Observations the DDQN loop never reads (the state holds what the tuner sees).
 UNUSED_IN_TRAINING = ("costmap", "scan")
@@ -158,7 +161,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:
-        print(f"[ddqn] resuming {out / CHECKPOINT}")
+        log.info(f"[ddqn] resuming {out / CHECKPOINT}")
     result = trainer.train(resume=resume)
     plot_learning_curve(result.episodes, result.history, out / "learning_curve.png")
     if curve is not None and result.greedy:
@@ -175,7 +178,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         "mean_fps": result.counters.frames / max(result.counters.elapsed_s, 1e-9),
         "checkpoint": str(out / CHECKPOINT),
     }
-    print(
+    log.info(
         f"DDQN: {summary['frames']} frames, {summary['updates']} updates, "
         f"{summary['episodes']} episodes, {summary['mean_fps']:.0f} frames/s "
         f"(median batch {summary['median_fps']:.0f})"
@@ -196,5 +199,5 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
             fields,
             progress=bool(cfg["progress"]),
         )
-        print(summary["report"])
+        log.info(summary["report"])
     return summary

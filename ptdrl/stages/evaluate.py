@@ -10,6 +10,7 @@ input, tuned for the run's ``reward.w``. A family whose input is missing is left
 from __future__ import annotations
 
 import json
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -41,6 +42,8 @@ from ptdrl.training.context_classifier import CHECKPOINT as CLASSIFIER
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 from ptdrl.tuner.env import TunerConfig
+
+log = logging.getLogger(__name__)
 
 
 def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
@@ -299,7 +302,7 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
             raise ValueError(f"config 'plots.gif_method': {gif_method!r} is not one of {names}")
         record_episode_gif(cfg, spec, res, classifier, out / "episode.gif")
     summary["report"] = text
-    print(text)
+    log.info(text)
     return summary
 
 

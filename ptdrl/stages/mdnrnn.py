@@ -13,7 +13,7 @@ import torch
 from ptdrl.config import bind
 from ptdrl.stages import artifact
 from ptdrl.stages.collect import DATASET
-from ptdrl.training.mdnrnn import encode_dataset, load_latents, train_mdnrnn
+from ptdrl.training.mdnrnn import encode_dataset, load_latents, log_results, train_mdnrnn
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 
 NAME = "mdnrnn"
@@ -94,4 +94,5 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
             progress=progress,
         )
     res = train_mdnrnn(c, latents, out_dir, progress=progress)
+    log_results(res)
     return {k: v for k, v in res.items() if isinstance(v, int | float | str)}

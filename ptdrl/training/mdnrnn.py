@@ -6,6 +6,7 @@ The stage (its inputs and the files it writes): :mod:`ptdrl.stages.mdnrnn`, run 
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
@@ -27,6 +28,8 @@ from ptdrl.modules.mdnrnn import MDNRNN, load_mdnrnn, save_mdnrnn
 from ptdrl.modules.vae import costmap_to_unit, load_vae
 from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, training_device
 from ptdrl.training.plots import plot_mdnrnn_losses
+
+log = logging.getLogger(__name__)
 
 LATENT_KEYS = ("z", "action_feat", "episode", "step")
 CHECKPOINT = "mdnrnn.pt"
@@ -243,17 +246,17 @@ def train_mdnrnn(
     return results
 
 
-def print_results(results: dict) -> None:
+def log_results(results: dict) -> None:
     """The held-out NLL per latent dim of the MDN-RNN and of the persistence baseline."""
     mdn, pers = results["test_nll_mdnrnn_per_dim"], results["test_nll_persistence_per_dim"]
-    print(
+    lines = [
         f"held-out NLL per latent dim [nats], {results['test_transitions']} transitions of "
-        f"{results['episodes']['test']} test episodes:"
-    )
-    print(" dim   mdnrnn  persistence")
-    for d, (a, b) in enumerate(zip(mdn, pers, strict=True)):
-        print(f"{d:4d} {a:8.3f} {b:12.3f}")
-    print(f"mean {results['test_nll_mdnrnn']:8.3f} {results['test_nll_persistence']:12.3f}")
+        f"{results['episodes']['test']} test episodes:",
+        " dim   mdnrnn  persistence",
+        *(f"{d:4d} {a:8.3f} {b:12.3f}" for d, (a, b) in enumerate(zip(mdn, pers, strict=True))),
+        f"mean {results['test_nll_mdnrnn']:8.3f} {results['test_nll_persistence']:12.3f}",
+    ]
+    log.info("\n".join(lines))
 
 
 def encode_dataset(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -26,6 +27,8 @@ from ptdrl.losses.vae_loss import VAELoss
 from ptdrl.modules.vae import ConvVAE, costmap_to_unit, load_vae, save_vae
 from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, training_device
 from ptdrl.training.plots import plot_reconstructions, plot_vae_losses
+
+log = logging.getLogger(__name__)
 
 CHECKPOINT = "vae.pt"
 METRICS = (
@@ -383,7 +386,7 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         "checkpoint": str(out / CHECKPOINT),
         "data": str(data_path),
     }
-    print(
+    log.info(
         f"held-out per-pixel reconstruction error (0-1 scale, z = mu, best epoch "
         f"{run.best_round}): MSE {result['val_mse_pixel']:.5f}, MAE {result['val_mae_pixel']:.5f} "
         f"({len(val)} maps from {result['n_val_episodes']} episodes); untrained: MSE "
