@@ -234,3 +234,52 @@ def test_context_reward_table_is_reward_per_step_by_hand():
     # curve: a -6/6 = -1.0 (best), b -12/6 = -2.0; obstacles: neither
     assert lines[2] == "| a | -1.500 | — | **-1.000** | — |"
     assert lines[3] == "| b | **-0.400** | **-1.000** | -2.000 | — |"
+
+
+def test_rollout_cache_returns_what_a_fresh_rollout_gives_and_keys_on_the_env(
+    tmp_path, monkeypatch
+):
+    """A sweep's jobs share the baselines' rollouts: a second evaluation with the same env (only
+    reward.w differs) reads them from the cache, identical to rolling out; another crowd does
+    not hit the cache."""
+    from ptdrl.evaluation import protocol
+
+    over = [
+        "params=all",
+        "crowd.num_humans=3",
+        "env.episode.max_steps=30",
+        "map.route_min_length=6",
+    ]
+    methods = [
+        MethodSpec("Default", "fixed", set_name="default"),
+        MethodSpec("Random", "random", sets=("0", "7"), min_hold=1, max_hold=3),
+    ]
+
+    def evaluate(overrides, cache):
+        cfg = compose_config("evaluate", over + overrides)
+        rc = protocol.RolloutCache.for_evaluation(tmp_path, cfg, 2, 5, (1.0,), "abc", None)
+        res = run_evaluation(
+            cfg, methods, 2, 5, (1.0,), progress=False, cache=rc if cache else None
+        )
+        return res, rc
+
+    fresh, _ = evaluate(["reward.w=1"], cache=False)
+    first, rc = evaluate(["reward.w=1"], cache=True)  # rolls out and stores
+    assert all(rc.path(m).is_file() for m in methods)
+    real = protocol.rollout_episodes
+    monkeypatch.setattr(protocol, "rollout_episodes", _must_not_roll_out)
+    again, _ = evaluate(["reward.w=2"], cache=True)  # every method from the cache
+    for res in (first, again):
+        assert res.records == fresh.records
+        for name in ("Default", "Random"):
+            for key, value in fresh.traces[name].items():
+                assert torch.equal(res.traces[name][key], value), (name, key)
+    with pytest.raises(AssertionError, match="rolled out"):  # another crowd: another key
+        evaluate(["reward.w=1", "crowd.num_humans=4"], cache=True)
+    monkeypatch.setattr(protocol, "rollout_episodes", real)
+    ptdrl = MethodSpec("p", "ptdrl", sets=("0",), ddqn="d", vae="v", mdnrnn="m")
+    assert rc.load(ptdrl) is None  # a trained policy is never cached
+
+
+def _must_not_roll_out(*args, **kwargs):
+    raise AssertionError("rolled out although cached")

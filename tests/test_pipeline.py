@@ -11,6 +11,7 @@ import pytest
 from conftest import SMALL_HOUSE, compose_config, run_experiment
 
 from ptdrl.pipeline import StageStore, config_key, stage_configs
+from ptdrl.stages.evaluate import ROLLOUT_CACHE
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -140,7 +141,8 @@ def test_smoke_pipeline_multirun_over_reward(background):
             assert (evaluation / name).is_file(), name
         results = (evaluation / "results.md").read_text()
         assert "| Total |" in results and "Tuned oracle" in results and "Best fixed (" in results
-    assert sorted(p.name.split("-")[0] for p in stages.iterdir()) == [
+    folders = [p for p in stages.iterdir() if p.name != ROLLOUT_CACHE]  # (a clean checkout's)
+    assert sorted(p.name.split("-")[0] for p in folders) == [
         "appld",
         "baselines",
         "baselines",

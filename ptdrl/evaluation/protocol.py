@@ -9,6 +9,9 @@ evaluation env's sets by name.
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -26,7 +29,8 @@ from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
-from ptdrl.evaluation.rollout import check_paired, nav_env_of, rollout_episodes
+from ptdrl.evaluation.rollout import START_KEYS, check_paired, nav_env_of, rollout_episodes
+from ptdrl.io import atomic_torch_save
 from ptdrl.params import ParameterSets
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
 from ptdrl.policies.fixed import FixedSetPolicy
@@ -104,6 +108,74 @@ def set_indices(names: Sequence[str], env_sets: ParameterSets, method: str) -> t
     return torch.tensor([have.index(n) for n in names], dtype=torch.long)
 
 
+class RolloutCache:
+    """Rollouts of the methods that are not trained (Default, APPLD, the tuned baselines, ...),
+    kept in ``folder`` and reused by every evaluation that would roll them out again: the jobs of
+    a sweep over training seeds or over ``reward.w`` run the same baselines on the same routes.
+
+    An entry's key is everything its records depend on: ``base`` (the env's config, with
+    ``reward.w`` left out because the records give the reward for each of ``w_values``; the
+    routes' seed and number; ``w_values``; the code's commit; the classifier file's SHA-1, since it
+    attributes every method's steps to contexts) and the method's spec. A PTDRL method is never
+    cached (its checkpoint is the thing being evaluated). Entries are written atomically; two jobs
+    computing one entry at once both write the same thing. Nothing of the kind exists in TorchRL or
+    Hydra, hence this class."""
+
+    def __init__(self, folder: str | Path, base: Mapping[str, Any]) -> None:
+        self.folder, self.base = Path(folder), dict(base)
+
+    @classmethod
+    def for_evaluation(
+        cls,
+        folder: str | Path,
+        cfg: Mapping[str, Any],
+        episodes: int,
+        seed: int,
+        w_values: Sequence[float],
+        commit: str,
+        classifier_file: str | Path | None,
+    ) -> RolloutCache:
+        env_cfg = {k: v for k, v in cfg.items() if k in ENV_KEYS}
+        env_cfg["reward"] = {k: v for k, v in cfg["reward"].items() if k != "w"}
+        digest = None
+        if classifier_file is not None:
+            digest = hashlib.sha1(Path(classifier_file).read_bytes()).hexdigest()
+        base = {
+            "version": 1,
+            "env": env_cfg,
+            "episodes": int(episodes),
+            "seed": int(seed),
+            "w_values": [float(w) for w in w_values],
+            "commit": commit,
+            "classifier": digest,
+        }
+        return cls(folder, base)
+
+    def path(self, spec: MethodSpec) -> Path:
+        payload = {**self.base, "method": dataclasses.asdict(spec)}
+        text = json.dumps(payload, sort_keys=True, default=str)
+        return self.folder / f"{spec.kind}-{hashlib.sha1(text.encode()).hexdigest()[:16]}.pt"
+
+    def load(self, spec: MethodSpec) -> tuple[list[dict], dict[str, torch.Tensor]] | None:
+        """The cached ``(records, extra)`` of ``spec``, or ``None``."""
+        path = self.path(spec)
+        if spec.kind == "ptdrl" or not path.is_file():
+            return None
+        entry = torch.load(path, weights_only=False)
+        return entry["records"], entry["extra"]
+
+    def store(self, spec: MethodSpec, records: list[dict], extra: dict[str, torch.Tensor]) -> None:
+        if spec.kind == "ptdrl":
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        keep = {k: v.cpu() for k, v in extra.items() if k in START_KEYS or k.startswith("trace_")}
+        atomic_torch_save({"records": records, "extra": keep}, self.path(spec))
+
+
+# The config groups a NavEnv is built from (reward.w is dropped from the key: see RolloutCache).
+ENV_KEYS = ("map", "crowd", "robot", "lidar", "costmap", "dwa", "safety", "params", "env", "reward")
+
+
 def run_evaluation(
     cfg: Mapping[str, Any],
     methods: Sequence[MethodSpec],
@@ -112,11 +184,13 @@ def run_evaluation(
     w_values: Sequence[float] = (1.0, 2.0),
     classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
     progress: bool = True,
+    cache: RolloutCache | None = None,
 ) -> EvaluationResult:
     """Roll out every method's first episode in ``episodes`` paired envs (seed ``seed``); the
     records' ``method`` is the method's name (fields: ``rollout_episodes``).
     ``classifier`` (scan -> context) attributes each step to a context for every method and is
-    APPLD's context source; without it APPLD cannot run."""
+    APPLD's context source; without it APPLD cannot run. With a ``cache``, the methods that are
+    not trained are read from it when an evaluation with the same key rolled them out."""
     if episodes < 1 or not methods:
         raise ValueError("evaluation needs episodes >= 1 and at least one method")
     names = [m.name for m in methods]
@@ -130,19 +204,33 @@ def run_evaluation(
     nav = None
     for spec in methods:
         start = time.perf_counter()
-        env, policy = build_env_and_policy(cfg, spec, episodes, seed, occ, fields, classifier)
-        nav = nav_env_of(env)
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            recs, extra = rollout_episodes(
-                env, policy, spec.name, w_values, progress, classifier=classifier, trace=True
-            )
+        cached = cache.load(spec) if cache is not None else None
+        if cached is not None:
+            recs, extra = cached
+        if cached is None or nav is None:  # (an env is needed for its sets and v_max as well)
+            env, policy = build_env_and_policy(cfg, spec, episodes, seed, occ, fields, classifier)
+            nav = nav_env_of(env)
+            if cached is None:
+                with set_exploration_type(ExplorationType.DETERMINISTIC):
+                    recs, extra = rollout_episodes(
+                        env,
+                        policy,
+                        spec.name,
+                        w_values,
+                        progress,
+                        classifier=classifier,
+                        trace=True,
+                    )
+                if cache is not None:
+                    cache.store(spec, recs, extra)
+            env.close()
         reference = check_paired(reference, extra, f"method {spec.name}")
         records += recs
         traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
-        env.close()
         arrived = sum(r["outcome"] == "success" for r in recs)
+        how = "reused from " + str(cache.path(spec)) if cached is not None else "rolled out"
         log.info(
-            f"[evaluate] {spec.name}: {len(recs)} episodes, {arrived} arrived, "
+            f"[evaluate] {spec.name}: {len(recs)} episodes, {arrived} arrived, {how}, "
             f"{time.perf_counter() - start:.0f} s"
         )
     assert nav is not None

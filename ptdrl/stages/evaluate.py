@@ -28,6 +28,7 @@ from ptdrl.evaluation.plots import plot_trajectories, plot_value_function
 from ptdrl.evaluation.protocol import (
     EvaluationResult,
     MethodSpec,
+    RolloutCache,
     build_env_and_policy,
     run_evaluation,
 )
@@ -35,6 +36,7 @@ from ptdrl.evaluation.rollout import nav_env_of, write_records_csv
 from ptdrl.evaluation.tables import outcome_table, paired_table, table_ii, usage_table
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
+from ptdrl.provenance import git_state
 from ptdrl.stages import artifact, nav_config
 from ptdrl.stages.baselines import RESULT as BASELINES
 from ptdrl.stages.baselines import load_baselines
@@ -44,6 +46,8 @@ from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 from ptdrl.tuner.env import TunerConfig
 
 log = logging.getLogger(__name__)
+
+ROLLOUT_CACHE = "rollouts"  # under the pipeline's stages_dir: the baselines' rollouts, shared
 
 
 def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
@@ -211,7 +215,29 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         entry["mdnrnn"] = str(artifact(inputs, "mdnrnn", MDNRNN_CHECKPOINT))
         ptdrl.insert(0, entry)
     ecfg["ptdrl"] = ptdrl
+    if cfg.get("stages_dir"):  # the pipeline: jobs of a sweep share the baselines' rollouts
+        ecfg["rollout_cache"] = str(Path(cfg["stages_dir"]) / ROLLOUT_CACHE)
     return evaluate(ecfg, out_dir)
+
+
+def rollout_cache(cfg: Mapping[str, Any]) -> RolloutCache | None:
+    """The cache of ``cfg['rollout_cache']`` (a folder) for this evaluation, or ``None``: also
+    when the code has uncommitted changes or is not a git checkout (the key holds the commit)."""
+    if not cfg.get("rollout_cache"):
+        return None
+    git = git_state()
+    if not git["commit"] or git["dirty"]:
+        log.info("[evaluate] rollout cache off: the code is not a clean git checkout")
+        return None
+    return RolloutCache.for_evaluation(
+        cfg["rollout_cache"],
+        cfg,
+        int(cfg["episodes"]),
+        int(cfg["seed"]),
+        [float(w) for w in cfg["w_values"]],
+        str(git["commit"]),
+        cfg.get("classifier"),
+    )
 
 
 def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
@@ -236,6 +262,7 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         w_values,
         classifier,
         bool(cfg["progress"]),
+        rollout_cache(cfg),
     )
     records, traces, env_sets = res.records, res.traces, res.param_sets
     names = [m.name for m in methods]
