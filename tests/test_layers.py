@@ -31,6 +31,7 @@ RANKS: dict[str, float] = {
     "ptdrl.training": 4.0,
     "ptdrl.evaluation": 4.0,
     "ptdrl.stages": 5.0,
+    "ptdrl.ros": 5.0,  # the ROS 1 node (deployment): the tuner on a robot; nothing imports it
     "ptdrl.pipeline": 6.0,
 }
 
