@@ -61,20 +61,30 @@ class StageLock:
     def acquire(self) -> None:
         """Wait until the lock is ours (no deadline: a slow holder makes a waiter slow)."""
         waited = False
-        while not self._try_create():
-            holder = self._read()
-            if holder is not None and self._is_stale(holder):
-                self.log(f"[lock] {self.path.parent.name}: taking over from {_who(holder)}")
-                self._break(holder)
-                continue
+        while not self.try_acquire():
             if not waited:
+                holder = self._read()
                 who = _who(holder) if holder else "another job"
                 self.log(f"[lock] {self.path.parent.name}: waiting for {who}")
                 waited = True
             time.sleep(self.poll_s)
-        self._stop.clear()
-        self._beat = threading.Thread(target=self._heartbeat, daemon=True)
-        self._beat.start()
+
+    def try_acquire(self) -> bool:
+        """Take the lock if it is free or its holder is gone, without waiting: whether it is ours
+        now."""
+        for _ in range(2):  # again after removing a stale lock, or one released meanwhile
+            if self._try_create():
+                self._stop.clear()
+                self._beat = threading.Thread(target=self._heartbeat, daemon=True)
+                self._beat.start()
+                return True
+            holder = self._read()
+            if holder is not None:
+                if not self._is_stale(holder):
+                    return False
+                self.log(f"[lock] {self.path.parent.name}: taking over from {_who(holder)}")
+                self._break(holder)
+        return False
 
     def release(self) -> None:
         self._stop.set()

@@ -236,49 +236,88 @@ def test_context_reward_table_is_reward_per_step_by_hand():
     assert lines[3] == "| b | **-0.400** | **-1.000** | -2.000 | — |"
 
 
+CACHE_OVERRIDES = [
+    "params=all",
+    "crowd.num_humans=3",
+    "env.episode.max_steps=30",
+    "map.route_min_length=6",
+]
+CACHE_METHODS = [
+    MethodSpec("Default", "fixed", set_name="default"),
+    MethodSpec("Random", "random", sets=("0", "7"), min_hold=1, max_hold=3),
+]
+
+
+def _cached_evaluation(folder, overrides, cache=True):
+    """The two methods on 2 routes (seed 5), with a rollout cache in ``folder`` (or none)."""
+    from ptdrl.evaluation.protocol import RolloutCache
+
+    cfg = compose_config("evaluate", CACHE_OVERRIDES + overrides)
+    rc = RolloutCache.for_evaluation(folder, cfg, 2, 5, (1.0,), "abc", None)
+    res = run_evaluation(
+        cfg, CACHE_METHODS, 2, 5, (1.0,), progress=False, cache=rc if cache else None
+    )
+    return res, rc
+
+
+def _same_result(res, ref):
+    assert res.records == ref.records
+    for name in ("Default", "Random"):
+        for key, value in ref.traces[name].items():
+            assert torch.equal(res.traces[name][key], value), (name, key)
+
+
 def test_rollout_cache_returns_what_a_fresh_rollout_gives_and_keys_on_the_env(
     tmp_path, monkeypatch
 ):
     """A sweep's jobs share the baselines' rollouts: a second evaluation with the same env (only
     reward.w differs) reads them from the cache, identical to rolling out; another crowd does
-    not hit the cache."""
+    not hit the cache; a trained policy is never cached."""
     from ptdrl.evaluation import protocol
 
-    over = [
-        "params=all",
-        "crowd.num_humans=3",
-        "env.episode.max_steps=30",
-        "map.route_min_length=6",
-    ]
-    methods = [
-        MethodSpec("Default", "fixed", set_name="default"),
-        MethodSpec("Random", "random", sets=("0", "7"), min_hold=1, max_hold=3),
-    ]
-
-    def evaluate(overrides, cache):
-        cfg = compose_config("evaluate", over + overrides)
-        rc = protocol.RolloutCache.for_evaluation(tmp_path, cfg, 2, 5, (1.0,), "abc", None)
-        res = run_evaluation(
-            cfg, methods, 2, 5, (1.0,), progress=False, cache=rc if cache else None
-        )
-        return res, rc
-
-    fresh, _ = evaluate(["reward.w=1"], cache=False)
-    first, rc = evaluate(["reward.w=1"], cache=True)  # rolls out and stores
-    assert all(rc.path(m).is_file() for m in methods)
-    real = protocol.rollout_episodes
+    fresh, _ = _cached_evaluation(tmp_path, ["reward.w=1"], cache=False)
+    first, rc = _cached_evaluation(tmp_path, ["reward.w=1"])  # rolls out and stores
+    assert all(rc.path(m).is_file() for m in CACHE_METHODS)
     monkeypatch.setattr(protocol, "rollout_episodes", _must_not_roll_out)
-    again, _ = evaluate(["reward.w=2"], cache=True)  # every method from the cache
-    for res in (first, again):
-        assert res.records == fresh.records
-        for name in ("Default", "Random"):
-            for key, value in fresh.traces[name].items():
-                assert torch.equal(res.traces[name][key], value), (name, key)
+    again, _ = _cached_evaluation(tmp_path, ["reward.w=2"])  # every method from the cache
+    _same_result(first, fresh)
+    _same_result(again, fresh)
     with pytest.raises(AssertionError, match="rolled out"):  # another crowd: another key
-        evaluate(["reward.w=1", "crowd.num_humans=4"], cache=True)
-    monkeypatch.setattr(protocol, "rollout_episodes", real)
+        _cached_evaluation(tmp_path, ["reward.w=1", "crowd.num_humans=4"])
     ptdrl = MethodSpec("p", "ptdrl", sets=("0",), ddqn="d", vae="v", mdnrnn="m")
-    assert rc.load(ptdrl) is None  # a trained policy is never cached
+    assert not rc.cacheable(ptdrl) and rc.load(ptdrl) is None
+
+
+def test_a_method_another_job_rolls_out_is_waited_for_not_repeated(tmp_path, monkeypatch):
+    """Parallel jobs: while another job holds the lock of Default's entry, this one rolls out
+    Random, then waits for Default's entry and reads it (no second rollout of Default)."""
+    import shutil
+    import threading
+    import time
+
+    from ptdrl.evaluation import protocol
+
+    fresh, rc_a = _cached_evaluation(tmp_path / "a", [])  # fills cache a
+    rc_b = protocol.RolloutCache(tmp_path / "b", rc_a.base)
+    held = rc_b.lock(CACHE_METHODS[0])  # "another job" computing Default
+    assert held.try_acquire() and not rc_b.lock(CACHE_METHODS[0]).try_acquire()
+    real, calls, out = protocol.rollout_episodes, [], []
+
+    def counted(env, policy, name, *args, **kwargs):
+        calls.append(name)
+        return real(env, policy, name, *args, **kwargs)
+
+    monkeypatch.setattr(protocol, "rollout_episodes", counted)
+    job = threading.Thread(target=lambda: out.append(_cached_evaluation(tmp_path / "b", [])))
+    job.start()
+    while not rc_b.path(CACHE_METHODS[1]).is_file():  # Random first (no deadline: slow is fine)
+        assert job.is_alive()
+        time.sleep(0.2)
+    shutil.copy(rc_a.path(CACHE_METHODS[0]), rc_b.path(CACHE_METHODS[0]))  # "the other job"
+    held.release()
+    job.join()
+    assert calls == ["Random"]
+    _same_result(out[0][0], fresh)
 
 
 def _must_not_roll_out(*args, **kwargs):

@@ -36,6 +36,7 @@ from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_tab
 from ptdrl.policies.fixed import FixedSetPolicy
 from ptdrl.policies.learned import load_q_actor, policy_state_kind
 from ptdrl.policies.random_switch import RandomSwitchPolicy
+from ptdrl.stage_lock import StageLock
 from ptdrl.tuner.env import load_env_world_model, make_tuner_env
 
 log = logging.getLogger(__name__)
@@ -152,22 +153,29 @@ class RolloutCache:
         return cls(folder, base)
 
     def path(self, spec: MethodSpec) -> Path:
+        """The entry's file (in its own folder, which also holds the lock of whoever computes it)."""
         payload = {**self.base, "method": dataclasses.asdict(spec)}
         text = json.dumps(payload, sort_keys=True, default=str)
-        return self.folder / f"{spec.kind}-{hashlib.sha1(text.encode()).hexdigest()[:16]}.pt"
+        key = hashlib.sha1(text.encode()).hexdigest()[:16]
+        return self.folder / f"{spec.kind}-{key}" / "rollout.pt"
+
+    def cacheable(self, spec: MethodSpec) -> bool:
+        return spec.kind != "ptdrl"
 
     def load(self, spec: MethodSpec) -> tuple[list[dict], dict[str, torch.Tensor]] | None:
         """The cached ``(records, extra)`` of ``spec``, or ``None``."""
         path = self.path(spec)
-        if spec.kind == "ptdrl" or not path.is_file():
+        if not self.cacheable(spec) or not path.is_file():
             return None
         entry = torch.load(path, weights_only=False)
         return entry["records"], entry["extra"]
 
+    def lock(self, spec: MethodSpec) -> StageLock:
+        """The lock of the job that rolls ``spec`` out (the others do other methods meanwhile)."""
+        self.path(spec).parent.mkdir(parents=True, exist_ok=True)
+        return StageLock(self.path(spec).parent)
+
     def store(self, spec: MethodSpec, records: list[dict], extra: dict[str, torch.Tensor]) -> None:
-        if spec.kind == "ptdrl":
-            return
-        self.folder.mkdir(parents=True, exist_ok=True)
         keep = {k: v.cpu() for k, v in extra.items() if k in START_KEYS or k.startswith("trace_")}
         atomic_torch_save({"records": records, "extra": keep}, self.path(spec))
 
@@ -198,42 +206,65 @@ def run_evaluation(
         raise ValueError(f"evaluation method names must be unique, got {names}")
     occ = load_map(cfg["map"])
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    nav = None
+
+    def roll_out(spec: MethodSpec) -> tuple[list[dict], dict[str, torch.Tensor]]:
+        nonlocal nav
+        env, policy = build_env_and_policy(cfg, spec, episodes, seed, occ, fields, classifier)
+        nav = nav_env_of(env)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            out = rollout_episodes(
+                env, policy, spec.name, w_values, progress, classifier=classifier, trace=True
+            )
+        env.close()
+        return out
+
+    done: dict[str, tuple[list[dict], dict[str, torch.Tensor]]] = {}
+    pending = list(methods)
+    while pending:  # with a cache, a method another job is rolling out waits for the end
+        progressed = False
+        for spec in list(pending):
+            start, how = time.perf_counter(), "rolled out"
+            if cache is None or not cache.cacheable(spec):
+                done[spec.name] = roll_out(spec)
+            elif (hit := cache.load(spec)) is not None:
+                done[spec.name], how = hit, f"reused {cache.path(spec)}"
+            else:
+                lock = cache.lock(spec)
+                if not lock.try_acquire():
+                    continue  # another job rolls it out: the next method first
+                try:
+                    hit = cache.load(spec)  # (stored by another job while this one looked)
+                    if hit is None:
+                        hit = roll_out(spec)
+                        cache.store(spec, *hit)
+                    else:
+                        how = f"reused {cache.path(spec)}"
+                    done[spec.name] = hit
+                finally:
+                    lock.release()
+            pending.remove(spec)
+            progressed = True
+            recs = done[spec.name][0]
+            arrived = sum(r["outcome"] == "success" for r in recs)
+            log.info(
+                f"[evaluate] {spec.name}: {len(recs)} episodes, {arrived} arrived, {how}, "
+                f"{time.perf_counter() - start:.0f} s"
+            )
+        if pending and not progressed:
+            time.sleep(1.0)
+    if nav is None:  # every method came from the cache: an env for the sets and v_max
+        env, _ = build_env_and_policy(cfg, methods[0], episodes, seed, occ, fields, classifier)
+        nav = nav_env_of(env)
+        env.close()
     records: list[dict] = []
     traces: dict[str, dict[str, torch.Tensor]] = {}
     reference: dict[str, torch.Tensor] | None = None
-    nav = None
-    for spec in methods:
-        start = time.perf_counter()
-        cached = cache.load(spec) if cache is not None else None
-        if cached is not None:
-            recs, extra = cached
-        if cached is None or nav is None:  # (an env is needed for its sets and v_max as well)
-            env, policy = build_env_and_policy(cfg, spec, episodes, seed, occ, fields, classifier)
-            nav = nav_env_of(env)
-            if cached is None:
-                with set_exploration_type(ExplorationType.DETERMINISTIC):
-                    recs, extra = rollout_episodes(
-                        env,
-                        policy,
-                        spec.name,
-                        w_values,
-                        progress,
-                        classifier=classifier,
-                        trace=True,
-                    )
-                if cache is not None:
-                    cache.store(spec, recs, extra)
-            env.close()
+    for spec in methods:  # in the methods' order, every one paired with the first
+        recs, extra = done[spec.name]
         reference = check_paired(reference, extra, f"method {spec.name}")
         records += recs
         traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
-        arrived = sum(r["outcome"] == "success" for r in recs)
-        how = "reused from " + str(cache.path(spec)) if cached is not None else "rolled out"
-        log.info(
-            f"[evaluate] {spec.name}: {len(recs)} episodes, {arrived} arrived, {how}, "
-            f"{time.perf_counter() - start:.0f} s"
-        )
-    assert nav is not None
     return EvaluationResult(records, traces, nav.param_sets, float(nav.v_max), occ, fields)
 
 
