@@ -40,16 +40,24 @@ def main() -> None:
     out = open(out_path, "w", buffering=1)
     contexts: list[tuple[float, dict]] = []
     lock = threading.Lock()
+    finished = threading.Event()  # "done" written: the last line, whatever the node still sends
+
+    def write(record: dict) -> None:
+        with lock:
+            if not finished.is_set():
+                out.write(json.dumps(record) + "\n")
+                if record["kind"] == "done":
+                    finished.set()
 
     def on_context(msg) -> None:
         t, data = time.time(), json.loads(msg.data)
         with lock:
             contexts.append((t, data))
-        out.write(json.dumps({"kind": "context", "t": t, "data": data}) + "\n")
+        write({"kind": "context", "t": t, "data": data})
 
     def mark(name: str) -> float:
         t = time.time()
-        out.write(json.dumps({"kind": "mark", "name": name, "t": t}) + "\n")
+        write({"kind": "mark", "name": name, "t": t})
         return t
 
     def wait_for(what: str, pred) -> dict:
@@ -60,7 +68,7 @@ def main() -> None:
             if hit is not None:
                 return hit
             time.sleep(0.005)
-        out.write(json.dumps({"kind": "timeout", "waiting_for": what}) + "\n")
+        write({"kind": "timeout", "waiting_for": what})
         raise SystemExit(f"ros_player: no {what} within {WAIT_S} s")
 
     rospy.init_node("ptdrl_player")
@@ -136,7 +144,7 @@ def main() -> None:
         )
     else:
         raise SystemExit(f"ros_player: unknown mode {mode!r}")
-    out.write(json.dumps({"kind": "done"}) + "\n")
+    write({"kind": "done"})
     rospy.signal_shutdown("done")
 
 

@@ -278,13 +278,16 @@ def test_roslaunch_finds_the_node_and_sets_its_parameters(tmp_path):
 
 
 # --- the node against a real roscore ----------------------------------------------------------
+# Both tests wait mostly on subprocesses (roscore, the stand-in, the node importing torch, the
+# player): they run as background runs (tests/conftest.py), on the second core; their tuner,
+# episode and offline choices are built by this file as a script (``build``), in a subprocess
+# too: torch in the background thread would hold the GIL and draw from the foreground tests'
+# global RNG.
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
+def _train(tmp: Path) -> SimpleNamespace:
     """Random VAE / MDN-RNN checkpoints and a short DDQN run on them (as in
     tests/test_tuner_inference.py)."""
-    tmp = tmp_path_factory.mktemp("tuner")
     torch.manual_seed(0)
     save_vae(ConvVAE(latent_dim=8), tmp / "vae.pt")
     save_mdnrnn(MDNRNN(latent_dim=8, action_dim=3, hidden=16, gaussians=2), tmp / "mdnrnn.pt")
@@ -326,8 +329,7 @@ def run(tmp_path_factory):
 EPISODE_STEPS = 30
 
 
-@pytest.fixture(scope="module")
-def episode(run):
+def _record_episode(run: SimpleNamespace) -> SimpleNamespace:
     """A simulator episode driven by the greedy policy, as a robot would publish it: the
     cost-map window (OccupancyGrid values, free cells of its first row as unknown, -1), the
     velocity and the twist sent after each step; saved for the player. And the tuner the node
@@ -379,13 +381,46 @@ def episode(run):
     return SimpleNamespace(**vars(ep), path=path, folder=folder, ddqn=run.tmp / "tied" / CHECKPOINT)
 
 
+def _offline(tuner: Tuner, ep, steps: range) -> list:
+    """The offline Tuner's choices on the episode's steps, from a new route."""
+    tuner.reset()
+    return [
+        tuner.step(ep.grids[t], ep.velocity[t], ep.cmd_vel[t - 1] if t != steps[0] else None)
+        for t in steps
+    ]
+
+
+def _choice(c) -> dict:
+    return {"index": c.index, "name": c.name, "q_values": list(c.q_values)}
+
+
+def _build(tmp: Path) -> None:
+    """What the node tests need, in ``tmp`` (this file's ``build``): the trained run, the
+    recorded episode (``episode.npz``) and the tuner's run folder (``run``, its tied DDQN in
+    ``tied``), and in ``offline.json`` the offline Tuner of that folder: its sets (names,
+    table), its choices along the episode from a new route (``steps``) and its choice on the
+    first step of a new route after them (``again``)."""
+    ep = _record_episode(_train(tmp))
+    tuner = Tuner.load(ep.folder)
+    steps = _offline(tuner, ep, range(len(ep.grids)))
+    tuner.reset()
+    again = tuner.step(ep.grids[0], ep.velocity[0])
+    offline = {
+        "names": list(tuner.names),
+        "table": tuner.table.tolist(),
+        "steps": [_choice(c) for c in steps],
+        "again": _choice(again),
+    }
+    (tmp / "offline.json").write_text(json.dumps(offline))
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-def _start(cmd: list[str], log: Path, env: dict) -> subprocess.Popen:
+def _start(cmd: list[str], log: Path, env: dict | None = None) -> subprocess.Popen:
     """A subprocess in a process group of its own (stopped whole), output to ``log``."""
     with open(log, "w") as out:
         return subprocess.Popen(
@@ -411,14 +446,17 @@ def _stop(proc: subprocess.Popen) -> None:
         pass
 
 
+def _logs(logs) -> str:
+    return "\n".join(f"--- {log}\n{Path(log).read_text()[-3000:]}" for log in logs)
+
+
 def _wait(what: str, done, procs=(), logs=(), timeout: float = WAIT_S) -> None:
     """Until ``done()``; fails with the ``logs`` when one of ``procs`` exits or on timeout."""
     deadline = time.monotonic() + timeout
     while not done():
         dead = [p for p in procs if p.poll() is not None]
         if dead or time.monotonic() > deadline:
-            text = "\n".join(f"--- {log}\n{Path(log).read_text()[-3000:]}" for log in logs)
-            pytest.fail(f"{what}: {'a process exited' if dead else 'timed out'}\n{text}")
+            pytest.fail(f"{what}: {'a process exited' if dead else 'timed out'}\n{_logs(logs)}")
         time.sleep(0.05)
 
 
@@ -430,13 +468,27 @@ def _ros_missing() -> str:
     return out.stderr.strip().splitlines()[-1] if out.returncode else ""
 
 
-@pytest.fixture(scope="module")
-def ros(tmp_path_factory):
-    """A roscore on a free port, its ROS_HOME and logs in a temporary folder."""
+_BUILT: list[Path] = []  # the first node run's build, for the next (one background lane)
+
+
+def _start_build(tmp: Path) -> tuple[Path, subprocess.Popen | None]:
+    """This file's ``build`` into ``tmp / "build"``, started (None: a former run's, reused)."""
+    if _BUILT:
+        return _BUILT[0], None
+    built = tmp / "build"
+    built.mkdir()
+    cmd = [sys.executable, str(Path(__file__).resolve()), "build", str(built)]
+    return built, _start(cmd, tmp / "build.log")
+
+
+def _node_run(tmp: Path, mode: str, node_args) -> dict:
+    """A roscore on a free port (its ROS_HOME and logs in ``tmp``), the stand-in move_base, the
+    node with ``node_args(build folder)`` and the player in ``mode``: the player's records
+    (``records``), the stand-in's calls (``calls``), the offline Tuner (``offline``, see
+    :func:`_build`) and the episode's velocity and twists. ``{"skip": why}`` without ROS."""
     why = _ros_missing()
     if why:
-        pytest.skip(f"ROS 1 is not available: {why}")
-    tmp = tmp_path_factory.mktemp("ros")
+        return {"skip": f"ROS 1 is not available: {why}"}
     port = _free_port()
     env = {
         **os.environ,
@@ -447,50 +499,61 @@ def ros(tmp_path_factory):
         "PYTHONUNBUFFERED": "1",
     }
     env.pop("ROS_HOSTNAME", None)
-    core = _start(["roscore", "-p", str(port)], tmp / "roscore.log", env)
+    calls, procs = tmp / "calls.jsonl", []
 
     def listening() -> bool:
         with socket.socket() as s:
             return s.connect_ex(("127.0.0.1", port)) == 0
 
+    def serving() -> bool:
+        return calls.exists() and "ready" in calls.read_text()
+
     try:
+        procs.append(core := _start(["roscore", "-p", str(port)], tmp / "roscore.log", env))
+        built, build = _start_build(tmp)  # builds while roscore starts
+        if build is not None:
+            procs.append(build)
         _wait("roscore", listening, (core,), (tmp / "roscore.log",))
-        yield SimpleNamespace(env=env, tmp=tmp)
+        cmd = [sys.executable, str(HERE / "ros_standin.py"), str(calls)]
+        procs.append(standin := _start(cmd, tmp / "standin.log", env))
+        _wait("stand-in", serving, (standin,), (tmp / "standin.log",))
+        if build is not None:
+            log = tmp / "build.log"
+            _wait("build", lambda: build.poll() is not None, logs=(log,), timeout=5 * WAIT_S)
+            assert build.returncode == 0, _logs([log])
+            _BUILT.append(built)
+        records = _play(env, tmp, built / "episode.npz", mode, node_args(built))
     finally:
-        _stop(core)
+        for proc in reversed(procs):
+            _stop(proc)
+    ep = np.load(built / "episode.npz")
+    return {
+        "records": records,
+        "calls": [json.loads(line) for line in calls.read_text().splitlines()],
+        "offline": json.loads((built / "offline.json").read_text()),
+        "velocity": ep["velocity"].tolist(),
+        "cmd_vel": ep["cmd_vel"].tolist(),
+    }
 
 
-@pytest.fixture
-def standin(ros, tmp_path):
-    """The stand-in move_base: its calls file, once both servers serve."""
-    calls, log = tmp_path / "calls.jsonl", tmp_path / "standin.log"
-    proc = _start([sys.executable, str(HERE / "ros_standin.py"), str(calls)], log, ros.env)
-    try:
-        _wait("stand-in", lambda: calls.exists() and "ready" in calls.read_text(), (proc,), (log,))
-        yield calls
-    finally:
-        _stop(proc)
-
-
-def _play(ros, tmp_path: Path, ep, mode: str, node_args: list[str]) -> list[dict]:
-    """Start the node (named ``/tuner_<mode>``: private parameters outlive a node on the
-    parameter server), play ``ep`` to it (ros_player.py ``mode``), stop it: the player's
-    records. Fails early, with the logs, when the node exits."""
-    node_log, player_log = tmp_path / "node.log", tmp_path / "player.log"
-    out, name = tmp_path / "player.jsonl", f"tuner_{mode}"
+def _play(env: dict, tmp: Path, episode: Path, mode: str, node_args: list[str]) -> list[dict]:
+    """Start the node (named ``/tuner_<mode>``), play ``episode`` to it (ros_player.py
+    ``mode``), stop it: the player's records. Fails early, with the logs, when the node exits."""
+    node_log, player_log = tmp / "node.log", tmp / "player.log"
+    out, name = tmp / "player.jsonl", f"tuner_{mode}"
     cmd = [sys.executable, "-m", "ptdrl.ros.node", f"__name:={name}", *node_args]
-    node = _start(cmd, node_log, ros.env)
+    node = _start(cmd, node_log, env)
     player = None
     try:
         cmd = [
             sys.executable,
             str(HERE / "ros_player.py"),
-            str(ep.path),
+            str(episode),
             str(out),
             mode,
             f"/{name}",
         ]
-        player = _start(cmd, player_log, ros.env)
+        player = _start(cmd, player_log, env)
         _wait(
             f"player ({mode})",
             lambda: player.poll() is not None,
@@ -498,8 +561,7 @@ def _play(ros, tmp_path: Path, ep, mode: str, node_args: list[str]) -> list[dict
             (node_log, player_log),
             timeout=5 * WAIT_S,  # the player's own waits are WAIT_S each
         )
-        logs = f"{node_log.read_text()[-3000:]}\n{player_log.read_text()[-3000:]}"
-        assert player.returncode == 0, logs
+        assert player.returncode == 0, _logs([node_log, player_log])
     finally:
         for proc in (player, node):
             if proc is not None:
@@ -509,13 +571,34 @@ def _play(ros, tmp_path: Path, ep, mode: str, node_args: list[str]) -> list[dict
     return records
 
 
-def _offline(tuner: Tuner, ep, steps: range) -> list:
-    """The offline Tuner's choices on the episode's steps, from a new route."""
-    tuner.reset()
-    return [
-        tuner.step(ep.grids[t], ep.velocity[t], ep.cmd_vel[t - 1] if t != steps[0] else None)
-        for t in steps
-    ]
+def _ros_lockstep(tmp: Path) -> dict:
+    """The node with ``~trigger: costmap`` on the lockstep player (see :func:`_node_run`)."""
+    return _node_run(
+        tmp,
+        "lockstep",
+        lambda built: [
+            f"_run:={built / 'run'}",
+            "_trigger:=costmap",
+            "_sync_timeout:=60",  # wait for each step's odometry and twist
+            "_stale_after:=600",  # never stale while replaying, however slow the machine
+            "_costmap_frame:=odom",
+        ],
+    )
+
+
+def _ros_timer(tmp: Path) -> dict:
+    """The node on its timer (checkpoints by path) on the timed player (see :func:`_node_run`)."""
+    return _node_run(
+        tmp,
+        "timed",
+        lambda built: [
+            f"_vae:={built / 'vae.pt'}",
+            f"_mdnrnn:={built / 'mdnrnn.pt'}",
+            f"_ddqn:={built / 'tied' / CHECKPOINT}",
+            "_stale_after:=1.0",
+            "_fallback_set:=1",  # a name (YAML reads it as a number)
+        ],
+    )
 
 
 def _expected_call(table: torch.Tensor, index: int, server: str) -> dict:
@@ -536,12 +619,11 @@ def _expected_call(table: torch.Tensor, index: int, server: str) -> dict:
     return {"ints": ints, "doubles": doubles, "bools": {}, "strs": {}}
 
 
-def _calls(calls: Path, server: str) -> list[dict]:
+def _calls(records: list[dict], server: str) -> list[dict]:
     path = {
         "dwa": "/move_base/DWAPlannerROS",
         "inflation": "/move_base/local_costmap/inflation_layer",
     }
-    records = [json.loads(line) for line in calls.read_text().splitlines()]
     return [r for r in records if r.get("server") == path[server]]
 
 
@@ -561,44 +643,34 @@ def _dedup(indices: list[int]) -> list[int]:
 
 
 @pytest.mark.slow
-def test_node_replays_the_offline_tuner_step_by_step(ros, standin, run, episode, tmp_path):
+@pytest.mark.background(run=_ros_lockstep)
+def test_node_replays_the_offline_tuner_step_by_step(background):
     """``~trigger: costmap``: one tick per cost-map; the player waits for each reply."""
-    records = _play(
-        ros,
-        tmp_path,
-        episode,
-        "lockstep",
-        [
-            f"_run:={episode.folder}",
-            "_trigger:=costmap",
-            "_sync_timeout:=60",  # wait for each step's odometry and twist
-            "_stale_after:=600",  # never stale while replaying, however slow the machine
-            "_costmap_frame:=odom",
-        ],
-    )
+    if "skip" in background:
+        pytest.skip(background["skip"])
+    records, offline = background["records"], background["offline"]
     replies = {
         r["data"]["costmap_stamp"]: r["data"]
         for r in records
         if r["kind"] == "context" and r["data"]["costmap_stamp"] is not None
     }
-    tuner = Tuner.load(episode.folder)
-    steps = range(len(episode.grids))
-    want = _offline(tuner, episode, steps)
-    assert len({c.index for c in want}) > 1  # changes of set to reconfigure
+    table = torch.tensor(offline["table"], dtype=torch.float32)  # Tuner.table
+    want = offline["steps"]  # the offline Tuner's choices on the episode's steps
+    steps = range(len(want))
+    assert len({c["index"] for c in want}) > 1  # changes of set to reconfigure
     for t, choice in zip(steps, want, strict=True):
         got = replies[1000.0 + t]
         assert (got["reason"], got["reset"]) == ("tuner", t == 0), got
-        assert (got["index"], got["set"]) == (choice.index, choice.name), f"step {t}"
+        assert (got["index"], got["set"]) == (choice["index"], choice["name"]), f"step {t}"
         torch.testing.assert_close(
-            torch.tensor(got["q_values"]), torch.tensor(choice.q_values), atol=1e-5, rtol=1e-5
+            torch.tensor(got["q_values"]), torch.tensor(choice["q_values"]), atol=1e-5, rtol=1e-5
         )
-        assert got["velocity"] == episode.velocity[t].tolist()
+        assert got["velocity"] == background["velocity"][t]
         if t:
             assert (
-                got["cmd_vel_source"] == "twist"
-                and got["cmd_vel"] == episode.cmd_vel[t - 1].tolist()
+                got["cmd_vel_source"] == "twist" and got["cmd_vel"] == background["cmd_vel"][t - 1]
             )
-    fallback = int(np.argmin(tuner.table[:, 0].numpy()))  # the lowest max_vel_x
+    fallback = int(np.argmin(table[:, 0].numpy()))  # the lowest max_vel_x
     other = replies[2000.0]  # twice the resolution: the fallback set
     assert (other["reason"], other["index"], other["q_values"]) == (
         "fallback:geometry",
@@ -607,42 +679,33 @@ def test_node_replays_the_offline_tuner_step_by_step(ros, standin, run, episode,
     )
     assert "at 0.1 m in frame 'odom'" in other["detail"], other["detail"]
     back = replies[3000.0]  # the training geometry again: a new route
-    tuner.reset()
-    again = tuner.step(episode.grids[0], episode.velocity[0])
-    assert (back["reason"], back["reset"], back["index"]) == ("tuner", True, again.index)
-    torch.testing.assert_close(torch.tensor(back["q_values"]), torch.tensor(again.q_values))
+    again = offline["again"]  # the offline Tuner on the first step, reset
+    assert (back["reason"], back["reset"], back["index"]) == ("tuner", True, again["index"])
+    torch.testing.assert_close(torch.tensor(back["q_values"]), torch.tensor(again["q_values"]))
     # reconfigured once at start (the watchdog's fallback before the first cost-map, or the first
     # choice) and at every change of set, with DWAPlannerROS's names and types
-    ticks = [*(c.index for c in want), fallback, again.index]
+    ticks = [*(c["index"] for c in want), fallback, again["index"]]
     for server in ("dwa", "inflation"):
-        calls = _calls(standin, server)
-        assert _same_calls(calls, tuner.table, _dedup(ticks), server) or _same_calls(
-            calls, tuner.table, _dedup([fallback, *ticks]), server
+        calls = _calls(background["calls"], server)
+        assert _same_calls(calls, table, _dedup(ticks), server) or _same_calls(
+            calls, table, _dedup([fallback, *ticks]), server
         ), (server, calls, ticks)
     for a, b in pairwise([replies[1000.0 + t] for t in steps] + [other, back]):
         assert (b["reconfigured"] == ["dwa", "inflation"]) == (b["index"] != a["index"])
 
 
 @pytest.mark.slow
-def test_node_on_its_timer_falls_back_on_stale_input(ros, standin, run, episode, tmp_path):
+@pytest.mark.background(run=_ros_timer)
+def test_node_on_its_timer_falls_back_on_stale_input(background):
     """``~trigger: timer`` (the robot's mode) at 10 Hz: choices while the player publishes,
     the fallback set (by name) when it pauses for over ``~stale_after``, the tuner again
     (reset) when it resumes; reconfigured only on a change of set."""
-    records = _play(
-        ros,
-        tmp_path,
-        episode,
-        "timed",
-        [
-            f"_vae:={run.tmp / 'vae.pt'}",
-            f"_mdnrnn:={run.tmp / 'mdnrnn.pt'}",
-            f"_ddqn:={episode.ddqn}",
-            "_stale_after:=1.0",
-            "_fallback_set:=1",  # a name (YAML reads it as a number)
-        ],
-    )
-    tuner = Tuner.load(episode.folder)
-    names, fallback = tuner.names, tuner.names.index("1")
+    if "skip" in background:
+        pytest.skip(background["skip"])
+    records, offline = background["records"], background["offline"]
+    table = torch.tensor(offline["table"], dtype=torch.float32)  # Tuner.table
+    names = tuple(offline["names"])
+    fallback = names.index("1")
     marks = {r["name"]: r["t"] for r in records if r["kind"] == "mark"}
     contexts = [(r["t"], r["data"]) for r in records if r["kind"] == "context"]
     chosen = [d for t, d in contexts if d["reason"] == "tuner"]
@@ -658,9 +721,15 @@ def test_node_on_its_timer_falls_back_on_stale_input(ros, standin, run, episode,
     # only on change: a tick reconfigures exactly when its set differs from the last tick's
     for (_, a), (_, b) in pairwise(contexts):
         assert (b["reconfigured"] == ["dwa", "inflation"]) == (b["index"] != a["index"]), (a, b)
-    calls = _calls(standin, "dwa")
+    calls = _calls(background["calls"], "dwa")
     changes = [d["index"] for _, d in contexts if d["reconfigured"]]  # the stale tick's included
     assert any(
-        _same_calls(calls[k : k + len(changes)], tuner.table, changes, "dwa")
+        _same_calls(calls[k : k + len(changes)], table, changes, "dwa")
         for k in range(len(calls) - len(changes) + 1)
     ), (calls, changes)
+
+
+if __name__ == "__main__":  # the node tests' build, in a subprocess of their background runs
+    if sys.argv[1:2] != ["build"] or len(sys.argv) != 3:
+        raise SystemExit("usage: test_ros_node.py build <folder>")
+    _build(Path(sys.argv[2]))
