@@ -20,6 +20,7 @@ RANKS: dict[str, float] = {
     "ptdrl.stage_lock": 0,
     "ptdrl.envs.compiling": 1.0,
     "ptdrl.envs.lookup": 1.0,
+    "ptdrl.envs.processes": 1.0,
     "ptdrl.envs.world": 1.1,
     "ptdrl.envs.navstack": 1.2,
     "ptdrl.envs": 1.3,

@@ -14,8 +14,9 @@ from ptdrl.envs.nav_env import EpisodeConfig, NavEnv
 from ptdrl.envs.navstack.costmap import CostmapConfig
 from ptdrl.envs.navstack.dwa import DWAConfig
 from ptdrl.envs.navstack.safety import SafetyConfig
+from ptdrl.envs.processes import check_process
 from ptdrl.envs.reward import RewardConfig
-from ptdrl.envs.world.build import MapConfig, build_world
+from ptdrl.envs.world.build import bind_map_config, build_world, load_map_routes
 from ptdrl.envs.world.crowd import CrowdConfig
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.lidar import LidarConfig
@@ -35,6 +36,7 @@ def make_nav_env(
     base_dir: str | Path = ".",
 ) -> NavEnv:
     """A NavEnv from a resolved ``conf/nav.yaml`` mapping; arguments override ``cfg['env']``."""
+    check_process("make_nav_env")  # before any torch work: a forked child would hang in it
     env_cfg = cfg["env"]
     b = int(batch_size if batch_size is not None else env_cfg["batch_size"])
     world = build_world(
@@ -69,10 +71,12 @@ def make_nav_env(
 def check_nav_config(cfg: Mapping[str, Any], base_dir: str | Path = ".") -> ParameterSets:
     """Bind every NavEnv group of a resolved config (:func:`ptdrl.config.bind`: unknown,
     missing and mistyped keys are errors naming the group and key) and read its parameter sets,
-    without building a map or a world: what a stage checks at launch. Returns the sets."""
+    without building a map or a world (the fixed routes file of ``map.routes``, if any, is read
+    and checked field by field): what a stage checks at launch. Returns the sets."""
     env_cfg = cfg["env"]
+    bind_map_config(cfg["map"])
+    load_map_routes(cfg["map"])
     sections = (
-        (MapConfig, cfg["map"], "map"),
         (CrowdConfig, cfg["crowd"], "crowd"),
         (RobotConfig, cfg["robot"], "robot"),
         (LidarConfig, cfg["lidar"], "lidar"),

@@ -54,6 +54,7 @@ from ptdrl.envs.navstack.global_planner import (
     update_progress,
 )
 from ptdrl.envs.navstack.safety import ZONE_STOP, SafetyConfig, limit_speed
+from ptdrl.envs.processes import check_process
 from ptdrl.envs.reward import RewardConfig, step_reward
 from ptdrl.envs.world.world import COLLISION_KINDS, World
 from ptdrl.params import INFLATION_RADIUS, MAX_VEL_X, ParameterSets
@@ -111,6 +112,7 @@ class NavEnv(EnvBase):
         contexts: ContextConfig,
         safety: SafetyConfig,
     ) -> None:
+        check_process("NavEnv")
         b = world.batch_size
         super().__init__(device=world.device, batch_size=torch.Size([b]))
         self.world = world
@@ -129,6 +131,7 @@ class NavEnv(EnvBase):
             )
         if episode.observation_size < costmap.size_cells:
             raise ValueError("env.observation_size must be at least costmap.size_cells")
+        self._episode_limits(world, episode)
         self.v_max = reward.resolve_v_max(self.param_sets.table[:, MAX_VEL_X])
         self.collision_penalty = reward.resolve_collision_penalty(self.v_max)
         self._make_specs()
@@ -144,6 +147,33 @@ class NavEnv(EnvBase):
         self.plan: GlobalPlan = plan_paths(world.fields, world.goal, world.robot.pos)
         self.last_dwa: DWAResult | None = None
         self._rebuild_costmap()
+
+    def _episode_limits(self, world: World, episode: EpisodeConfig) -> None:
+        """Each env's arrival distance and time-out: ``env.episode``'s ``goal_tolerance`` (m) and
+        ``max_steps`` for sampled routes; with fixed routes (``map.routes``) the route's own,
+        ``goal_tolerance [B]`` m and ``max_steps [B]`` = ``ceil(time_limit_s / dt)`` steps, the
+        arrival measured to the route's goal itself."""
+        routes = world.routes
+        if routes is None:
+            self.goal_tolerance: torch.Tensor | float = episode.goal_tolerance
+            self.max_steps: torch.Tensor | int = episode.max_steps
+            return
+        if episode.goals_per_episode != 1:
+            raise ValueError(
+                f"env.episode.goals_per_episode must be 1 with fixed routes ({routes.source}, "
+                f"map.routes), got {episode.goals_per_episode}"
+            )
+        which = world.route_index
+        self.goal_tolerance = routes.goal_tolerance[which]
+        steps = (routes.time_limit_s.double() / episode.dt - 1e-9).ceil().long()
+        self.max_steps = steps.clamp_min(1)[which]
+
+    @property
+    def episode_max_steps(self) -> torch.Tensor:
+        """Each env's time-out in steps ``[B]`` (int64): ``env.episode.max_steps`` or, with fixed
+        routes, the route's time limit over ``dt``."""
+        b = self.batch_size[0]
+        return torch.as_tensor(self.max_steps, device=self.device).expand(b).clone()
 
     # --- specs -----------------------------------------------------------------------------------
 
@@ -358,8 +388,9 @@ class NavEnv(EnvBase):
         visit gets its next goal and global plan; one that reaches its last goal succeeds."""
         world, cfg = self.world, self.episode_cfg
         collision = world.collided.clone()
-        to_goal = (world.robot.pos - self.plan.goal).norm(dim=-1)
-        at_goal = (to_goal <= cfg.goal_tolerance) & ~collision
+        goal = self.plan.goal if world.routes is None else world.goal_xy
+        to_goal = (world.robot.pos - goal).norm(dim=-1)
+        at_goal = (to_goal <= self.goal_tolerance) & ~collision
         self.goals_done += at_goal.long()
         more = at_goal & (self.goals_done < cfg.goals_per_episode)
         if bool(more.any()):
@@ -367,7 +398,7 @@ class NavEnv(EnvBase):
             self._replan(more)
         success = at_goal & ~more
         terminated = collision | success
-        truncated = (self.step_count >= cfg.max_steps) & ~terminated
+        truncated = (self.step_count >= self.max_steps) & ~terminated
         return _EpisodeEnds(collision, success, terminated, truncated)
 
     def _reward(self, ends: _EpisodeEnds) -> tuple[torch.Tensor, torch.Tensor]:
