@@ -342,3 +342,93 @@ def test_missing_and_corrupt_checkpoints_fail_clearly(tmp_path):
     path.write_bytes(b"\x00garbage" * 10)
     with pytest.raises(CheckpointError, match="not a readable DDQN checkpoint"):
         load_q_actor(path)
+
+
+def _reference_n_step(batch: TensorDict, n: int, gamma: float, scale: float) -> dict:
+    """n-step transitions of a ``[B, T]`` batch by brute force: the window of step t runs until
+    n steps, the episode's end or the batch's end; its return, last state, flags and length."""
+    b, t_len = batch.shape
+    nxt = batch["next"]
+    out = {k: [] for k in ("reward", "state", "terminated", "done", "steps")}
+    for i in range(b):
+        for t in range(t_len):
+            ret, k = 0.0, 0
+            while True:
+                ret += gamma**k * float(nxt["reward"][i, t + k])
+                k += 1
+                if k == n or bool(nxt["done"][i, t + k - 1]) or t + k == t_len:
+                    break
+            last = t + k - 1
+            out["reward"].append(scale * ret)
+            out["state"].append(nxt["state"][i, last])
+            out["terminated"].append(bool(nxt["terminated"][i, last]))
+            out["done"].append(bool(nxt["done"][i, last]))
+            out["steps"].append(k)
+    return out
+
+
+def test_n_step_transitions_match_a_hand_computation(tmp_path):
+    """What the buffer stores with ``n_step`` = 3 and ``reward_scale`` = 2: brute-force n-step
+    windows that stop at an episode's end (terminal or time-out) and at the batch's end."""
+    trainer = DDQNTrainer(
+        _context_env,
+        _quick_cfg(n_step=3, gamma=0.9, reward_scale=2.0),
+        tmp_path,
+        progress=False,
+        logger="",
+    )
+    g = torch.Generator().manual_seed(3)
+    b, t_len = 4, 9
+    terminated = torch.zeros(b, t_len, 1, dtype=torch.bool)
+    truncated = torch.zeros(b, t_len, 1, dtype=torch.bool)
+    terminated[0, 2], terminated[1, 7], terminated[2, 0], terminated[2, 1] = True, True, True, True
+    truncated[0, 5], truncated[3, 4] = True, True  # time-outs: they bootstrap
+    batch = TensorDict(
+        {
+            "state": torch.randn(b, t_len, 4, generator=g),
+            "action": torch.randint(3, (b, t_len), generator=g),
+            "next": {
+                "state": torch.randn(b, t_len, 4, generator=g),
+                "reward": torch.randn(b, t_len, 1, generator=g),
+                "done": terminated | truncated,
+                "terminated": terminated,
+                "truncated": truncated,
+            },
+        },
+        batch_size=[b, t_len],
+    )
+    got = trainer.transitions(batch.clone())
+    want = _reference_n_step(batch, 3, 0.9, 2.0)
+    torch.testing.assert_close(got["next", "reward"][:, 0], torch.tensor(want["reward"]))
+    torch.testing.assert_close(got["next", "state"], torch.stack(want["state"]))
+    assert got["next", "terminated"][:, 0].tolist() == want["terminated"]
+    assert got["next", "done"][:, 0].tolist() == want["done"]
+    assert got["steps_to_next_obs"].reshape(-1).tolist() == want["steps"]
+    torch.testing.assert_close(got["state"], batch["state"].reshape(-1, 4))  # the first state
+    # the loss discounts the bootstrap by gamma^k (TorchRL's TD(0) with steps_to_next_obs)
+    sample = got.clone()
+    trainer.loss(sample)
+    with torch.no_grad():
+        actor = load_q_actor_from_params(trainer)  # (target = online before any update)
+        q = _q_values(trainer.actor, sample["state"]).gather(-1, sample["action"][:, None])
+        q_next = _q_values(actor, sample["next", "state"]).max(-1, keepdim=True).values
+    k = sample["steps_to_next_obs"].reshape(-1, 1).float()
+    not_term = (~sample["next", "terminated"]).float()
+    target = sample["next", "reward"] + 0.9**k * not_term * q_next
+    torch.testing.assert_close(sample["td_error"].reshape(-1), ((q - target) ** 2).reshape(-1))
+
+
+def test_dueling_network_loads_back_and_combines_value_and_advantage(tmp_path):
+    """A dueling run's checkpoint loads into the same network (Q = V + A - mean A)."""
+    cfg = _quick_cfg(dueling=True, total_frames=400, learning_starts=100)
+    trainer = DDQNTrainer(_context_env, cfg, tmp_path, progress=False, logger="")
+    trainer.train()
+    actor = load_q_actor(tmp_path / CHECKPOINT)
+    states = torch.randn(6, 4)
+    q = _q_values(actor, states)
+    torch.testing.assert_close(q, _q_values(trainer.actor, states))
+    net = trainer.actor.module[0].module  # QValueActor: [TensorDictModule(net), QValueModule]
+    with torch.no_grad():  # the dueling combination, by hand from the two heads
+        features = net.features(states)
+        adv, value = net.advantage(features), net.value(features)
+    torch.testing.assert_close(q, value + adv - adv.mean(-1, keepdim=True))

@@ -31,6 +31,9 @@ beta_end: 1.0
 priority_eps: 1.0e-6
 qnet_hidden: [128, 128]      # 290 -> 128 -> 128 -> N
 qnet_activation: relu
+dueling: false               # dueling head (TorchRL DuelingMlpDQNet: V + A - mean A); false: the paper's MLP
+n_step: 1                    # n-step returns (TorchRL MultiStep on each collected batch); 1: one-step TD
+reward_scale: 1.0            # rewards are multiplied by this before they are learned (logs stay in reward units)
 exploration:                 # ε-greedy (ptdrl.training.schedules.EpsilonSchedule)
   kind: exp_frames           # exp_episodes (reference: 0.01 + 0.99 exp(-episode/500)) | exp_frames | linear_frames
   start: 1.0

@@ -15,13 +15,22 @@ from tensordict.nn import TensorDictSequential
 from torch import nn
 from torchrl.data import Categorical
 from torchrl.modules import MLP, EGreedyModule, QValueActor
+from torchrl.modules.models.models import DuelingMlpDQNet
 
 
 def make_q_network(
-    state_dim: int, num_actions: int, hidden: Sequence[int] = (128, 128), activation: str = "relu"
+    state_dim: int,
+    num_actions: int,
+    hidden: Sequence[int] = (128, 128),
+    activation: str = "relu",
+    dueling: bool = False,
 ) -> nn.Module:
-    """``[..., state_dim] -> [..., num_actions]`` MLP (the reference: 290 -> 128 -> 128 -> N, ReLU)."""
-    if state_dim < 1 or num_actions < 1 or any(h < 1 for h in hidden):
+    """``[..., state_dim] -> [..., num_actions]`` MLP (the reference: 290 -> 128 -> 128 -> N, ReLU).
+
+    ``dueling``: TorchRL's ``DuelingMlpDQNet`` (Wang et al. 2016), as deep as the plain MLP:
+    the hidden layers but the last are shared features, then two heads with one hidden layer
+    of the last width, ``V(s)`` and ``A(s, a)``; ``Q = V + A - mean_a A``."""
+    if state_dim < 1 or num_actions < 1 or not hidden or any(h < 1 for h in hidden):
         raise ValueError(
             f"Q-network sizes must be positive: state {state_dim}, hidden {list(hidden)}, "
             f"actions {num_actions}"
@@ -31,11 +40,24 @@ def make_q_network(
         raise ValueError(
             f"qnet.activation must be one of {sorted(activations)}, got {activation!r}"
         )
+    act = activations[activation]
+    if dueling:
+        if len(hidden) < 2:
+            raise ValueError(f"a dueling Q-network needs >= 2 hidden layers, got {list(hidden)}")
+        *shared, head = list(hidden)
+        features = {
+            "in_features": state_dim,
+            "num_cells": shared[:-1],
+            "out_features": shared[-1],
+            "activation_class": act,
+        }
+        output = {"in_features": shared[-1], "depth": 1, "num_cells": head, "activation_class": act}
+        return DuelingMlpDQNet(num_actions, 1, features, output)
     return MLP(
         in_features=state_dim,
         out_features=num_actions,
         num_cells=list(hidden),
-        activation_class=activations[activation],
+        activation_class=act,
     )
 
 
@@ -45,10 +67,11 @@ def make_q_actor(
     hidden: Sequence[int] = (128, 128),
     activation: str = "relu",
     state_key: str = "state",
+    dueling: bool = False,
 ) -> QValueActor:
     """Greedy Q-value actor: reads ``state_key``, writes ``action`` (int64 index) and Q-values."""
     return QValueActor(
-        make_q_network(state_dim, num_actions, hidden, activation),
+        make_q_network(state_dim, num_actions, hidden, activation, dueling),
         in_keys=[state_key],
         spec=Categorical(num_actions),
     )

@@ -51,6 +51,7 @@ def load_q_actor(path: str | Path, device: str | torch.device = "cpu"):
         state["shape"]["num_actions"],
         tuple(cfg["qnet_hidden"]),
         cfg["qnet_activation"],
+        dueling=bool(cfg.get("dueling", False)),  # (older checkpoints: the plain MLP)
     )
     try:
         actor.load_state_dict(state["actor"])

@@ -36,6 +36,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer
+from torchrl.data.postprocs import MultiStep
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
@@ -61,6 +62,7 @@ TRANSITION_KEYS = (
     ("next", "done"),
     ("next", "terminated"),
 )
+DONE_KEYS = (("next", "done"), ("next", "terminated"), ("next", "truncated"))
 EPISODE_FIELDS = ("frames", "reward", "steps", "success", "collision")
 
 
@@ -89,6 +91,9 @@ class DDQNConfig:
     priority_eps: float
     qnet_hidden: tuple[int, ...]
     qnet_activation: str
+    dueling: bool  # dueling Q-network (V + A - mean A)
+    n_step: int  # n-step returns (1: one-step TD)
+    reward_scale: float  # rewards are multiplied by this before they are learned
     exploration: EpsilonSchedule
     checkpoint_every: int  # frames between checkpoints (and one at the end)
     seed: int
@@ -114,6 +119,8 @@ class DDQNConfig:
             "checkpoint_every": self.checkpoint_every > 0,
             "target_update": self.target_update in ("hard", "soft"),
             "loss_function": self.loss_function in ("l2", "smooth_l1", "l1"),
+            "n_step": self.n_step >= 1,
+            "reward_scale": math.isfinite(self.reward_scale) and self.reward_scale > 0,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -193,7 +200,11 @@ class DDQNTrainer:
         self.total_frames = self.total_batches * self.frames_per_batch
 
         self.actor = make_q_actor(
-            self.state_dim, self.num_actions, cfg.qnet_hidden, cfg.qnet_activation
+            self.state_dim,
+            self.num_actions,
+            cfg.qnet_hidden,
+            cfg.qnet_activation,
+            dueling=cfg.dueling,
         ).to(self.device)
         self.policy = make_exploration_policy(self.actor, self.num_actions).to(self.device)
         self.loss = DQNLoss(
@@ -204,6 +215,14 @@ class DDQNTrainer:
             action_space="categorical",
         )
         self.loss.make_value_estimator(gamma=cfg.gamma)
+        # n-step returns: TorchRL's MultiStep on each collected batch [B, T] (reward summed with
+        # γ over up to n steps inside an episode and the batch, `next` the state k <= n steps on,
+        # and `steps_to_next_obs` = k, which the TD(0) estimator turns into γ^k). The last n - 1
+        # steps of each env in a batch get shorter returns (the batch ends there), still correct
+        # targets. MultiStep leaves the done flags of the first step in place; `transitions` takes
+        # those of the window's last step, so a window that ends an episode does not bootstrap.
+        self.multistep = MultiStep(cfg.gamma, cfg.n_step) if cfg.n_step > 1 else None
+        self.transition_keys = TRANSITION_KEYS + (("steps_to_next_obs",) if self.multistep else ())
         if cfg.target_update == "hard":
             self.updater = HardUpdate(
                 self.loss, value_network_update_interval=cfg.hard_update_interval
@@ -326,7 +345,7 @@ class DDQNTrainer:
     def _consume(self, batch: TensorDictBase) -> dict:
         """Store one collector batch ``[B, T]``, record its episodes, run the updates due."""
         flat = batch.reshape(-1)
-        self.buffer.extend(flat.select(*TRANSITION_KEYS).to(self.device))
+        self.buffer.extend(self.transitions(batch).to(self.device))
         self.counters.frames += flat.numel()
         self.counters.batches += 1
         finished = self._record_episodes(flat)
@@ -354,6 +373,23 @@ class DDQNTrainer:
                 float(np.mean([e[key] for e in finished])) if finished else float("nan")
             )
         return row
+
+    def transitions(self, batch: TensorDictBase) -> TensorDictBase:
+        """What the replay buffer stores of a collector batch ``[B, T]``: its transitions
+        (``[B * T]``), n-step (``n_step``) and with the reward scaled by ``reward_scale``."""
+        if self.multistep is not None:
+            flags = [k for k in DONE_KEYS if k in batch.keys(True)]
+            batch = self.multistep(batch.select(*TRANSITION_KEYS, *flags).clone())
+            t = torch.arange(batch.shape[-1], device=batch.device)
+            last = t + batch.get("steps_to_next_obs").reshape(batch.shape) - 1  # [B, T]
+            for key in flags:
+                flag = batch.get(key)
+                index = last.reshape(*last.shape, *[1] * (flag.ndim - last.ndim)).expand_as(flag)
+                batch.set(key, flag.gather(1, index))
+        flat = batch.reshape(-1).select(*self.transition_keys)
+        if self.cfg.reward_scale != 1.0:
+            flat.set(("next", "reward"), flat.get(("next", "reward")) * self.cfg.reward_scale)
+        return flat
 
     def _update(self) -> float:
         sample = self.buffer.sample()
