@@ -1,7 +1,7 @@
 """The one shape of every stage's entry point: ``experiments/<stage>.py`` is this Hydra main over
 ``conf/<stage>.yaml``, calling ``ptdrl.stages.<stage>.run(cfg, run folder, inputs)``.
 
-Paths given on the command line (``inputs.*``, ``map.path``, ``params.file``, the
+Paths given on the command line (``inputs.*``, ``map.path``, ``map.routes``, ``params.file``, the
 ``evaluate.ptdrl`` checkpoints, the pipeline's ``stages_dir``) are relative to the launch directory; they are made absolute
 here, because the stages run inside Hydra's run folder.
 """
@@ -30,6 +30,9 @@ def absolute_paths(cfg: dict) -> dict:
     path = (cfg.get("map") or {}).get("path")
     if path and not str(path).startswith("pkg://"):  # pkg://: a map shipped in ptdrl/maps/
         cfg["map"]["path"] = to_absolute_path(path)
+    routes = (cfg.get("map") or {}).get("routes")  # a routes file (not null, auto or pkg://)
+    if routes and routes != "auto" and not str(routes).startswith("pkg://"):
+        cfg["map"]["routes"] = to_absolute_path(routes)
     if (cfg.get("params") or {}).get("file"):
         cfg["params"]["file"] = to_absolute_path(cfg["params"]["file"])
     if "stages_dir" in cfg:

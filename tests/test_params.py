@@ -30,6 +30,9 @@ DESIGN_TABLE = {
     "7": [0.20, 1.20, 8, 59, 0.43, 32, 20, 0.60],
     "default": [0.50, 1.57, 6, 20, 0.10, 16, 7, 0.42],
 }
+# The BARN challenge's reference planner (conf/param_sets.yaml cites its source and the
+# conversion of occdist_scale); in the library, in no group option.
+BARN_TABLE = {"barn_default": [0.50, 1.57, 6, 20, 2.0, 0.75, 1.0, 0.30]}
 GROUPS = {
     "ptdrl8": ["0", "1", "2", "3", "4", "5", "6", "7"],
     "ptdrl4": ["0", "1", "2", "3"],
@@ -53,9 +56,10 @@ def test_each_group_holds_the_design_tables_sets_in_order(group):
 
 def test_the_library_holds_each_set_once():
     library = load_parameter_sets(LIBRARY)
-    assert sorted(library.names) == sorted(DESIGN_TABLE)
+    shipped = DESIGN_TABLE | BARN_TABLE
+    assert sorted(library.names) == sorted(shipped)
     assert torch.equal(
-        library.table, torch.tensor([DESIGN_TABLE[n] for n in library.names], dtype=torch.float32)
+        library.table, torch.tensor([shipped[n] for n in library.names], dtype=torch.float32)
     )
 
 

@@ -74,8 +74,8 @@ class EpisodeConfig:
     """Task parameters; defaults in ``conf/env/``."""
 
     dt: float  # s per control step (10 Hz)
-    max_steps: int  # time-out (truncation)
-    goal_tolerance: float  # m, arrival distance to the final goal
+    max_steps: int  # time-out (truncation); with fixed routes (map.routes) the route's limit
+    goal_tolerance: float  # m, arrival distance to the final goal (fixed routes: the route's)
     goals_per_episode: int  # goals visited in a row before the episode ends
     initial_set: (
         int  # parameter set in force at reset (its inflation radius shapes the 1st cost-map)

@@ -73,6 +73,8 @@ def rollout_episodes(
     m: unlike the minimum, it does not shrink with the episode's length), ``near_frac`` (steps
     with ``min_dist < d``), ``mean_speed`` (m/s),
     ``planner_fail_frac`` and ``set_usage`` (fraction of steps each parameter set was in force).
+    With fixed routes (``map.routes``) also ``route`` (the env's route index), ``time_limit_s``,
+    ``optimal_time_s`` and ``barn_score`` (:func:`barn_score` of the outcome and ``time_s``).
     Per context (``CONTEXTS`` order; a step counts in the context of the state it acted in):
     ``reward_w1_gt`` [4] (ground-truth labels), ``steps_gt`` [4], ``usage_gt`` [4][N] (steps per
     set), and with a ``classifier`` (``scan [B, beams] -> context [B]``, the paper's attribution)
@@ -112,7 +114,7 @@ def rollout_episodes(
     traces: dict[str, list[torch.Tensor]] = {k: [] for k in TRACE_KEYS} if trace else {}
     outcome = torch.full((b,), -1, dtype=torch.long, device=dev)  # index into OUTCOMES
     collision_kind = torch.zeros(b, dtype=torch.long, device=dev)  # index into COLLISION_KINDS
-    max_steps = nav.episode_cfg.max_steps
+    max_steps = int(nav.episode_max_steps.max())  # (per env with fixed routes)
     with tqdm(
         total=max_steps, desc=f"{name:>9}", unit="step", leave=False, disable=not progress
     ) as bar:
@@ -173,6 +175,7 @@ def rollout_episodes(
             f"{name}: recomputed reward (w={check_w}) differs from the sum of step_reward"
         )
     gap_p05 = _running_quantile(torch.stack(step_gaps), steps, 0.05)
+    route = _route_fields(nav)
     records = []
     for i in range(b):
         n = int(steps[i])
@@ -196,6 +199,11 @@ def rollout_episodes(
                 **{f"reward_w{x:g}_gt": ctx_reward["gt", x][i].tolist() for x in w_values},
             }
         )
+        if route:
+            t_opt = route["optimal_time_s"][i]
+            records[-1] |= {k: v[i] for k, v in route.items()}
+            success = OUTCOMES[int(outcome[i])] == "success"
+            records[-1]["barn_score"] = barn_score(success, n * dt, t_opt)
         if classifier is not None:
             records[-1]["steps_cls"] = ctx_steps["cls"][i].tolist()
             for x in w_values:
@@ -203,6 +211,32 @@ def rollout_episodes(
     if trace:
         start = start | {k: torch.stack(v) for k, v in traces.items()}
     return records, start
+
+
+def barn_score(success: bool, time_s: float, optimal_time_s: float) -> float:
+    """The BARN challenge's score of one run (``../shared/barn/README.md``, the challenge's
+    ``run.py``): ``success * T_opt / clip(T, 2 T_opt, 8 T_opt)``, in [1/16, 1/2] on success, 0
+    otherwise (``success``: within the goal tolerance, no collision, before the time limit);
+    ``time_s`` = T and ``optimal_time_s`` = T_opt (s; NaN, e.g. a route without one: NaN)."""
+    if math.isnan(optimal_time_s):
+        return math.nan
+    if not success:
+        return 0.0
+    return optimal_time_s / min(max(time_s, 2.0 * optimal_time_s), 8.0 * optimal_time_s)
+
+
+def _route_fields(nav: NavEnv) -> dict[str, list]:
+    """Per env, its fixed route (``route``: index in the routes file, ``time_limit_s``,
+    ``optimal_time_s``, NaN if the file has none); ``{}`` when routes are sampled."""
+    w = nav.world
+    if w.routes is None:
+        return {}
+    which = w.route_index
+    return {
+        "route": which.tolist(),
+        "time_limit_s": w.routes.time_limit_s[which].tolist(),
+        "optimal_time_s": w.routes.optimal_time_s[which].tolist(),
+    }
 
 
 START_KEYS = ("robot_pos", "goal", "humans")  # what makes two episodes paired (start_state)

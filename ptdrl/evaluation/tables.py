@@ -233,3 +233,48 @@ def speed_safety_table(records: list[dict], methods: Sequence[str], label: str =
     head = list(rows[0]) if rows else [label]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     return "\n".join(lines + ["| " + " | ".join(row.values()) + " |" for row in rows])
+
+
+def barn_table(records: list[dict], methods: Sequence[str], label: str = "method") -> str:
+    """Markdown table of the BARN score (``../shared/barn/README.md``: a run scores
+    ``success * T_opt / clip(T, 2 T_opt, 8 T_opt)``, :func:`~ptdrl.evaluation.rollout.barn_score`)
+    per method: the mean over its runs ± 95% CI (t), the success rate with its 95% Wilson
+    interval, the collision and time-out rates, and the mean score per route (the index of the
+    route in the routes file, ``route: score``). Records without a score (sampled routes, a route
+    without ``barn_optimal_time_s``) are left out; "—" where a method has none."""
+    head = [
+        label,
+        "runs",
+        "BARN score (mean ± 95% CI)",
+        "success [95% CI]",
+        "collision",
+        "timeout",
+        "score per route",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for name in methods:
+        rs = [
+            r
+            for r in records
+            if r["method"] == name and not math.isnan(r.get("barn_score", math.nan))
+        ]
+        n = len(rs)
+        if n == 0:
+            lines.append(f"| {name} | 0 | — | — | — | — | — |")
+            continue
+        rate = {o: sum(r["outcome"] == o for r in rs) for o in OUTCOMES}
+        per_route = []
+        for route in sorted({int(r["route"]) for r in rs}):
+            scores = [r["barn_score"] for r in rs if int(r["route"]) == route]
+            per_route.append(f"{route}: {float(np.mean(scores)):.3f}")
+        row = [
+            name,
+            str(n),
+            fmt(*mean_ci([r["barn_score"] for r in rs]), digits=3),
+            "{:.2f} [{:.2f}, {:.2f}]".format(*rate_ci(rate["success"], n)),
+            f"{rate['collision'] / n:.2f}",
+            f"{rate['timeout'] / n:.2f}",
+            ", ".join(per_route),
+        ]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)

@@ -33,7 +33,13 @@ from ptdrl.evaluation.protocol import (
     run_evaluation,
 )
 from ptdrl.evaluation.rollout import nav_env_of, write_records_csv
-from ptdrl.evaluation.tables import outcome_table, paired_table, table_ii, usage_table
+from ptdrl.evaluation.tables import (
+    barn_table,
+    outcome_table,
+    paired_table,
+    table_ii,
+    usage_table,
+)
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
 from ptdrl.provenance import git_state
@@ -111,7 +117,8 @@ def env_parameter_config(cfg: Mapping[str, Any]) -> dict:
     ``env_params``, then those of each PTDRL entry's ``params`` that it lacks (with ``params=user``:
     the user's sets). A PTDRL set named like one of ``env_params`` must have its values."""
     trained = [e["params"] for e in cfg.get("ptdrl") or [] if e.get("params") and not e.get("sets")]
-    return inline_parameter_config([str(cfg["env_params"]), *trained])
+    env = cfg["env_params"]  # an option's name or a mapping (conf/preset/barn.yaml)
+    return inline_parameter_config([env if isinstance(env, Mapping) else str(env), *trained])
 
 
 NAME = "evaluate"
@@ -277,6 +284,10 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         "## Outcomes\n\n" + outcome_table(records, names, w_values),
     ]
     summary: dict[str, Any] = {"methods": names, "tables": {}}
+    if any("barn_score" in r for r in records):  # fixed routes with BARN's T_opt (map.routes)
+        barn = barn_table(records, names)
+        sections.append("## BARN score\n\n" + barn)
+        summary["tables"]["barn"] = barn
     for w in w_values:
         main_cols = [n for n in ("Default", "APPLD", *ptdrl) if n in names]
         extra_cols = [n for n in names if n not in main_cols]
@@ -346,7 +357,8 @@ def record_episode_gif(
         cfg, spec, episodes, int(cfg["seed"]), occ, fields, classifier
     )
     nav = nav_env_of(env)
-    every = max(1, math.ceil(nav.episode_cfg.max_steps / max_frames))
+    max_steps = int(nav.episode_max_steps[index])
+    every = max(1, math.ceil(max_steps / max_frames))
     td = env.reset()
     frames = [render_env(nav, index, zoom=5.0, title=spec.name)]
     with (
@@ -354,7 +366,7 @@ def record_episode_gif(
         torch.no_grad(),
         tqdm(desc=f"gif {spec.name}", unit="step", disable=not cfg["progress"]) as bar,
     ):
-        for step in range(1, nav.episode_cfg.max_steps + 1):
+        for step in range(1, max_steps + 1):
             td = env.step(policy(td))["next"]
             bar.update(1)
             done = bool(td["done"].reshape(-1)[index])

@@ -18,6 +18,7 @@ from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import MapError, OccupancyMap, pad_free
 from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.envs.world.ros_map import load_ros_map
+from ptdrl.envs.world.routes import FixedRoutes, load_routes, routes_file
 from ptdrl.envs.world.world import RouteConfig, World
 
 MAP_KINDS = ("procedural_hospital", "ros")
@@ -44,13 +45,14 @@ class MapConfig:
     unknown_is: str  # SEMANTICS: what unknown map pixels are (ROS maps)
     outside_is: str  # SEMANTICS: what the space past the map's edge is
     outside_margin: float  # m of free ground around the map when outside_is is free
+    routes: str | None  # fixed routes: null (sampled), "auto" (the map's sidecar) or a file
 
     def __post_init__(self) -> None:
         if self.kind not in MAP_KINDS:
             raise MapError(
                 f"config 'map': field 'kind' must be one of {MAP_KINDS}, got {self.kind!r}"
             )
-        if self.kind == "ros" and not self.path:
+        if self.kind == "ros" and (not self.path or self.path == "???"):  # (Hydra's missing)
             raise MapError("config 'map': kind 'ros' needs the field 'path' (a map_server YAML)")
         for name in ("unknown_is", "outside_is"):
             if getattr(self, name) not in SEMANTICS:
@@ -61,6 +63,10 @@ class MapConfig:
         if not (math.isfinite(self.outside_margin) and self.outside_margin > 0):
             raise MapError(
                 f"config 'map': field 'outside_margin' must be > 0 m, got {self.outside_margin}"
+            )
+        if self.routes is not None and not self.routes:
+            raise MapError(
+                "config 'map': field 'routes' must be null, 'auto' or a routes file, got ''"
             )
         if not (self.resolution > 0 and self.planning_resolution > 0):
             raise MapError(
@@ -81,11 +87,30 @@ def map_path(path: str) -> Path:
     return Path(path)
 
 
+def bind_map_config(map_cfg: Mapping[str, Any]) -> MapConfig:
+    """The bound ``map`` group; ``routes`` may be absent (null: sampled routes), so that the
+    default configs, which leave it out, compose exactly as before it existed."""
+    return bind(MapConfig, {"routes": None, **map_cfg}, "map")
+
+
+def load_map_routes(map_cfg: Mapping[str, Any]) -> FixedRoutes | None:
+    """The fixed routes of ``map.routes`` (``null``/absent: ``None``, routes are sampled;
+    ``auto``: ``<map stem>.json`` beside a ROS map's YAML if there is one; else a routes file,
+    :mod:`ptdrl.envs.world.routes`), read and checked field by field; their geometry (free,
+    reachable) is checked by :class:`World`."""
+    value, path = map_cfg.get("routes"), map_cfg.get("path")  # (the keys it reads, unbound)
+    map_file = map_path(str(path)) if map_cfg.get("kind") == "ros" and path else None
+    if isinstance(value, str) and value.startswith(PACKAGE_SCHEME):
+        value = str(map_path(value))
+    file = routes_file(value, map_file)
+    return None if file is None else load_routes(file)
+
+
 def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
     """The map described by a ``conf/map`` entry: a procedural hospital or a ROS map file, with
     ``unknown_is`` (ROS maps) and ``outside_is`` (a free ring ``outside_margin`` m wide when
     free) applied."""
-    c = bind(MapConfig, map_cfg, "map")
+    c = bind_map_config(map_cfg)
     if c.kind == "procedural_hospital":
         occ = generate_hospital(seed=c.seed, resolution=c.resolution, **dict(c.hospital or {}))
     else:
@@ -110,7 +135,9 @@ def plan_fields(
     occ_map: OccupancyMap, map_cfg: Mapping[str, Any], robot_radius: float
 ) -> GoalFields:
     """Geodesic fields for the map's routes, keeping :func:`planning_clearance` (m) from walls:
-    ``map.planning_clearance``, at least ``robot_radius`` (m)."""
+    ``map.planning_clearance``, at least ``robot_radius`` (m); with fixed routes
+    (``map.routes``), their goals come first (:func:`load_map_routes`)."""
+    routes = load_map_routes(map_cfg)
     return build_goal_fields(
         occ_map,
         clearance=planning_clearance(map_cfg, robot_radius),
@@ -121,6 +148,8 @@ def plan_fields(
         wall_cost_distance=float(map_cfg["wall_cost_distance"]),
         wall_cost_weight=float(map_cfg["wall_cost_weight"]),
         start_clearance=float(map_cfg["start_clearance"]),
+        fixed_goals=None if routes is None else routes.goal,
+        fixed_goals_source="" if routes is None else routes.source,
     )
 
 
@@ -137,8 +166,11 @@ def build_world(
     compile: bool = False,
 ) -> World:
     """A :class:`World` of ``batch_size`` envs from config mappings (map and fields may be
-    passed in to share them between worlds; ``compile``: see :class:`World`)."""
+    passed in to share them between worlds, planned with :func:`plan_fields` from the same
+    ``map_cfg``; ``compile``: see :class:`World`). With ``map.routes``, the envs drive the
+    map's fixed routes (env ``i`` route ``i mod R``) instead of sampled ones."""
     robot = bind(RobotConfig, robot_cfg, "robot")
+    fixed_routes = load_map_routes(map_cfg)  # (a bad routes file fails before the map is read)
     occ_map = occ_map if occ_map is not None else load_map(map_cfg)
     fields = fields if fields is not None else plan_fields(occ_map, map_cfg, robot.radius)
     return World(
@@ -148,6 +180,7 @@ def build_world(
         robot=robot,
         lidar=bind(LidarConfig, lidar_cfg, "lidar"),
         routes=RouteConfig(min_length=float(map_cfg["route_min_length"])),
+        fixed_routes=fixed_routes,
         batch_size=batch_size,
         seed=seed,
         device=device,

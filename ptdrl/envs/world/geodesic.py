@@ -23,6 +23,7 @@ from ptdrl.envs.world.maps import MapError, OccupancyMap
 
 # 8-connected moves (d_row, d_col) and their lengths in cells.
 _MOVES = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+ROUTE_GOAL = "route_{}"  # name of the goal of fixed route k (build_goal_fields' fixed_goals)
 
 
 @dataclass
@@ -118,6 +119,21 @@ class GoalFields:
         """:meth:`waypoint` from :meth:`flat_cell` indices ``cell [...]``."""
         return self.cell_xy(take(self.lookahead, goal * self.lookahead.shape[1] + cell))
 
+    def fixed_goal_indices(self, n: int) -> torch.Tensor:
+        """Goal indices ``[n]`` (int64) of the goals of fixed routes ``0..n-1`` (named
+        :data:`ROUTE_GOAL`, planned by :func:`build_goal_fields` with ``fixed_goals``); a
+        ``MapError`` if these fields were planned without them."""
+        missing = [
+            ROUTE_GOAL.format(k) for k in range(n) if ROUTE_GOAL.format(k) not in self.goal_names
+        ]
+        if missing:
+            raise MapError(
+                f"{self.map_name}: the goal fields have no goal for the fixed routes {missing}: "
+                f"plan them from the same map config (plan_fields with map.routes set)"
+            )
+        index = [self.goal_names.index(ROUTE_GOAL.format(k)) for k in range(n)]
+        return torch.tensor(index, dtype=torch.long, device=self.device)
+
     def route_starts(self, min_length: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Cells from which each goal is at least ``min_length`` m away along a path.
 
@@ -189,6 +205,8 @@ def build_goal_fields(
     wall_cost_distance: float = 0.0,
     wall_cost_weight: float = 0.0,
     start_clearance: float = 0.0,
+    fixed_goals: np.ndarray | torch.Tensor | None = None,
+    fixed_goals_source: str = "",
 ) -> GoalFields:
     """Plan geodesic fields on ``occ_map`` for a disk of radius ``clearance`` (m).
 
@@ -198,7 +216,11 @@ def build_goal_fields(
     Goals are the map's named places that lie in the largest connected free component (snapped
     to the nearest traversable cell), then farthest-point samples of that component at least
     ``start_clearance`` m from walls until there are ``num_goals``; routes start there too.
-    Raises ``MapError`` naming the map when nothing is traversable.
+    ``fixed_goals [R, 2]`` (m, the goals of fixed routes, ``map.routes``) come first, named
+    :data:`ROUTE_GOAL`, each at the traversable cell nearest to it (how far that is from the
+    goal is the caller's check; ``fixed_goals_source``: their file, for messages). Raises
+    ``MapError`` naming the map when nothing is traversable or a fixed goal lies outside the
+    planning grid.
     """
     trav, sdf, origin, shape = _traversable_grid(occ_map, clearance, resolution)
     # Components with the planner's own connectivity: a diagonal move needs both side cells free
@@ -226,6 +248,21 @@ def build_goal_fields(
         1,
     )
     names, goal_cells = [], []
+    nearest = _nearest_cells(trav)
+    if fixed_goals is not None:
+        h = shape[0]
+        for k, (gx, gy) in enumerate(np.asarray(fixed_goals, dtype=float).reshape(-1, 2)):
+            col = math.floor((gx - origin[0]) / resolution)
+            row = math.floor((gy - origin[1]) / resolution)
+            if not (0 <= row < h and 0 <= col < w):
+                raise MapError(
+                    f"{occ_map.name}: the goal ({gx:g}, {gy:g}) m of route {k} of "
+                    f"{fixed_goals_source or 'the fixed routes'} lies outside the map's free "
+                    f"space (x {origin[0]:.2f}..{origin[0] + w * resolution:.2f}, "
+                    f"y {origin[1]:.2f}..{origin[1] + h * resolution:.2f} m)"
+                )
+            names.append(ROUTE_GOAL.format(k))
+            goal_cells.append(int(nearest[row * w + col]))
     if include_places:
         for name, (px, py) in occ_map.places.items():
             d2 = (centres[:, 0] - px) ** 2 + (centres[:, 1] - py) ** 2
@@ -233,7 +270,9 @@ def build_goal_fields(
             if d2[k] <= 0.5**2 and cell_idx[k] not in goal_cells:
                 names.append(name)
                 goal_cells.append(int(cell_idx[k]))
-    goal_cells = _farthest_points(cell_idx, centres, goal_cells, num_goals, seed)
+    goal_cells = _farthest_points(
+        cell_idx, centres, goal_cells, num_goals, seed, origin, w, resolution
+    )
     names += [f"sample_{i}" for i in range(len(names), len(goal_cells))]
 
     span = max(wall_cost_distance - clearance, 1e-6)
@@ -263,7 +302,7 @@ def build_goal_fields(
         lookahead=torch.from_numpy(look),
         map_name=occ_map.name,
         start_cells=torch.from_numpy(roomy.ravel()),
-        nearest_traversable=torch.from_numpy(_nearest_cells(trav)),
+        nearest_traversable=torch.from_numpy(nearest),
     )
 
 
@@ -300,16 +339,27 @@ def _nearest_cells(trav: np.ndarray) -> np.ndarray:
 
 
 def _farthest_points(
-    cell_idx: np.ndarray, centres: np.ndarray, chosen: list[int], k: int, seed: int
+    cell_idx: np.ndarray,
+    centres: np.ndarray,
+    chosen: list[int],
+    k: int,
+    seed: int,
+    origin: tuple[float, float],
+    w: int,
+    resolution: float,
 ) -> list[int]:
-    """Extend ``chosen`` (flat cells) to ``k`` cells by Euclidean farthest-point sampling."""
+    """Extend ``chosen`` (flat cells of a grid ``w`` cells wide, any traversable cell) to ``k``
+    cells by Euclidean farthest-point sampling among ``cell_idx`` (centres ``[n, 2]``, m)."""
     chosen = list(chosen)
     if not chosen:
         chosen.append(int(cell_idx[np.random.default_rng(seed).integers(len(cell_idx))]))
-    pos = {int(c): i for i, c in enumerate(cell_idx)}
+    cells = np.asarray(chosen)
+    chosen_xy = np.stack(
+        [origin[0] + (cells % w + 0.5) * resolution, origin[1] + (cells // w + 0.5) * resolution], 1
+    )
     d2 = np.full(len(cell_idx), np.inf)
-    for c in chosen:
-        d2 = np.minimum(d2, ((centres - centres[pos[c]]) ** 2).sum(1))
+    for xy in chosen_xy:
+        d2 = np.minimum(d2, ((centres - xy) ** 2).sum(1))
     while len(chosen) < min(k, len(cell_idx)):
         i = int(np.argmax(d2))
         chosen.append(int(cell_idx[i]))

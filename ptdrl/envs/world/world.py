@@ -6,6 +6,7 @@ velocity command and gives back the scan, the odometry and ground truth (collisi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -13,7 +14,7 @@ import torch
 from ptdrl.envs.world.crowd import Crowd, CrowdConfig, CrowdState
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.lidar import LidarConfig, scan
-from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.maps import MapError, OccupancyMap
 from ptdrl.envs.world.robot import (
     RobotConfig,
     RobotState,
@@ -22,6 +23,7 @@ from ptdrl.envs.world.robot import (
     integrate_unicycle,
     limit_command,
 )
+from ptdrl.envs.world.routes import FixedRoutes
 
 # Who moved at an episode's first contact (``World.collision_kind``, an index into this):
 # the robot drove into a wall or into a person, or a person reached the robot's body (only when
@@ -51,6 +53,10 @@ class World:
     ``goal [B]`` index of the goal place in ``fields``, ``collided [B]`` bool,
     ``collision_kind [B]`` int8 (index into :data:`COLLISION_KINDS`, kept from the first contact
     until reset), ``ranges [B, N]``, ``side_clearance [B, 2]``.
+
+    Routes are sampled (``RouteConfig``) unless ``fixed_routes`` are given (``map.routes``):
+    then env ``i`` always drives route ``route_index[i] = i mod R`` from its start pose (yaw
+    included) to its goal, ``route_goal [R]`` being the goals' indices in ``fields``.
     """
 
     def __init__(
@@ -65,11 +71,13 @@ class World:
         seed: int = 0,
         device: torch.device | str = "cpu",
         compile: bool = False,
+        fixed_routes: FixedRoutes | None = None,
     ) -> None:
         """``compile``: ``torch.compile`` the robot's and the crowd's motion and the lidar's first
         phase (fixed-shape tensor code: ~2x faster on CPU, equal to eager up to float rounding,
         so trajectories differ slightly between the two; the first step compiles, a few seconds
-        per batch shape)."""
+        per batch shape). ``fixed_routes``: drive these instead of sampled routes (each checked:
+        a free start, a free goal the planner reaches, ``MapError`` otherwise)."""
         if batch_size < 1:
             raise ValueError(f"World batch_size must be >= 1 environment, got {batch_size}")
         self.device = torch.device(device)
@@ -87,6 +95,11 @@ class World:
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(seed)
         self.beam_angles = lidar.beam_angles(self.device)
+        self.routes = None if fixed_routes is None else fixed_routes.to(self.device)
+        self.route_index: torch.Tensor | None = None  # [B] fixed route of each env
+        if self.routes is not None:
+            self.route_index = self.routes.env_routes(batch_size)
+            self.route_goal = self._check_fixed_routes()
         self.robot: RobotState
         self.crowd: CrowdState
         self.reset()
@@ -99,16 +112,23 @@ class World:
 
     def reset(self, mask: torch.Tensor | None = None) -> None:
         """New routes, robots at rest facing their path, and fresh crowds for the envs in
-        ``mask [B]`` (all if None). Other envs are untouched."""
+        ``mask [B]`` (all if None). Other envs are untouched. With fixed routes, each env of
+        ``mask`` starts its own route again, at its start pose."""
         b = self.batch_size
         if mask is None:
             mask = torch.ones(b, dtype=torch.bool, device=self.device)
         n = int(mask.sum())
         if n == 0:
             return
-        start, goal = self.fields.sample_routes(n, self.route_cfg.min_length, self.generator)
-        toward = self.fields.waypoint(goal, start) - start
-        heading = torch.atan2(toward[:, 1], toward[:, 0])
+        if self.routes is None:
+            start, goal = self.fields.sample_routes(n, self.route_cfg.min_length, self.generator)
+            toward = self.fields.waypoint(goal, start) - start
+            heading = torch.atan2(toward[:, 1], toward[:, 0])
+        else:
+            which = self.route_index[mask]  # [n]
+            start, yaw = self.routes.start[which], self.routes.yaw[which]
+            heading = torch.atan2(yaw.sin(), yaw.cos())
+            goal = self.route_goal[which]
         zeros = torch.zeros(n, device=self.device)
         humans = self.crowd_model.sample(n, start, self.generator)
         if not hasattr(self, "robot"):
@@ -142,6 +162,56 @@ class World:
         self.goal[mask] = torch.multinomial(weights.float() + 1e-12, 1, generator=self.generator)[
             :, 0
         ]
+
+    def _check_fixed_routes(self) -> torch.Tensor:
+        """The goal indices ``[R]`` of the fixed routes in ``fields``, after checking every route:
+        the robot's disk at the start clears the obstacles, the goal is free, the straight way
+        from the start onto the planning grid is clear, the planner has a path to the goal, and
+        that path ends within the goal tolerance. A ``MapError`` naming the routes file, the route
+        and the point otherwise."""
+        routes, fields, occ, radius = self.routes, self.fields, self.map, self.robot_cfg.radius
+        goal_index = fields.fixed_goal_indices(len(routes))
+        start_gap = occ.distance(routes.start)[0]  # [R] m to the nearest obstacle
+        start_out = occ.is_occupied(routes.start)
+        goal_gap = occ.distance(routes.goal)[0]
+        goal_out = occ.is_occupied(routes.goal)
+        entry_cell = fields.flat_cell(routes.start)  # where the planner's paths begin
+        entry = fields.cell_xy(entry_cell)
+        span = float((entry - routes.start).norm(dim=-1).max())
+        t = torch.linspace(
+            0.0, 1.0, max(2, math.ceil(span / occ.resolution) + 1), device=self.device
+        )
+        way = routes.start[:, None] + t[None, :, None] * (entry - routes.start)[:, None]
+        onto_grid = occ.distance(way)[0].amin(1) >= radius  # [R]
+        length = fields.distance_from_cell(goal_index, entry_cell)  # [R] m, inf: no path
+        end_gap = (fields.goals[goal_index] - routes.goal).norm(dim=-1)  # [R] m
+        for k in range(len(routes)):
+            where = f"{routes.source}: route {k}"
+            sx, sy = routes.start[k].tolist()
+            gx, gy = routes.goal[k].tolist()
+            if bool(start_out[k]) or float(start_gap[k]) < radius:
+                raise MapError(
+                    f"{where}: the start ({sx:g}, {sy:g}) m is not free: the robot's disk "
+                    f"(robot.radius {radius} m) overlaps an obstacle or lies outside the map "
+                    f"({float(start_gap[k]):.2f} m from the nearest obstacle)"
+                )
+            if bool(goal_out[k]) or float(goal_gap[k]) <= 0:
+                raise MapError(
+                    f"{where}: the goal ({gx:g}, {gy:g}) m lies in an obstacle or outside the map"
+                )
+            if not (bool(onto_grid[k]) and math.isfinite(float(length[k]))):
+                raise MapError(
+                    f"{where}: the planner finds no path from the start ({sx:g}, {sy:g}) m to the "
+                    f"goal ({gx:g}, {gy:g}) m (paths keep map.planning_clearance from obstacles)"
+                )
+            if float(end_gap[k]) > float(routes.goal_tolerance[k]):
+                raise MapError(
+                    f"{where}: the planner's paths end {float(end_gap[k]):.2f} m from the goal "
+                    f"({gx:g}, {gy:g}) m, farther than its goal tolerance "
+                    f"{float(routes.goal_tolerance[k]):g} m (the goal is closer to obstacles than "
+                    f"map.planning_clearance)"
+                )
+        return goal_index
 
     # --- step ----------------------------------------------------------------------------------
 
@@ -246,7 +316,10 @@ class World:
 
     @property
     def goal_xy(self) -> torch.Tensor:
-        """Goal positions ``[B, 2]`` (m)."""
+        """Goal positions ``[B, 2]`` (m): the goal places', or the fixed routes' own goals (the
+        places the planner's paths end at lie within the goal tolerance of them)."""
+        if self.routes is not None:
+            return self.routes.goal[self.route_index]
         return self.fields.goals[self.goal]
 
     def distance_to_goal(self) -> torch.Tensor:
