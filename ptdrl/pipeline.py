@@ -83,10 +83,14 @@ def _write_json(path: Path, payload: Any) -> None:
     atomic_write_json(path, payload, indent=1, sort_keys=True, default=str)
 
 
+# Keys of a stage's section that do not change what it computes: how fast it runs and where it
+# reports (a changed thread count or logger reuses the stage).
+UNKEYED = ("num_threads", "logger")
+
+
 def _section(cfg: Mapping[str, Any], stage: str) -> dict:
-    """The stage's section as it enters the stage key: without ``num_threads`` (how fast a stage
-    runs is not what it computes, so a changed thread count reuses the stage)."""
-    return {k: v for k, v in cfg[stage].items() if k != "num_threads"}
+    """The stage's section as it enters the stage key: without the :data:`UNKEYED` keys."""
+    return {k: v for k, v in cfg[stage].items() if k not in UNKEYED}
 
 
 def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:

@@ -275,6 +275,13 @@ def test_training_beats_the_untrained_model_and_the_mean_map(dataset, tmp_path):
     assert min(float(r["val_loss"]) for r in rows[1:]) == pytest.approx(result["val_loss"])
     for name in ("loss_curves.png", "reconstructions.png"):
         assert (tmp_path / name).stat().st_size > 1000
+    # the TorchRL logger (vae.logger=csv): the same val_loss per epoch, and the hyper-parameters
+    logged = (tmp_path / "logs" / "vae" / "scalars" / "val_loss.csv").read_text().split()
+    assert [(int(float(a)), float(b)) for a, b in (x.split(",") for x in logged)] == [
+        (int(r["epoch"]), pytest.approx(float(r["val_loss"]))) for r in rows
+    ]
+    hparams = next((tmp_path / "logs" / "vae" / "texts").glob("hparams*")).read_text()
+    assert "vae.latent_dim: 8" in hparams and "batch_size: 8" in hparams
 
     # The checkpoint is the best epoch's model: it reproduces the held-out error.
     ckpt = read_vae_checkpoint(tmp_path / "vae.pt")

@@ -3,6 +3,7 @@ action_keys: [cmd_vel, inflation_radius]   # a_t = [v, ω, inflation_radius] (as
 encode_batch: 512         # cost-maps per VAE forward
 device: auto              # auto | cpu | cuda
 num_threads: 2          # torch intra-op threads
+logger: csv             # TorchRL logger of the validation passes and the hyper-parameters (csv | tensorboard | wandb | "")
 seed: 0
 
 mdnrnn:

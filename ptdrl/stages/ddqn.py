@@ -26,6 +26,7 @@ from ptdrl.stages import artifact
 from ptdrl.stages.baselines import RESULT as BASELINES
 from ptdrl.stages.baselines import load_baselines
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
+from ptdrl.training.loop import LOGGERS
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
 from ptdrl.training.plots import plot_greedy_curve, plot_learning_curve
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
@@ -42,7 +43,6 @@ NAME = "ddqn"
 INPUTS = ("vae", "mdnrnn", "baselines")  # baselines optional: the learning curve's lines
 # Keys of the ddqn section that configure the stage around the algorithm (DDQNConfig binds the rest).
 STAGE_KEYS = ("num_envs", "logger", "report", "curve", "num_threads")
-LOGGERS = ("", "csv", "tensorboard", "wandb")
 
 
 @dataclass(frozen=True)

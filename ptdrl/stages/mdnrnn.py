@@ -66,6 +66,7 @@ class MDNRNNConfig:
     encode_batch: int  # cost-maps per VAE forward
     device: str  # auto | cpu | cuda[:i]
     num_threads: int
+    logger: str  # TorchRL logger ("": none)
     seed: int
     mdnrnn: MDNRNNModelConfig
     train: MDNRNNTrainConfig

@@ -40,7 +40,7 @@ from torchrl.data.postprocs import MultiStep
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
-from torchrl.record.loggers import Logger, get_logger
+from torchrl.record.loggers import Logger
 from tqdm import tqdm
 
 from ptdrl.config import bind
@@ -52,6 +52,7 @@ from ptdrl.policies.learned import (
     CheckpointError,
     read_ddqn_checkpoint,
 )
+from ptdrl.training.loop import stage_logger
 from ptdrl.training.schedules import EpsilonSchedule, linear_anneal
 
 TRANSITION_KEYS = (
@@ -493,9 +494,7 @@ class DDQNTrainer:
     def _logger(self) -> Logger | None:
         if not self.logger_kind:
             return None
-        return get_logger(
-            self.logger_kind, logger_name=str(self.out_dir / "logs"), experiment_name="ddqn"
-        )
+        return stage_logger(self.logger_kind, self.out_dir, "ddqn", dataclasses.asdict(self.cfg))
 
     def _log(self, logger: Logger | None, row: dict) -> None:
         if logger is None:

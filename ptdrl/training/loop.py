@@ -17,24 +17,67 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
 from ptdrl.io import atomic_write_csv
 
 Metrics = dict[str, Any]
+LOGGERS = ("", "csv", "tensorboard", "wandb")  # TorchRL loggers a stage may write to ("": none)
+
+
+def stage_logger(
+    kind: str | None, out_dir: str | Path, name: str, hparams: Mapping[str, Any] | None = None
+) -> Logger | None:
+    """The TorchRL logger ``kind`` of a stage (``out_dir/logs``, experiment ``name``), with the
+    run's hyper-parameters logged (nested keys flattened to ``a.b``); ``None`` for ``""``."""
+    if (kind or "") not in LOGGERS:
+        raise ValueError(f"logger must be one of {LOGGERS}, got {kind!r}")
+    if not kind:
+        return None
+    logger = get_logger(kind, logger_name=str(Path(out_dir) / "logs"), experiment_name=name)
+    if hparams:
+        logger.log_hparams(_flat(hparams))
+    return logger
+
+
+def _flat(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        if isinstance(value, Mapping):
+            out |= _flat(value, f"{prefix}{key}.")
+        else:
+            simple = isinstance(value, int | float | str | bool) or value is None
+            out[f"{prefix}{key}"] = value if simple else str(value)
+    return out
 
 
 class MetricsCSV:
     """``metrics.csv``: a header of ``fields``, one line per :meth:`record` (fields a row lacks
-    are left empty); the whole file is rewritten atomically after each row."""
+    are left empty); the whole file is rewritten atomically after each row. With a TorchRL
+    ``logger``, each row's numbers are also logged as scalars at step ``row[step_key]`` (or the
+    row's index)."""
 
-    def __init__(self, path: str | Path, fields: Sequence[str]) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        fields: Sequence[str],
+        logger: Logger | None = None,
+        step_key: str | None = None,
+    ) -> None:
         self.path, self.fields = Path(path), tuple(fields)
+        self.logger, self.step_key = logger, step_key
         self.rows: list[Metrics] = []
 
     def record(self, row: Mapping[str, Any]) -> None:
         self.rows.append(dict(row))
         atomic_write_csv(self.path, self.rows, self.fields)
+        if self.logger is not None:
+            step = int(row[self.step_key]) if self.step_key else len(self.rows) - 1
+            for key, value in row.items():
+                if key != self.step_key and isinstance(value, int | float):
+                    if math.isfinite(float(value)):
+                        self.logger.log_scalar(key, float(value), step=step)
 
 
 class EarlyStopping:

@@ -26,7 +26,7 @@ from ptdrl.losses.mdnrnn_loss import (
 )
 from ptdrl.modules.mdnrnn import MDNRNN, load_mdnrnn, save_mdnrnn
 from ptdrl.modules.vae import costmap_to_unit, load_vae
-from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, training_device
+from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, stage_logger, training_device
 from ptdrl.training.plots import plot_mdnrnn_losses
 
 log = logging.getLogger(__name__)
@@ -207,7 +207,12 @@ def train_mdnrnn(
         rounds=math.ceil(max_steps / eval_every),
         monitor="val_nll",
         stopper=EarlyStopping(int(tc["patience"]), float(tc["min_delta"])),
-        log=MetricsCSV(out / "metrics.csv", METRICS),
+        log=MetricsCSV(
+            out / "metrics.csv",
+            METRICS,
+            stage_logger(cfg.get("logger"), out, "mdnrnn", cfg),
+            "step",
+        ),
         on_best=save_best,
         finite=("train_nll", "val_nll"),
         name="train_mdnrnn",

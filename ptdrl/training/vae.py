@@ -25,7 +25,7 @@ from ptdrl.config import bind
 from ptdrl.io import atomic_write_json
 from ptdrl.losses.vae_loss import VAELoss
 from ptdrl.modules.vae import ConvVAE, costmap_to_unit, load_vae, save_vae
-from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, training_device
+from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, stage_logger, training_device
 from ptdrl.training.plots import plot_reconstructions, plot_vae_losses
 
 log = logging.getLogger(__name__)
@@ -101,6 +101,7 @@ class VAEConfig:
     num_preview: int
     smoke: bool
     smoke_overrides: dict
+    logger: str  # TorchRL logger of the epochs' metrics (LOGGERS; "": none)
 
     def __post_init__(self) -> None:
         bad = [k for k in ("frame_stride", "batch_size", "max_epochs") if getattr(self, k) < 1]
@@ -347,7 +348,9 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         rounds=int(cfg["max_epochs"]),
         monitor="val_loss",
         stopper=EarlyStopping(int(es["patience"]), float(es["min_delta"])),
-        log=MetricsCSV(out / "metrics.csv", METRICS),
+        log=MetricsCSV(
+            out / "metrics.csv", METRICS, stage_logger(cfg["logger"], out, "vae", cfg), "epoch"
+        ),
         on_best=save_best,
         initial=lambda: {"lr": float(cfg["lr"])} | val_metrics(),
         finite=("train_loss", "val_loss"),
