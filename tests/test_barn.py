@@ -237,9 +237,9 @@ def test_the_barn_preset_drives_a_jackal_among_no_people_with_the_challenges_def
         check_nav_config(compose_config("nav", ["map=barn"]))
 
 
-def test_the_default_config_has_no_routes_key():
-    """The default map config composes as before map.routes existed (same stage keys)."""
-    assert "routes" not in compose_config("nav")["map"]
+def test_the_default_maps_sample_their_routes():
+    for name in ("hospital", "aws_hospital", "aws_small_house"):
+        assert compose_config("nav", [f"map={name}"])["map"]["routes"] is None
 
 
 # --- the BARN score --------------------------------------------------------------------------

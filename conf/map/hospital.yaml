@@ -18,11 +18,9 @@ outside_is: occupied       # the space past the map's edge: occupied | free (e.g
                            # opens onto free ground, as BARN's)
 outside_margin: 3.0        # m of free ground added around the map when outside_is is free; the
                            # world ends at its outer edge
-# routes: null             # optional key (absent = null: routes are sampled). Fixed routes:
-                           # auto (the sidecar <map stem>.json beside a ROS map's YAML, if there
-                           # is one) or a routes file (JSON/YAML, ptdrl/envs/world/routes.py; a
-                           # relative path from the launch directory). Env i of a batch drives
-                           # route i mod R from its start pose; the route's goal tolerance and time
-                           # limit replace env.episode's. Not set in this file, so the default
-                           # config (and its stage keys) is unchanged: give it as +map.routes=...
-                           # here, as map.routes=... with map=barn (conf/map/barn.yaml: auto).
+routes: null               # null: routes are sampled. Fixed routes: auto (the sidecar
+                           # <map stem>.json beside a ROS map's YAML, if there is one) or a routes
+                           # file (JSON/YAML, ptdrl/envs/world/routes.py; a relative path from the
+                           # launch directory). Env i of a batch drives route i mod R from its
+                           # start pose; the route's goal tolerance and time limit replace
+                           # env.episode's (conf/map/barn.yaml: auto).

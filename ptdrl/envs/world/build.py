@@ -88,8 +88,8 @@ def map_path(path: str) -> Path:
 
 
 def bind_map_config(map_cfg: Mapping[str, Any]) -> MapConfig:
-    """The bound ``map`` group; ``routes`` may be absent (null: sampled routes), so that the
-    default configs, which leave it out, compose exactly as before it existed."""
+    """The bound ``map`` group; ``routes`` may be absent (null: sampled routes), as in the
+    configs that stage folders of older runs recorded."""
     return bind(MapConfig, {"routes": None, **map_cfg}, "map")
 
 
