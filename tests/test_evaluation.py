@@ -322,3 +322,63 @@ def test_a_method_another_job_rolls_out_is_waited_for_not_repeated(tmp_path, mon
 
 def _must_not_roll_out(*args, **kwargs):
     raise AssertionError("rolled out although cached")
+
+
+def _policy_checkpoints(tmp_path, state_dim: int = 26, num_actions: int = 8, vae_latent: int = 8):
+    """A tiny VAE (latent ``vae_latent``), MDN-RNN (latent 8, hidden 16: state [z, h, v] of 26)
+    and DDQN checkpoint (the fields read_ddqn_checkpoint reads, untrained Q-network of
+    ``state_dim`` -> ``num_actions``), as the stages write them."""
+    from ptdrl.modules.mdnrnn import MDNRNN, save_mdnrnn
+    from ptdrl.modules.qnet import make_q_actor
+    from ptdrl.modules.vae import ConvVAE, save_vae
+    from ptdrl.policies.learned import CHECKPOINT_VERSION
+
+    vae, rnn, ddqn = tmp_path / "vae.pt", tmp_path / "mdnrnn.pt", tmp_path / "checkpoint.pt"
+    save_vae(ConvVAE(latent_dim=vae_latent, channels=(8, 16, 32, 64)), vae)
+    save_mdnrnn(MDNRNN(latent_dim=8, hidden=16, gaussians=2), rnn)
+    config = {"qnet_hidden": [16], "qnet_activation": "relu", "dueling": False}
+    state = {
+        "version": CHECKPOINT_VERSION,
+        "config": config,
+        "shape": {"state_dim": state_dim, "num_actions": num_actions},
+        "tuner": {"state": "zhv"},
+        "actor": make_q_actor(state_dim, num_actions, (16,)).state_dict(),
+        **{k: {} for k in ("counters", "loss_module", "optimizer", "buffer", "rng")},
+        **{k: [] for k in ("episodes", "history")},
+    }
+    torch.save(state, ddqn)
+    return {"ddqn": ddqn, "vae": vae, "mdnrnn": rnn}
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({}, None),  # the legal files pass
+        ({"truncate": "ddqn"}, r"checkpoint\.pt: not a readable DDQN checkpoint"),
+        ({"truncate": "vae"}, r"vae\.pt: not a readable VAE checkpoint"),
+        ({"state_dim": 100}, r"'shape\.state_dim' is 100, but the world model's state here has 26"),
+        ({"num_actions": 4}, r"'shape\.num_actions' is 4, but the policy is to choose among 8 "),
+        ({"vae_latent": 16}, r"MDN-RNN latent_dim 8 does not match the VAE's 16"),
+        ({"entry": True, "num_actions": 4}, r"'shape\.num_actions' is 4, but the policy is to"),
+    ],
+)
+def test_bad_policy_checkpoints_are_refused_at_launch(tmp_path, change, message):
+    """evaluate's launch check reads every PTDRL policy's checkpoints (inputs.ddqn/vae/mdnrnn or
+    an evaluate.ptdrl entry, params ptdrl8: 8 sets): before any rollout, not after the baselines'."""
+    from ptdrl.policies.learned import CheckpointError
+    from ptdrl.stages.evaluate import check
+
+    change = dict(change)
+    truncate, entry = change.pop("truncate", None), change.pop("entry", False)
+    files = _policy_checkpoints(tmp_path, **change)
+    if truncate:
+        files[truncate].write_bytes(files[truncate].read_bytes()[:1000])
+    cfg = compose_config("evaluate")
+    inputs = {} if entry else files
+    if entry:
+        cfg["evaluate"]["ptdrl"] = [{"name": "mine", "params": "ptdrl8", **files}]
+    if message is None:
+        check(cfg, inputs)
+        return
+    with pytest.raises((CheckpointError, ValueError), match=message):
+        check(cfg, inputs)

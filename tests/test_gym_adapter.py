@@ -63,6 +63,16 @@ def test_make_step_and_info(cfg):
     env.close()
 
 
+@pytest.mark.parametrize("action", [8, -1, 1.7, np.float32(3.0), "3", [1, 2]])
+def test_bad_actions_are_refused_with_the_space(cfg, action):
+    """Only an integer set index: a float (1.7) is not truncated to a set (params: 8 sets)."""
+    env = gymnasium.make(ENV_ID, cfg=cfg)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"is not in Discrete\(8\): a parameter-set index"):
+        env.unwrapped.step(action)
+    env.close()
+
+
 def test_same_seed_same_observations(cfg):
     def rollout(env: NavGymEnv, seed: int) -> list[dict]:
         obs, _ = env.reset(seed=seed)

@@ -204,9 +204,18 @@ class NavGymEnv(gymnasium.Env):
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self._td is None:
             raise RuntimeError("call reset() before step()")
-        a = int(np.asarray(action).reshape(()))
-        if not self.action_space.contains(a):
-            raise ValueError(f"action {action!r} is not in {self.action_space}")
+        a = np.asarray(action)
+        # An integer set index only: int() of a float (1.7) would drive another set silently.
+        if (
+            a.size != 1
+            or not np.issubdtype(a.dtype, np.integer)
+            or not self.action_space.contains(int(a.reshape(())))
+        ):
+            raise ValueError(
+                f"action {action!r} is not in {self.action_space}: a parameter-set index, an "
+                f"integer in 0..{self.action_space.n - 1}"
+            )
+        a = int(a.reshape(()))
         dev = self.nav_env.device
         td = TensorDict(
             {"action": torch.tensor([a], dtype=torch.long, device=dev)}, batch_size=[1], device=dev

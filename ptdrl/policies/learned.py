@@ -42,9 +42,27 @@ def read_ddqn_checkpoint(path: str | Path) -> dict:
     return state
 
 
-def load_q_actor(path: str | Path, device: str | torch.device = "cpu"):
-    """The greedy Q-value actor (online network) of a DDQN checkpoint, in eval mode."""
+def load_q_actor(
+    path: str | Path,
+    device: str | torch.device = "cpu",
+    state_dim: int | None = None,
+    num_actions: int | None = None,
+):
+    """The greedy Q-value actor (online network) of a DDQN checkpoint, in eval mode. With
+    ``state_dim`` / ``num_actions`` (the state the world model gives, the sets the policy is to
+    choose among), a checkpoint of another shape is a :class:`CheckpointError`."""
     state = read_ddqn_checkpoint(path)
+    shape = state["shape"] if isinstance(state["shape"], dict) else {}
+    expected = {
+        "state_dim": (state_dim, "the world model's state here has {} values"),
+        "num_actions": (num_actions, "the policy is to choose among {} parameter sets"),
+    }
+    for key, (want, what) in expected.items():
+        if want is not None and shape.get(key) != want:
+            raise CheckpointError(
+                f"{path}: field 'shape.{key}' is {shape.get(key)}, but {what.format(want)}: "
+                "a checkpoint trained with another world model, state or parameter sets"
+            )
     cfg = state["config"]
     actor = make_q_actor(
         state["shape"]["state_dim"],

@@ -42,6 +42,7 @@ from ptdrl.evaluation.tables import (
 )
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
+from ptdrl.policies.learned import load_q_actor, policy_state_kind
 from ptdrl.provenance import git_state
 from ptdrl.stages import artifact, nav_config
 from ptdrl.stages.baselines import RESULT as BASELINES
@@ -49,7 +50,7 @@ from ptdrl.stages.baselines import load_baselines
 from ptdrl.training.context_classifier import CHECKPOINT as CLASSIFIER
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
-from ptdrl.tuner.env import TunerConfig
+from ptdrl.tuner.env import TunerConfig, load_world_model
 
 log = logging.getLogger(__name__)
 
@@ -182,7 +183,8 @@ class EvaluateConfig:
 
 def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> EvaluateConfig:
     """The bound ``evaluate`` section, checked before any rollout: every key's type, the
-    checkpoint files of ``evaluate.ptdrl`` and of ``inputs`` (when given) exist."""
+    checkpoint files of ``evaluate.ptdrl`` and of ``inputs`` (when given) exist, are readable
+    and fit together (:func:`check_policies`)."""
     check_nav_config(cfg)
     bind(TunerConfig, cfg["tuner"], "tuner")
     c = bind(EvaluateConfig, cfg[NAME], NAME)
@@ -199,7 +201,41 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
                 artifact(inputs, stage, filename)
         if inputs.get("baselines"):
             load_baselines(artifact(inputs, "baselines", BASELINES), float(cfg["reward"]["w"]))
+    check_policies(cfg, c, inputs or {})
     return c
+
+
+def check_policies(
+    cfg: Mapping[str, Any], c: EvaluateConfig, inputs: Mapping[str, str | Path]
+) -> None:
+    """Read the checkpoints of every PTDRL policy (``inputs.ddqn`` with its VAE and MDN-RNN, each
+    ``evaluate.ptdrl`` entry) and check that they fit together: the Q-network reads the world
+    model's state and chooses among the policy's sets. A truncated file or a checkpoint of
+    another run fails here, at launch, instead of after the baselines' rollouts."""
+    policies = []
+    if inputs.get("ddqn"):
+        files = [
+            artifact(inputs, stage, name)
+            for stage, name in (
+                ("ddqn", DDQN_CHECKPOINT),
+                ("vae", VAE_CHECKPOINT),
+                ("mdnrnn", MDNRNN_CHECKPOINT),
+            )
+        ]
+        policies.append((*files, len(parameter_sets_from_config(cfg["params"]))))
+    for entry in c.ptdrl:
+        if not all(entry.get(k) for k in ("ddqn", "vae", "mdnrnn")):
+            continue  # (build_methods names what is missing)
+        if entry.get("sets"):
+            num_sets = len(entry["sets"])
+        elif entry.get("params"):
+            num_sets = len(parameter_sets_from_config(entry["params"]))
+        else:
+            continue
+        policies.append((entry["ddqn"], entry["vae"], entry["mdnrnn"], num_sets))
+    for ddqn, vae, mdnrnn, num_sets in policies:
+        world_model = load_world_model(vae, mdnrnn, "cpu", state=policy_state_kind(ddqn))
+        load_q_actor(ddqn, "cpu", state_dim=world_model.state_dim, num_actions=num_sets)
 
 
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
