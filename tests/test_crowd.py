@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import box_map, corridor_map
+from conftest import box_map, compose_config, corridor_map
 
 from ptdrl.config import bind
+from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.crowd import Crowd, CrowdConfig, CrowdState
 from ptdrl.envs.world.geodesic import build_goal_fields
 
@@ -65,26 +70,48 @@ def test_humans_start_from_rest_and_walk(world_cfg):
     assert float(speed.median()) > 0.5 * float(c.speed_mean)
 
 
-def test_64_humans_never_enter_a_wall_in_8_envs_x_1250_steps(world_cfg, hospital):
-    """64 humans in each of 8 envs walk 1,250 steps (2 min at 10 Hz): the 640,000 human-steps
-    of 10,000 steps of one env, in an eighth of the Python loop's iterations."""
-    occ, fields = hospital  # world_cfg's map, planned for the robot's 0.2 m radius
+def humans_in_walls(steps: int = 1_250) -> dict:
+    """64 humans in each of 8 envs of the default map walk ``steps`` steps: the deepest body
+    penetration of a wall (m, negative inside), whether a centre ever was in a wall cell, and
+    the median distance walked (run as a script on the background lane: ~20 s)."""
+    world_cfg = compose_config("world")
+    occ = load_map(world_cfg["map"])
+    fields = plan_fields(occ, world_cfg["map"], world_cfg["robot"]["radius"])
     c = bind(CrowdConfig, world_cfg["crowd"], "crowd")
     crowd = Crowd(dataclasses.replace(c, num_humans=64), occ, fields)
     g = torch.Generator().manual_seed(0)
     b = 8
     robot = fields.goals[:1].expand(b, 2).clone()
     s = crowd.sample(b, robot, g)
-    worst = np.inf
+    worst, inside = np.inf, False
     start = s.pos.clone()
-    for _ in range(1_250):
+    for _ in range(steps):
         crowd.step(s, 0.1, robot, torch.zeros(b, 2), 0.2, g)
         sdf, _ = occ.distance(s.pos)
         worst = min(worst, float((sdf - s.radius).min()))
-    # Bodies may touch a wall (to the distance field's accuracy) but never penetrate it.
-    assert worst > -0.5 * occ.resolution, f"a human entered a wall by {-worst:.3f} m"
-    assert not bool(occ.is_occupied(s.pos).any())
-    assert float((s.pos - start).norm(dim=-1).median()) > 2.0  # they did walk around
+        inside = inside or bool(occ.is_occupied(s.pos).any())
+    walked = float((s.pos - start).norm(dim=-1).median())
+    return {"worst": worst, "inside": inside, "walked": walked, "resolution": occ.resolution}
+
+
+def _humans_in_walls_run(tmp: Path) -> dict:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "walls"]
+    out = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_humans_in_walls_run)
+def test_64_humans_never_enter_a_wall_in_8_envs_x_1250_steps(background):
+    """64 humans in each of 8 envs walk 1,250 steps (2 min at 10 Hz): the 640,000 human-steps
+    of 10,000 steps of one env, in an eighth of the Python loop's iterations."""
+    r = background
+    # Bodies may touch a wall (to the distance field's accuracy) but never penetrate it; the
+    # check of every step's centres (the old test checked the last step's only).
+    assert r["worst"] > -0.5 * r["resolution"], f"a human entered a wall by {-r['worst']:.3f} m"
+    assert not r["inside"]
+    assert r["walked"] > 2.0  # they did walk around
 
 
 def test_wheelchairs_are_bigger_and_slower(world_cfg):
@@ -148,3 +175,10 @@ def test_a_crowd_denser_than_max_density_is_refused(world_cfg):
     Crowd(dataclasses.replace(c, num_humans=int(floor) - 1), occ, fields)
     with pytest.raises(ValueError, match=r"crowd\.num_humans=3000 on .*crowd\.max_density=1\.0"):
         Crowd(dataclasses.replace(c, num_humans=3000), occ, fields)
+
+
+if __name__ == "__main__":  # the background run of the walls test
+    if sys.argv[1:] != ["walls"]:
+        raise SystemExit("usage: test_crowd.py walls")
+    torch.set_num_threads(1)
+    print(json.dumps(humans_in_walls()))

@@ -5,7 +5,11 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -187,13 +191,16 @@ def load_state(trainer: DDQNTrainer, state: dict):
     return actor
 
 
-def test_compiled_gradient_step_equals_the_eager_one(tmp_path):
+def compiled_against_eager(tmp: Path) -> dict:
+    """12 updates of an eager and a compiled trainer on the same samples: the largest
+    differences of loss, TD errors and final parameters (run as a script: compiling takes ~30 s,
+    on the background lane)."""
     cfg = _quick_cfg(hard_update_interval=5)
-    eager = DDQNTrainer(_context_env, cfg, tmp_path / "eager", logger="", progress=False)
+    eager = DDQNTrainer(_context_env, cfg, tmp / "eager", logger="", progress=False)
     compiled = DDQNTrainer(
         _context_env,
         dataclasses.replace(cfg, compile=True),
-        tmp_path / "c",
+        tmp / "c",
         logger="",
         progress=False,
     )
@@ -212,16 +219,39 @@ def test_compiled_gradient_step_equals_the_eager_one(tmp_path):
             batch_size=[n],
         )
     )
+
+    def excess(a: torch.Tensor, b: torch.Tensor) -> float:
+        """How far ``a`` is from ``b`` beyond torch.allclose's relative tolerance (1e-5)."""
+        return float(((a - b).abs() - 1e-5 * b.abs()).max())
+
+    out = {"loss": 0.0, "td": 0.0}
     for _ in range(12):  # two target copies on the way
         sample = eager.buffer.sample()
         loss_e, td_e = eager._learn(sample.clone())
         loss_c, td_c = compiled._learn(sample.clone())
         eager.updater.step()
         compiled.updater.step()
-        assert torch.allclose(loss_e, loss_c, rtol=1e-5, atol=1e-7)
-        assert torch.allclose(td_e, td_c, rtol=1e-5, atol=1e-7)
-    for p_e, p_c in zip(eager.loss.parameters(), compiled.loss.parameters(), strict=True):
-        assert torch.allclose(p_e, p_c, atol=1e-6)
+        out["loss"] = max(out["loss"], excess(loss_e, loss_c))
+        out["td"] = max(out["td"], excess(td_e, td_c))
+    pairs = zip(eager.loss.parameters(), compiled.loss.parameters(), strict=True)
+    out["params"] = max(excess(p_e, p_c) for p_e, p_c in pairs)
+    return out
+
+
+def _compiled_run(tmp: Path) -> dict:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "compiled", str(tmp)]
+    res = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_compiled_run)
+def test_compiled_gradient_step_equals_the_eager_one(background):
+    """torch.allclose's criterion (rtol 1e-5; atol 1e-7 for losses and TD errors, 1e-6 for the
+    parameters after 12 updates), evaluated in the run."""
+    assert background["loss"] <= 1e-7 and background["td"] <= 1e-7, background
+    assert background["params"] <= 1e-6, background
 
 
 def test_sampling_follows_priorities(tmp_path):
@@ -432,3 +462,10 @@ def test_dueling_network_loads_back_and_combines_value_and_advantage(tmp_path):
         features = net.features(states)
         adv, value = net.advantage(features), net.value(features)
     torch.testing.assert_close(q, value + adv - adv.mean(-1, keepdim=True))
+
+
+if __name__ == "__main__":  # the background run of the compiled-step test
+    if sys.argv[1:2] != ["compiled"] or len(sys.argv) != 3:
+        raise SystemExit("usage: test_ddqn.py compiled <folder>")
+    torch.set_num_threads(1)
+    print(json.dumps(compiled_against_eager(Path(sys.argv[2]))))

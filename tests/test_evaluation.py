@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import compose_config
+from conftest import SMALL_HOUSE, compose_config
 from scipy import stats
 from tensordict import TensorDict
 
@@ -131,8 +131,7 @@ def test_context_set_table_and_policies():
 
 def test_methods_run_on_the_same_routes_and_the_oracle_follows_its_table():
     cfg = compose_config(
-        "evaluate",
-        ["params=all", "crowd.num_humans=3", "env.episode.max_steps=40", "map.route_min_length=6"],
+        "evaluate", [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=40"]
     )
     methods = [
         MethodSpec("Default", "fixed", set_name="default"),
@@ -236,12 +235,7 @@ def test_context_reward_table_is_reward_per_step_by_hand():
     assert lines[3] == "| b | **-0.400** | **-1.000** | -2.000 | — |"
 
 
-CACHE_OVERRIDES = [
-    "params=all",
-    "crowd.num_humans=3",
-    "env.episode.max_steps=30",
-    "map.route_min_length=6",
-]
+CACHE_OVERRIDES = [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=30"]
 CACHE_METHODS = [
     MethodSpec("Default", "fixed", set_name="default"),
     MethodSpec("Random", "random", sets=("0", "7"), min_hold=1, max_hold=3),
