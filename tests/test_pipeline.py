@@ -81,6 +81,8 @@ SMALLER = [
     "baselines.sets=[default]",  # the wiring, not the search (tests/test_baselines.py has it)
     "baselines.candidates_per_context=1",
     "evaluate.w_values=[1.0]",
+    "evaluate.baselines=[best_fixed,tuned_oracle]",  # the tuned baselines' wiring; the
+    # evaluation of the other families is tested in test_evaluation.py
     "evaluate.plots.gif_max_frames=4",
     # One torch thread per stage: on a busy 2-core machine a second one mostly waits.
     *(
