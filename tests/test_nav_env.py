@@ -72,9 +72,12 @@ def test_default_set_reaches_a_goal_15_m_down_an_empty_corridor(nav_cfg, corrido
     assert env.planner_failures.sum() <= 5
 
 
-def test_fast_set_is_faster_on_an_empty_route(nav_cfg, corridor):
-    fast, _, _ = run_fixed(corridor_env(nav_cfg, corridor), "0", 900)
-    slow, _, _ = run_fixed(corridor_env(nav_cfg, corridor), "3", 900)
+def test_fast_set_is_faster_on_an_empty_route(nav_cfg):
+    m = corridor_map(width=2.4, length=12.0)  # routes of 8+ m: the slow set needs ~40 s
+    mc = dict(nav_cfg["map"], num_goals=2, route_min_length=8.0)
+    short = m, plan_fields(m, mc, planning_clearance(mc, RobotConfig(**nav_cfg["robot"]))), mc
+    fast, _, _ = run_fixed(corridor_env(nav_cfg, short), "0", 600)
+    slow, _, _ = run_fixed(corridor_env(nav_cfg, short), "3", 600)
     slow = torch.where(slow < 0, 10_000, slow)  # a time-out counts as slow
     assert torch.all(fast > 0) and torch.all(fast < 0.6 * slow), (fast, slow)
 
