@@ -5,14 +5,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import box_map, compose_config, corridor_map
+from conftest import box_map, compose_config, corridor_map, run_test_script
 
 from ptdrl.config import bind
 from ptdrl.envs.world.build import load_map, plan_fields
@@ -95,10 +94,7 @@ def humans_in_walls(steps: int = 1_250) -> dict:
 
 
 def _humans_in_walls_run(tmp: Path) -> dict:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "walls"]
-    out = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_test_script(__file__, "walls", cwd=tmp)
 
 
 @pytest.mark.slow

@@ -7,14 +7,13 @@ import csv
 import dataclasses
 import json
 import math
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import compose_config
+from conftest import compose_config, run_test_script
 from tensordict import TensorDict
 from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
@@ -239,10 +238,7 @@ def compiled_against_eager(tmp: Path) -> dict:
 
 
 def _compiled_run(tmp: Path) -> dict:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "compiled", str(tmp)]
-    res = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr[-3000:]
-    return json.loads(res.stdout.strip().splitlines()[-1])
+    return run_test_script(__file__, "compiled", str(tmp), cwd=tmp)
 
 
 @pytest.mark.slow

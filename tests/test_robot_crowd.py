@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import compose_config, corridor_map
+from conftest import compose_config, corridor_map, run_test_script
 
 from ptdrl.config import bind
 from ptdrl.envs.world.build import build_world
@@ -65,10 +64,7 @@ def standing_robot_in_a_corridor(world_cfg, steps: int = 10_000) -> dict:
 def _script_run(tmp: Path, what: str) -> dict:
     """This file as a script (``what``: ``standing-robot`` or ``contacts``) in a subprocess, on
     the background lane: what it prints."""
-    cmd = [sys.executable, str(Path(__file__).resolve()), what]
-    out = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_test_script(__file__, what, cwd=tmp)
 
 
 def _standing_robot_run(tmp: Path) -> dict:
