@@ -85,14 +85,18 @@ def _background_runs(request, tmp_path_factory) -> dict[str, Future]:
     their own: ``f(tmp_dir)`` starts the subprocesses and returns what the test checks. The
     suite's torch runs on one thread, so these use the machine's second core while pytest runs
     the in-process tests on the first: on 2 cores the ~2.5 min of these runs overlap the
-    ~4 min of the rest. ``--durations`` shows a test's wait for its run as its setup."""
+    ~4 min of the rest. Tests that name the same ``f`` share its one run. ``--durations`` shows
+    a test's wait for its run as its setup."""
     lane = ThreadPoolExecutor(max_workers=1, thread_name_prefix="background")
-    runs = {}
+    runs, started = {}, {}  # tests that name the same run share one (started once)
     for item in request.session.items:
         marker = item.get_closest_marker("background")
         if marker is not None:
             run = marker.kwargs["run"]
-            runs[item.nodeid] = lane.submit(run, tmp_path_factory.mktemp(run.__name__.strip("_")))
+            if run not in started:
+                tmp = tmp_path_factory.mktemp(run.__name__.strip("_"))
+                started[run] = lane.submit(run, tmp)
+            runs[item.nodeid] = started[run]
     yield runs
     lane.shutdown(wait=True, cancel_futures=True)  # after a -x stop: the one running finishes
 

@@ -50,6 +50,7 @@ def _command(vae: Path, rnn: Path, run_dir: Path) -> list[str]:
         "ddqn.buffer_capacity=4000",
         "ddqn.checkpoint_every=200",
         "ddqn.report.episodes=0",
+        "ddqn.curve.every=0",  # no greedy curve (its resume: test_ddqn.py)
         "ddqn.num_threads=1",
         "ddqn.compile=false",
         "env.compile=false",

@@ -1,17 +1,25 @@
 """The staged pipeline: stage keys (what a sweep shares), reuse, and the smoke preset end to end
-as a Hydra multirun over the reward (a real subprocess, as a user runs it)."""
+as a Hydra multirun over the reward (a real subprocess, as a user runs it), with what its
+world-model stages (collect -> vae -> mdnrnn) wrote checked against hand computations."""
 
 from __future__ import annotations
 
 import importlib.util
 import json
+import math
 from pathlib import Path
 
 import pytest
+import torch
 from conftest import SMALL_HOUSE, compose_config, run_experiment
 
+from ptdrl.collectors.dataset import load_dataset
+from ptdrl.collectors.splits import split_episodes
+from ptdrl.modules.mdnrnn import load_mdnrnn
+from ptdrl.modules.vae import load_vae
 from ptdrl.pipeline import StageStore, config_key, stage_configs
 from ptdrl.stages.evaluate import ROLLOUT_CACHE
+from ptdrl.training.mdnrnn import load_latents
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -65,12 +73,13 @@ def test_stage_store_counts_only_finished_stages(tmp_path):
 # The smoke preset, smaller still: what the test checks is the stages' wiring, keys and reuse.
 # The small house plans its goal fields in 0.1 s (the hospital's 50 take ~4 s, in 6 stage runs).
 DDQN_FRAMES = 800
+COLLECT_FRAMES = 240
 SMALLER = [
     "preset=smoke",
     *SMALL_HOUSE,
     "crowd.num_humans=2",
     "env.episode.max_steps=60",
-    "collect.total_frames=240",  # 30 steps of 8 envs
+    f"collect.total_frames={COLLECT_FRAMES}",  # 30 steps of 8 envs
     "collect.batch_size=8",
     "appld.batch_size=8",  # 240 frames: 30 steps of 8 envs
     "vae.vae.latent_dim=8",
@@ -160,3 +169,61 @@ def test_smoke_pipeline_multirun_over_reward(background):
     result = json.loads((again / "pipeline.json").read_text())
     assert all(stage["reused"] for stage in result.values())
     assert result["evaluate"]["folder"] == jobs[1]["evaluate"]["folder"]
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_multirun_then_again)
+def test_world_model_stages_of_the_smoke_run(background):
+    """What collect, vae and mdnrnn wrote: the dataset's rows, the VAE's files, the MDN-RNN's
+    held-out NLL, its cached latents (the VAE means of the cost-maps / 100) and the persistence
+    baseline, computed here by hand from the rows."""
+    stages = background[0]
+    (collect_dir,), (vae_dir,), (rnn_dir,) = (
+        list(stages.glob(f"{name}-*")) for name in ("collect", "vae", "mdnrnn")
+    )
+    rows = load_dataset(collect_dir / "dataset")
+    assert rows.shape[0] == COLLECT_FRAMES and rows["costmap"].dtype == torch.uint8
+    vae = load_vae(vae_dir / "vae.pt")
+    assert (vae_dir / "reconstructions.png").is_file() and (vae_dir / "metrics.csv").is_file()
+    results = json.loads((rnn_dir / "results.json").read_text())
+    # The MDN-RNN's held-out NLL: finite numbers, one per latent dim, and their mean.
+    per_dim = results["test_nll_mdnrnn_per_dim"]
+    assert len(per_dim) == vae.latent_dim and all(math.isfinite(v) for v in per_dim)
+    assert results["test_nll_mdnrnn"] == pytest.approx(sum(per_dim) / len(per_dim), rel=1e-5)
+    latents = load_latents(rnn_dir / "latents.pt")
+    with torch.no_grad():
+        z = vae.encode(rows["costmap"].float() / 100)[0]
+    torch.testing.assert_close(latents["z"], z, atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(
+        latents["action_feat"], torch.cat([rows["cmd_vel"], rows["inflation_radius"]], -1)
+    )
+    # The persistence baseline z_{t+1} ~ N(z_t, sigma^2), by hand from the rows: sigma^2 is the
+    # mean squared step of the training episodes, the reported NLL that of the test episodes.
+    mc = compose_config("pipeline", SMALLER)["mdnrnn"]
+    tc = mc["train"]
+    split = split_episodes(rows["episode"], tc["val_fraction"], tc["test_fraction"], mc["seed"])
+    assert {k: len(v) for k, v in split.items()} == results["episodes"]
+
+    def steps(episodes):
+        deltas = []
+        for e in episodes.tolist():
+            i = torch.nonzero(rows["episode"] == e)[:, 0]
+            i = i[torch.argsort(rows["step"][i])]
+            consecutive = rows["step"][i[1:]] == rows["step"][i[:-1]] + 1
+            deltas.append((z[i[1:]] - z[i[:-1]])[consecutive].double())
+        return torch.cat(deltas)
+
+    var = steps(split["train"]).square().mean(0).clamp_min(math.exp(-14))  # sigma >= e^-7
+    test = steps(split["test"])
+    assert test.shape[0] > 0 and results["test_transitions"] == test.shape[0]
+    nll = (0.5 * test.square() / var + 0.5 * torch.log(2 * math.pi * var)).mean(0)
+    torch.testing.assert_close(
+        torch.tensor(results["persistence_var"]).double(), var, rtol=1e-3, atol=1e-8
+    )
+    torch.testing.assert_close(
+        torch.tensor(results["test_nll_persistence_per_dim"]).double(), nll, rtol=1e-3, atol=1e-3
+    )
+    rnn = load_mdnrnn(rnn_dir / "mdnrnn.pt")
+    z = vae.encode(rows["costmap"][:4].float() / 100)[0]
+    out = rnn.step(z, torch.zeros(4, 3), None)
+    assert out[3][0].shape == (4, rnn.hidden)

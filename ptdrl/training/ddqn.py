@@ -243,7 +243,10 @@ class DDQNTrainer:
         )
         # As TorchRL's sota-implementations: the loss, backward and optimizer step compiled as
         # one function (~1.5x faster on CPU: the tiny Q-network makes the step overhead-bound;
-        # equal to eager to float rounding). Compiles at the first update (~10 s).
+        # equal to eager to float rounding). Compiles at the first update (~10 s). DQNLoss builds
+        # its key list lazily, at its first call: built here, else the compiled first update
+        # builds it, fails its own guard on it and compiles a second time.
+        _ = self.loss.in_keys
         self._learn = torch.compile(self._learn_eager) if cfg.compile else self._learn_eager
         self.counters = Counters()
         self.episodes: list[dict] = []
