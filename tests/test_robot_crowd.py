@@ -5,13 +5,10 @@ booked to whoever moved (issue 15)."""
 from __future__ import annotations
 
 import dataclasses
-import json
-import sys
-from pathlib import Path
 
 import pytest
 import torch
-from conftest import compose_config, corridor_map, run_test_script
+from conftest import corridor_map
 
 from ptdrl.config import bind
 from ptdrl.envs.world.build import build_world
@@ -61,30 +58,14 @@ def standing_robot_in_a_corridor(world_cfg, steps: int = 10_000) -> dict:
     return {"worst_gap": worst, "crossings": crossings, "both_kinds": both_kinds}
 
 
-def _script_run(tmp: Path, what: str) -> dict:
-    """This file as a script (``what``: ``standing-robot`` or ``contacts``) in a subprocess, on
-    the background lane: what it prints."""
-    return run_test_script(__file__, what, cwd=tmp)
-
-
-def _standing_robot_run(tmp: Path) -> dict:
-    """:func:`standing_robot_in_a_corridor` (~50 s of simulation)."""
-    return _script_run(tmp, "standing-robot")
-
-
-def _contacts_run(tmp: Path) -> dict:
-    """Contacts per metre of a slow (0.15 m/s) and a fast (1.5 m/s) robot (~10 s)."""
-    return _script_run(tmp, "contacts")
-
-
 @pytest.mark.slow
-@pytest.mark.background(run=_standing_robot_run)
-def test_twenty_people_pass_a_standing_robot_in_a_2m_corridor_for_10000_steps(background):
+def test_twenty_people_pass_a_standing_robot_in_a_2m_corridor_for_10000_steps(world_cfg):
     """Both directions, wheelchairs included: not one contact with the robot in 10,000 steps
     (1,000 s at 10 Hz) of each of two crowds."""
-    assert background["both_kinds"]
-    assert background["worst_gap"] >= 0.0, f"a person touched the standing robot: {background}"
-    assert background["crossings"] >= 40, f"people did not walk past the robot: {background}"
+    run = standing_robot_in_a_corridor(world_cfg)
+    assert run["both_kinds"]
+    assert run["worst_gap"] >= 0.0, f"a person touched the standing robot: {run}"
+    assert run["crossings"] >= 40, f"people did not walk past the robot: {run}"
 
 
 def _contacts_per_metre(world_cfg, speed: float, seeds: int = 8, steps: int = 600) -> float:
@@ -115,9 +96,8 @@ def _contacts_per_metre(world_cfg, speed: float, seeds: int = 8, steps: int = 60
 
 
 @pytest.mark.slow
-@pytest.mark.background(run=_contacts_run)
-def test_a_slow_robot_touches_fewer_people_per_metre_than_a_fast_one(background):
-    slow, fast = background["slow"], background["fast"]
+def test_a_slow_robot_touches_fewer_people_per_metre_than_a_fast_one(world_cfg):
+    slow, fast = _contacts_per_metre(world_cfg, 0.15), _contacts_per_metre(world_cfg, 1.5)
     assert fast > 0.0, "the fast robot met nobody: the test shows nothing"
     assert slow < fast, f"contacts per metre: slow {slow:.4f}, fast {fast:.4f}"
 
@@ -240,15 +220,3 @@ def test_a_person_already_on_a_standing_robot_is_the_persons(world_cfg):
     place_person(world, 5.3, mid)
     world.step(torch.tensor([0.0]), torch.tensor([0.0]), 0.1)
     assert bool(world.collided[0]) and kind(world) == "person_into_standing_robot"
-
-
-if __name__ == "__main__":  # the background runs of the two slow tests
-    torch.set_num_threads(1)
-    cfg = compose_config("world")
-    if sys.argv[1:] == ["standing-robot"]:
-        print(json.dumps(standing_robot_in_a_corridor(cfg)))
-    elif sys.argv[1:] == ["contacts"]:
-        speeds = {"slow": 0.15, "fast": 1.5}
-        print(json.dumps({k: _contacts_per_metre(cfg, v) for k, v in speeds.items()}))
-    else:
-        raise SystemExit("usage: test_robot_crowd.py standing-robot | contacts")
