@@ -7,17 +7,22 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import random
+import shutil
+import subprocess
+import time
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import SMALL_HOUSE, compose_config, run_experiment
+from conftest import SMALL_HOUSE, compose_config, experiment_command, run_experiment
 
 from ptdrl.collectors.dataset import load_dataset
 from ptdrl.collectors.splits import split_episodes
 from ptdrl.modules.mdnrnn import load_mdnrnn
 from ptdrl.modules.vae import load_vae
-from ptdrl.pipeline import StageStore, config_key, stage_configs
+from ptdrl.pipeline import DONE, StageStore, config_key, stage_configs
+from ptdrl.stage_lock import LOCK
 from ptdrl.stages.evaluate import ROLLOUT_CACHE
 from ptdrl.training.mdnrnn import load_latents
 
@@ -108,24 +113,73 @@ SMALLER = [
 JOBLIB = importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not None
 
 
-def _multirun_then_again(tmp: Path) -> tuple[Path, Path, Path]:
-    """A multirun over reward.w = 1, 2 (2 parallel jobs under joblib), then the second job again
-    as a single run: the stages folder, the sweep folder and the single run's folder."""
+# The stages that the fault phase recomputes (their done.json removed), and in which it kills
+# the pipeline; the other stages are reused. The ddqn stage's resume: test_ddqn_resume.py.
+KILLED = ("vae", "mdnrnn", "evaluate")
+OUTPUTS = {"vae": "vae.pt", "mdnrnn": "mdnrnn.pt", "evaluate": "records.csv"}
+# Each kill comes a random delay (s) within this after its stage started: about the stage's
+# length on a quiet 2-core machine. A kill that comes after its stage ended lands in a later
+# stage (or finds the run over): still a kill at a random point, never a failure.
+KILL_WITHIN_S = {"vae": 3.0, "mdnrnn": 0.6, "evaluate": 8.0}
+
+
+def _locked_by(folder: Path, pid: int) -> bool:
+    """Whether process ``pid`` holds ``folder``'s stage lock (not an earlier kill's stale one)."""
+    try:
+        return json.loads((folder / LOCK).read_text()).get("pid") == pid
+    except (OSError, json.JSONDecodeError):  # no lock, or one being written
+        return False
+
+
+def _kill_in(stage_folder: Path, cmd: list[str], log: Path, delay: float) -> str | None:
+    """Start ``cmd``; once ``stage_folder`` is locked (its stage started) wait ``delay`` s and
+    SIGKILL it: the stage folders locked at the kill (None: the run ended first). No deadline."""
+    with log.open("w") as f:
+        proc = subprocess.Popen(cmd, cwd=REPO, stdout=f, stderr=subprocess.STDOUT)
+    while not _locked_by(stage_folder, proc.pid) and proc.poll() is None:
+        time.sleep(0.02)
+    time.sleep(delay)
+    locked = sorted(p.parent.name for p in stage_folder.parent.glob(f"*/{LOCK}"))
+    proc.kill()  # SIGKILL: no handler, no flush
+    if proc.wait() != -9:
+        assert proc.returncode == 0, log.read_text()[-4000:]
+        return None
+    return " ".join(locked)  # with an earlier kill's lock, if that stage has not run again
+
+
+def _multirun_then_killed(tmp: Path) -> tuple[Path, Path, Path, dict]:
+    """A multirun over reward.w = 1, 2 (2 parallel jobs under joblib); then job 0's vae, mdnrnn
+    and evaluate stages recomputed (their done.json removed, their outputs kept aside) by
+    single runs SIGKILLed at random points of each, and a last run to the end. The stages
+    folder, the sweep folder, the last run's folder and the fault phase's record: the folders
+    locked at each kill, and where the first outputs were kept."""
     stages, sweep, again = tmp / "stages", tmp / "multirun", tmp / "again"
     sweep_args = ["reward.w=1,2", f"stages_dir={stages}", f"hydra.sweep.dir={sweep}"]
     if JOBLIB:
         sweep_args += ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
     run_experiment("pipeline.py", "-m", *SMALLER, *sweep_args)  # -m before the overrides
-    run_experiment(
-        "pipeline.py", *SMALLER, "reward.w=2", f"stages_dir={stages}", f"hydra.run.dir={again}"
-    )
-    return stages, sweep, again
+    job = json.loads((sweep / "0" / "pipeline.json").read_text())
+    kept = tmp / "first"
+    kept.mkdir()
+    for name in KILLED:
+        folder = Path(job[name]["folder"])
+        shutil.copy(folder / OUTPUTS[name], kept / f"{name}-{OUTPUTS[name]}")
+        (folder / DONE).unlink()
+    single = [*SMALLER, "reward.w=1", f"stages_dir={stages}"]
+    rng = random.Random(0)
+    kills = []
+    for i, name in enumerate(KILLED):
+        cmd = experiment_command("pipeline.py", *single, f"hydra.run.dir={tmp / f'killed{i}'}")
+        delay = rng.uniform(0.0, KILL_WITHIN_S[name])
+        kills.append(_kill_in(Path(job[name]["folder"]), cmd, tmp / f"killed{i}.log", delay))
+    run_experiment("pipeline.py", *single, f"hydra.run.dir={again}")
+    return stages, sweep, again, {"kills": kills, "kept": kept}
 
 
 @pytest.mark.slow
-@pytest.mark.background(run=_multirun_then_again)
+@pytest.mark.background(run=_multirun_then_killed)
 def test_smoke_pipeline_multirun_over_reward(background):
-    stages, sweep, again = background
+    stages, sweep, _, _ = background
     jobs = [json.loads((sweep / str(i) / "pipeline.json").read_text()) for i in (0, 1)]
     for name in ("collect", "vae", "mdnrnn", "appld"):  # one job computed it, the other reused it
         assert jobs[0][name]["folder"] == jobs[1][name]["folder"]
@@ -165,14 +219,36 @@ def test_smoke_pipeline_multirun_over_reward(background):
         "mdnrnn",
         "vae",
     ]
-    # The same job again (the single run): every stage is reused.
-    result = json.loads((again / "pipeline.json").read_text())
-    assert all(stage["reused"] for stage in result.values())
-    assert result["evaluate"]["folder"] == jobs[1]["evaluate"]["folder"]
 
 
 @pytest.mark.slow
-@pytest.mark.background(run=_multirun_then_again)
+@pytest.mark.background(run=_multirun_then_killed)
+def test_stages_killed_at_random_points_recompute_the_same_result(background):
+    """SIGKILLed in vae, mdnrnn and evaluate (each at a random delay after it started) and run
+    again: the same job's folders, the other stages reused, and the recomputed VAE and MDN-RNN
+    weights and evaluation records bit for bit those of the uninterrupted multirun job."""
+    _, sweep, again, faults = background
+    assert sum(kill is not None for kill in faults["kills"]) >= 2, faults["kills"]
+    job = json.loads((sweep / "0" / "pipeline.json").read_text())
+    result = json.loads((again / "pipeline.json").read_text())
+    assert {name: stage["folder"] for name, stage in result.items()} == {
+        name: stage["folder"] for name, stage in job.items()
+    }
+    for name in ("collect", "appld", "baselines", "ddqn"):
+        assert result[name]["reused"], name
+    for name in KILLED:
+        folder = Path(result[name]["folder"])
+        assert StageStore.summary(folder) is not None and not (folder / LOCK).exists(), name
+        first, again_ = faults["kept"] / f"{name}-{OUTPUTS[name]}", folder / OUTPUTS[name]
+        if name == "evaluate":
+            assert again_.read_text() == first.read_text()
+            continue
+        a, b = (torch.load(p, weights_only=True)["state_dict"] for p in (first, again_))
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_multirun_then_killed)
 def test_world_model_stages_of_the_smoke_run(background):
     """What collect, vae and mdnrnn wrote: the dataset's rows, the VAE's files, the MDN-RNN's
     held-out NLL, its cached latents (the VAE means of the cost-maps / 100) and the persistence
