@@ -1,5 +1,6 @@
 """A real ``experiments/ddqn.py`` process, SIGKILLed after its first checkpoint and resumed,
-ends with the frames, updates and per-batch rows of an uninterrupted run.
+ends with the frames, updates and per-batch rows that the schedule gives an uninterrupted run
+(computed here by hand).
 
 No wall-clock limits: the kill waits for the first checkpoint however long it takes, so a slow
 machine makes the test slower, never failing. The simulator and the gradient step run eagerly
@@ -8,6 +9,7 @@ machine makes the test slower, never failing. The simulator and the gradient ste
 from __future__ import annotations
 
 import csv
+import math
 import subprocess
 import time
 from pathlib import Path
@@ -78,14 +80,10 @@ def _rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def _kill_and_resume(tmp: Path) -> tuple[Path, Path]:
-    """An uninterrupted run and one SIGKILLed after its first checkpoint, then resumed:
-    their run folders."""
+def _kill_and_resume(tmp: Path) -> Path:
+    """A run SIGKILLed after its first checkpoint, then resumed: its run folder."""
     vae, rnn = _tiny_world_model(tmp)
-    full, killed = tmp / "full", tmp / "killed"
-    # The uninterrupted run and the one to kill run side by side (one thread each).
-    full_log, killed_log = tmp / "full.log", tmp / "killed.log"
-    uninterrupted = _start(_command(vae, rnn, full), full_log)
+    killed, killed_log = tmp / "killed", tmp / "killed.log"
     proc = _start(_command(vae, rnn, killed), killed_log)
     ckpt = killed / CHECKPOINT
     while not ckpt.exists() and proc.poll() is None:  # no deadline: wait as long as it takes
@@ -100,22 +98,26 @@ def _kill_and_resume(tmp: Path) -> tuple[Path, Path]:
 
     resume_log = tmp / "resume.log"
     _finish(_start(_command(vae, rnn, killed), resume_log), resume_log)
-    _finish(uninterrupted, full_log)
-    return full, killed
+    return killed
 
 
 @pytest.mark.slow
 @pytest.mark.background(run=_kill_and_resume)
 def test_sigkill_then_resume_matches_uninterrupted_run(background):
-    full, killed = background
-    a = read_ddqn_checkpoint(full / CHECKPOINT)["counters"]
-    b = read_ddqn_checkpoint(killed / CHECKPOINT)["counters"]
-    for key in ("frames", "updates", "batches"):
-        assert a[key] == b[key], key
-    assert a["frames"] == TOTAL and a["updates"] == int(0.25 * (TOTAL - 200))
-    rows_a, rows_b = _rows(full / "metrics.csv"), _rows(killed / "metrics.csv")
-    assert [r["frames"] for r in rows_a] == [r["frames"] for r in rows_b]
-    assert [r["updates"] for r in rows_a] == [r["updates"] for r in rows_b]
+    """The schedule of an uninterrupted run, by hand: batches of 4 envs x 10 steps (40 frames)
+    up to 800 frames, and after each batch floor(0.25 (frames - 200)) updates in all."""
+    killed = background
+    frames = list(range(40, TOTAL + 1, 40))
+    updates = [max(0, math.floor(0.25 * (f - 200))) for f in frames]
+    counters = read_ddqn_checkpoint(killed / CHECKPOINT)["counters"]
+    assert (counters["frames"], counters["updates"], counters["batches"]) == (
+        TOTAL,
+        updates[-1],
+        len(frames),
+    )
+    rows = _rows(killed / "metrics.csv")
+    assert [int(r["frames"]) for r in rows] == frames
+    assert [int(r["updates"]) for r in rows] == updates
     # The TorchRL CSV logs of the killed run hold each step once (rows after the last
     # checkpoint were logged, then dropped on resume and logged again).
     steps = [int(line.split(",")[0]) for line in (killed / "logs/ddqn/scalars/fps.csv").open()]
