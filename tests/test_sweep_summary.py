@@ -13,9 +13,24 @@ import yaml
 from conftest import run_experiment
 from scipy import stats
 
-from ptdrl.evaluation.sweep import load_sweep, paired_over_seeds, summarize_method, summary_table
+from ptdrl.evaluation.sweep import (
+    greedy_curve_table,
+    load_sweep,
+    paired_over_seeds,
+    summarize_method,
+    summary_table,
+)
 
 ROUTES = 5
+LINES = {"Default": -700.0, "Tuned oracle": -600.0}  # the learning curve's baselines
+
+
+def curve_of(seed: int) -> dict[int, float]:
+    """Seed ``seed``'s learning curve: every 100k frames; seed 2 stopped before 300k."""
+    return {
+        f: -900.0 + 40 * seed + f / 2000
+        for f in range(0, 300_001 if seed < 2 else 200_001, 100_000)
+    }
 
 
 def t_half(x) -> float:
@@ -24,14 +39,35 @@ def t_half(x) -> float:
     return (hi - lo) / 2
 
 
-def fake_job(root: Path, n: int, overrides: list[str], w: float, rewards: dict[str, list[float]]):
-    """Job folder ``root/n`` as a pipeline multirun writes it, with its evaluate records."""
+def fake_job(
+    root: Path,
+    n: int,
+    overrides: list[str],
+    w: float,
+    rewards: dict[str, list[float]],
+    curve: dict[int, float] | None = None,
+):
+    """Job folder ``root/n`` as a pipeline multirun writes it, with its evaluate records and,
+    given a ``curve`` ``{frames: reward}``, its ddqn stage's learning curve."""
     job, evaluation = root / str(n), root / f"stages/evaluate-{n}"
     (job / ".hydra").mkdir(parents=True)
     evaluation.mkdir(parents=True)
     (job / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
     (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"reward": {"w": w}}))
-    (job / "pipeline.json").write_text(json.dumps({"evaluate": {"folder": str(evaluation)}}))
+    stages = {"evaluate": {"folder": str(evaluation)}}
+    if curve is not None:
+        ddqn = root / f"stages/ddqn-{n}"
+        ddqn.mkdir(parents=True)
+        rows = ["frames,reward,success,collision,eval_s"]
+        rows += [f"{f},{r},0.5,0.1,1.0" for f, r in curve.items()]
+        (ddqn / "greedy.csv").write_text("\n".join(rows) + "\n")
+        lines = {
+            name: {"reward": value, "success": 1.0, "collision": 0.0}
+            for name, value in LINES.items()
+        }
+        (ddqn / "greedy_lines.json").write_text(json.dumps(lines))
+        stages["ddqn"] = {"folder": str(ddqn)}
+    (job / "pipeline.json").write_text(json.dumps(stages))
     with (evaluation / "records.csv").open("w", newline="") as f:
         writer = csv.DictWriter(
             f, ["method", "episode", "outcome", "time_s", f"reward_w{w:g}", "min_human_dist"]
@@ -65,7 +101,8 @@ def sweep(tmp_path):
             p[0] = -1000.0 if seed == 2 else p[0]  # one crash
             ptdrl[w, seed] = p
             over = [f"reward.w={w}", f"ddqn.seed={seed}"]
-            fake_job(tmp_path, n, over, float(w), {"Default": default, "PTDRL-8": p})
+            curve = curve_of(seed) if w == 1 else None  # w = 2: no learning curves
+            fake_job(tmp_path, n, over, float(w), {"Default": default, "PTDRL-8": p}, curve)
             n += 1
     return tmp_path, default, ptdrl
 
@@ -97,6 +134,22 @@ def test_seeds_are_grouped_and_aggregated_across_seeds(sweep):
     assert diff["route_ci"] == pytest.approx(t_half(per_route))
 
 
+def test_learning_curves_are_aggregated_over_the_points_every_seed_reached(sweep):
+    root, _, _ = sweep
+    text, data = greedy_curve_table(load_sweep(root), ["ddqn.seed"])
+    assert list(data) == ["reward.w=1"]  # the w = 2 jobs drew no curve
+    d = data["reward.w=1"]
+    assert d["frames"] == [0, 100_000, 200_000]  # seed 2 has no 300k point
+    assert d["lines"] == LINES
+    for t, f in enumerate(d["frames"]):
+        per_seed = [curve_of(k)[f] for k in range(3)]
+        assert d["seeds"][:, t].tolist() == per_seed
+        mean, half = np.mean(per_seed), t_half(per_seed)
+        assert f"| {f} | " + " | ".join(f"{x:.1f}" for x in per_seed) in text
+        assert f"{mean:.1f} ± {half:.1f}" in text
+    assert "Default -700.0; Tuned oracle -600.0" in text
+
+
 def test_a_job_without_evaluation_is_an_error(sweep):
     root, _, _ = sweep
     (root / "3" / "pipeline.json").write_text(json.dumps({"ddqn": {}}))
@@ -110,3 +163,5 @@ def test_the_command_writes_the_summary_and_figure(sweep):
     assert "PTDRL-8 − Default" in out
     assert (root / "summary" / "summary.md").is_file()
     assert (root / "summary" / "time_vs_distance.png").stat().st_size > 0
+    assert (root / "summary" / "greedy_curves.png").stat().st_size > 0
+    assert "the greedy tuner on the learning curve's routes" in out

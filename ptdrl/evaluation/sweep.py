@@ -14,6 +14,12 @@ world model, which does not depend on it, is shared by them) are the training se
 
 Methods that are not trained (Default, APPLD, the tuned baselines) give the same records in every
 seed's job; their CI across seeds is then 0 or undefined, as it should be.
+
+The learning curves too: each job's DDQN stage evaluated the greedy tuner on fixed held-out
+routes every ``ddqn.curve.every`` frames (``greedy.csv``, beside the baselines on the same routes
+in ``greedy_lines.json``); :func:`greedy_curve_table` gives, per configuration and evaluation
+point, each seed's reward and their mean with the CI across seeds, and
+:func:`plot_greedy_curves` draws them.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ import yaml
 from ptdrl.evaluation.stats import fmt, mean_ci
 
 RECORDS = "records.csv"
+GREEDY, GREEDY_LINES = "greedy.csv", "greedy_lines.json"  # the ddqn stage's learning curve
 
 
 @dataclass(frozen=True)
@@ -42,6 +49,7 @@ class Job:
     overrides: dict[str, str]
     w: float
     records: list[dict]
+    ddqn: Path | None = None  # the job's ddqn stage folder (its learning curve)
 
 
 def read_records(path: Path) -> list[dict]:
@@ -79,11 +87,13 @@ def load_sweep(folder: str | Path) -> list[Job]:
         pipeline = job / "pipeline.json"
         if not pipeline.is_file():
             raise FileNotFoundError(f"job {job}: no pipeline.json (unfinished or not a pipeline)")
-        evaluate = json.loads(pipeline.read_text()).get("evaluate")
+        stages = json.loads(pipeline.read_text())
+        evaluate = stages.get("evaluate")
         if not evaluate:
             raise ValueError(f"job {job}: its pipeline.json has no evaluate stage")
         records = read_records(Path(evaluate["folder"]) / RECORDS)
-        jobs.append(Job(job, overrides, float(config["reward"]["w"]), records))
+        ddqn = Path(stages["ddqn"]["folder"]) if stages.get("ddqn") else None
+        jobs.append(Job(job, overrides, float(config["reward"]["w"]), records, ddqn))
     if not jobs:
         raise ValueError(f"{folder}: no multirun jobs (no <job>/.hydra/overrides.yaml)")
     return jobs
@@ -251,4 +261,80 @@ def plot_time_vs_distance(rows: Sequence[MethodSummary], path: Path) -> None:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def read_greedy_curve(folder: Path) -> tuple[dict[int, float], dict[str, float]]:
+    """A ddqn stage folder's learning curve: ``{frames: mean total reward}`` of the greedy tuner
+    and ``{baseline: mean total reward}`` on the same routes (empty where the stage had none)."""
+    curve, lines = {}, {}
+    if (folder / GREEDY).is_file():
+        with (folder / GREEDY).open(newline="") as f:
+            curve = {int(float(r["frames"])): float(r["reward"]) for r in csv.DictReader(f)}
+    if (folder / GREEDY_LINES).is_file():
+        lines = {
+            k: float(v["reward"])
+            for k, v in json.loads((folder / GREEDY_LINES).read_text()).items()
+        }
+    return curve, lines
+
+
+def greedy_curve_table(jobs: Sequence[Job], seed_keys: Sequence[str]) -> tuple[str, dict]:
+    """Markdown: per configuration, the greedy tuner's mean total reward at every evaluation
+    point that all its seeds reached — each seed's, and their mean ± 95 % CI across seeds — and
+    the baselines' lines; and the curves themselves ``{config: {"frames", "seeds" [S, T],
+    "lines"}}`` for :func:`plot_greedy_curves`. Empty where no job has a learning curve."""
+    sections, data = [], {}
+    for config, group in group_by_config(jobs, seed_keys).items():
+        curves = [read_greedy_curve(job.ddqn) for job in group if job.ddqn is not None]
+        curves = [c for c in curves if c[0]]
+        if not curves:
+            continue
+        frames = sorted(set.intersection(*(set(c) for c, _ in curves)))
+        seeds = np.asarray([[c[f] for f in frames] for c, _ in curves])  # [S, T]
+        lines = curves[0][1]
+        data[config] = {"frames": frames, "seeds": seeds, "lines": lines}
+        head = ["frames", *(f"seed {i}" for i in range(len(curves))), "mean ± CI across seeds"]
+        rows = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+        for t, f in enumerate(frames):
+            cells = [f"{x:.1f}" for x in seeds[:, t]]
+            rows.append(f"| {f} | " + " | ".join(cells) + f" | {fmt(*mean_ci(seeds[:, t]))} |")
+        base = "; ".join(f"{name} {value:.1f}" for name, value in lines.items())
+        text = f"### {config}: the greedy tuner on the learning curve's routes\n\n"
+        text += "\n".join(rows) + (f"\n\nOn the same routes: {base}." if base else "")
+        sections.append(text)
+    return ("\n\n".join(sections) + "\n") if sections else "", data
+
+
+def plot_greedy_curves(data: dict, path: Path) -> None:
+    """One panel per configuration: each seed's greedy curve (thin), their mean with the 95 %
+    CI across seeds (band), and the baselines' lines on the same routes (dashed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(data)
+    fig, axes = plt.subplots(1, n, figsize=(6.5 * n, 4.5), squeeze=False)
+    for ax, (config, d) in zip(axes[0], data.items(), strict=True):
+        frames, seeds = np.asarray(d["frames"]), d["seeds"]
+        for i, row in enumerate(seeds):
+            ax.plot(
+                frames, row, color="tab:blue", lw=0.8, alpha=0.45, label="seeds" if i == 0 else None
+            )
+        stats = [mean_ci(seeds[:, t]) for t in range(len(frames))]
+        mean = np.asarray([m for m, _ in stats])
+        half = np.nan_to_num(np.asarray([h for _, h in stats]))
+        ax.plot(frames, mean, "o-", color="tab:blue", lw=2, label=f"mean of {len(seeds)} seeds")
+        ax.fill_between(frames, mean - half, mean + half, color="tab:blue", alpha=0.15, lw=0)
+        for i, (name, value) in enumerate(d["lines"].items()):
+            ax.axhline(value, color=f"C{i + 1}", ls="--", lw=1, label=name)
+        ax.set_title(config, fontsize=9)
+        ax.set_xlabel("frames")
+        ax.set_ylabel("total reward, mean over the curve's routes")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("learning curves across training seeds (95% CI band)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
     plt.close(fig)
