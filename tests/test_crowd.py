@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import re
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import box_map, compose_config, corridor_map, run_test_script
+from conftest import box_map, compose_config, corridor_map
 
 from ptdrl.config import bind
 from ptdrl.envs.world.build import load_map, plan_fields
@@ -72,7 +69,7 @@ def test_humans_start_from_rest_and_walk(world_cfg):
 def humans_in_walls(steps: int = 1_250) -> dict:
     """64 humans in each of 8 envs of the default map walk ``steps`` steps: the deepest body
     penetration of a wall (m, negative inside), whether a centre ever was in a wall cell, and
-    the median distance walked (run as a script on the background lane: ~20 s)."""
+    the median distance walked (~10 s)."""
     world_cfg = compose_config("world")
     occ = load_map(world_cfg["map"])
     fields = plan_fields(occ, world_cfg["map"], world_cfg["robot"]["radius"])
@@ -93,16 +90,11 @@ def humans_in_walls(steps: int = 1_250) -> dict:
     return {"worst": worst, "inside": inside, "walked": walked, "resolution": occ.resolution}
 
 
-def _humans_in_walls_run(tmp: Path) -> dict:
-    return run_test_script(__file__, "walls", cwd=tmp)
-
-
 @pytest.mark.slow
-@pytest.mark.background(run=_humans_in_walls_run)
-def test_64_humans_never_enter_a_wall_in_8_envs_x_1250_steps(background):
+def test_64_humans_never_enter_a_wall_in_8_envs_x_1250_steps():
     """64 humans in each of 8 envs walk 1,250 steps (2 min at 10 Hz): the 640,000 human-steps
     of 10,000 steps of one env, in an eighth of the Python loop's iterations."""
-    r = background
+    r = humans_in_walls()
     # Bodies may touch a wall (to the distance field's accuracy) but never penetrate it; the
     # check of every step's centres (the old test checked the last step's only).
     assert r["worst"] > -0.5 * r["resolution"], f"a human entered a wall by {-r['worst']:.3f} m"
@@ -171,10 +163,3 @@ def test_a_crowd_denser_than_max_density_is_refused(world_cfg):
     Crowd(dataclasses.replace(c, num_humans=int(floor) - 1), occ, fields)
     with pytest.raises(ValueError, match=r"crowd\.num_humans=3000 on .*crowd\.max_density=1\.0"):
         Crowd(dataclasses.replace(c, num_humans=3000), occ, fields)
-
-
-if __name__ == "__main__":  # the background run of the walls test
-    if sys.argv[1:] != ["walls"]:
-        raise SystemExit("usage: test_crowd.py walls")
-    torch.set_num_threads(1)
-    print(json.dumps(humans_in_walls()))
