@@ -3,6 +3,7 @@ real collection."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -57,6 +58,15 @@ SMALL_HOUSE = [
 def experiment_command(script: str, *overrides: str) -> list[str]:
     """The command line of ``experiments/<script>`` with Hydra ``overrides``."""
     return [sys.executable, str(REPO / "experiments" / script), *overrides]
+
+
+def run_test_script(test_file: str, *args: str, cwd: Path) -> dict:
+    """Run a test module as a script (its ``if __name__ == "__main__"`` part, for the background
+    lane) in a subprocess: the JSON object its last line of stdout prints."""
+    cmd = [sys.executable, str(Path(test_file).resolve()), *args]
+    out = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def run_experiment(script: str, *overrides: str) -> str:

@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import compose_config
+from conftest import compose_config, run_test_script
 from tensordict import TensorDict
 from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
@@ -190,7 +192,8 @@ def load_state(trainer: DDQNTrainer, state: dict):
 
 def compiled_against_eager(tmp: Path) -> dict:
     """12 updates of an eager and a compiled trainer on the same samples: the largest
-    differences of loss, TD errors and final parameters (compiling takes ~20 s)."""
+    differences of loss, TD errors and final parameters (run as a script on the background lane:
+    compiling takes ~20 s alone, about twice that in-process beside the other lane)."""
     cfg = _quick_cfg(hard_update_interval=5)
     eager = DDQNTrainer(_context_env, cfg, tmp / "eager", logger="", progress=False)
     compiled = DDQNTrainer(
@@ -234,13 +237,17 @@ def compiled_against_eager(tmp: Path) -> dict:
     return out
 
 
+def _compiled_run(tmp: Path) -> dict:
+    return run_test_script(__file__, "compiled", str(tmp), cwd=tmp)
+
+
 @pytest.mark.slow
-def test_compiled_gradient_step_equals_the_eager_one(tmp_path):
+@pytest.mark.background(run=_compiled_run)
+def test_compiled_gradient_step_equals_the_eager_one(background):
     """torch.allclose's criterion (rtol 1e-5; atol 1e-7 for losses and TD errors, 1e-6 for the
     parameters after 12 updates), evaluated in the run."""
-    run = compiled_against_eager(tmp_path)
-    assert run["loss"] <= 1e-7 and run["td"] <= 1e-7, run
-    assert run["params"] <= 1e-6, run
+    assert background["loss"] <= 1e-7 and background["td"] <= 1e-7, background
+    assert background["params"] <= 1e-6, background
 
 
 def test_sampling_follows_priorities(tmp_path):
@@ -451,3 +458,10 @@ def test_dueling_network_loads_back_and_combines_value_and_advantage(tmp_path):
         features = net.features(states)
         adv, value = net.advantage(features), net.value(features)
     torch.testing.assert_close(q, value + adv - adv.mean(-1, keepdim=True))
+
+
+if __name__ == "__main__":  # the background run of the compiled-step test
+    if sys.argv[1:2] != ["compiled"] or len(sys.argv) != 3:
+        raise SystemExit("usage: test_ddqn.py compiled <folder>")
+    torch.set_num_threads(1)
+    print(json.dumps(compiled_against_eager(Path(sys.argv[2]))))

@@ -108,17 +108,13 @@ def test_a_4cm_overlap_and_a_speed_change_within_the_limits_pass(stepped):
     assert checker.check(nxt)["speed"][0]
 
 
-@pytest.mark.parametrize("map_name", ["hospital", "aws_hospital"])
-def test_random_play_with_auto_reset_breaks_no_invariant(map_name, hospital):
-    """16 envs x 80 steps, 20 humans, random set switching; episodes of at most 30 steps, so
-    that every env is reset (auto-reset) on the way."""
+def test_random_play_with_auto_reset_breaks_no_invariant(hospital):
+    """16 envs x 80 steps in the procedural hospital, 20 humans, random set switching; episodes
+    of at most 30 steps, so that every env is reset (auto-reset) on the way. (The AWS hospital
+    too, and 204,800 env-steps: benchmarks/invariants.py.)"""
     overrides = ["crowd.num_humans=20", "env.compile=false", "env.episode.max_steps=30"]
-    if map_name == "hospital":  # the session's map and fields
-        maps = dict(zip(("occ_map", "fields"), hospital, strict=True))
-    else:  # 8 goal places, not 48: a sixth of the planning; the invariants do not depend on it
-        maps, overrides = {}, [*overrides, "map.num_goals=8"]
-    cfg = compose_config("nav", [f"map={map_name}", *overrides])
-    env = make_nav_env(cfg, batch_size=16, seed=1, **maps)
+    occ, fields = hospital
+    env = make_nav_env(compose_config("nav", overrides), 16, seed=1, occ_map=occ, fields=fields)
     resets = []
     checker = random_play(env, 80, seed=1, on_step=lambda _: resets.append(env.step_count == 0))
     report = checker.report()
