@@ -84,9 +84,9 @@ def _background_runs(request, tmp_path_factory) -> dict[str, Future]:
     started when the session starts, one after the other in the tests' order, on a thread of
     their own: ``f(tmp_dir)`` starts the subprocesses and returns what the test checks. The
     suite's torch runs on one thread, so these use the machine's second core while pytest runs
-    the in-process tests on the first: on 2 cores the ~2.5 min of these runs overlap the
-    ~4 min of the rest. Tests that name the same ``f`` share its one run. ``--durations`` shows
-    a test's wait for its run as its setup."""
+    the in-process tests on the first: on 2 cores the two lanes (about equally long, ~5 min
+    each on a busy 2-core machine) overlap. Tests that name the same ``f`` share its one run.
+    ``--durations`` shows a test's wait for its run as its setup."""
     lane = ThreadPoolExecutor(max_workers=1, thread_name_prefix="background")
     runs, started = {}, {}  # tests that name the same run share one (started once)
     for item in request.session.items:
