@@ -11,6 +11,7 @@ inputs:               # all optional: PTDRL from ddqn (+ vae, mdnrnn), APPLD fro
   vae: null           # best fixed set and the tuned oracle from baselines
   mdnrnn: null
   ddqn: null
+  applr: null         # the applr stage's run folder (or its checkpoint.pt): the TD3 tuner "APPLR"
   appld: null
   baselines: null
 progress: true         # tqdm bars

@@ -1,4 +1,5 @@
-# The whole method, one command: collect -> vae -> mdnrnn -> appld -> baselines -> ddqn -> evaluate.
+# The whole method, one command: collect -> vae -> mdnrnn -> appld -> baselines -> ddqn -> applr ->
+# evaluate (applr, the continuous TD3 baseline, only with applr.enabled=true).
 #   python experiments/pipeline.py                      # the default preset (~30 min, 2 cores)
 #   python experiments/pipeline.py preset=smoke         # end to end in a few minutes (CI)
 #   python experiments/pipeline.py preset=paper         # the paper's scale (1e6 frames, 1 update/frame)
@@ -11,6 +12,7 @@ defaults:
   - stage/vae@vae
   - stage/mdnrnn@mdnrnn
   - stage/ddqn@ddqn
+  - stage/applr@applr           # the APPLR-style continuous baseline (off: applr.enabled=true)
   - stage/appld@appld           # APPLD's context classifier
   - stage/baselines@baselines   # the best fixed set and the tuned oracle, on training routes
   - stage/evaluate@evaluate     # paired evaluation

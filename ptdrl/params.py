@@ -259,3 +259,90 @@ def _parse_entry(entry: Any, i: int, source: str) -> tuple[str, list[float]]:
             raise ParameterSetError(f"{where}: field '{field_name}' must be >= 0, got {value}")
         values.append(float(value))
     return name, values
+
+
+@dataclass(frozen=True)
+class ParamRanges:
+    """Continuous DWA parameters (an APPLR-style action, Xu et al. 2021): each field of
+    ``PARAM_NAMES`` takes any value in ``[low, high]`` (``[8]`` float32 each); the sample counts
+    are rounded to integers when the values are applied (:meth:`apply`)."""
+
+    low: torch.Tensor
+    high: torch.Tensor
+    source: str = "<config>"
+
+    def to(self, device: torch.device | str) -> ParamRanges:
+        return ParamRanges(self.low.to(device), self.high.to(device), self.source)
+
+    def as_dict(self) -> dict[str, list[float]]:
+        """``{field: [low, high]}``, the form :func:`param_ranges_from_config` reads."""
+        return {
+            name: [float(lo), float(hi)]
+            for name, lo, hi in zip(PARAM_NAMES, self.low.tolist(), self.high.tolist(), strict=True)
+        }
+
+    def apply(self, values: torch.Tensor, tolerance: float = 1e-4) -> torch.Tensor:
+        """``values [B, 8]`` (float, columns ``PARAM_NAMES``) checked and made usable: finite and
+        inside ``[low, high]`` up to ``tolerance`` of the field's width (float rounding of a
+        rescaled action; clamped in), else a ``ValueError`` naming the field and the value; the
+        sample counts rounded to the nearest integer."""
+        if values.ndim != 2 or values.shape[-1] != len(PARAM_NAMES):
+            raise ValueError(
+                f"continuous parameters must be [B, {len(PARAM_NAMES)}] (columns "
+                f"{list(PARAM_NAMES)}), got shape {tuple(values.shape)}"
+            )
+        if not values.dtype.is_floating_point:
+            raise ValueError(f"continuous parameters must be floats, got {values.dtype}")
+        slack = tolerance * (self.high - self.low)
+        bad = ~torch.isfinite(values) | (values < self.low - slack) | (values > self.high + slack)
+        if bool(bad.any()):
+            env, col = (int(i) for i in bad.nonzero()[0])
+            raise ValueError(
+                f"continuous parameter '{PARAM_NAMES[col]}' = {float(values[env, col]):.6g} (env "
+                f"{env}) is outside its range [{float(self.low[col]):.6g}, "
+                f"{float(self.high[col]):.6g}] ({self.source})"
+            )
+        out = torch.minimum(torch.maximum(values.float(), self.low), self.high)
+        counts = [VX_SAMPLES, VTHETA_SAMPLES]
+        out[:, counts] = out[:, counts].round()
+        return out
+
+
+def param_ranges_from_config(cfg: Mapping[str, Any], source: str = "config") -> ParamRanges:
+    """:class:`ParamRanges` from ``{field: [low, high]}`` with every field of ``PARAM_NAMES``
+    (errors name ``source``, the field and the value): ``low < high``, finite, the sample counts
+    integers >= 1, the velocity limits positive, everything >= 0."""
+    if not isinstance(cfg, Mapping):
+        raise ParameterSetError(f"{source}: expected a mapping {{field: [low, high]}}, got {cfg!r}")
+    unknown = sorted(set(cfg) - set(PARAM_NAMES))
+    missing = [p for p in PARAM_NAMES if p not in cfg]
+    if unknown or missing:
+        raise ParameterSetError(
+            f"{source}: wrong fields (unknown {unknown}, missing {missing}); the ranges have "
+            f"exactly the 8 fields {list(PARAM_NAMES)}"
+        )
+    lows, highs = [], []
+    for name in PARAM_NAMES:
+        pair = cfg[name]
+        where = f"{source}: field '{name}'"
+        if isinstance(pair, str) or not isinstance(pair, Sequence) or len(pair) != 2:
+            raise ParameterSetError(f"{where} must be [low, high], got {pair!r}")
+        for value in pair:
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ParameterSetError(f"{where}: bounds must be numbers, got {pair!r}")
+            if not math.isfinite(value) or value < 0:
+                raise ParameterSetError(f"{where}: bounds must be finite and >= 0, got {pair!r}")
+        lo, hi = float(pair[0]), float(pair[1])
+        if not lo < hi:
+            raise ParameterSetError(f"{where}: need low < high, got {pair!r}")
+        if name in _INTEGER and (lo != int(lo) or hi != int(hi) or lo < 1):
+            raise ParameterSetError(
+                f"{where}: sample counts need integer bounds >= 1, got {pair!r}"
+            )
+        if name in _POSITIVE and lo <= 0:
+            raise ParameterSetError(f"{where}: the velocity limit must be positive, got {pair!r}")
+        lows.append(lo)
+        highs.append(hi)
+    return ParamRanges(
+        torch.tensor(lows, dtype=torch.float32), torch.tensor(highs, dtype=torch.float32), source
+    )

@@ -116,6 +116,7 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
         "nav": nav_config(cfg),
         "ddqn": _section(cfg, "ddqn"),
     }
+    applr = {"mdnrnn": config_key(mdnrnn), "nav": nav_config(cfg), "applr": _section(cfg, "applr")}
     evaluate = {
         "ddqn": config_key(ddqn),
         "appld": config_key(appld),
@@ -123,11 +124,14 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
         "nav": nav_config(cfg),
         "evaluate": _section(cfg, "evaluate"),
     }
+    if cfg["applr"]["enabled"]:  # (only then: a pipeline without it keeps its evaluate key)
+        evaluate["applr"] = config_key(applr)
     return {
         "collect": collect,
         "vae": vae,
         "mdnrnn": mdnrnn,
         "ddqn": ddqn,
+        "applr": applr,
         "appld": appld,
         "baselines": baselines,
         "evaluate": evaluate,

@@ -14,7 +14,7 @@ from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.navstack.costmap import build_costmap, to_occupancy_grid
 from ptdrl.envs.world.build import plan_fields, planning_clearance
 from ptdrl.envs.world.robot import RobotConfig
-from ptdrl.params import INFLATION_RADIUS, inline_parameter_config
+from ptdrl.params import INFLATION_RADIUS, inline_parameter_config, param_ranges_from_config
 
 
 @pytest.fixture(scope="module")
@@ -382,3 +382,68 @@ def test_bad_config_values_are_refused_at_launch(override, message):
 def test_a_world_of_no_envs_is_refused(nav_cfg, corridor):
     with pytest.raises(ValueError, match="batch_size must be >= 1 environment, got 0"):
         corridor_env(nav_cfg, corridor, batch=0)
+
+
+# --- continuous parameters (the APPLR-style action) --------------------------------------------
+
+WIDE = {  # ranges that hold every library set (so a set's row is a legal continuous action)
+    "max_vel_x": [0.1, 2.0],
+    "max_vel_theta": [0.3, 3.2],
+    "vx_samples": [1, 20],
+    "vtheta_samples": [1, 60],
+    "occdist_scale": [0.01, 3.0],
+    "path_distance_bias": [0.1, 40.0],
+    "goal_distance_bias": [0.1, 40.0],
+    "inflation_radius": [0.1, 0.7],
+}
+
+
+def test_continuous_parameters_equal_to_a_set_drive_as_that_set(nav_cfg, hospital):
+    """The reference is the set-index interface: giving each env its set's 8 values (perturbed
+    below the rounding of the sample counts) must give the very same trajectories and scans as
+    choosing the set by index, step for step, with a crowd."""
+    m, f = hospital
+    g = torch.Generator().manual_seed(0)
+    choices = torch.randint(0, 9, (30, 4), generator=g)
+
+    def rollout(ranges):
+        env = make_nav_env(nav_cfg, batch_size=4, seed=5, occ_map=m, fields=f, param_ranges=ranges)
+        td, out = env.reset(), []
+        for k in choices:
+            row = env.param_sets.table[k]
+            if ranges is None:
+                td["action"] = k
+            else:
+                td["action"] = row + torch.tensor([0, 0, 0.3, -0.3, 0, 0, 0, 0])  # rounds back
+            td = env.step(td)["next"]
+            out.append(torch.cat([env.world.robot.pos, td["scan"], td["params"]], 1))
+            assert td["param_set"].tolist() == k.tolist()
+        return torch.stack(out)
+
+    assert torch.equal(rollout(None), rollout(param_ranges_from_config(WIDE)))
+
+
+def test_continuous_parameters_outside_their_range_are_refused(nav_cfg, corridor):
+    m, f, mc = corridor
+    cfg = dict(nav_cfg, map=mc, crowd=dict(nav_cfg["crowd"], num_humans=0))
+    ranges = param_ranges_from_config(WIDE)
+    env = make_nav_env(cfg, batch_size=2, seed=0, occ_map=m, fields=f, param_ranges=ranges)
+    td = env.reset()
+    good = env.param_sets.table[[0, 1]]
+    for col, value, name in ((0, 2.5, "max_vel_x"), (7, float("nan"), "inflation_radius")):
+        bad = good.clone()
+        bad[1, col] = value
+        td["action"] = bad
+        with pytest.raises(ValueError, match=rf"'{name}' = {value} \(env 1\) is outside"):
+            env._step(td)
+    td["action"] = good[:, :7]
+    with pytest.raises(ValueError, match=r"must be \[B, 8\]"):
+        env._step(td)
+    # a value off its bound by float rounding is clamped in; a sample count is rounded
+    edge = good.clone()
+    edge[0, 0] = 2.0 + 1e-6
+    edge[0, 2] = 6.4
+    td["action"] = edge
+    out = env.step(td)["next"]
+    assert out["params"][0, 0] == 2.0 and out["params"][0, 2] == 6.0
+    assert out["param_set"].tolist() == [-1, 1]  # env 0's values are no set any more

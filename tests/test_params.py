@@ -13,6 +13,7 @@ from ptdrl.params import (
     ParameterSetError,
     inline_parameter_config,
     load_parameter_sets,
+    param_ranges_from_config,
     parameter_sets_from_config,
     parse_parameter_sets,
 )
@@ -200,3 +201,69 @@ def test_non_finite_values_are_refused(tmp_path, value):
         ParameterSetError, match=r"mine\.yaml.*'path_distance_bias' must be a finite"
     ):
         load_parameter_sets(path)
+
+
+# --- continuous parameter ranges (the APPLR-style action) --------------------------------------
+
+
+def _applr_ranges() -> dict:
+    return dict(compose_config("applr", ["inputs.vae=x", "inputs.mdnrnn=x"])["applr"]["ranges"])
+
+
+def test_the_applr_stage_ships_applrs_ranges():
+    """APPLR's RANGE_DICT (Daffan/ros_jackal, envs/parameter_tuning_envs.py), by hand."""
+    r = param_ranges_from_config(_applr_ranges())
+    by_name = dict(zip(PARAM_NAMES, zip(r.low.tolist(), r.high.tolist(), strict=True), strict=True))
+    expected = {
+        "max_vel_x": (0.2, 2.0),
+        "max_vel_theta": (0.314, 3.14),
+        "vx_samples": (4, 12),
+        "vtheta_samples": (8, 40),
+        "path_distance_bias": (0.1, 1.5),
+        "goal_distance_bias": (0.1, 2.0),
+        "inflation_radius": (0.1, 0.6),
+    }
+    for name, (lo, hi) in expected.items():
+        assert by_name[name] == pytest.approx((lo, hi), rel=1e-6), name
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"max_vel_x": [2.0, 0.2]}, r"'max_vel_x': need low < high"),
+        ({"vx_samples": [4.5, 12]}, r"'vx_samples': sample counts need integer bounds >= 1"),
+        ({"vx_samples": [0, 12]}, r"'vx_samples': sample counts need integer bounds >= 1"),
+        ({"max_vel_theta": [0, 3]}, r"'max_vel_theta': the velocity limit must be positive"),
+        ({"inflation_radius": [-0.1, 0.5]}, r"'inflation_radius': bounds must be finite and >= 0"),
+        ({"occdist_scale": [0.1, float("inf")]}, r"bounds must be finite"),
+        ({"occdist_scale": 0.5}, r"'occdist_scale' must be \[low, high\]"),
+        ({"path_distance_bias": ["a", 1]}, r"bounds must be numbers"),
+        ({"sim_time": [1, 2]}, r"unknown \['sim_time'\]"),
+    ],
+)
+def test_bad_ranges_are_refused_naming_the_field(change, message):
+    with pytest.raises(ParameterSetError, match=message):
+        param_ranges_from_config(_applr_ranges() | change, "config 'applr.ranges'")
+
+
+def test_a_missing_range_is_named():
+    ranges = _applr_ranges()
+    del ranges["goal_distance_bias"]
+    with pytest.raises(ParameterSetError, match=r"missing \['goal_distance_bias'\]"):
+        param_ranges_from_config(ranges)
+
+
+def test_applying_ranges_rounds_counts_and_clamps_only_rounding_errors():
+    r = param_ranges_from_config(_applr_ranges())
+    values = torch.stack([r.low, r.high, (r.low + r.high) / 2])
+    values[2, 2], values[2, 3] = 7.5001, 23.49  # vx, vtheta samples: to 8 and 23
+    values[1, 0] += 1e-5  # max_vel_x a rounding error above 2.0: clamped to 2.0
+    out = r.apply(values)
+    assert out[2, 2] == 8 and out[2, 3] == 23
+    assert out[1, 0] == pytest.approx(2.0) and bool((out <= r.high).all())
+    assert torch.equal(out[0], r.low)
+    values[1, 0] = 2.01  # beyond the tolerance: an error naming the field and the env
+    with pytest.raises(
+        ValueError, match=r"'max_vel_x' = 2\.01 \(env 1\) is outside its range \[0\.2, 2\]"
+    ):
+        r.apply(values)

@@ -22,7 +22,7 @@ from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.envs.world.robot import RobotConfig
-from ptdrl.params import ParameterSets, parameter_sets_from_config
+from ptdrl.params import ParameterSets, ParamRanges, parameter_sets_from_config
 
 
 def make_nav_env(
@@ -34,8 +34,10 @@ def make_nav_env(
     fields: GoalFields | None = None,
     param_sets: ParameterSets | None = None,
     base_dir: str | Path = ".",
+    param_ranges: ParamRanges | None = None,
 ) -> NavEnv:
-    """A NavEnv from a resolved ``conf/nav.yaml`` mapping; arguments override ``cfg['env']``."""
+    """A NavEnv from a resolved ``conf/nav.yaml`` mapping; arguments override ``cfg['env']``.
+    ``param_ranges``: continuous parameters as the action (NavEnv)."""
     check_process("make_nav_env")  # before any torch work: a forked child would hang in it
     env_cfg = cfg["env"]
     b = int(batch_size if batch_size is not None else env_cfg["batch_size"])
@@ -65,6 +67,7 @@ def make_nav_env(
         reward=bind(RewardConfig, cfg["reward"], "reward"),
         contexts=bind(ContextConfig, env_cfg["contexts"], "env.contexts"),
         safety=bind(SafetyConfig, cfg["safety"], "safety"),
+        param_ranges=param_ranges,
     )
 
 

@@ -1,8 +1,10 @@
-"""NavEnv: the batched TorchRL environment of PTDRL. The action picks a parameter set.
+"""NavEnv: the batched TorchRL environment of PTDRL. The action picks a parameter set (or sets the
+parameters themselves).
 
 One ``step`` for all ``B`` envs (tensors only, ``../shared/DESIGN.md``):
 
-1. the action (an index into the parameter sets) picks each env's set;
+1. the action (an index into the parameter sets) picks each env's set; an env built with
+   ``param_ranges`` takes the 8 parameters themselves instead (continuous, APPLR-style);
 2. the DWA scores its trajectories on the current cost-map and outputs ``cmd_vel``, which the
    safety layer (``conf/safety/``, off by default) slows down or stops where the lidar sees
    something in its zones along the commanded arc (:mod:`ptdrl.envs.navstack.safety`);
@@ -57,7 +59,7 @@ from ptdrl.envs.navstack.safety import ZONE_STOP, SafetyConfig, limit_speed
 from ptdrl.envs.processes import check_process
 from ptdrl.envs.reward import RewardConfig, step_reward
 from ptdrl.envs.world.world import COLLISION_KINDS, World
-from ptdrl.params import INFLATION_RADIUS, MAX_VEL_X, ParameterSets
+from ptdrl.params import INFLATION_RADIUS, MAX_VEL_X, PARAM_NAMES, ParameterSets, ParamRanges
 
 
 class _EpisodeEnds(NamedTuple):
@@ -111,12 +113,18 @@ class NavEnv(EnvBase):
         reward: RewardConfig,
         contexts: ContextConfig,
         safety: SafetyConfig,
+        param_ranges: ParamRanges | None = None,
     ) -> None:
+        """``param_ranges``: the action is continuous parameters ``[B, 8]`` inside these ranges
+        (an APPLR-style tuner) instead of set indices; ``param_sets`` then still give the
+        parameters in force at a reset (``env.initial_set``'s) and ``v_max`` of the reward, so
+        that its episodes stay paired with those of the set-choosing methods."""
         check_process("NavEnv")
         b = world.batch_size
         super().__init__(device=world.device, batch_size=torch.Size([b]))
         self.world = world
         self.param_sets = param_sets.to(world.device)
+        self.param_ranges = None if param_ranges is None else param_ranges.to(world.device)
         self.costmap_cfg, self.episode_cfg, self.reward_cfg, self.context_cfg = (
             costmap,
             episode,
@@ -139,6 +147,7 @@ class NavEnv(EnvBase):
         self.step_count = torch.zeros(b, dtype=torch.long, device=dev)
         self.goals_done = torch.zeros(b, dtype=torch.long, device=dev)
         self.param_set = torch.full((b,), episode.initial_set, dtype=torch.long, device=dev)
+        self.params = self.param_sets.table[self.param_set]  # [B, 8]: the values in force
         self.fail_streak = torch.zeros(b, dtype=torch.long, device=dev)
         self.planner_failures = torch.zeros(b, dtype=torch.long, device=dev)
         self.cmd = torch.zeros(b, 2, device=dev)
@@ -200,7 +209,8 @@ class NavEnv(EnvBase):
             distance_to_goal=scalar(),
             progress=scalar(),
             context=Categorical(len(CONTEXTS), shape=(b,), dtype=torch.long, device=dev),
-            param_set=Categorical(len(self.param_sets), shape=(b,), dtype=torch.long, device=dev),
+            param_set=self._param_set_spec(),
+            params=Unbounded(shape=(b, len(PARAM_NAMES)), device=dev),  # the values in force
             safety_zone=Categorical(  # the safety layer's zone: 0 free, 1 slow-down, 2 stop
                 ZONE_STOP + 1, shape=(b,), dtype=torch.long, device=dev
             ),
@@ -215,9 +225,15 @@ class NavEnv(EnvBase):
             shape=(b,),
             device=dev,
         )
-        self.action_spec = Categorical(
-            len(self.param_sets), shape=(b,), dtype=torch.long, device=dev
-        )
+        if self.param_ranges is None:
+            self.action_spec = Categorical(
+                len(self.param_sets), shape=(b,), dtype=torch.long, device=dev
+            )
+        else:
+            r = self.param_ranges
+            self.action_spec = Bounded(
+                r.low.expand(b, -1), r.high.expand(b, -1), shape=(b, len(PARAM_NAMES)), device=dev
+            )
         self.reward_spec = Unbounded(shape=(b, 1), device=dev)
         self.done_spec = Composite(
             done=Binary(1, shape=(b, 1), dtype=torch.bool, device=dev),
@@ -226,6 +242,14 @@ class NavEnv(EnvBase):
             shape=(b,),
             device=dev,
         )
+
+    def _param_set_spec(self) -> Categorical | Bounded:
+        """``param_set``: the index of the set in force; with continuous parameters the set
+        whose values the last action gave exactly, -1 for none (the reset's set until then)."""
+        b, n, dev = self.batch_size[0], len(self.param_sets), self.device
+        if self.param_ranges is None:
+            return Categorical(n, shape=(b,), dtype=torch.long, device=dev)
+        return Bounded(-1, n - 1, shape=(b,), dtype=torch.long, device=dev)
 
     # --- TorchRL hooks ---------------------------------------------------------------------------
 
@@ -249,6 +273,7 @@ class NavEnv(EnvBase):
             ):
                 counter[mask] = 0
             self.param_set[mask] = self.episode_cfg.initial_set
+            self.params[mask] = self.param_sets.table[self.episode_cfg.initial_set]
             self.cmd[mask] = 0.0
             self.safety_zone[mask] = 0
             self._rebuild_costmap(mask)
@@ -288,8 +313,13 @@ class NavEnv(EnvBase):
     # --- the phases of a step --------------------------------------------------------------------
 
     def _choose_sets(self, action: torch.Tensor) -> torch.Tensor:
-        """1. ``action [B]`` (set indices) -> the chosen sets' rows ``[B, 8]``; from now on they
-        are the sets in force (``param_set``)."""
+        """1. ``action`` -> the parameters in force ``[B, 8]`` (``params``): set indices ``[B]``
+        pick rows of the sets (``param_set``); with ``param_ranges``, the action is the values
+        ``[B, 8]`` themselves (checked and the sample counts rounded, ParamRanges.apply)."""
+        if self.param_ranges is not None:
+            self.params = self.param_ranges.apply(action.reshape(self.batch_size[0], -1))
+            self.param_set = self._matching_set(self.params)
+            return self.params
         action = action.reshape(-1)
         n = len(self.param_sets)
         if action.dtype.is_floating_point or action.dtype == torch.bool:
@@ -301,7 +331,14 @@ class NavEnv(EnvBase):
             )
         action = action.long()
         self.param_set = action.clone()
-        return self.param_sets.table[action]
+        self.params = self.param_sets.table[action]
+        return self.params
+
+    def _matching_set(self, params: torch.Tensor) -> torch.Tensor:
+        """Per env ``[B]``, the index of the set whose values ``params [B, 8]`` are (-1: none)."""
+        same = (params[:, None] == self.param_sets.table[None]).all(-1)  # [B, N]
+        first = same.long().argmax(1)
+        return torch.where(same.any(1), first, -1)
 
     def _plan_local(self, params: torch.Tensor) -> DWAResult:
         """2. The DWA, with the chosen sets ``params [B, 8]`` (weights, velocity limits, sample
@@ -429,7 +466,7 @@ class NavEnv(EnvBase):
         """Cost-map from the current scan with the inflation radius of the set in force."""
         w = self.world
         if radius is None:
-            radius = self.param_sets.table[self.param_set, INFLATION_RADIUS]
+            radius = self.params[:, INFLATION_RADIUS]
         cmap = build_costmap(
             w.robot.pos,
             w.robot.heading,
@@ -481,7 +518,7 @@ class NavEnv(EnvBase):
             "scan": w.ranges.clone(),
             "velocity": torch.stack([w.robot.v, w.robot.w], -1),
             "cmd_vel": self.cmd.clone(),
-            "inflation_radius": self.param_sets.table[self.param_set, INFLATION_RADIUS][:, None],
+            "inflation_radius": self.params[:, INFLATION_RADIUS][:, None],
             "min_dist": w.ranges.amin(1, keepdim=True),
             # the gap (m) to the nearest person's body, capped at the lidar's range (also with
             # nobody there): ground truth the robot cannot sense, for the oracle state only
@@ -490,6 +527,7 @@ class NavEnv(EnvBase):
             "progress": (1 - remaining / self.route_length).clamp(max=1.0)[:, None],
             "context": context,
             "param_set": self.param_set.clone(),
+            "params": self.params.clone(),
             "safety_zone": self.safety_zone.clone(),
             "collision_kind": w.collision_kind.long(),
             "episode_step": self.step_count[:, None].clone(),

@@ -1,11 +1,13 @@
 """Small batched TorchRL envs with a known optimal policy, to check the DDQN stage in seconds.
 
-Both write the observation ``state`` (as NavEnv + ``WorldModelTransform`` does) and take a
-``Categorical(N)`` action, so the DDQN trainer runs on them unchanged.
+They write the observation ``state`` (as NavEnv + ``WorldModelTransform`` does); all but
+:class:`TargetEnv` take a ``Categorical(N)`` action, so the DDQN trainer runs on them unchanged.
 
 * :class:`ContextEnv` — the PTDRL problem in miniature: a hidden context (``open`` / ``crowd``,
   persistent, switching with probability ``switch_prob`` per step) is visible in ``state``, and
   the best "parameter set" depends on it.
+* :class:`TargetEnv` — continuous actions (for the TD3 tuner): ``state`` is a random point, the
+  best action a known function of it.
 * :class:`ChainEnv` — a corridor of ``length`` cells; only reaching the end pays, so the value
   must be bootstrapped through ``length - 1`` steps (checks ``gamma`` and ``terminated``).
 """
@@ -153,3 +155,49 @@ class ChainEnv(_ToyEnv):
         terminated = at_goal.unsqueeze(-1)
         truncated = (self.step_count >= self.max_steps).unsqueeze(-1) & ~terminated
         return self._transition(reward, terminated, truncated)
+
+
+class TargetEnv(_ToyEnv):
+    """A contextual bandit with continuous actions in ``[-1, 1]^A``: ``state`` ~ U[-1, 1]^A,
+    fresh each step; reward ``-|a - target(s)|^2`` with ``target(s) = clip(scale * s + offset,
+    -1, 1)`` (per dimension); episodes last ``length`` steps (a truncation). The optimal action
+    is ``target(s)``, and the greedy action error measures what a learner found."""
+
+    def __init__(
+        self,
+        batch_size: int = 16,
+        action_dim: int = 2,
+        length: int = 10,
+        scale: float = 0.8,
+        offset: float = 0.1,
+        seed: int = 0,
+    ) -> None:
+        self.length, self.scale, self.offset = length, scale, offset
+        super().__init__(batch_size, action_dim, 2, seed)
+        self.action_spec = Bounded(-1.0, 1.0, shape=(batch_size, action_dim))
+        self.state = torch.zeros(batch_size, action_dim)
+        self.step_count = torch.zeros(batch_size, dtype=torch.long)
+
+    def target(self, state: torch.Tensor) -> torch.Tensor:
+        """The optimal action ``[..., A]`` of ``state [..., A]``."""
+        return (self.scale * state + self.offset).clamp(-1.0, 1.0)
+
+    def _obs(self) -> dict:
+        return {"state": self.state.clone(), "episode_step": self.step_count.unsqueeze(-1).clone()}
+
+    def _draw(self) -> torch.Tensor:
+        return torch.rand(self.state.shape, generator=self.generator) * 2 - 1
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = self._reset_mask(tensordict)
+        self.state = torch.where(mask[:, None], self._draw(), self.state)
+        self.step_count = torch.where(mask, 0, self.step_count)
+        return TensorDict(self._obs(), batch_size=self.batch_size)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action").reshape(self.state.shape)
+        reward = -((action - self.target(self.state)) ** 2).sum(-1)
+        self.state = self._draw()
+        self.step_count = self.step_count + 1
+        truncated = (self.step_count >= self.length).unsqueeze(-1)
+        return self._transition(reward, torch.zeros_like(truncated), truncated)

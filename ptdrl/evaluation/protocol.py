@@ -33,6 +33,7 @@ from ptdrl.evaluation.rollout import START_KEYS, check_paired, nav_env_of, rollo
 from ptdrl.io import atomic_torch_save
 from ptdrl.params import ParameterSets
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
+from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.fixed import FixedSetPolicy
 from ptdrl.policies.learned import load_q_actor, policy_state_kind
 from ptdrl.policies.random_switch import RandomSwitchPolicy
@@ -41,7 +42,8 @@ from ptdrl.tuner.env import load_env_world_model, make_tuner_env
 
 log = logging.getLogger(__name__)
 
-KINDS = ("fixed", "appld", "appld_oracle", "random", "ptdrl")
+KINDS = ("fixed", "appld", "appld_oracle", "random", "ptdrl", "applr")
+TRAINED = ("ptdrl", "applr")  # kinds whose checkpoint is what is evaluated (never cached)
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,8 @@ class MethodSpec:
     """One evaluated method. ``fixed``: ``set_name``; ``random``: switches among ``sets`` (names,
     held ``U{min_hold..max_hold}`` steps); ``appld`` / ``appld_oracle``: ``context_sets``
     (``{context: set name}``); ``ptdrl``: ``ddqn`` / ``vae`` / ``mdnrnn`` checkpoints and
-    ``sets``, the set names it was trained on, in its action order."""
+    ``sets``, the set names it was trained on, in its action order; ``applr``: the continuous
+    tuner's ``td3`` checkpoint (its parameter ranges inside) with its ``vae`` / ``mdnrnn``."""
 
     name: str
     kind: str
@@ -59,6 +62,7 @@ class MethodSpec:
     ddqn: str | None = None
     vae: str | None = None
     mdnrnn: str | None = None
+    td3: str | None = None
     min_hold: int = 1
     max_hold: int = 20
 
@@ -71,6 +75,8 @@ class MethodSpec:
             raise ValueError(f"method {self.name!r}: a fixed method needs 'set_name'")
         if self.kind == "ptdrl" and not (self.ddqn and self.vae and self.mdnrnn and self.sets):
             raise ValueError(f"method {self.name!r}: ptdrl needs 'ddqn', 'vae', 'mdnrnn', 'sets'")
+        if self.kind == "applr" and not (self.td3 and self.vae and self.mdnrnn):
+            raise ValueError(f"method {self.name!r}: applr needs 'td3', 'vae', 'mdnrnn'")
 
 
 @dataclass
@@ -117,8 +123,8 @@ class RolloutCache:
     An entry's key is everything its records depend on: ``base`` (the env's config, with
     ``reward.w`` left out because the records give the reward for each of ``w_values``; the
     routes' seed and number; ``w_values``; the code's commit; the classifier file's SHA-1, since it
-    attributes every method's steps to contexts) and the method's spec. A PTDRL method is never
-    cached (its checkpoint is the thing being evaluated). Entries are written atomically; two jobs
+    attributes every method's steps to contexts) and the method's spec. A trained method (PTDRL,
+    APPLR) is never cached (its checkpoint is the thing being evaluated). Entries are written atomically; two jobs
     computing one entry at once both write the same thing. Nothing of the kind exists in TorchRL or
     Hydra, hence this class."""
 
@@ -160,7 +166,7 @@ class RolloutCache:
         return self.folder / f"{spec.kind}-{key}" / "rollout.pt"
 
     def cacheable(self, spec: MethodSpec) -> bool:
-        return spec.kind != "ptdrl"
+        return spec.kind not in TRAINED
 
     def load(self, spec: MethodSpec) -> tuple[list[dict], dict[str, torch.Tensor]] | None:
         """The cached ``(records, extra)`` of ``spec``, or ``None``."""
@@ -285,6 +291,10 @@ def build_env_and_policy(
         sets = env.base_env.param_sets
         actor = load_q_actor(spec.ddqn, cfg["env"]["device"])
         return env, MappedActionPolicy(actor, set_indices(spec.sets, sets, spec.name))
+    if spec.kind == "applr":
+        actor, ranges, state = load_param_actor(spec.td3, cfg["env"]["device"])
+        wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn, state=state)
+        return make_tuner_env(cfg, wm, episodes, seed, occ, fields, param_ranges=ranges), actor
     env = make_nav_env(cfg, batch_size=episodes, seed=seed, occ_map=occ, fields=fields)
     sets = env.param_sets
     if spec.kind == "fixed":
@@ -311,7 +321,7 @@ def methods_from_config(
         e = dict(entry)
         if "name" not in e or "kind" not in e:
             raise ValueError(f"config 'methods[{i}]': needs 'name' and 'kind', got {sorted(e)}")
-        for key in ("ddqn", "vae", "mdnrnn"):
+        for key in ("ddqn", "vae", "mdnrnn", "td3"):
             if e.get(key) and base_dir is not None and not Path(e[key]).is_absolute():
                 e[key] = str(Path(base_dir) / e[key])
         if "sets" in e:

@@ -20,6 +20,7 @@ from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.nav_env import NavEnv
 from ptdrl.envs.reward import step_reward
 from ptdrl.envs.world.world import COLLISION_KINDS
+from ptdrl.params import PARAM_NAMES
 
 OUTCOMES = ("success", "collision", "timeout")
 TRACE_KEYS = (
@@ -72,7 +73,9 @@ def rollout_episodes(
     body-to-body gap, m), ``gap_p05`` (the gap the robot was closer than in 5 % of its steps,
     m: unlike the minimum, it does not shrink with the episode's length), ``near_frac`` (steps
     with ``min_dist < d``), ``mean_speed`` (m/s),
-    ``planner_fail_frac`` and ``set_usage`` (fraction of steps each parameter set was in force).
+    ``planner_fail_frac``, ``set_usage`` (fraction of steps each parameter set was in force;
+    continuous parameters that are no set count for none) and ``mean_params`` (the mean over the
+    steps of each of the 8 parameters in force, ``PARAM_NAMES`` order).
     With fixed routes (``map.routes``) also ``route`` (the env's route index), ``time_limit_s``,
     ``optimal_time_s`` and ``barn_score`` (:func:`barn_score` of the outcome and ``time_s``).
     Per context (``CONTEXTS`` order; a step counts in the context of the state it acted in):
@@ -97,6 +100,7 @@ def rollout_episodes(
     near = torch.zeros(b, dtype=torch.long, device=dev)
     failed = torch.zeros(b, dtype=torch.long, device=dev)
     usage = torch.zeros(b, num_sets, dtype=torch.long, device=dev)
+    params_sum = torch.zeros(b, len(PARAM_NAMES), dtype=torch.float64, device=dev)
     speed_sum = torch.zeros(b, dtype=torch.float64, device=dev)
     step_reward_sum = torch.zeros(b, dtype=torch.float64, device=dev)
     reward_sum = {x: torch.zeros(b, dtype=torch.float64, device=dev) for x in ws}
@@ -120,13 +124,18 @@ def rollout_episodes(
     ) as bar:
         while bool(active.any()):
             td = policy(td)
-            action = td.get("action").reshape(b).long()
             context = {"gt": td.get("context").reshape(b).long()}
             if classifier is not None:
                 context["cls"] = classifier(td.get("scan")).reshape(b).long()
             td = env.step(td)
             nxt = td.get("next")
             a = active
+            # the set in force (the action, mapped onto the env's sets; -1: continuous values
+            # that are no set)
+            action = nxt["param_set"].reshape(b).long()
+            is_set = a & (action >= 0)
+            in_set = action.clamp_min(0)
+            params_sum += torch.where(a[:, None], nxt["params"].double(), 0.0)
             speed, min_dist = nxt["velocity"][:, 0].abs(), nxt["min_dist"][:, 0]
             close = min_dist < rcfg.d
             # The paper's per-step reward for every w at once [len(ws), B], as NavEnv computes it.
@@ -139,8 +148,8 @@ def rollout_episodes(
             steps += a.long()
             near += (a & close).long()
             failed += (a & nxt["planner_failed"][:, 0]).long()
-            usage[rows, action] += a.long()
-            usage_ctx[rows, context["gt"], action] += a.long()
+            usage[rows, in_set] += is_set.long()
+            usage_ctx[rows, context["gt"], in_set] += is_set.long()
             for kind, ctx in context.items():
                 ctx_steps[kind][rows, ctx] += a.long()
                 for x in w_values:
@@ -194,6 +203,7 @@ def rollout_episodes(
                 "mean_speed": float(speed_sum[i]) / n,
                 "planner_fail_frac": int(failed[i]) / n,
                 "set_usage": (usage[i].double() / n).tolist(),
+                "mean_params": (params_sum[i] / n).tolist(),
                 "steps_gt": ctx_steps["gt"][i].tolist(),
                 "usage_gt": usage_ctx[i].tolist(),
                 **{f"reward_w{x:g}_gt": ctx_reward["gt", x][i].tolist() for x in w_values},

@@ -12,6 +12,7 @@ from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.world.world import COLLISION_KINDS
 from ptdrl.evaluation.rollout import OUTCOMES
 from ptdrl.evaluation.stats import fmt, mean_ci, rate_ci
+from ptdrl.params import PARAM_NAMES
 
 
 def outcome_table(
@@ -163,6 +164,25 @@ def usage_table(records: list[dict], methods: Sequence[str], set_names: Sequence
             fr = counts[c] / total if total else np.full(len(set_names), np.nan)
             cells = ["—" if np.isnan(f) else f"{f:.2f}" for f in fr]
             lines.append(f"| {m} | {ctx} | {int(total)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def mean_params_table(records: list[dict], methods: Sequence[str]) -> str:
+    """Per method, each DWA parameter's value in force (records' ``mean_params``: the mean over
+    an episode's steps): its mean ± 95 % CI over episodes, and the smallest and largest episode
+    mean (what a continuous tuner chose)."""
+    head = ["method", "parameter", "mean over episodes", "lowest", "highest"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for m in methods:
+        values = np.array([r["mean_params"] for r in records if r["method"] == m], dtype=float)
+        if values.size == 0:
+            continue
+        for j, name in enumerate(PARAM_NAMES):
+            col = values[:, j]
+            lines.append(
+                f"| {m} | {name} | {fmt(*mean_ci(col), digits=3)} | {col.min():.3f} | "
+                f"{col.max():.3f} |"
+            )
     return "\n".join(lines)
 
 

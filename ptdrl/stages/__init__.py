@@ -1,4 +1,4 @@
-"""The seven stages of PTDRL, one module each, all of one shape.
+"""The eight stages of PTDRL, one module each, all of one shape.
 
 Every stage module defines ``NAME`` (its name in the config, the stage folder, ``conf/stage/`` and
 ``experiments/``), ``INPUTS`` (the stages whose output folders it reads),
@@ -13,6 +13,7 @@ on the command line, to the artifact file itself). ``summary`` is a JSON-able di
 stores it as the stage folder's ``done.json``.
 
     collect -> vae -> mdnrnn -> ddqn -> evaluate     appld -> evaluate     baselines -> ddqn, evaluate
+                           mdnrnn -> applr -> evaluate   (the continuous baseline; off unless applr.enabled)
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-STAGES = ("collect", "vae", "mdnrnn", "appld", "baselines", "ddqn", "evaluate")
+STAGES = ("collect", "vae", "mdnrnn", "appld", "baselines", "ddqn", "applr", "evaluate")
 # NavEnv groups that shape the collected data (everything but the reward).
 WORLD_GROUPS = ("map", "crowd", "robot", "lidar", "costmap", "dwa", "safety", "params", "env")
 NAV_GROUPS = (*WORLD_GROUPS, "reward", "tuner")

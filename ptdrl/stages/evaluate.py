@@ -1,8 +1,9 @@
 """Stage evaluate: methods from config -> paired rollouts -> tables, CSV/JSON, plots.
 
 The methods: the baseline families of ``evaluate.baselines``, PTDRL from the ``ddqn`` (+ ``vae``,
-``mdnrnn``) inputs when given (named ``PTDRL-<number of sets>``, the sets of ``params``), and every
-entry of ``evaluate.ptdrl`` (checkpoint files of other runs). APPLD needs the ``appld`` input; the
+``mdnrnn``) inputs when given (named ``PTDRL-<number of sets>``, the sets of ``params``), every
+entry of ``evaluate.ptdrl`` (checkpoint files of other runs), and the continuous TD3 tuner of the
+``applr`` input when that stage trained one (``APPLR``). APPLD needs the ``appld`` input; the
 best fixed set and the tuned oracle (families ``best_fixed``, ``tuned_oracle``) the ``baselines``
 input, tuned for the run's ``reward.w``. A family whose input is missing is left out.
 """
@@ -35,14 +36,16 @@ from ptdrl.evaluation.protocol import (
 from ptdrl.evaluation.rollout import nav_env_of, write_records_csv
 from ptdrl.evaluation.tables import (
     barn_table,
+    mean_params_table,
     outcome_table,
     paired_table,
     table_ii,
     usage_table,
 )
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
+from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
-from ptdrl.policies.learned import load_q_actor, policy_state_kind
+from ptdrl.policies.learned import CheckpointError, load_q_actor, policy_state_kind
 from ptdrl.provenance import git_state
 from ptdrl.stages import artifact, nav_config
 from ptdrl.stages.baselines import RESULT as BASELINES
@@ -97,6 +100,9 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
                 mdnrnn=str(entry["mdnrnn"]),
             )
         )
+    applr = cfg.get("applr_policy")  # the applr stage's TD3 tuner ({td3, vae, mdnrnn}), if given
+    if applr:
+        methods.append(MethodSpec("APPLR", "applr", **{k: str(applr[k]) for k in APPLR_FILES}))
     if "random" in families:
         r = cfg["random"]
         methods.append(
@@ -123,7 +129,8 @@ def env_parameter_config(cfg: Mapping[str, Any]) -> dict:
 
 
 NAME = "evaluate"
-INPUTS = ("vae", "mdnrnn", "ddqn", "appld", "baselines")  # all optional (see the module)
+INPUTS = ("vae", "mdnrnn", "ddqn", "applr", "appld", "baselines")  # all optional (see the module)
+APPLR_FILES = ("td3", "vae", "mdnrnn")
 FAMILIES = ("default", "appld", "appld_oracle", "best_fixed", "tuned_oracle", "random", "fixed")
 TUNED_ORACLE = "Tuned oracle"
 
@@ -202,7 +209,32 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
         if inputs.get("baselines"):
             load_baselines(artifact(inputs, "baselines", BASELINES), float(cfg["reward"]["w"]))
     check_policies(cfg, c, inputs or {})
+    if (files := applr_files(inputs or {})) is not None:
+        actor, _, state = load_param_actor(files["td3"])
+        world_model = load_world_model(files["vae"], files["mdnrnn"], "cpu", state=state)
+        width = actor.module[0][0].in_features  # Actor: [MLP, Tanh]; the MLP's first layer
+        if width != world_model.state_dim:
+            raise CheckpointError(
+                f"{files['td3']}: the actor reads a state of {width} values, the world model "
+                f"here gives {world_model.state_dim}: a checkpoint of another world model"
+            )
     return c
+
+
+def applr_files(inputs: Mapping[str, str | Path]) -> dict[str, Path] | None:
+    """The continuous tuner of the ``applr`` input (its TD3 checkpoint, with the ``vae`` and
+    ``mdnrnn`` inputs), or ``None``: no input, or the applr stage was off (no checkpoint)."""
+    if not inputs.get("applr"):
+        return None
+    folder = Path(inputs["applr"])
+    td3 = folder / DDQN_CHECKPOINT if folder.is_dir() else folder
+    if not td3.is_file():
+        return None
+    return {
+        "td3": td3,
+        "vae": artifact(inputs, "vae", VAE_CHECKPOINT),
+        "mdnrnn": artifact(inputs, "mdnrnn", MDNRNN_CHECKPOINT),
+    }
 
 
 def check_policies(
@@ -258,6 +290,8 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         entry["mdnrnn"] = str(artifact(inputs, "mdnrnn", MDNRNN_CHECKPOINT))
         ptdrl.insert(0, entry)
     ecfg["ptdrl"] = ptdrl
+    if (files := applr_files(inputs)) is not None:
+        ecfg["applr_policy"] = {k: str(v) for k, v in files.items()}
     if cfg.get("stages_dir"):  # the pipeline: jobs of a sweep share the baselines' rollouts
         ecfg["rollout_cache"] = str(Path(cfg["stages_dir"]) / ROLLOUT_CACHE)
     return evaluate(ecfg, out_dir)
@@ -310,7 +344,7 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     records, traces, env_sets = res.records, res.traces, res.param_sets
     names = [m.name for m in methods]
     ptdrl = [m.name for m in methods if m.kind == "ptdrl"]
-    simple = ("Default", "APPLD", "APPLD-oracle", "Random", TUNED_ORACLE)
+    simple = ("Default", "APPLD", "APPLD-oracle", "Random", TUNED_ORACLE, "APPLR")
     baselines = [n for n in names if n in simple or n.startswith("Best fixed")]
     attribution = "cls" if classifier is not None else "gt"
     sections = [
@@ -339,6 +373,11 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
             p = paired_table(records, ptdrl, baselines, w)
             sections.append(f"## Paired differences, w = {w:g} (PTDRL − baseline)\n\n{p}")
             summary["tables"][f"paired_w{w:g}"] = p
+    if "APPLR" in names:
+        sections.append(
+            "## APPLR's parameters (mean over each episode's steps; mean and range over "
+            "episodes)\n\n" + mean_params_table(records, ["APPLR"])
+        )
     usage_methods = [n for n in (*ptdrl, "APPLD", "APPLD-oracle") if n in names]
     if usage_methods:
         sections.append(

@@ -26,10 +26,15 @@ def _rolling(x: np.ndarray, window: int) -> np.ndarray:
 
 
 def plot_learning_curve(
-    episodes: list[dict], history: list[dict], path: str | Path, window: int = 50
+    episodes: list[dict],
+    history: list[dict],
+    path: str | Path,
+    window: int = 50,
+    title: str = "DDQN",
 ) -> None:
     """Four panels against frames: episode return (dots and a ``window``-episode mean), success
-    and collision rates (``window``-episode means), the TD loss and ε."""
+    and collision rates (``window``-episode means), the TD loss and the exploration schedule
+    (ε and PER's β of the DDQN, σ of the TD3); ``title``: the learner's name."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     ep_frames = np.array([e["frames"] for e in episodes], dtype=float)
     ret = np.array([e["reward"] for e in episodes], dtype=float)
@@ -58,13 +63,16 @@ def plot_learning_curve(
     ax.set_ylabel("TD loss (per batch mean)")
     ax.set_xlabel("frames")
     ax = axes[1, 1]
-    ax.plot(frames, [h["epsilon"] for h in history], color="tab:gray", label="ε")
-    ax.plot(frames, [h["beta"] for h in history], color="tab:orange", label="PER β")
+    schedules = (("epsilon", "ε", "tab:gray"), ("beta", "PER β", "tab:orange"))
+    schedules += (("sigma", "exploration σ", "tab:gray"),)
+    for key, label, color in schedules:  # those the learner logs (DDQN: ε, β; TD3: σ)
+        if history and key in history[0]:
+            ax.plot(frames, [h[key] for h in history], color=color, label=label)
     ax.set_xlabel("frames")
     ax.legend(fontsize=8)
     fps = [h["fps"] for h in history]
     med = float(np.median(fps)) if fps else math.nan
-    fig.suptitle(f"DDQN: {len(episodes)} episodes, median {med:.0f} frames/s", fontsize=11)
+    fig.suptitle(f"{title}: {len(episodes)} episodes, median {med:.0f} frames/s", fontsize=11)
     for a in axes.flat:
         a.grid(alpha=0.3)
     fig.tight_layout()

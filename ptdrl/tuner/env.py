@@ -1,4 +1,4 @@
-"""The env the DDQN tuner acts in: NavEnv + the frozen world model (``state = [z, h, v]``) +
+"""The env the tuners (DDQN; the continuous TD3 baseline) act in: NavEnv + the frozen world model (``state = [z, h, v]``) +
 ``RewardSum`` (``episode_reward``), built from a resolved ``conf/nav.yaml`` mapping."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torchrl.envs import Compose, ExcludeTransform, RewardSum, TransformedEnv
+from torchrl.envs import ActionScaling, Compose, ExcludeTransform, RewardSum, TransformedEnv
 
 from ptdrl.config import bind
 from ptdrl.envs.factory import make_nav_env
@@ -19,6 +19,7 @@ from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.modules.mdnrnn import load_mdnrnn
 from ptdrl.modules.vae import load_vae
 from ptdrl.modules.world_model import STATES, WorldModelTransform
+from ptdrl.params import ParamRanges
 
 log = logging.getLogger(__name__)
 
@@ -137,14 +138,26 @@ def make_tuner_env(
     occ_map: OccupancyMap | None = None,
     fields: GoalFields | None = None,
     drop_keys: tuple[str, ...] = (),
+    param_ranges: ParamRanges | None = None,
 ) -> TransformedEnv:
     """``NavEnv`` (batch ``[B]``) wrapped with ``world_model`` and ``RewardSum``. The transform
     object is shared between calls (its networks are frozen). ``drop_keys``: observations the
     caller does not need, removed after the world model has read them (e.g. ``costmap`` and
-    ``scan`` in training: the collector then does not copy 1 MB per step of 64 envs)."""
-    nav = make_nav_env(cfg, batch_size=batch_size, seed=seed, occ_map=occ_map, fields=fields)
+    ``scan`` in training: the collector then does not copy 1 MB per step of 64 envs).
+    ``param_ranges``: the action is continuous parameters (NavEnv), normalised to ``[-1, 1]`` by
+    TorchRL's ``ActionScaling`` (the continuous tuner's actions)."""
+    nav = make_nav_env(
+        cfg,
+        batch_size=batch_size,
+        seed=seed,
+        occ_map=occ_map,
+        fields=fields,
+        param_ranges=param_ranges,
+    )
     device = nav.device
     transforms = [world_model.clone().to(device), RewardSum()]
+    if param_ranges is not None:
+        transforms.append(ActionScaling())
     if drop_keys:
         transforms.append(ExcludeTransform(*drop_keys))
     return TransformedEnv(nav, Compose(*transforms))

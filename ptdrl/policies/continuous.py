@@ -1,0 +1,76 @@
+"""The continuous (APPLR-style) tuner's policy: the actor of a TD3 checkpoint
+(:class:`ptdrl.training.td3.TD3Trainer` writes it; evaluation reads it here, so that it does not
+import the training code)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torchrl.modules import Actor
+
+from ptdrl.modules.actor_critic import make_param_actor
+from ptdrl.params import ParamRanges, param_ranges_from_config
+from ptdrl.policies.learned import CHECKPOINT_VERSION, CheckpointError
+
+FIELDS = (
+    "version",
+    "config",
+    "shape",
+    "tuner",
+    "counters",
+    "actor",
+    "loss_module",
+    "actor_optimizer",
+    "critic_optimizer",
+    "buffer",
+    "episodes",
+    "history",
+    "rng",
+)
+
+
+def read_td3_checkpoint(path: str | Path) -> dict:
+    """The raw checkpoint dict of a TD3 run, checked field by field."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no TD3 checkpoint")
+    try:
+        # Our own file: it pickles the replay buffer and RNG states, which weights_only refuses.
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:
+        raise CheckpointError(f"{path}: not a readable TD3 checkpoint ({err})") from err
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: a TD3 checkpoint is a dict, got {type(state).__name__}")
+    for name in FIELDS:
+        if name not in state:
+            raise CheckpointError(f"{path}: TD3 checkpoint has no field '{name}'")
+    if state["version"] != CHECKPOINT_VERSION:
+        raise CheckpointError(
+            f"{path}: field 'version' is {state['version']}, this code reads {CHECKPOINT_VERSION}"
+        )
+    return state
+
+
+def load_param_actor(
+    path: str | Path, device: str | torch.device = "cpu"
+) -> tuple[Actor, ParamRanges, str]:
+    """The deterministic actor of a TD3 checkpoint (eval mode; its actions are normalised to
+    ``[-1, 1]``), the parameter ranges they map onto and the state it reads (``tuner.state``)."""
+    state = read_td3_checkpoint(path)
+    tuner = state["tuner"] or {}
+    if "param_ranges" not in tuner:
+        raise CheckpointError(f"{path}: field 'tuner' has no 'param_ranges'")
+    ranges = param_ranges_from_config(tuner["param_ranges"], f"{path}: field 'tuner.param_ranges'")
+    cfg = state["config"]
+    actor = make_param_actor(
+        state["shape"]["state_dim"],
+        state["shape"]["action_dim"],
+        tuple(cfg["hidden"]),
+        cfg["activation"],
+    )
+    try:
+        actor.load_state_dict(state["actor"])
+    except (RuntimeError, KeyError, TypeError) as err:
+        raise CheckpointError(f"{path}: field 'actor' does not fit the actor: {err}") from err
+    return actor.to(device).eval(), ranges, str(tuner.get("state", "zhv"))
