@@ -116,7 +116,13 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
         "nav": nav_config(cfg),
         "ddqn": _section(cfg, "ddqn"),
     }
-    applr = {"mdnrnn": config_key(mdnrnn), "nav": nav_config(cfg), "applr": _section(cfg, "applr")}
+    applr: dict[str, Any] = {"enabled": False}  # off: one empty stage folder for every job
+    if cfg["applr"]["enabled"]:
+        applr = {
+            "mdnrnn": config_key(mdnrnn),
+            "nav": nav_config(cfg),
+            "applr": _section(cfg, "applr"),
+        }
     evaluate = {
         "ddqn": config_key(ddqn),
         "appld": config_key(appld),

@@ -42,20 +42,30 @@ def test_reward_sweeps_share_the_world_model_and_world_changes_do_not():
         "vae": True,
         "mdnrnn": True,
         "ddqn": False,
+        "applr": True,  # off (applr.enabled=false): one empty stage for every job
         "appld": True,
         "baselines": False,  # tuned for the run's reward
         "evaluate": False,
     }
     crowd = _keys("crowd.num_humans=7")
-    assert all(crowd[k] != base[k] for k in base)  # new data -> every stage again
+    assert all(crowd[k] != base[k] for k in base if k != "applr")  # new data -> every stage again
     vae = _keys("vae.lr=0.01")
-    assert [vae[k] == base[k] for k in base] == [True, False, False, False, True, True, False]
+    assert [vae[k] == base[k] for k in base] == [True, False, False, False, True, True, True, False]
     ddqn = _keys("ddqn.lr=0.01")
-    assert [ddqn[k] == base[k] for k in base] == [True, True, True, False, True, True, False]
+    assert [ddqn[k] == base[k] for k in base] == [True, True, True, False, True, True, True, False]
     evaluate = _keys("evaluate.episodes=5")
-    assert [evaluate[k] == base[k] for k in base] == [True] * 6 + [False]
+    assert [evaluate[k] == base[k] for k in base] == [True] * 7 + [False]
     baselines = _keys("baselines.episodes=5")  # the ddqn stage's curve draws its lines
-    assert [baselines[k] == base[k] for k in base] == [True, True, True, False, True, False, False]
+    assert [baselines[k] == base[k] for k in base] == [
+        *[True, True, True, False, True, True, False, False]
+    ]
+    # on, the continuous baseline reads the world model and is evaluated: its key follows both
+    applr = _keys("applr.enabled=true")
+    applr_vae = _keys("applr.enabled=true", "vae.lr=0.01")
+    applr_lr = _keys("applr.enabled=true", "applr.actor_lr=0.01")
+    assert applr["applr"] != base["applr"] and applr["evaluate"] != base["evaluate"]
+    assert applr_vae["applr"] != applr["applr"]
+    assert [applr_lr[k] == applr[k] for k in base] == [True] * 4 + [False, True, True, False]
     threads = [f"{stage}.num_threads=1" for stage in base]  # speed, not results: reused
     assert _keys(*threads) == base
 
@@ -213,6 +223,7 @@ def test_smoke_pipeline_multirun_over_reward(background):
     folders = [p for p in stages.iterdir() if p.name != ROLLOUT_CACHE]  # (a clean checkout's)
     assert sorted(p.name.split("-")[0] for p in folders) == [
         "appld",
+        "applr",
         "baselines",
         "baselines",
         "collect",

@@ -18,6 +18,7 @@ from ptdrl.params import PARAM_NAMES, param_ranges_from_config
 from ptdrl.policies.continuous import load_param_actor, read_td3_checkpoint
 from ptdrl.policies.learned import CHECKPOINT, CheckpointError
 from ptdrl.stages import applr as applr_stage
+from ptdrl.stages import evaluate as evaluate_stage
 from ptdrl.training.td3 import TD3Config, TD3Trainer
 
 TOY = TD3Config(
@@ -190,6 +191,8 @@ def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
         ),
     ]
     eval_cfg = dict(cfg, params={"file": None, "select": ["default", "0"]})
+    inputs = {"applr": tmp_path / "run", "vae": vae, "mdnrnn": rnn}
+    evaluate_stage.check(compose_config("evaluate", [*SMALL_HOUSE]), inputs)  # fits: no error
     res = run_evaluation(eval_cfg, methods, 3, 11, progress=False)  # checks the pairing itself
     applr = [r for r in res.records if r["method"] == "APPLR"]
     assert len(applr) == 3
@@ -202,3 +205,30 @@ def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
     for record in default:
         assert record["mean_params"] == pytest.approx(set_default.tolist())
     assert len(PARAM_NAMES) == len(applr[0]["mean_params"])
+
+
+def test_the_evaluate_stage_checks_the_applr_input_at_launch(tmp_path):
+    """A TD3 checkpoint whose actor reads another state than the world model gives is refused
+    by ``evaluate.check`` before any rollout; an applr stage that was off (no checkpoint) adds no
+    method."""
+    torch.manual_seed(0)
+    vae, rnn = tmp_path / "vae.pt", tmp_path / "mdnrnn.pt"
+    save_vae(ConvVAE(latent_dim=8, channels=(8, 16, 32, 64)), vae)
+    save_mdnrnn(MDNRNN(latent_dim=8, hidden=16, gaussians=2), rnn)
+    cfg = compose_config("evaluate", [*SMALL_HOUSE])
+    ranges = compose_config("applr", ["inputs.vae=x", "inputs.mdnrnn=x"])["applr"]["ranges"]
+    toy = TD3Trainer(  # its actor reads the toy's 2-value state, not [z, h, v] (8 + 16 + 2)
+        lambda s: TargetEnv(batch_size=4, seed=s),
+        TOY,
+        tmp_path / "toy",
+        logger="",
+        tuner={"state": "zhv", "param_ranges": ranges},
+    )
+    toy.save_checkpoint(tmp_path / "toy" / CHECKPOINT)
+    inputs = {"applr": tmp_path / "toy", "vae": vae, "mdnrnn": rnn}
+    with pytest.raises(
+        CheckpointError, match=r"reads a state of 2 values, the world model here gives 26"
+    ):
+        evaluate_stage.check(cfg, inputs)
+    (tmp_path / "off").mkdir()
+    assert evaluate_stage.applr_files(inputs | {"applr": tmp_path / "off"}) is None
