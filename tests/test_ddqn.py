@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import compose_config, run_test_script
+from scipy import stats
 from tensordict import TensorDict
 from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
@@ -138,8 +139,11 @@ def _filled_trainer(tmp_path, n: int = 256, **kw) -> DDQNTrainer:
     return trainer
 
 
-def test_update_uses_double_dqn_target_and_abs_td_priorities(tmp_path):
-    trainer = _filled_trainer(tmp_path)
+@pytest.mark.parametrize("double_dqn", [True, False])
+def test_update_uses_double_dqn_target_and_abs_td_priorities(tmp_path, double_dqn):
+    """Double DQN: the target network's value of the online network's argmax; the plain DQN
+    target (``double_dqn=false``, the ablation): the target network's max."""
+    trainer = _filled_trainer(tmp_path, double_dqn=double_dqn)
     # Make the target network differ from the online one, as it does between hard updates.
     with torch.no_grad():
         for p in trainer.loss.target_value_network_params.values(True, True):
@@ -155,7 +159,7 @@ def test_update_uses_double_dqn_target_and_abs_td_priorities(tmp_path):
     q = _q_values(online_actor, sample["state"])
     q_next_online = _q_values(online_actor, sample["next", "state"])
     q_next_target = _q_values(target_actor, sample["next", "state"])
-    a_star = q_next_online.argmax(-1, keepdim=True)
+    a_star = (q_next_online if double_dqn else q_next_target).argmax(-1, keepdim=True)
     not_term = (~sample["next", "terminated"]).float()
     target = sample["next", "reward"] + 0.99 * not_term * q_next_target.gather(-1, a_star)
     delta = q.gather(-1, sample["action"][:, None]) - target
@@ -171,6 +175,24 @@ def test_update_uses_double_dqn_target_and_abs_td_priorities(tmp_path):
     untouched[index] = False
     others = torch.as_tensor(trainer.buffer.sampler._sum_tree[torch.nonzero(untouched)[:, 0]])
     assert torch.allclose(others.float(), torch.ones_like(others).float())  # max priority (1)
+
+
+def test_uniform_replay_samples_every_transition_alike_and_keeps_no_priorities(tmp_path):
+    """``prioritized=false`` (the PER ablation): a plain replay buffer; over many draws every
+    stored transition comes up about equally often (chi-square against uniform), and an update
+    leaves no importance weight in the sample."""
+    trainer = _filled_trainer(tmp_path, prioritized=False)
+    assert type(trainer.buffer).__name__ == "TensorDictReplayBuffer"
+    counts = torch.zeros(len(trainer.buffer))
+    torch.manual_seed(0)
+    for _ in range(300):
+        counts += torch.bincount(trainer.buffer.sample()["index"], minlength=len(counts))
+    expected = counts.sum() / len(counts)
+    chi2 = float(((counts - expected) ** 2 / expected).sum())
+    assert stats.chi2.sf(chi2, len(counts) - 1) > 1e-3, chi2
+    assert "_weight" not in trainer.buffer.sample().keys()
+    trainer._update()
+    assert trainer.counters.updates == 1 and math.isnan(trainer._row_extras()["beta"])
 
 
 def load_q_actor_from_params(trainer: DDQNTrainer):

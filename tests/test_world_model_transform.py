@@ -35,10 +35,11 @@ def test_transformed_env_specs(env_parts, batch):
     assert env.observation_spec["state"].shape == (batch, 290)
 
 
-@pytest.mark.parametrize(("state", "dim"), [("zv", 34), ("oracle", 7)])
+@pytest.mark.parametrize(("state", "dim"), [("zv", 34), ("oracle", 7), ("scan", 362)])
 def test_diagnosis_states(env_parts, state, dim):
-    """``zv``: [z, v]; ``oracle``: [context one-hot, v, human_gap], where human_gap is the gap
-    from the robot's body to the nearest person's, capped at the lidar range (brute force)."""
+    """``zv``: [z, v]; ``scan``: [the 360 lidar ranges, v]; ``oracle``: [context one-hot, v,
+    human_gap], where human_gap is the gap from the robot's body to the nearest person's, capped
+    at the lidar range (brute force)."""
     env, _, _ = make(env_parts, 3, state=state)
     check_env_specs(env, seed=0)
     assert env.observation_spec["state"].shape == (3, dim)
@@ -49,6 +50,9 @@ def test_diagnosis_states(env_parts, state, dim):
         v = td["velocity"]
         if state == "zv":
             assert torch.equal(td["state"], torch.cat([td["z"], v], -1))
+            continue
+        if state == "scan":  # the base env's own scan of this step
+            assert torch.equal(td["state"], torch.cat([nav.world.ranges, v], -1))
             continue
         w, max_range = nav.world, nav.world.lidar_cfg.max_range
         for b in range(3):

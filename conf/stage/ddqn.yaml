@@ -32,6 +32,10 @@ priority_eps: 1.0e-6
 qnet_hidden: [128, 128]      # 290 -> 128 -> 128 -> N
 qnet_activation: relu
 dueling: false               # dueling head (TorchRL DuelingMlpDQNet: V + A - mean A); false: the paper's MLP
+double_dqn: true             # Double DQN target (online argmax, target value); false: the plain DQN
+                             # target, max over the target network (an ablation)
+prioritized: true            # prioritized replay (PER); false: uniform replay (an ablation; alpha,
+                             # beta_* and priority_eps then unused)
 n_step: 1                    # n-step returns (TorchRL MultiStep on each collected batch); 1: one-step TD
 reward_scale: 1.0            # rewards are multiplied by this before they are learned (logs stay in reward units)
 exploration:                 # ε-greedy (ptdrl.training.schedules.EpsilonSchedule)

@@ -7,4 +7,5 @@ encoder_precision: auto   # the VAE encoder's precision: auto | bf16 | fp32. aut
                           # VAE posterior's standard deviation (median; 11 % at most)
 state: zhv                # what the tuner sees: zhv ([z, h, v], the paper's), zv ([z, v]: no
                           # memory) or oracle ([ground-truth context one-hot, v, gap to the nearest
-                          # person]: a diagnosis of the learner with a perfect state)
+                          # person]: a diagnosis of the learner with a perfect state) or scan
+                          # ([raw lidar ranges (m), v]: the paper's scan ablation, no world model)

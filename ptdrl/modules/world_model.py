@@ -8,8 +8,9 @@ At every step of the wrapped NavEnv:
   zero where an episode (re)starts;
 * ``state = [z_t, h_t, v_t]`` with ``v_t`` the measured ``velocity`` (v, ω): 32 + 256 + 2 = 290.
 
-``tuner.state`` chooses other states for diagnosis: ``zv`` (``[z, v]``, no memory) and
-``oracle`` (ground-truth context one-hot, ``v`` and the gap to the nearest person).
+``tuner.state`` chooses other states for diagnosis and ablation: ``zv`` (``[z, v]``, no memory),
+``oracle`` (ground-truth context one-hot, ``v`` and the gap to the nearest person) and ``scan``
+(the raw lidar ranges and ``v``, no world model: the paper's 722-d variant, here beams + 2).
 
 ``h`` and ``c`` ride in the tensordict (so partial resets and collectors handle them like any
 observation). Both networks are frozen (no gradients, eval mode).
@@ -26,7 +27,7 @@ from torchrl.envs.transforms import Transform
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.modules.vae import costmap_to_unit
 
-STATES = ("zhv", "zv", "oracle")  # tuner.state: what the tuner sees (WorldModelTransform)
+STATES = ("zhv", "zv", "oracle", "scan")  # tuner.state: what the tuner sees (WorldModelTransform)
 
 
 class WorldModelTransform(Transform):
@@ -49,7 +50,8 @@ class WorldModelTransform(Transform):
         """``state`` (:data:`STATES`): what ``state`` holds. ``zhv``: ``[z, h, v]``, the paper's;
         ``zv``: ``[z, v]``, without the MDN-RNN's memory; ``oracle``: ``[context one-hot (4),
         v (2), human_gap (1)]``, the ground truth (a diagnosis: can the learner reach the tuned
-        oracle when its state is perfect?). ``z``, ``h`` and ``c`` are computed in every case.
+        oracle when its state is perfect?); ``scan``: ``[scan (m, num_beams), v]``, the raw lidar
+        (an ablation of the world model). ``z``, ``h`` and ``c`` are computed in every case.
 
         ``compile_encoder``: ``torch.compile`` the VAE encoder for the every-step encoding of
         the whole batch (equal to eager to float rounding; the first step compiles, a few
@@ -63,7 +65,15 @@ class WorldModelTransform(Transform):
         if state not in STATES:
             raise ValueError(f"config 'tuner.state': {state!r} is not one of {', '.join(STATES)}")
         super().__init__(
-            in_keys=["costmap", "velocity", "cmd_vel", "inflation_radius", "context", "human_gap"],
+            in_keys=[
+                "costmap",
+                "velocity",
+                "cmd_vel",
+                "inflation_radius",
+                "context",
+                "human_gap",
+                "scan",
+            ],
             out_keys=["z", "h", "c", "state"],
         )
         self.state = state
@@ -71,6 +81,7 @@ class WorldModelTransform(Transform):
         for p in list(self.vae.parameters()) + list(self.mdnrnn.parameters()):
             p.requires_grad_(False)
         self.latent_dim, self.hidden = latent_dim, hidden
+        self.scan_beams: int | None = None  # the lidar's width (state "scan"): from the env's spec
         self.encoder_bf16 = encoder_bf16
         self._step_encoder = (
             torch.compile(self.vae.encode, dynamic=False) if compile_encoder else self.vae.encode
@@ -80,6 +91,13 @@ class WorldModelTransform(Transform):
     def state_dim(self) -> int:
         if self.state == "oracle":
             return len(CONTEXTS) + 3
+        if self.state == "scan":
+            if self.scan_beams is None:
+                raise ValueError(
+                    "tuner.state 'scan': the state's width is the lidar's; set scan_beams (or "
+                    "attach the transform to an env) first"
+                )
+            return self.scan_beams + 2
         return self.latent_dim + (self.hidden if self.state == "zhv" else 0) + 2
 
     @torch.no_grad()
@@ -100,6 +118,8 @@ class WorldModelTransform(Transform):
             parts = [z, h, v]
         elif self.state == "zv":
             parts = [z, v]
+        elif self.state == "scan":
+            parts = [td.get("scan").to(v.dtype), v]
         else:
             context = torch.nn.functional.one_hot(td.get("context").long(), len(CONTEXTS))
             parts = [context.to(v.dtype), v, td.get("human_gap").to(v.dtype)]
@@ -143,6 +163,8 @@ class WorldModelTransform(Transform):
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         batch = observation_spec.shape
         dev = observation_spec.device
+        if "scan" in observation_spec.keys():
+            self.scan_beams = int(observation_spec["scan"].shape[-1])
         for key, dim in (
             ("z", self.latent_dim),
             ("h", self.hidden),

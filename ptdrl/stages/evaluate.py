@@ -212,6 +212,7 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
     if (files := applr_files(inputs or {})) is not None:
         actor, _, state = load_param_actor(files["td3"])
         world_model = load_world_model(files["vae"], files["mdnrnn"], "cpu", state=state)
+        world_model.scan_beams = int(cfg["lidar"]["num_beams"])
         width = actor.module[0][0].in_features  # Actor: [MLP, Tanh]; the MLP's first layer
         if width != world_model.state_dim:
             raise CheckpointError(
@@ -267,6 +268,7 @@ def check_policies(
         policies.append((entry["ddqn"], entry["vae"], entry["mdnrnn"], num_sets))
     for ddqn, vae, mdnrnn, num_sets in policies:
         world_model = load_world_model(vae, mdnrnn, "cpu", state=policy_state_kind(ddqn))
+        world_model.scan_beams = int(cfg["lidar"]["num_beams"])  # (the state "scan")
         load_q_actor(ddqn, "cpu", state_dim=world_model.state_dim, num_actions=num_sets)
 
 

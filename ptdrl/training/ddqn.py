@@ -5,7 +5,8 @@ which also says how frames and updates are counted): a :class:`~torchrl.collecto
 a batched env whose observations hold ``state`` (e.g. NavEnv + ``WorldModelTransform``),
 :class:`~torchrl.objectives.DQNLoss` with ``double_dqn=True, delay_value=True`` (online argmax,
 target evaluation), :class:`~torchrl.objectives.HardUpdate` / ``SoftUpdate``, a
-:class:`~torchrl.data.TensorDictPrioritizedReplayBuffer` and a TorchRL logger.
+:class:`~torchrl.data.TensorDictPrioritizedReplayBuffer` and a TorchRL logger. Ablations by config:
+``double_dqn=false`` (the plain DQN target), ``prioritized=false`` (uniform replay).
 
 * priorities are ``|δ| + priority_eps`` (TorchRL's ``td_error`` is ``δ²``; Schaul et al. use
   ``|δ|``), raised to ``alpha`` by the sampler; β is annealed linearly over the run's frames.
@@ -21,7 +22,11 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer
+from torchrl.data import (
+    LazyTensorStorage,
+    TensorDictPrioritizedReplayBuffer,
+    TensorDictReplayBuffer,
+)
 from torchrl.envs import EnvBase
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
@@ -58,6 +63,8 @@ class DDQNConfig:
     qnet_hidden: tuple[int, ...]
     qnet_activation: str
     dueling: bool  # dueling Q-network (V + A - mean A)
+    double_dqn: bool  # Double DQN target (online argmax, target value); false: max of the target
+    prioritized: bool  # prioritized replay (PER); false: uniform replay
     n_step: int  # n-step returns (1: one-step TD)
     reward_scale: float  # rewards are multiplied by this before they are learned
     exploration: EpsilonSchedule
@@ -131,7 +138,7 @@ class DDQNTrainer(OffPolicyTrainer):
             self.actor,
             loss_function=cfg.loss_function,
             delay_value=True,
-            double_dqn=True,
+            double_dqn=cfg.double_dqn,
             action_space="categorical",
         )
         self.loss.make_value_estimator(gamma=cfg.gamma)
@@ -144,14 +151,18 @@ class DDQNTrainer(OffPolicyTrainer):
         # fused: one kernel for all parameters (~3x cheaper step than the per-tensor default on
         # CPU; the tiny Q-network makes the update overhead-bound).
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, fused=True)
-        self.buffer = TensorDictPrioritizedReplayBuffer(
-            alpha=cfg.alpha,
-            beta=cfg.beta_start,
-            eps=cfg.priority_eps,
-            priority_key="priority",
-            storage=LazyTensorStorage(cfg.buffer_capacity, device=self.device),
-            batch_size=cfg.batch_size,
-        )
+        storage = LazyTensorStorage(cfg.buffer_capacity, device=self.device)
+        if cfg.prioritized:
+            self.buffer = TensorDictPrioritizedReplayBuffer(
+                alpha=cfg.alpha,
+                beta=cfg.beta_start,
+                eps=cfg.priority_eps,
+                priority_key="priority",
+                storage=storage,
+                batch_size=cfg.batch_size,
+            )
+        else:  # uniform (the PER ablation): DQNLoss then weighs every sample alike
+            self.buffer = TensorDictReplayBuffer(storage=storage, batch_size=cfg.batch_size)
         # As TorchRL's sota-implementations: the loss, backward and optimizer step compiled as
         # one function (~1.5x faster on CPU: the tiny Q-network makes the step overhead-bound;
         # equal to eager to float rounding). Compiles at the first update (~10 s). DQNLoss builds
@@ -168,11 +179,14 @@ class DDQNTrainer(OffPolicyTrainer):
         set_epsilon(self.policy, self.epsilon())
 
     def _before_updates(self) -> None:
+        if not self.cfg.prioritized:
+            return
         progress = self.counters.frames / self.total_frames
         self.buffer.sampler.beta = linear_anneal(self.cfg.beta_start, self.cfg.beta_end, progress)
 
     def _row_extras(self) -> dict[str, float]:
-        return {"epsilon": float(self.policy[-1].eps), "beta": float(self.buffer.sampler.beta)}
+        beta = float(self.buffer.sampler.beta) if self.cfg.prioritized else float("nan")
+        return {"epsilon": float(self.policy[-1].eps), "beta": beta}
 
     def _postfix(self, row: dict) -> dict[str, str]:
         return {"eps": f"{row['epsilon']:.2f}"}
@@ -181,8 +195,9 @@ class DDQNTrainer(OffPolicyTrainer):
     def _update(self) -> float:
         sample = self.buffer.sample()
         loss, td_error = self._learn(sample)
-        sample.set("priority", td_error.sqrt())  # |δ|, see the module docstring
-        self.buffer.update_tensordict_priority(sample)
+        if self.cfg.prioritized:
+            sample.set("priority", td_error.sqrt())  # |δ|, see the module docstring
+            self.buffer.update_tensordict_priority(sample)
         self.updater.step()
         self.counters.updates += 1
         return float(loss)

@@ -74,6 +74,11 @@ class Tuner:
         self.state_kind = str(record["state"])
         if self.state_kind == "oracle":
             raise ValueError("an oracle-state policy needs the simulator's ground truth")
+        if self.state_kind == "scan":
+            raise ValueError(
+                "a scan-state policy (an ablation) reads the lidar, not the cost-map: the "
+                "deployable tuner feeds cost-maps; deploy a zhv or zv run"
+            )
         self.reset()
 
     @classmethod
