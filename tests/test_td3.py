@@ -153,8 +153,8 @@ def test_an_env_with_unnormalised_actions_is_refused(tmp_path):
 
 
 def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
-    """The stage end to end on a tiny world model: the checkpoint says which ranges its actions
-    mean; rolled out through the evaluation protocol beside Default on the same routes, every
+    """The stage end to end on a tiny world model, at 5 Hz: the checkpoint says which ranges its
+    actions mean and its decision period; rolled out through the evaluation protocol beside Default on the same routes, every
     parameter it applied lies in those ranges."""
     torch.manual_seed(0)
     vae, rnn = tmp_path / "vae.pt", tmp_path / "mdnrnn.pt"
@@ -176,13 +176,15 @@ def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
         "applr.num_threads=1",
         "applr.compile=false",
         "env.compile=false",
+        "tuner.decision_period=2",  # (the decision-rate ablation: trained and evaluated at 5 Hz)
         "progress=false",
     ]
     cfg = compose_config("applr", overrides)
     summary = applr_stage.run(cfg, tmp_path / "run", {"vae": vae, "mdnrnn": rnn})
     assert summary["frames"] == 240 and summary["updates"] == int(0.1 * (240 - 80))
-    _, ranges, state = load_param_actor(tmp_path / "run" / CHECKPOINT)
-    assert state == "zhv"
+    policy = load_param_actor(tmp_path / "run" / CHECKPOINT)
+    ranges = policy.ranges
+    assert policy.state == "zhv" and policy.decision_period == 2
     assert ranges.as_dict() == param_ranges_from_config(cfg["applr"]["ranges"]).as_dict()
     methods = [
         MethodSpec("Default", "fixed", set_name="default"),

@@ -17,6 +17,7 @@ from ptdrl.params import INFLATION_RADIUS
 from ptdrl.policies.learned import CHECKPOINT, CheckpointError, load_q_actor
 from ptdrl.stages.ddqn import STAGE_KEYS
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
+from ptdrl.tuner.decision import HoldAction
 from ptdrl.tuner.env import load_world_model, make_tuner_env
 from ptdrl.tuner.inference import Tuner, tuner_record
 
@@ -63,12 +64,16 @@ def run(tmp_path_factory):
     return tmp, cfg, occ, fields, wm
 
 
-def test_choices_equal_the_evaluation_policy_step_by_step(run):
+@pytest.mark.parametrize("period", [1, 3])
+def test_choices_equal_the_evaluation_policy_step_by_step(run, period):
+    """The deployable tuner against the evaluation's policy (at 10 Hz, and holding its choice
+    for 3 calls as a run with ``tuner.decision_period=3`` does)."""
     tmp, cfg, occ, fields, wm = run
     ckpt = tmp / "ddqn" / CHECKPOINT
     env = make_tuner_env(cfg, wm, 1, 77, occ, fields)
-    actor = load_q_actor(ckpt)
+    actor = HoldAction(load_q_actor(ckpt), period)
     tuner = Tuner.load(vae=tmp / "vae.pt", mdnrnn=tmp / "mdnrnn.pt", ddqn=ckpt)
+    tuner.decision_period = period  # (as its record would say)
     s, size = cfg["costmap"]["size_cells"], cfg["env"]["episode"]["observation_size"]
     lo = (size - s) // 2
     td, cmd = env.reset(), None

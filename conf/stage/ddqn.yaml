@@ -1,6 +1,7 @@
 # Stage ddqn (ptdrl/stages/ddqn.py), mounted as `ddqn:` by conf/ddqn.yaml and conf/pipeline.yaml:
 # the DDQN tuner (ptdrl.training.ddqn.DDQNConfig binds the algorithm keys) and the
-# stage around it (num_envs, logger, report, num_threads). Frames = env steps summed over all envs.
+# stage around it (num_envs, logger, report, num_threads). Frames = env steps summed over all envs
+# (decisions, with tuner.decision_period > 1).
 num_envs: 64                 # parallel NavEnvs of the collector
 logger: csv                  # TorchRL logger: csv | tensorboard | "" (none)
 num_threads: 2               # torch intra-op threads

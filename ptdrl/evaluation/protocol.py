@@ -35,9 +35,10 @@ from ptdrl.params import ParameterSets
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
 from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.fixed import FixedSetPolicy
-from ptdrl.policies.learned import load_q_actor, policy_state_kind
+from ptdrl.policies.learned import load_q_actor, policy_decision_period, policy_state_kind
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 from ptdrl.stage_lock import StageLock
+from ptdrl.tuner.decision import HoldAction
 from ptdrl.tuner.env import load_env_world_model, make_tuner_env
 
 log = logging.getLogger(__name__)
@@ -290,11 +291,13 @@ def build_env_and_policy(
         env = make_tuner_env(cfg, wm, episodes, seed, occ, fields)
         sets = env.base_env.param_sets
         actor = load_q_actor(spec.ddqn, cfg["env"]["device"])
-        return env, MappedActionPolicy(actor, set_indices(spec.sets, sets, spec.name))
+        policy = MappedActionPolicy(actor, set_indices(spec.sets, sets, spec.name))
+        return env, HoldAction(policy, policy_decision_period(spec.ddqn))
     if spec.kind == "applr":
-        actor, ranges, state = load_param_actor(spec.td3, cfg["env"]["device"])
-        wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn, state=state)
-        return make_tuner_env(cfg, wm, episodes, seed, occ, fields, param_ranges=ranges), actor
+        p = load_param_actor(spec.td3, cfg["env"]["device"])
+        wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn, state=p.state)
+        env = make_tuner_env(cfg, wm, episodes, seed, occ, fields, param_ranges=p.ranges)
+        return env, HoldAction(p.actor, p.decision_period)
     env = make_nav_env(cfg, batch_size=episodes, seed=seed, occ_map=occ, fields=fields)
     sets = env.param_sets
     if spec.kind == "fixed":

@@ -22,6 +22,7 @@ from ptdrl.evaluation.tables import outcome_table
 from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.params import ParameterSets
 from ptdrl.policies.fixed import FixedSetPolicy
+from ptdrl.tuner.decision import HoldAction
 from ptdrl.tuner.env import make_tuner_env
 
 
@@ -46,8 +47,9 @@ def greedy_report(
     out.mkdir(parents=True, exist_ok=True)
     tuner = make_tuner_env(cfg, world_model, episodes, seed, occ_map, fields)
     nav = nav_env_of(tuner)
+    policy = HoldAction(actor, int(cfg["tuner"]["decision_period"]))
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        records, start = rollout_episodes(tuner, actor, "ptdrl", w_values, progress)
+        records, start = rollout_episodes(tuner, policy, "ptdrl", w_values, progress)
     base_cfg = copy.deepcopy(dict(cfg))
     base_cfg["reward"] = {**base_cfg["reward"], "v_max": nav.v_max}
     methods = ["ptdrl"]
@@ -108,8 +110,9 @@ class GreedyCurve:
         env = make_tuner_env(
             self.cfg, self.world_model, self.episodes, self.seed, self.occ, self.fields
         )
+        policy = HoldAction(actor, int(self.cfg["tuner"]["decision_period"]))
         with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-            records, start = rollout_episodes(env, actor, "greedy", (self.w,), progress=False)
+            records, start = rollout_episodes(env, policy, "greedy", (self.w,), progress=False)
         self._start = check_paired(self._start, start, "learning curve: greedy")
         self._v_max = float(nav_env_of(env).v_max)
         env.close()

@@ -4,6 +4,7 @@ import the training code)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -52,11 +53,20 @@ def read_td3_checkpoint(path: str | Path) -> dict:
     return state
 
 
-def load_param_actor(
-    path: str | Path, device: str | torch.device = "cpu"
-) -> tuple[Actor, ParamRanges, str]:
-    """The deterministic actor of a TD3 checkpoint (eval mode; its actions are normalised to
-    ``[-1, 1]``), the parameter ranges they map onto and the state it reads (``tuner.state``)."""
+@dataclass(frozen=True)
+class ContinuousPolicy:
+    """A TD3 checkpoint's deterministic ``actor`` (eval mode; actions normalised to ``[-1, 1]``),
+    the ``ranges`` its actions map onto, the ``state`` it reads (``tuner.state``) and its
+    ``decision_period`` (control steps per decision)."""
+
+    actor: Actor
+    ranges: ParamRanges
+    state: str
+    decision_period: int
+
+
+def load_param_actor(path: str | Path, device: str | torch.device = "cpu") -> ContinuousPolicy:
+    """The policy of a TD3 checkpoint (:class:`ContinuousPolicy`); errors name file and field."""
     state = read_td3_checkpoint(path)
     tuner = state["tuner"] or {}
     if "param_ranges" not in tuner:
@@ -73,4 +83,9 @@ def load_param_actor(
         actor.load_state_dict(state["actor"])
     except (RuntimeError, KeyError, TypeError) as err:
         raise CheckpointError(f"{path}: field 'actor' does not fit the actor: {err}") from err
-    return actor.to(device).eval(), ranges, str(tuner.get("state", "zhv"))
+    return ContinuousPolicy(
+        actor.to(device).eval(),
+        ranges,
+        str(tuner.get("state", "zhv")),
+        int(tuner.get("decision_period", 1)),
+    )

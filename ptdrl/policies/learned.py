@@ -78,6 +78,12 @@ def load_q_actor(
     return actor.to(device).eval()
 
 
+def policy_decision_period(path: str | Path) -> int:
+    """Control steps per decision of a DDQN checkpoint's policy (``tuner.decision_period`` when it
+    was trained; 1, the paper's 10 Hz, for checkpoints that predate the option)."""
+    return int((read_ddqn_checkpoint(path).get("tuner") or {}).get("decision_period", 1))
+
+
 def policy_state_kind(path: str | Path) -> str:
     """The state a DDQN checkpoint's policy reads (``tuner.state`` when it was trained; ``zhv``
     for checkpoints that predate the option)."""

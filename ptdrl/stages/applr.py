@@ -101,6 +101,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
             fields,
             drop_keys=UNUSED_IN_TRAINING,
             param_ranges=c.ranges,
+            decision_period=int(cfg["tuner"]["decision_period"]),
         )
 
     record = tuner_record(cfg, world_model.state, world_model.encoder_bf16)

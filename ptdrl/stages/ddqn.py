@@ -133,7 +133,14 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
 
     def make_env(seed: int):
         return make_tuner_env(
-            cfg, world_model, c.num_envs, seed, occ, fields, drop_keys=UNUSED_IN_TRAINING
+            cfg,
+            world_model,
+            c.num_envs,
+            seed,
+            occ,
+            fields,
+            drop_keys=UNUSED_IN_TRAINING,
+            decision_period=int(cfg["tuner"]["decision_period"]),
         )
 
     curve = None

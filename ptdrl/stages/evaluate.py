@@ -210,10 +210,10 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
             load_baselines(artifact(inputs, "baselines", BASELINES), float(cfg["reward"]["w"]))
     check_policies(cfg, c, inputs or {})
     if (files := applr_files(inputs or {})) is not None:
-        actor, _, state = load_param_actor(files["td3"])
-        world_model = load_world_model(files["vae"], files["mdnrnn"], "cpu", state=state)
+        policy = load_param_actor(files["td3"])
+        world_model = load_world_model(files["vae"], files["mdnrnn"], "cpu", state=policy.state)
         world_model.scan_beams = int(cfg["lidar"]["num_beams"])
-        width = actor.module[0][0].in_features  # Actor: [MLP, Tanh]; the MLP's first layer
+        width = policy.actor.module[0][0].in_features  # Actor: [MLP, Tanh]; the MLP's first
         if width != world_model.state_dim:
             raise CheckpointError(
                 f"{files['td3']}: the actor reads a state of {width} values, the world model "

@@ -20,6 +20,7 @@ from ptdrl.modules.mdnrnn import load_mdnrnn
 from ptdrl.modules.vae import load_vae
 from ptdrl.modules.world_model import STATES, WorldModelTransform
 from ptdrl.params import ParamRanges
+from ptdrl.tuner.decision import DecisionPeriod
 
 log = logging.getLogger(__name__)
 
@@ -56,8 +57,13 @@ class TunerConfig:
 
     encoder_precision: str  # PRECISIONS; auto: bf16 where the device has it natively
     state: str  # STATES: what the tuner's state holds (WorldModelTransform)
+    decision_period: int  # control steps per decision (1: 10 Hz); ptdrl/tuner/decision.py
 
     def __post_init__(self) -> None:
+        if self.decision_period < 1:
+            raise ValueError(
+                f"config 'tuner.decision_period' must be >= 1 step, got {self.decision_period}"
+            )
         if self.state not in STATES:
             raise ValueError(
                 f"config 'tuner.state': {self.state!r} is not one of {', '.join(STATES)}"
@@ -139,13 +145,16 @@ def make_tuner_env(
     fields: GoalFields | None = None,
     drop_keys: tuple[str, ...] = (),
     param_ranges: ParamRanges | None = None,
+    decision_period: int = 1,
 ) -> TransformedEnv:
     """``NavEnv`` (batch ``[B]``) wrapped with ``world_model`` and ``RewardSum``. The transform
     object is shared between calls (its networks are frozen). ``drop_keys``: observations the
     caller does not need, removed after the world model has read them (e.g. ``costmap`` and
     ``scan`` in training: the collector then does not copy 1 MB per step of 64 envs).
     ``param_ranges``: the action is continuous parameters (NavEnv), normalised to ``[-1, 1]`` by
-    TorchRL's ``ActionScaling`` (the continuous tuner's actions)."""
+    TorchRL's ``ActionScaling`` (the continuous tuner's actions). ``decision_period`` > 1: one
+    env step is that many NavEnv steps with the action held (training at a lower decision rate,
+    :class:`~ptdrl.tuner.decision.DecisionPeriod`; evaluation holds the action instead)."""
     nav = make_nav_env(
         cfg,
         batch_size=batch_size,
@@ -155,7 +164,10 @@ def make_tuner_env(
         param_ranges=param_ranges,
     )
     device = nav.device
-    transforms = [world_model.clone().to(device), RewardSum()]
+    transforms = [world_model.clone().to(device)]
+    if decision_period > 1:  # after the world model (its memory follows every inner step), and
+        transforms.append(DecisionPeriod(decision_period))  # before ActionScaling (see its doc)
+    transforms.append(RewardSum())
     if param_ranges is not None:
         transforms.append(ActionScaling())
     if drop_keys:

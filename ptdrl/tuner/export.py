@@ -92,6 +92,7 @@ def export(tuner: Tuner, out_dir: str | Path, onnx: bool = True) -> dict[str, Pa
         "sets": {"names": list(tuner.names), "table": tuner.table.tolist()},
         "costmap": tuner.costmap_geometry,
         "state": tuner.state_kind,
+        "decision_period": tuner.decision_period,  # the caller holds the set between decisions
     }
     paths["json"].write_text(json.dumps(meta, indent=1))
     if onnx:

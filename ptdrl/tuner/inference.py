@@ -48,11 +48,13 @@ class Choice:
 
 def tuner_record(cfg: Mapping[str, Any], state: str, encoder_bf16: bool) -> dict[str, Any]:
     """What a DDQN checkpoint stores for :class:`Tuner` (from the run's resolved config): the
-    state kind, the encoder's precision, the parameter sets in action order and the cost-map
-    geometry (window cells, resolution m, observation cells)."""
+    state kind, the decision period (control steps per decision), the encoder's precision, the
+    parameter sets in action order and the cost-map geometry (window cells, resolution m,
+    observation cells)."""
     sets = parameter_sets_from_config(cfg["params"])
     return {
         "state": state,
+        "decision_period": int(cfg["tuner"]["decision_period"]),
         "encoder_bf16": bool(encoder_bf16),
         "param_sets": {"names": list(sets.names), "table": sets.table.tolist()},
         "costmap": {
@@ -72,6 +74,7 @@ class Tuner:
         self.table = torch.tensor(record["param_sets"]["table"], dtype=torch.float32)
         self.costmap_geometry = dict(record["costmap"])
         self.state_kind = str(record["state"])
+        self.decision_period = int(record.get("decision_period", 1))  # (older records: 10 Hz)
         if self.state_kind == "oracle":
             raise ValueError("an oracle-state policy needs the simulator's ground truth")
         if self.state_kind == "scan":
@@ -117,6 +120,7 @@ class Tuner:
         self.c = torch.zeros(1, hidden, device=self.device)
         self.z: torch.Tensor | None = None
         self.last: int | None = None
+        self.calls = 0  # since the reset: a new set every decision_period calls
 
     @torch.no_grad()
     def step(
@@ -125,7 +129,9 @@ class Tuner:
         velocity: tuple[float, float] | np.ndarray | torch.Tensor,
         cmd_vel: tuple[float, float] | np.ndarray | torch.Tensor | None = None,
     ) -> Choice:
-        """The set for now. ``costmap [S, S]``: ROS OccupancyGrid values (0-100, -1 unknown is
+        """The set for now (a new choice every ``decision_period`` calls since :meth:`reset`, the
+        run's ``tuner.decision_period``, 1 for the paper's 10 Hz; the last one held in between,
+        its Q-values those of now). ``costmap [S, S]``: ROS OccupancyGrid values (0-100, -1 unknown is
         read as 0), the training window's size and resolution, rows bottom-up as
         ``OccupancyGrid.data``; ``velocity`` (v m/s, ω rad/s) measured; ``cmd_vel`` (v, ω) the
         twist sent to the base since the last call (required after the first call of a route)."""
@@ -148,7 +154,9 @@ class Tuner:
         parts = [self.z, self.h, v[None]] if self.state_kind == "zhv" else [self.z, v[None]]
         td = TensorDict(state=torch.cat(parts, -1), batch_size=[1])
         q = self.actor(td)["action_value"][0]
-        index = int(q.argmax())
+        decide = self.calls % self.decision_period == 0
+        self.calls += 1
+        index = int(q.argmax()) if decide or self.last is None else self.last
         self.last = index
         values = self.table[index].tolist()
         return Choice(
