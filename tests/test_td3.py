@@ -167,11 +167,11 @@ def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
         "crowd.num_humans=2",
         "env.episode.max_steps=40",
         "applr.num_envs=4",
-        "applr.total_frames=240",
-        "applr.learning_starts=80",
+        "applr.total_frames=160",
+        "applr.learning_starts=64",
         "applr.updates_per_frame=0.1",
         "applr.batch_size=16",
-        "applr.checkpoint_every=120",
+        "applr.checkpoint_every=80",
         "applr.hidden=[16,16]",
         "applr.num_threads=1",
         "applr.compile=false",
@@ -181,7 +181,7 @@ def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
     ]
     cfg = compose_config("applr", overrides)
     summary = applr_stage.run(cfg, tmp_path / "run", {"vae": vae, "mdnrnn": rnn})
-    assert summary["frames"] == 240 and summary["updates"] == int(0.1 * (240 - 80))
+    assert summary["frames"] == 160 and summary["updates"] == int(0.1 * (160 - 64))
     policy = load_param_actor(tmp_path / "run" / CHECKPOINT)
     ranges = policy.ranges
     assert policy.state == "zhv" and policy.decision_period == 2

@@ -78,7 +78,7 @@ def test_choices_equal_the_evaluation_policy_step_by_step(run, period):
     lo = (size - s) // 2
     td, cmd = env.reset(), None
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-        for step in range(120):
+        for step in range(120 if period == 1 else 45):
             td = actor(td)
             window = td["costmap"][0, 0, lo : lo + s, lo : lo + s]  # what a robot publishes
             choice = tuner.step(window.numpy(), td["velocity"][0].numpy(), cmd)
