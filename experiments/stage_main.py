@@ -17,6 +17,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue
 
 from ptdrl.stages import stage_module
 
@@ -47,6 +48,19 @@ def absolute_paths(cfg: dict) -> dict:
     return cfg
 
 
+def resolved(cfg: DictConfig) -> dict:
+    """The resolved config as a dict; a mandatory value left unset (``???``, e.g. ``inputs.vae`` or
+    ``params.file``) is an error that names the key and how to give it."""
+    try:
+        return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+    except MissingMandatoryValue as err:
+        key = err.full_key
+        raise SystemExit(
+            f"config '{key}' is not set: give {key}=<value> on the command line (see "
+            f"conf/ for what it expects)"
+        ) from None
+
+
 def stage_main(name: str) -> Callable[[], None]:
     """The Hydra main of stage ``name``."""
 
@@ -54,7 +68,7 @@ def stage_main(name: str) -> Callable[[], None]:
     # not __main__), as a Python package 'conf'.
     @hydra.main(version_base=None, config_path=str(CONF), config_name=name)
     def main(cfg: DictConfig) -> None:
-        c = absolute_paths(OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True))
+        c = absolute_paths(resolved(cfg))
         out = HydraConfig.get().runtime.output_dir
         summary = stage_module(name).run(c, out, c["inputs"])
         log.info("%s: %s", name, json.dumps(summary, indent=1, default=str))

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import hydra
 from hydra.utils import to_absolute_path
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
+from stage_main import resolved
 
 from ptdrl.evaluation.sweep import (
     greedy_curve_table,
@@ -30,7 +31,7 @@ from ptdrl.evaluation.sweep import (
 
 @hydra.main(version_base=None, config_path="../conf", config_name="sweep_summary")
 def main(cfg: DictConfig) -> None:
-    c = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+    c = resolved(cfg)
     sweep = Path(to_absolute_path(str(c["sweep"])))
     out = Path(to_absolute_path(str(c["output"]))) if c["output"] else sweep / "summary"
     jobs = load_sweep(sweep)

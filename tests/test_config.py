@@ -80,3 +80,21 @@ def test_encoder_precision_follows_native_bf16_flags():
     assert encoder_bf16("bf16", "cpu") and not encoder_bf16("fp32", "cpu")
     with pytest.raises(ValueError, match=r"tuner\.encoder_precision"):
         encoder_bf16("fp16", "cpu")
+
+
+def test_an_unset_mandatory_value_names_the_key_and_how_to_give_it():
+    """The entry points' resolution (experiments/stage_main.py): ``???`` left in the config, e.g.
+    ``params=user`` without ``params.file``, is one sentence naming the key, not OmegaConf's
+    traceback."""
+    import sys
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
+    from stage_main import resolved
+
+    cfg = OmegaConf.create({"params": {"file": "???", "select": None}, "x": 1})
+    with pytest.raises(SystemExit, match=r"config 'params\.file' is not set: give params\.file="):
+        resolved(cfg)
+    assert resolved(OmegaConf.create({"x": "${y}", "y": 2})) == {"x": 2, "y": 2}

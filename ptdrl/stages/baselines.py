@@ -151,6 +151,11 @@ class MappingSearch:
                 r[key] - (self.penalty if r["outcome"] == "collision" else 0.0) for r in recs
             ]
             self.records += recs
+            # (a line per rollout: the search takes half an hour, and tqdm is off in a sweep)
+            log.info(
+                f"[baselines] mapping {len(self.scores)}: {name}: "
+                f"{sum(self.scores[mapping]) / len(recs):.1f} per route"
+            )
         return self.scores[mapping]
 
     def score(self, mapping: tuple[str, ...]) -> float:
