@@ -120,6 +120,7 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     if cfg["applr"]["enabled"]:
         applr = {
             "mdnrnn": config_key(mdnrnn),
+            "baselines": config_key(baselines),  # the learning curve's lines
             "nav": nav_config(cfg),
             "applr": _section(cfg, "applr"),
         }

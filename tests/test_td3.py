@@ -174,6 +174,8 @@ def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
         "applr.checkpoint_every=80",
         "applr.hidden=[16,16]",
         "applr.num_threads=1",
+        "applr.curve.every=80",  # one greedy point mid-run and one at the end
+        "applr.curve.episodes=2",
         "applr.compile=false",
         "env.compile=false",
         "tuner.decision_period=2",  # (the decision-rate ablation: trained and evaluated at 5 Hz)
@@ -182,6 +184,9 @@ def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
     cfg = compose_config("applr", overrides)
     summary = applr_stage.run(cfg, tmp_path / "run", {"vae": vae, "mdnrnn": rnn})
     assert summary["frames"] == 160 and summary["updates"] == int(0.1 * (160 - 64))
+    greedy = (tmp_path / "run" / "greedy.csv").read_text().splitlines()
+    assert [row.split(",")[0] for row in greedy[1:]] == ["80", "160"]  # the learning curve
+    assert (tmp_path / "run" / "greedy_curve.png").is_file()
     policy = load_param_actor(tmp_path / "run" / CHECKPOINT)
     ranges = policy.ranges
     assert policy.state == "zhv" and policy.decision_period == 2

@@ -7,6 +7,10 @@ enabled: false               # the pipeline trains it (and evaluate adds "APPLR"
 num_envs: 64                 # parallel NavEnvs of the collector (as ddqn.num_envs)
 logger: csv                  # TorchRL logger: csv | tensorboard | "" (none)
 num_threads: 2               # torch intra-op threads
+curve:                       # learning curve: the greedy tuner on the DDQN curve's held-out routes
+  every: 100000              # (greedy.csv, greedy_curve.png) every this many frames (0: none) and
+  episodes: 16               # at the end, beside Default, the best fixed set and the tuned oracle
+  seed: 2468                 # (with the baselines input); the routes' seed, as ddqn.curve.seed
 # APPLR's ranges (ros_jackal envs/parameter_tuning_envs.py, RANGE_DICT). path_distance_bias and
 # goal_distance_bias are in TrajectoryPlannerROS units with meter_scoring, which this DWA uses
 # (conf/param_sets.yaml, barn_default). APPLR does not tune occdist_scale; its range here is

@@ -20,7 +20,7 @@ from ptdrl.evaluation.protocol import build_env_and_policy
 from ptdrl.evaluation.rollout import check_paired, nav_env_of, rollout_episodes
 from ptdrl.evaluation.tables import outcome_table
 from ptdrl.modules.world_model import WorldModelTransform
-from ptdrl.params import ParameterSets
+from ptdrl.params import ParameterSets, ParamRanges
 from ptdrl.policies.fixed import FixedSetPolicy
 from ptdrl.tuner.decision import HoldAction
 from ptdrl.tuner.env import make_tuner_env
@@ -97,8 +97,11 @@ class GreedyCurve:
         fields: GoalFields,
         baselines: Mapping[str, Any],
         baseline_params: Mapping[str, Any],
+        param_ranges: ParamRanges | None = None,
     ) -> None:
+        """``param_ranges``: the tuner sets continuous parameters (the APPLR-style baseline)."""
         self.cfg, self.world_model = cfg, world_model
+        self.param_ranges = param_ranges
         self.episodes, self.seed, self.occ, self.fields = episodes, seed, occ_map, fields
         self.w = float(cfg["reward"]["w"])
         self.baselines, self.baseline_params = dict(baselines), baseline_params
@@ -108,7 +111,13 @@ class GreedyCurve:
     def __call__(self, actor: torch.nn.Module) -> dict[str, float]:
         """The greedy ``actor``'s scores on the curve's routes."""
         env = make_tuner_env(
-            self.cfg, self.world_model, self.episodes, self.seed, self.occ, self.fields
+            self.cfg,
+            self.world_model,
+            self.episodes,
+            self.seed,
+            self.occ,
+            self.fields,
+            param_ranges=self.param_ranges,
         )
         policy = HoldAction(actor, int(self.cfg["tuner"]["decision_period"]))
         with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():

@@ -6,6 +6,7 @@ stage folder that holds a checkpoint is resumed."""
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -17,12 +18,14 @@ import torch
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.envs.world.build import load_map, plan_fields
-from ptdrl.params import ParamRanges, param_ranges_from_config
+from ptdrl.evaluation.report import GreedyCurve
+from ptdrl.params import ParamRanges, inline_parameter_config, param_ranges_from_config
 from ptdrl.policies.learned import CHECKPOINT
 from ptdrl.stages import artifact
+from ptdrl.stages.ddqn import CurveConfig, curve_baselines
 from ptdrl.training.loop import LOGGERS
 from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
-from ptdrl.training.plots import plot_learning_curve
+from ptdrl.training.plots import plot_greedy_curve, plot_learning_curve
 from ptdrl.training.td3 import TD3Config, TD3Trainer
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 from ptdrl.tuner.env import TunerConfig, load_env_world_model, make_tuner_env
@@ -31,9 +34,9 @@ from ptdrl.tuner.inference import tuner_record
 log = logging.getLogger(__name__)
 
 NAME = "applr"
-INPUTS = ("vae", "mdnrnn")
+INPUTS = ("vae", "mdnrnn", "baselines")  # baselines optional: the learning curve's lines
 # Keys of the applr section that configure the stage around the algorithm (TD3Config binds the rest).
-STAGE_KEYS = ("enabled", "num_envs", "logger", "num_threads", "ranges")
+STAGE_KEYS = ("enabled", "num_envs", "logger", "num_threads", "ranges", "curve")
 UNUSED_IN_TRAINING = ("costmap", "scan")  # observations the loop never reads
 
 
@@ -47,6 +50,7 @@ class APPLRStageConfig:
     logger: str | None
     num_threads: int
     ranges: ParamRanges
+    curve: CurveConfig  # the greedy tuner on the DDQN curve's held-out routes (ddqn.curve's)
 
     def __post_init__(self) -> None:
         if self.num_envs < 1 or (self.logger or "") not in LOGGERS or self.num_threads < 1:
@@ -70,6 +74,7 @@ def check(cfg: Mapping[str, Any]) -> APPLRStageConfig:
         logger=section["logger"],
         num_threads=int(section["num_threads"]),
         ranges=ranges,
+        curve=bind(CurveConfig, section["curve"], "applr.curve"),
     )
 
 
@@ -104,6 +109,19 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
             decision_period=int(cfg["tuner"]["decision_period"]),
         )
 
+    curve = None
+    if c.curve.every > 0:  # the DDQN's probe: the same routes and lines, for one picture of both
+        curve = GreedyCurve(
+            cfg,
+            world_model,
+            c.curve.episodes,
+            c.curve.seed,
+            occ,
+            fields,
+            curve_baselines(cfg, inputs),
+            inline_parameter_config(["all"]),
+            param_ranges=c.ranges,
+        )
     record = tuner_record(cfg, world_model.state, world_model.encoder_bf16)
     record["param_ranges"] = c.ranges.as_dict()
     trainer = TD3Trainer(
@@ -114,6 +132,8 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         progress=bool(cfg["progress"]),
         device=cfg["env"]["device"],
         tuner=record,
+        greedy_eval=curve,
+        eval_every=c.curve.every,
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:
@@ -122,6 +142,10 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     plot_learning_curve(
         result.episodes, result.history, out / "learning_curve.png", title="APPLR (TD3)"
     )
+    if curve is not None and result.greedy:
+        lines = curve.lines()
+        (out / "greedy_lines.json").write_text(json.dumps(lines, indent=1))
+        plot_greedy_curve(result.greedy, lines, float(cfg["reward"]["w"]), out / "greedy_curve.png")
     fps = sorted(h["fps"] for h in result.history)
     summary = {
         "enabled": True,
