@@ -26,7 +26,8 @@ from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.modules.mdnrnn import MDNRNN
 from ptdrl.modules.vae import ConvVAE
 from ptdrl.modules.world_model import WorldModelTransform
-from ptdrl.stages.ddqn import STAGE_KEYS, UNUSED_IN_TRAINING
+from ptdrl.stages.ddqn import STAGE_KEYS
+from ptdrl.stages.tuner_training import UNUSED_IN_TRAINING
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.tuner.env import encoder_bf16, make_tuner_env
 

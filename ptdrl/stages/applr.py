@@ -6,7 +6,6 @@ stage folder that holds a checkpoint is resumed."""
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -17,18 +16,12 @@ import torch
 
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
-from ptdrl.envs.world.build import load_map, plan_fields
-from ptdrl.evaluation.report import GreedyCurve
-from ptdrl.params import ParamRanges, inline_parameter_config, param_ranges_from_config
+from ptdrl.params import ParamRanges, param_ranges_from_config
 from ptdrl.policies.learned import CHECKPOINT
-from ptdrl.stages import artifact
-from ptdrl.stages.ddqn import CurveConfig, curve_baselines
+from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
 from ptdrl.training.loop import LOGGERS
-from ptdrl.training.mdnrnn import CHECKPOINT as MDNRNN_CHECKPOINT
-from ptdrl.training.plots import plot_greedy_curve, plot_learning_curve
 from ptdrl.training.td3 import TD3Config, TD3Trainer
-from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
-from ptdrl.tuner.env import TunerConfig, load_env_world_model, make_tuner_env
+from ptdrl.tuner.env import TunerConfig
 from ptdrl.tuner.inference import tuner_record
 
 log = logging.getLogger(__name__)
@@ -37,7 +30,6 @@ NAME = "applr"
 INPUTS = ("vae", "mdnrnn", "baselines")  # baselines optional: the learning curve's lines
 # Keys of the applr section that configure the stage around the algorithm (TD3Config binds the rest).
 STAGE_KEYS = ("enabled", "num_envs", "logger", "num_threads", "ranges", "curve")
-UNUSED_IN_TRAINING = ("costmap", "scan")  # observations the loop never reads
 
 
 @dataclass(frozen=True)
@@ -87,78 +79,22 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     algo = c.algo
     torch.set_num_threads(c.num_threads)
     out = Path(out_dir)
-    occ = load_map(cfg["map"])
-    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
-    world_model = load_env_world_model(
-        cfg,
-        artifact(inputs, "vae", VAE_CHECKPOINT),
-        artifact(inputs, "mdnrnn", MDNRNN_CHECKPOINT),
-        algo.compile,
-    )
-
-    def make_env(seed: int):
-        return make_tuner_env(
-            cfg,
-            world_model,
-            c.num_envs,
-            seed,
-            occ,
-            fields,
-            drop_keys=UNUSED_IN_TRAINING,
-            param_ranges=c.ranges,
-            decision_period=int(cfg["tuner"]["decision_period"]),
-        )
-
-    curve = None
-    if c.curve.every > 0:  # the DDQN's probe: the same routes and lines, for one picture of both
-        curve = GreedyCurve(
-            cfg,
-            world_model,
-            c.curve.episodes,
-            c.curve.seed,
-            occ,
-            fields,
-            curve_baselines(cfg, inputs),
-            inline_parameter_config(["all"]),
-            param_ranges=c.ranges,
-        )
-    record = tuner_record(cfg, world_model.state, world_model.encoder_bf16)
+    setup = tuner_setup(cfg, inputs, c.num_envs, algo.compile, c.curve, param_ranges=c.ranges)
+    record = tuner_record(cfg, setup.world_model.state, setup.world_model.encoder_bf16)
     record["param_ranges"] = c.ranges.as_dict()
     trainer = TD3Trainer(
-        make_env,
+        setup.make_env,
         algo,
         out,
         logger=c.logger or "",
         progress=bool(cfg["progress"]),
         device=cfg["env"]["device"],
         tuner=record,
-        greedy_eval=curve,
+        greedy_eval=setup.curve,
         eval_every=c.curve.every,
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:
         log.info(f"[applr] resuming {out / CHECKPOINT}")
-    result = trainer.train(resume=resume)
-    plot_learning_curve(
-        result.episodes, result.history, out / "learning_curve.png", title="APPLR (TD3)"
-    )
-    if curve is not None and result.greedy:
-        lines = curve.lines()
-        (out / "greedy_lines.json").write_text(json.dumps(lines, indent=1))
-        plot_greedy_curve(result.greedy, lines, float(cfg["reward"]["w"]), out / "greedy_curve.png")
-    fps = sorted(h["fps"] for h in result.history)
-    summary = {
-        "enabled": True,
-        "frames": result.counters.frames,
-        "updates": result.counters.updates,
-        "episodes": result.counters.episodes,
-        "train_wall_s": result.counters.elapsed_s,
-        "median_fps": fps[len(fps) // 2] if fps else float("nan"),
-        "mean_fps": result.counters.frames / max(result.counters.elapsed_s, 1e-9),
-        "checkpoint": str(out / CHECKPOINT),
-    }
-    log.info(
-        f"APPLR (TD3): {summary['frames']} frames, {summary['updates']} updates, "
-        f"{summary['episodes']} episodes, {summary['mean_fps']:.0f} frames/s"
-    )
-    return summary
+    summary = finish_training(cfg, trainer.train(resume=resume), setup, out, "APPLR (TD3)")
+    return {"enabled": True, **summary}
