@@ -12,7 +12,7 @@ from torchrl.modules import Actor
 
 from ptdrl.modules.actor_critic import make_param_actor
 from ptdrl.params import ParamRanges, param_ranges_from_config
-from ptdrl.policies.learned import CHECKPOINT_VERSION, CheckpointError
+from ptdrl.policies.learned import CheckpointError, read_checkpoint
 
 FIELDS = (
     "version",
@@ -33,24 +33,7 @@ FIELDS = (
 
 def read_td3_checkpoint(path: str | Path) -> dict:
     """The raw checkpoint dict of a TD3 run, checked field by field."""
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"{path}: no TD3 checkpoint")
-    try:
-        # Our own file: it pickles the replay buffer and RNG states, which weights_only refuses.
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:
-        raise CheckpointError(f"{path}: not a readable TD3 checkpoint ({err})") from err
-    if not isinstance(state, dict):
-        raise CheckpointError(f"{path}: a TD3 checkpoint is a dict, got {type(state).__name__}")
-    for name in FIELDS:
-        if name not in state:
-            raise CheckpointError(f"{path}: TD3 checkpoint has no field '{name}'")
-    if state["version"] != CHECKPOINT_VERSION:
-        raise CheckpointError(
-            f"{path}: field 'version' is {state['version']}, this code reads {CHECKPOINT_VERSION}"
-        )
-    return state
+    return read_checkpoint(path, "TD3", FIELDS)
 
 
 @dataclass(frozen=True)

@@ -18,28 +18,48 @@ class CheckpointError(RuntimeError):
     """A missing, unreadable or mismatched DDQN checkpoint (the message names file and field)."""
 
 
-def read_ddqn_checkpoint(path: str | Path) -> dict:
-    """The raw checkpoint dict of :meth:`DDQNTrainer.save_checkpoint`, checked field by field."""
+DDQN_FIELDS = (
+    "version",
+    "config",
+    "shape",
+    "counters",
+    "actor",
+    "loss_module",
+    "optimizer",
+    "buffer",
+    "episodes",
+    "history",
+    "rng",
+)
+
+
+def read_checkpoint(path: str | Path, kind: str, fields: tuple[str, ...]) -> dict:
+    """The raw checkpoint dict of a tuner run (``kind``: DDQN, TD3), checked for ``fields`` and
+    this code's version; every failure a :class:`CheckpointError` naming the file and field."""
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"{path}: no DDQN checkpoint to resume from")
+        raise CheckpointError(f"{path}: no {kind} checkpoint")
     try:
         # Our own file: it pickles the replay buffer's sum trees and RNG states, which
         # weights_only loading refuses.
         state = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:
-        raise CheckpointError(f"{path}: not a readable DDQN checkpoint ({err})") from err
+        raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({err})") from err
     if not isinstance(state, dict):
-        raise CheckpointError(f"{path}: a DDQN checkpoint is a dict, got {type(state).__name__}")
-    fields = ("version", "config", "shape", "counters", "actor", "loss_module", "optimizer")
-    for name in (*fields, "buffer", "episodes", "history", "rng"):
+        raise CheckpointError(f"{path}: a {kind} checkpoint is a dict, got {type(state).__name__}")
+    for name in fields:
         if name not in state:
-            raise CheckpointError(f"{path}: DDQN checkpoint has no field '{name}'")
+            raise CheckpointError(f"{path}: {kind} checkpoint has no field '{name}'")
     if state["version"] != CHECKPOINT_VERSION:
         raise CheckpointError(
             f"{path}: field 'version' is {state['version']}, this code reads {CHECKPOINT_VERSION}"
         )
     return state
+
+
+def read_ddqn_checkpoint(path: str | Path) -> dict:
+    """The raw checkpoint dict of :meth:`DDQNTrainer.save_checkpoint`, checked field by field."""
+    return read_checkpoint(path, "DDQN", DDQN_FIELDS)
 
 
 def load_q_actor(
