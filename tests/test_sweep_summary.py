@@ -17,6 +17,7 @@ from ptdrl.evaluation.sweep import (
     greedy_curve_table,
     load_sweep,
     paired_over_seeds,
+    short_labels,
     summarize_method,
     summary_table,
 )
@@ -165,3 +166,17 @@ def test_the_command_writes_the_summary_and_figure(sweep):
     assert (root / "summary" / "time_vs_distance.png").stat().st_size > 0
     assert (root / "summary" / "greedy_curves.png").stat().st_size > 0
     assert "the greedy tuner on the learning curve's routes" in out
+
+
+def test_figure_labels_keep_only_the_overrides_that_tell_configurations_apart():
+    configs = [
+        "ddqn.total_frames=400000, evaluate.baselines=[default,appld], tuner.state=oracle",
+        "ddqn.total_frames=400000, evaluate.baselines=[default,appld], tuner.state=zv",
+        "ddqn.total_frames=800000, evaluate.baselines=[default,appld], tuner.state=zv",
+    ]
+    assert short_labels(configs) == {
+        configs[0]: "ddqn.total_frames=400000, tuner.state=oracle",
+        configs[1]: "ddqn.total_frames=400000, tuner.state=zv",
+        configs[2]: "ddqn.total_frames=800000, tuner.state=zv",
+    }
+    assert short_labels(configs[:1]) == {configs[0]: configs[0]}

@@ -27,6 +27,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -224,6 +225,17 @@ def _num(x: float) -> str:
     return "—" if math.isnan(x) else f"{x:.1f}"
 
 
+def short_labels(configs: Sequence[str]) -> dict[str, str]:
+    """Each configuration's name (``k=v, k=v, ...``) without the overrides every configuration
+    shares: what tells them apart, for figure titles and labels (a lone configuration keeps its
+    name)."""
+    parts = {c: c.split(", ") for c in configs}
+    if len(parts) < 2:
+        return {c: c for c in configs}
+    common = set.intersection(*(set(p) for p in parts.values()))
+    return {c: ", ".join(x for x in p if x not in common) or c for c, p in parts.items()}
+
+
 def plot_time_vs_distance(rows: Sequence[MethodSummary], path: Path) -> None:
     """Time of successes against the smallest gap to people: one point per method and
     configuration (the seeds' mean, with their CIs as error bars)."""
@@ -234,6 +246,7 @@ def plot_time_vs_distance(rows: Sequence[MethodSummary], path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(7.5, 5.0))
     configs = list(dict.fromkeys(r.config for r in rows))
+    names = short_labels(configs)
     markers = "osD^v<>ph*"
     for row in rows:
         if math.isnan(row.time[0]) or math.isnan(row.min_dist[0]):
@@ -247,7 +260,7 @@ def plot_time_vs_distance(rows: Sequence[MethodSummary], path: Path) -> None:
             fmt=marker,
             capsize=3,
         )
-        label = row.method if len(configs) == 1 else f"{row.method} [{row.config}]"
+        label = row.method if len(configs) == 1 else f"{row.method} [{names[row.config]}]"
         ax.annotate(
             label,
             (row.min_dist[0], row.time[0]),
@@ -315,6 +328,7 @@ def plot_greedy_curves(data: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     n = len(data)
+    names = short_labels(list(data))
     fig, axes = plt.subplots(1, n, figsize=(6.5 * n, 4.5), squeeze=False)
     for ax, (config, d) in zip(axes[0], data.items(), strict=True):
         frames, seeds = np.asarray(d["frames"]), d["seeds"]
@@ -329,7 +343,7 @@ def plot_greedy_curves(data: dict, path: Path) -> None:
         ax.fill_between(frames, mean - half, mean + half, color="tab:blue", alpha=0.15, lw=0)
         for i, (name, value) in enumerate(d["lines"].items()):
             ax.axhline(value, color=f"C{i + 1}", ls="--", lw=1, label=name)
-        ax.set_title(config, fontsize=9)
+        ax.set_title(textwrap.fill(names[config], 70), fontsize=9)
         ax.set_xlabel("frames")
         ax.set_ylabel("total reward, mean over the curve's routes")
         ax.grid(alpha=0.3)
