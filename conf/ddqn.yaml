@@ -9,6 +9,7 @@ defaults:
 inputs:
   vae: ???             # the vae stage's run folder (or its vae.pt)
   mdnrnn: ???          # the mdnrnn stage's run folder (or its mdnrnn.pt)
+  baselines: null      # optional: the baselines stage's run folder (the learning curve's lines)
 progress: true         # tqdm bars
 
 hydra:
