@@ -134,7 +134,9 @@ def plot_trajectories(
             pos = tr["trace_pos"][:, ep].numpy()[alive]
             act = tr["trace_action"][:, ep].numpy()[alive]
             if len(pos):
-                ax.scatter(pos[:, 0], pos[:, 1], c=[cmap(a % 10) for a in act], s=2)
+                # (-1: continuous parameters that are no set, APPLR's: grey)
+                colours = [cmap(a % 10) if a >= 0 else "0.55" for a in act]
+                ax.scatter(pos[:, 0], pos[:, 1], c=colours, s=2)
                 ax.plot(*pos[0], "go", ms=5)
                 ax.plot(*pos[-1], "rx", ms=6)
                 pad = 2.0
@@ -147,6 +149,8 @@ def plot_trajectories(
         plt.Line2D([], [], marker="o", ls="", color=cmap(i % 10), label=n)
         for i, n in enumerate(set_names)
     ]
+    if any(bool((traces[m]["trace_action"] < 0).any()) for m in methods):
+        handles.append(plt.Line2D([], [], marker="o", ls="", color="0.55", label="no set"))
     fig.legend(handles=handles, title="set", loc="center right", fontsize=7)
     fig.tight_layout(rect=(0, 0, 0.93, 1))
     fig.savefig(path, dpi=110)

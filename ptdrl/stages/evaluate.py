@@ -391,9 +391,11 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     (out / "results.json").write_text(json.dumps(records, indent=1))
     write_records_csv(records, out / "records.csv")
 
-    plot_methods = cfg["plots"].get("methods") or [
-        n for n in ("Default", "APPLD", *ptdrl) if n in names
-    ]
+    plot_methods = (
+        cfg["plots"].get("methods")
+        or [n for n in ("Default", "APPLD", *ptdrl, "APPLR") if n in names]
+        or names[:1]
+    )  # (an evaluation of other methods alone: the first of them)
     for w in w_values:
         plot_value_function(
             traces,
