@@ -24,6 +24,7 @@ import json
 import math
 import random
 import time
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,7 +77,7 @@ class TrainResult:
     greedy: list[dict] = dataclasses.field(default_factory=list)  # greedy evaluations
 
 
-class OffPolicyTrainer:
+class OffPolicyTrainer(ABC):
     """The loop around a learner; ``cfg`` is the algorithm's config dataclass, with at least
     ``total_frames``, ``steps_per_batch``, ``learning_starts``, ``updates_per_frame``,
     ``batch_size``, ``gamma``, ``n_step``, ``reward_scale``, ``checkpoint_every`` and ``seed``.
@@ -85,7 +86,7 @@ class OffPolicyTrainer:
     ``state [B, S]``; ``RewardSum``'s ``episode_reward`` and NavEnv's ``success`` /
     ``collision`` / ``episode_step`` are logged per finished episode when present.
 
-    A subclass sets ``NAME`` and implements :meth:`_probe` (the action's shape from the env),
+    An abstract base: a subclass sets ``NAME`` and implements :meth:`_probe` (the action's shape from the env),
     :meth:`_build` (``self.actor``: the greedy policy, ``self.policy``: the exploring one,
     ``self.loss``, ``self.buffer``), :meth:`_explore` (exploration for the current counters),
     :meth:`_update` (one gradient update, returns its loss), :meth:`_row_extras` and the
@@ -144,21 +145,24 @@ class OffPolicyTrainer:
         self.greedy: list[dict] = []  # one row per greedy evaluation
 
     # ------------------------------------------------------------------ the learner (subclass)
+    @abstractmethod
     def _probe(self, env: EnvBase) -> None:
-        raise NotImplementedError
+        """Read the action's shape from ``env`` (a probe env, closed afterwards)."""
 
+    @abstractmethod
     def _build(self) -> None:
-        raise NotImplementedError
+        """Build ``actor``, ``policy``, ``loss``, the optimizers and ``buffer``."""
 
+    @abstractmethod
     def _explore(self) -> None:
         """Set the exploring policy's noise (ε, σ) for the current counters."""
-        raise NotImplementedError
 
-    def _before_updates(self) -> None:
-        """Called once before each batch's updates (e.g. PER's β annealing)."""
+    def _before_updates(self) -> None:  # noqa: B027 (an optional hook: nothing by default)
+        """Called once before each batch's updates (e.g. PER's β annealing); by default nothing."""
 
+    @abstractmethod
     def _update(self) -> float:
-        raise NotImplementedError
+        """One gradient update on a sample of ``buffer`` (counts it); returns its loss."""
 
     def _row_extras(self) -> dict[str, float]:
         """Per-batch figures of the learner (``metrics.csv`` and the logger)."""
@@ -168,18 +172,21 @@ class OffPolicyTrainer:
         return {}
 
     @property
+    @abstractmethod
     def shape(self) -> dict[str, int]:
         """The sizes the networks were built for (checked when a checkpoint is loaded)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def _learner_state(self) -> dict[str, Any]:
-        raise NotImplementedError
+        """The learner's part of a checkpoint (networks, optimizers, target counters)."""
 
+    @abstractmethod
     def _load_learner_state(self, state: dict[str, Any]) -> None:
-        raise NotImplementedError
+        """Restore :meth:`_learner_state`'s part from a checkpoint dict."""
 
+    @abstractmethod
     def _read_checkpoint(self, path: Path) -> dict[str, Any]:
-        raise NotImplementedError
+        """The checkpoint at ``path``, checked field by field (a CheckpointError otherwise)."""
 
     # ------------------------------------------------------------------ schedules
     def target_updates(self, frames: int) -> int:
