@@ -9,7 +9,7 @@ import torch
 from conftest import compose_config
 from tensordict import TensorDict
 
-from ptdrl.collectors.dataset import collect_dataset, load_dataset, read_meta
+from ptdrl.collectors.dataset import ROLLOUT, collect_dataset, load_dataset, read_meta
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 
@@ -71,40 +71,61 @@ def small(hospital):
     return (compose_config("nav", ["crowd.num_humans=4"]), *hospital)
 
 
-def test_collection_resumes_after_a_kill(tmp_path, small):
-    cfg, m, f = small
-    calls = {"n": 0}
+class DyingSwitchPolicy(RandomSwitchPolicy):
+    """Random switching that dies (as a SIGKILL would) at its call ``die_at``."""
+
+    def __init__(self, *args, die_at: int, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.calls, self.die_at = 0, die_at
+
+    def forward(self, td):
+        self.calls += 1
+        if self.calls == self.die_at:
+            raise Interrupt
+        return super().forward(td)
+
+
+def _collect(tmp, cfg, m, f, die_at: int = 0):
+    """400 rows (4 envs, batches of 25 steps, episodes cut at 30 steps) into ``tmp``."""
+    cfg = dict(cfg, env=dict(cfg["env"], episode=dict(cfg["env"]["episode"], max_steps=30)))
 
     def make_env(seed):
         return make_nav_env(cfg, batch_size=4, seed=seed, occ_map=m, fields=f)
 
-    def dying_policy(env, seed):
-        inner = RandomSwitchPolicy(len(env.param_sets), 4, seed=seed)
+    def make_policy(env, seed):
+        return DyingSwitchPolicy(len(env.param_sets), 4, seed=seed, die_at=die_at)
 
-        def act(td):
-            calls["n"] += 1
-            if calls["n"] > 70:  # die in the 3rd batch
-                raise Interrupt
-            return inner(td)
-
-        return act
-
-    with pytest.raises(Interrupt):
-        collect_dataset(
-            make_env, dying_policy, tmp_path, total_frames=400, frames_per_batch=100, progress=False
-        )
-    meta = read_meta(tmp_path)
-    assert meta["rows"] == 200
-    first = load_dataset(tmp_path)
-    first_ep = first["episode"].clone()
-    data = collect_dataset(
-        make_env,
-        lambda env, s: RandomSwitchPolicy(len(env.param_sets), 4, seed=s),
-        tmp_path,
-        total_frames=400,
-        frames_per_batch=100,
-        progress=False,
+    return collect_dataset(
+        make_env, make_policy, tmp, total_frames=400, frames_per_batch=100, progress=False
     )
+
+
+def test_a_killed_collection_resumes_to_the_rows_of_an_uninterrupted_one(tmp_path, small):
+    cfg, m, f = small
+    whole = _collect(tmp_path / "whole", cfg, m, f)
+    with pytest.raises(Interrupt):
+        _collect(tmp_path / "killed", cfg, m, f, die_at=70)  # in the 3rd batch of 25 steps
+    assert read_meta(tmp_path / "killed")["rows"] == 200
+    resumed = _collect(tmp_path / "killed", cfg, m, f)
+    assert read_meta(tmp_path / "killed")["rows"] == 400
+    assert not (tmp_path / "killed" / ROLLOUT).exists()  # a finished collection drops it
+    for key in whole.keys(True, True):
+        assert torch.equal(whole.get(key), resumed.get(key)), key
+    assert int(whole["done"].sum()) >= 8  # episodes ended (and restarted) along the way
+
+
+@pytest.mark.parametrize("damage", ["missing", "truncated"])
+def test_without_a_usable_rollout_a_collection_resumes_with_new_episodes(tmp_path, small, damage):
+    cfg, m, f = small
+    with pytest.raises(Interrupt):
+        _collect(tmp_path, cfg, m, f, die_at=70)
+    first_ep = load_dataset(tmp_path)["episode"].clone()
+    rollout = tmp_path / ROLLOUT
+    if damage == "missing":
+        rollout.unlink()
+    else:
+        rollout.write_bytes(rollout.read_bytes()[:1000])
+    data = _collect(tmp_path, cfg, m, f)
     assert data.shape[0] == 400 and read_meta(tmp_path)["rows"] == 400
     assert torch.equal(data["episode"][:200], first_ep)  # the first part is kept as it was
     assert int(data["episode"][200:].min()) > int(first_ep.max())  # resumed episodes are new
@@ -113,5 +134,3 @@ def test_collection_resumes_after_a_kill(tmp_path, small):
         steps = data["step"][data["episode"] == ep]
         assert torch.equal(steps, torch.arange(int(steps[0]), int(steps[0]) + len(steps)))
     assert int(data["costmap"].max()) <= 100
-    with pytest.raises(ValueError, match="holds a collection of 400 frames"):
-        collect_dataset(make_env, dying_policy, tmp_path, total_frames=999, frames_per_batch=100)

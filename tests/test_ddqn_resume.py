@@ -1,6 +1,7 @@
 """A real ``experiments/ddqn.py`` process, SIGKILLed after its first checkpoint and resumed,
 ends with the frames, updates and per-batch rows that the schedule gives an uninterrupted run
-(computed here by hand).
+(computed here by hand), and with what an uninterrupted run of the same config ends with, bit
+for bit: its episodes, replay buffer and networks (the episodes in flight continue).
 
 No wall-clock limits: the kill waits for the first checkpoint however long it takes, so a slow
 machine makes the test slower, never failing. The simulator and the gradient step run eagerly
@@ -14,6 +15,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from conftest import SMALL_HOUSE, experiment_command
@@ -80,9 +82,12 @@ def _rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def _kill_and_resume(tmp: Path) -> Path:
-    """A run SIGKILLed after its first checkpoint, then resumed: its run folder."""
+def _kill_and_resume(tmp: Path) -> tuple[Path, Path]:
+    """A run SIGKILLed after its first checkpoint, then resumed, and an uninterrupted run of the
+    same config: their run folders."""
     vae, rnn = _tiny_world_model(tmp)
+    whole, whole_log = tmp / "whole", tmp / "whole.log"
+    _finish(_start(_command(vae, rnn, whole), whole_log), whole_log)
     killed, killed_log = tmp / "killed", tmp / "killed.log"
     proc = _start(_command(vae, rnn, killed), killed_log)
     ckpt = killed / CHECKPOINT
@@ -98,7 +103,7 @@ def _kill_and_resume(tmp: Path) -> Path:
 
     resume_log = tmp / "resume.log"
     _finish(_start(_command(vae, rnn, killed), resume_log), resume_log)
-    return killed
+    return killed, whole
 
 
 @pytest.mark.slow
@@ -106,7 +111,7 @@ def _kill_and_resume(tmp: Path) -> Path:
 def test_sigkill_then_resume_matches_uninterrupted_run(background):
     """The schedule of an uninterrupted run, by hand: batches of 4 envs x 10 steps (40 frames)
     up to 800 frames, and after each batch floor(0.25 (frames - 200)) updates in all."""
-    killed = background
+    killed, _ = background
     frames = list(range(40, TOTAL + 1, 40))
     updates = [max(0, math.floor(0.25 * (f - 200))) for f in frames]
     counters = read_ddqn_checkpoint(killed / CHECKPOINT)["counters"]
@@ -122,3 +127,49 @@ def test_sigkill_then_resume_matches_uninterrupted_run(background):
     # checkpoint were logged, then dropped on resume and logged again).
     steps = [int(line.split(",")[0]) for line in (killed / "logs/ddqn/scalars/fps.csv").open()]
     assert steps == sorted(set(steps)) and len(steps) == TOTAL // 40
+
+
+def _same(a, b, where: str = "") -> None:
+    """Equal nested checkpoint contents: tensors bit for bit."""
+    if isinstance(a, torch.Tensor):
+        assert isinstance(b, torch.Tensor) and torch.equal(a, b), where
+    elif isinstance(a, np.ndarray):  # (numpy's RNG state)
+        assert np.array_equal(a, b), where
+    elif hasattr(a, "capacity") and hasattr(a, "at"):  # PER's sum and min trees (C++ objects)
+        index = np.arange(a.capacity)
+        assert np.array_equal(a.at(index), b.at(index)), where
+    elif isinstance(a, dict):
+        assert set(a) == set(b), (where, set(a) ^ set(b))
+        for k in a:
+            _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _same(x, y, f"{where}[{i}]")
+    else:
+        assert a == b or (a != a and b != b), (where, a, b)  # (NaN == NaN here)
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_kill_and_resume)
+def test_sigkill_then_resume_repeats_the_uninterrupted_run_bit_for_bit(background):
+    killed, whole = background
+    assert _rows(killed / "episodes.csv") == _rows(whole / "episodes.csv")
+    assert len(_rows(whole / "episodes.csv")) >= 8  # episodes of 60 steps ended on the way
+    a, b = read_ddqn_checkpoint(killed / CHECKPOINT), read_ddqn_checkpoint(whole / CHECKPOINT)
+    count = ("frames", "updates", "batches", "episodes")  # (not elapsed_s: wall-clock)
+    assert [a["counters"][k] for k in count] == [b["counters"][k] for k in count]
+    for key in ("episodes", "rng", "actor", "loss_module", "optimizer", "updater_counter"):
+        _same(a[key], b[key], key)
+
+    # The replay buffer: its transitions (the storage past its length is unwritten memory) and
+    # its sampler (PER's sum and min trees) and writer.
+    def written(tree, n):
+        if isinstance(tree, dict):
+            return {k: written(v, n) for k, v in tree.items()}
+        return tree[:n] if isinstance(tree, torch.Tensor) else tree
+
+    for ckpt in (a, b):
+        storage = ckpt["buffer"]["_storage"]
+        storage["_storage"] = written(storage["_storage"], storage["_len"])
+    _same(a["buffer"], b["buffer"], "buffer")

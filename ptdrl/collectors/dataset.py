@@ -7,25 +7,37 @@ the step produced (``cmd_vel`` executed, ``inflation_radius`` of the chosen set,
 the episode). Rows are in collection order; sort by ``(episode, step)`` for sequences.
 
 The dataset is resumable: rows are written in place into a file preallocated for the total,
-and ``meta.json`` (written atomically after each batch) records how many rows are valid; a
-killed collection restarts from there with fresh episodes (new episode ids, a new seed).
+and ``meta.json`` (written atomically after each batch) records how many rows are valid. Before
+it, ``rollout.pt`` saves the rollout in flight (:mod:`ptdrl.collectors.resume`: the envs, the
+collector's carrier, the policy's state), so a killed collection continues its episodes and
+writes the same rows as an uninterrupted one, bit for bit. Where that file is missing, unreadable
+or of another batch, the collection restarts from the valid rows with fresh episodes (new
+episode ids, a new seed), and says so.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from tqdm import tqdm
 
-from ptdrl.io import atomic_write_json
+from ptdrl.collectors.resume import restore_rollout, rollout_state
+from ptdrl.envs.runtime_state import RuntimeStateError
+from ptdrl.io import atomic_torch_save, atomic_write_json
 
 META = "meta.json"
 DATA = "data"
+ROLLOUT = "rollout.pt"  # the rollout in flight after the last written batch
+
+log = logging.getLogger(__name__)
 
 # Root keys copied from the observation at t, and keys taken from the step's "next" entry.
 OBS_KEYS = ("velocity", "context")
@@ -88,8 +100,9 @@ def collect_dataset(
 ) -> TensorDictBase:
     """Collect ``total_frames`` rows into ``path`` (resuming if part of them exist).
 
-    ``make_env(seed)`` builds the (batched) NavEnv and ``make_policy(env, seed)`` the policy;
-    both get a seed that changes with each resume so resumed episodes are new ones.
+    ``make_env(seed)`` builds the (batched) NavEnv and ``make_policy(env, seed)`` the policy.
+    A resume continues the saved rollout (the same rows as an uninterrupted run) or, without a
+    usable ``rollout.pt``, gets a seed that changes with each resume, so its episodes are new.
     """
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
@@ -108,6 +121,17 @@ def collect_dataset(
     policy = make_policy(env, run_seed)
     remaining = total_frames - done_rows
     collector = make_collector(env, policy, frames_per_batch)
+    saved = _saved_rollout(path, done_rows) if meta else None
+    if saved is not None:
+        try:
+            restore_rollout(collector, saved["rollout"], policy)
+            episode_offset = saved["episode_offset"]
+        except RuntimeStateError as err:  # e.g. another batch size; the valid rows stand
+            log.warning("%s: %s; continuing with fresh episodes", path / ROLLOUT, err)
+            collector.shutdown()  # (partly restored: built again)
+            env = make_env(run_seed)
+            policy = make_policy(env, run_seed)
+            collector = make_collector(env, policy, frames_per_batch)
     storage = None
     bar = tqdm(
         total=total_frames, initial=done_rows, desc="collecting", unit="step", disable=not progress
@@ -121,6 +145,11 @@ def collect_dataset(
             storage[done_rows : done_rows + n] = rows[:n]
             done_rows += n
             next_episode = max(episode_offset, int(rows["episode"].max()) + 1)
+            if done_rows < total_frames:  # before meta: a kill between the two falls back
+                rollout = rollout_state(collector, policy)
+                if rollout is not None:
+                    state = {"rows": done_rows, "episode_offset": episode_offset}
+                    atomic_torch_save({**state, "rollout": rollout}, path / ROLLOUT)
             atomic_write_json(
                 path / META,
                 {
@@ -137,7 +166,27 @@ def collect_dataset(
     finally:
         bar.close()
         collector.shutdown()
+    (path / ROLLOUT).unlink(missing_ok=True)
     return load_dataset(path)
+
+
+def _saved_rollout(path: Path, rows: int) -> dict[str, Any] | None:
+    """``rollout.pt`` if it is the rollout after the ``rows`` valid rows, else None (said)."""
+    file = path / ROLLOUT
+    if not file.is_file():
+        log.info("%s: no saved rollout; continuing with fresh episodes", path)
+        return None
+    try:
+        saved = torch.load(file, map_location="cpu", weights_only=True)
+    except Exception as err:  # (a truncated or corrupt file: any unpickling error)
+        log.warning("%s is unreadable (%s); continuing with fresh episodes", file, err)
+        return None
+    if not isinstance(saved, dict) or saved.get("rows") != rows:
+        log.warning(
+            "%s is not the rollout after row %d; continuing with fresh episodes", file, rows
+        )
+        return None
+    return saved
 
 
 def _open_storage(path: Path, rows: TensorDict, total: int) -> TensorDictBase:

@@ -39,6 +39,7 @@ from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ptdrl.config import require
+from ptdrl.envs import runtime_state
 from ptdrl.envs.contexts import CONTEXTS, ContextConfig, ground_truth_contexts
 from ptdrl.envs.navstack.costmap import (
     CostmapConfig,
@@ -102,6 +103,22 @@ class NavEnv(EnvBase):
     """Batched navigation among people; the action is the parameter-set index of each env."""
 
     batch_locked = True
+    # What changes as the envs step (ptdrl.envs.runtime_state: a checkpoint's copy continues the
+    # episodes in flight bit for bit). ``last_dwa`` is left out: only the renderer reads it.
+    RUNTIME_STATE = (
+        "step_count",
+        "goals_done",
+        "param_set",
+        "params",
+        "fail_streak",
+        "planner_failures",
+        "cmd",
+        "safety_zone",
+        "route_length",
+        "plan",
+        "costmap",
+    )
+    RUNTIME_CHILDREN = ("world",)
 
     def __init__(
         self,
@@ -252,6 +269,18 @@ class NavEnv(EnvBase):
         return Bounded(-1, n - 1, shape=(b,), dtype=torch.long, device=dev)
 
     # --- TorchRL hooks ---------------------------------------------------------------------------
+
+    def runtime_state(self) -> dict:
+        """A copy of everything that changes as the envs step (the world's random generator
+        included): :meth:`load_runtime_state` of an env built from the same config continues
+        from it bit for bit. Plain tensors and dicts (``torch.save``-able)."""
+        return runtime_state.capture(self)
+
+    def load_runtime_state(self, state: dict) -> None:
+        """Continue from :meth:`runtime_state`'s copy (``RuntimeStateError`` names the attribute
+        that does not fit)."""
+        runtime_state.restore(self, state)
+        self.last_dwa = None
 
     def _set_seed(self, seed: int | None) -> None:
         self.world.seed(0 if seed is None else int(seed))

@@ -14,6 +14,8 @@ class RandomSwitchPolicy(TensorDictModuleBase):
     Writes ``action [B]`` (int64). Batched: the hold counters live in ``[B]`` tensors.
     """
 
+    RUNTIME_STATE = ("generator", "current", "remaining")  # ptdrl.collectors.resume saves them
+
     def __init__(
         self, num_sets: int, batch_size: int, min_hold: int = 1, max_hold: int = 20, seed: int = 0
     ) -> None:

@@ -8,6 +8,11 @@ indices; :class:`ptdrl.training.td3.TD3Trainer`: TD3 over continuous parameters)
 counts needs the counters, the replay buffer, the target updater's counter and the RNG states in
 one atomic checkpoint, which the generic trainer does not keep together.
 
+A resumed run continues the episodes in flight where the checkpoint left them (the envs, the
+collector's carrier and the RNG states, :mod:`ptdrl.collectors.resume`), so on one thread it
+repeats an uninterrupted run bit for bit (test: ``tests/test_ddqn_resume.py``); a checkpoint of an
+older version without them resumes with fresh env seeds, and says so.
+
 Counting, chosen so that a resumed run ends where an uninterrupted one does:
 
 * frames = env steps over all ``B`` envs; a run collects ``ceil(total_frames / frames_per_batch)``
@@ -21,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import logging
 import math
 import random
 import time
@@ -40,6 +46,7 @@ from torchrl.envs.utils import ExplorationType
 from torchrl.record.loggers import Logger
 from tqdm import tqdm
 
+from ptdrl.collectors.resume import restore_rollout, rollout_state
 from ptdrl.io import atomic_torch_save, atomic_write_csv
 from ptdrl.policies.learned import CHECKPOINT, CHECKPOINT_VERSION, CheckpointError
 from ptdrl.training.loop import stage_logger
@@ -52,6 +59,8 @@ TRANSITION_KEYS = (
     ("next", "done"),
     ("next", "terminated"),
 )
+log = logging.getLogger(__name__)
+
 DONE_KEYS = (("next", "done"), ("next", "terminated"), ("next", "truncated"))
 EPISODE_FIELDS = ("frames", "reward", "steps", "success", "collision")
 
@@ -143,6 +152,8 @@ class OffPolicyTrainer(ABC):
         self.episodes: list[dict] = []
         self.history: list[dict] = []
         self.greedy: list[dict] = []  # one row per greedy evaluation
+        self._collector: Collector | None = None  # while train() collects
+        self._resume: dict[str, Any] | None = None  # a loaded checkpoint's rollout and RNG states
 
     # ------------------------------------------------------------------ the learner (subclass)
     @abstractmethod
@@ -207,7 +218,6 @@ class OffPolicyTrainer(ABC):
         remaining = self.total_batches - self.counters.batches
         if remaining <= 0:
             return self._finish()
-        # A resumed run gets fresh env seeds (the episodes in flight at the kill are lost).
         env = self.make_env(self.cfg.seed + 1 + self.counters.batches)
         self._explore()
         collector = Collector(
@@ -220,6 +230,9 @@ class OffPolicyTrainer(ABC):
             exploration_type=ExplorationType.RANDOM,
             auto_register_policy_transforms=False,
         )
+        if self._resume is not None:
+            self._continue_rollout(collector)
+        self._collector = collector
         bar = tqdm(
             total=self.total_frames,
             initial=self.counters.frames,
@@ -256,9 +269,21 @@ class OffPolicyTrainer(ABC):
         finally:
             bar.close()
             collector.shutdown()
+            self._collector = None
         self._maybe_evaluate(logger, final=True)
         self.save_checkpoint(ckpt_path)
         return self._finish()
+
+    def _continue_rollout(self, collector: Collector) -> None:
+        """A resumed run: the checkpoint's rollout in flight and RNG states (set again after the
+        collector's construction, which may draw from them), or fresh env seeds without one."""
+        rollout, rng = self._resume["rollout"], self._resume["rng"]
+        self._resume = None
+        if rollout is None:
+            log.warning("checkpoint without the rollout in flight: resuming with fresh env seeds")
+        else:
+            restore_rollout(collector, rollout, self.policy)
+        _set_rng(rng)
 
     def _maybe_evaluate(self, logger: Logger | None, final: bool) -> None:
         """The greedy evaluation, when a multiple of ``eval_every`` frames was passed since the
@@ -367,6 +392,10 @@ class OffPolicyTrainer(ABC):
                 "numpy": np.random.get_state(),  # noqa: NPY002 (PER samples with it)
                 "python": random.getstate(),
             },
+            # the episodes in flight (none after the last batch: nothing is left to collect)
+            "rollout": None
+            if self._collector is None
+            else rollout_state(self._collector, self.policy),
         }
         atomic_torch_save(state, path)
         self._write_tables()
@@ -390,9 +419,8 @@ class OffPolicyTrainer(ABC):
         self.counters = Counters(**state["counters"])
         self.episodes, self.history = list(state["episodes"]), list(state["history"])
         self.greedy = list(state.get("greedy") or [])  # (older checkpoints have none)
-        torch.set_rng_state(state["rng"]["torch"])
-        np.random.set_state(state["rng"]["numpy"])  # noqa: NPY002
-        random.setstate(state["rng"]["python"])
+        _set_rng(state["rng"])
+        self._resume = {"rollout": state.get("rollout"), "rng": state["rng"]}
         _truncate_scalar_logs(self.out_dir / "logs", self.counters.frames)
 
     # ------------------------------------------------------------------ outputs
@@ -433,6 +461,12 @@ class OffPolicyTrainer(ABC):
 def _plain(values: dict) -> dict:
     """A config dict in JSON's terms (tuples as lists), so a saved one compares with a new one."""
     return json.loads(json.dumps(values))
+
+
+def _set_rng(rng: dict[str, Any]) -> None:
+    torch.set_rng_state(rng["torch"])
+    np.random.set_state(rng["numpy"])  # noqa: NPY002
+    random.setstate(rng["python"])
 
 
 def _seed_everything(seed: int) -> None:

@@ -59,6 +59,18 @@ class World:
     included) to its goal, ``route_goal [R]`` being the goals' indices in ``fields``.
     """
 
+    # What changes as the world steps (ptdrl.envs.runtime_state); the rest is built from config.
+    RUNTIME_STATE = (
+        "generator",
+        "robot",
+        "crowd",
+        "goal",
+        "collided",
+        "collision_kind",
+        "ranges",
+        "side_clearance",
+    )
+
     def __init__(
         self,
         occ_map: OccupancyMap,
