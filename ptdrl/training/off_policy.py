@@ -51,6 +51,8 @@ from ptdrl.io import atomic_torch_save, atomic_write_csv
 from ptdrl.policies.learned import CHECKPOINT, CHECKPOINT_VERSION, CheckpointError
 from ptdrl.training.loop import stage_logger
 
+log = logging.getLogger(__name__)
+
 TRANSITION_KEYS = (
     "state",
     "action",
@@ -59,8 +61,6 @@ TRANSITION_KEYS = (
     ("next", "done"),
     ("next", "terminated"),
 )
-log = logging.getLogger(__name__)
-
 DONE_KEYS = (("next", "done"), ("next", "terminated"), ("next", "truncated"))
 EPISODE_FIELDS = ("frames", "reward", "steps", "success", "collision")
 
