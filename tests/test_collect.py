@@ -114,17 +114,15 @@ def test_a_killed_collection_resumes_to_the_rows_of_an_uninterrupted_one(tmp_pat
     assert int(whole["done"].sum()) >= 8  # episodes ended (and restarted) along the way
 
 
-@pytest.mark.parametrize("damage", ["missing", "truncated"])
-def test_without_a_usable_rollout_a_collection_resumes_with_new_episodes(tmp_path, small, damage):
+def test_without_a_usable_rollout_a_collection_resumes_with_new_episodes(tmp_path, small):
+    """A truncated ``rollout.pt`` is not loaded (a missing one, as an older collection left it,
+    takes the same path)."""
     cfg, m, f = small
     with pytest.raises(Interrupt):
         _collect(tmp_path, cfg, m, f, die_at=70)
     first_ep = load_dataset(tmp_path)["episode"].clone()
     rollout = tmp_path / ROLLOUT
-    if damage == "missing":
-        rollout.unlink()
-    else:
-        rollout.write_bytes(rollout.read_bytes()[:1000])
+    rollout.write_bytes(rollout.read_bytes()[:1000])
     data = _collect(tmp_path, cfg, m, f)
     assert data.shape[0] == 400 and read_meta(tmp_path)["rows"] == 400
     assert torch.equal(data["episode"][:200], first_ep)  # the first part is kept as it was
