@@ -5,9 +5,10 @@ TorchRL keeps an env's transforms in ``state_dict`` but says that "runtime envir
 not generally serializable": the robots, crowds, plans and random generator of :class:`NavEnv`
 are not. Each stateful class names its mutable attributes in a ``RUNTIME_STATE`` tuple;
 :func:`capture` copies them (tensors cloned, dataclasses of tensors as dicts, generators as their
-state) and :func:`restore` puts copies back into an object of the same construction (the
-batch sizes must match; other sizes may differ, e.g. the padded length of the global plans). The static
-parts (map, goal fields, configs, compiled kernels) are rebuilt from the config, not saved.
+state) and :func:`restore` puts copies back into an object of the same construction (the batch
+sizes must match; other sizes may differ, e.g. the padded length of the global plans). The
+static parts (map, goal fields, configs, compiled kernels) are rebuilt from the config, not
+saved.
 """
 
 from __future__ import annotations
