@@ -9,8 +9,8 @@ python experiments/slow_step_advantage.py reward.w=2 slow_set=3
 fast set until the episode ends, (B) ``slow_set`` for ``slow_steps`` steps, then the fast set.
 Per env and discount ``gamma``, the advantage of the detour is ``G_gamma(B) - G_gamma(A)``, with
 ``G_gamma = sum_t gamma^t r_t`` over the env's reward from the branch on (the paper's per-step
-reward and the collision penalty), cut at ``horizon`` steps. gamma = 1 is the evaluation's metric
-(undiscounted). A positive mean says that the discounted objective prefers the slow detour, which
+reward and the collision penalty); an env whose episode does not end within ``horizon`` steps in
+both branches is left out (and counted). gamma = 1 is the evaluation's metric (undiscounted). A positive mean says that the discounted objective prefers the slow detour, which
 the metric punishes. States near an obstacle (the smallest lidar range below ``reward.d``, where
 the reward's ``-w |v|`` term makes slow steps cheaper) and away from one are reported apart.
 Writes ``output`` (markdown) under the run folder and prints it.
