@@ -96,6 +96,7 @@ SMALLER = [
     "env.episode.max_steps=60",
     f"collect.total_frames={COLLECT_FRAMES}",  # 30 steps of 8 envs
     "collect.batch_size=8",
+    "collect.frames_per_batch=80",  # 3 batches: a kill between two resumes from rollout.pt
     "appld.batch_size=8",  # 240 frames: 30 steps of 8 envs
     "vae.vae.latent_dim=8",
     "vae.vae.channels=[8,16,32,64]",
@@ -125,13 +126,16 @@ JOBLIB = importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not 
 
 # The stages that the fault phase recomputes (their done.json removed), and in which it kills
 # the pipeline; the other stages are reused. The ddqn stage's resume: test_ddqn_resume.py.
-KILLED = ("vae", "mdnrnn", "evaluate")
-OUTPUTS = {"vae": "vae.pt", "mdnrnn": "mdnrnn.pt", "evaluate": "records.csv"}
+KILLED = ("collect", "vae", "mdnrnn", "evaluate")
+OUTPUTS = {"collect": "dataset", "vae": "vae.pt", "mdnrnn": "mdnrnn.pt", "evaluate": "records.csv"}
 # Each kill comes a random delay (s) within this after its stage started: at most about the
 # stage's length on a quiet 2-core machine. A kill that comes after its stage ended lands in a
 # later stage (whose own kill is then skipped once it is done) or finds the run over: still a
 # kill at a random point, never a failure.
-KILL_WITHIN_S = {"vae": 2.0, "mdnrnn": 0.5, "evaluate": 4.0}
+KILL_WITHIN_S = {"collect": 0.3, "vae": 2.0, "mdnrnn": 0.5, "evaluate": 4.0}
+# collect's kill counts from its first written batch (of three), so that it usually lands
+# between batches, where the resume continues the saved rollout
+KILL_AFTER = {"collect": "dataset/meta.json"}
 
 
 def _locked_by(folder: Path, pid: int) -> bool:
@@ -142,13 +146,18 @@ def _locked_by(folder: Path, pid: int) -> bool:
         return False
 
 
-def _kill_in(stage_folder: Path, cmd: list[str], log: Path, delay: float) -> str | None:
-    """Start ``cmd``; once ``stage_folder`` is locked (its stage started) wait ``delay`` s and
-    SIGKILL it: the stage folders locked at the kill (None: the run ended first). No deadline."""
+def _kill_in(
+    stage_folder: Path, cmd: list[str], log: Path, delay: float, ready: str | None = None
+) -> str | None:
+    """Start ``cmd``; once ``stage_folder`` is locked (its stage started), and holds ``ready``
+    if given, wait ``delay`` s and SIGKILL it: the stage folders locked at the kill (None: the
+    run ended first). No deadline."""
     with log.open("w") as f:
         proc = subprocess.Popen(cmd, cwd=REPO, stdout=f, stderr=subprocess.STDOUT)
     while not _locked_by(stage_folder, proc.pid) and proc.poll() is None:
         time.sleep(0.02)
+    while ready and not (stage_folder / ready).exists() and proc.poll() is None:
+        time.sleep(0.005)
     time.sleep(delay)
     locked = sorted(p.parent.name for p in stage_folder.parent.glob(f"*/{LOCK}"))
     proc.kill()  # SIGKILL: no handler, no flush
@@ -159,8 +168,9 @@ def _kill_in(stage_folder: Path, cmd: list[str], log: Path, delay: float) -> str
 
 
 def _multirun_then_killed(tmp: Path) -> tuple[Path, Path, Path, dict]:
-    """A multirun over reward.w = 1, 2 (2 parallel jobs under joblib); then job 0's vae, mdnrnn
-    and evaluate stages recomputed (their done.json removed, their outputs kept aside) by
+    """A multirun over reward.w = 1, 2 (2 parallel jobs under joblib); then job 0's collect, vae,
+    mdnrnn and evaluate stages recomputed (their done.json removed, their outputs kept aside; the
+    dataset moved away, so that collect starts again) by
     single runs SIGKILLed at random points of each, and a last run to the end. The stages
     folder, the sweep folder, the last run's folder and the fault phase's record: the folders
     locked at each kill, and where the first outputs were kept."""
@@ -174,7 +184,10 @@ def _multirun_then_killed(tmp: Path) -> tuple[Path, Path, Path, dict]:
     kept.mkdir()
     for name in KILLED:
         folder = Path(job[name]["folder"])
-        shutil.copy(folder / OUTPUTS[name], kept / f"{name}-{OUTPUTS[name]}")
+        if name == "collect":  # a finished dataset would be reused as it is: collect it again
+            shutil.move(folder / OUTPUTS[name], kept / f"{name}-{OUTPUTS[name]}")
+        else:
+            shutil.copy(folder / OUTPUTS[name], kept / f"{name}-{OUTPUTS[name]}")
         (folder / DONE).unlink()
     single = [*SMALLER, "reward.w=1", f"stages_dir={stages}"]
     rng = random.Random(0)
@@ -185,7 +198,7 @@ def _multirun_then_killed(tmp: Path) -> tuple[Path, Path, Path, dict]:
             continue
         cmd = experiment_command("pipeline.py", *single, f"hydra.run.dir={tmp / f'killed{i}'}")
         delay = rng.uniform(0.0, KILL_WITHIN_S[name])
-        kills.append(_kill_in(folder, cmd, tmp / f"killed{i}.log", delay))
+        kills.append(_kill_in(folder, cmd, tmp / f"killed{i}.log", delay, KILL_AFTER.get(name)))
     run_experiment("pipeline.py", *single, f"hydra.run.dir={again}")
     return stages, sweep, again, {"kills": kills, "kept": kept}
 
@@ -239,17 +252,20 @@ def test_smoke_pipeline_multirun_over_reward(background):
 @pytest.mark.slow
 @pytest.mark.background(run=_multirun_then_killed)
 def test_stages_killed_at_random_points_recompute_the_same_result(background):
-    """SIGKILLed in vae, mdnrnn and evaluate (each at a random delay after it started) and run
-    again: the same job's folders, the other stages reused, and the recomputed VAE and MDN-RNN
-    weights and evaluation records bit for bit those of the uninterrupted multirun job."""
+    """SIGKILLed in collect, vae, mdnrnn and evaluate (each at a random delay after it started)
+    and run again: the same job's folders, the other stages reused, and the recollected dataset,
+    the recomputed VAE and MDN-RNN weights and the evaluation records bit for bit those of the
+    uninterrupted multirun job (a collection killed between batches continues its episodes)."""
     _, sweep, again, faults = background
-    assert faults["kills"][0] is not None, faults["kills"]  # the first run dies (in vae or later)
+    assert faults["kills"][0] is not None, faults[
+        "kills"
+    ]  # the first run dies (in collect or later)
     job = json.loads((sweep / "0" / "pipeline.json").read_text())
     result = json.loads((again / "pipeline.json").read_text())
     assert {name: stage["folder"] for name, stage in result.items()} == {
         name: stage["folder"] for name, stage in job.items()
     }
-    for name in ("collect", "appld", "baselines", "ddqn"):
+    for name in ("appld", "baselines", "ddqn"):
         assert result[name]["reused"], name
     for name in KILLED:
         folder = Path(result[name]["folder"])
@@ -257,6 +273,10 @@ def test_stages_killed_at_random_points_recompute_the_same_result(background):
         first, again_ = faults["kept"] / f"{name}-{OUTPUTS[name]}", folder / OUTPUTS[name]
         if name == "evaluate":
             assert again_.read_text() == first.read_text()
+            continue
+        if name == "collect":
+            a, b = load_dataset(first), load_dataset(again_)
+            assert a.shape == b.shape and all(torch.equal(a[k], b[k]) for k in a.keys()), name
             continue
         a, b = (torch.load(p, weights_only=True)["state_dict"] for p in (first, again_))
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name

@@ -126,6 +126,7 @@ def collect_dataset(
         try:
             restore_rollout(collector, saved["rollout"], policy)
             episode_offset = saved["episode_offset"]
+            log.info("%s: continuing the saved rollout after row %d", path, done_rows)
         except RuntimeStateError as err:  # e.g. another batch size; the valid rows stand
             log.warning("%s: %s; continuing with fresh episodes", path / ROLLOUT, err)
             collector.shutdown()  # (partly restored: built again)
