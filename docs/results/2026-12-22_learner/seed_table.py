@@ -12,17 +12,8 @@ import sys
 from collections import defaultdict
 
 import numpy as np
-from scipy import stats
 
-
-def ci(x):
-    x = np.asarray(x, float)
-    return x.mean(), (
-        stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
-        if len(x) > 1
-        else float("nan")
-    )
-
+from ptdrl.evaluation.stats import mean_ci as ci  # mean and t-CI half-width
 
 for folder in sys.argv[1:]:
     rows = list(csv.DictReader(open(folder + "/records.csv")))
