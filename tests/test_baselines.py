@@ -54,6 +54,68 @@ def test_coordinate_ascent_ends_where_no_single_change_helps(seed):
     assert all(m[i] in candidates[i] or m[i] == start[i] for m in calls for i in range(4))
 
 
+def test_prefetch_is_told_the_rest_of_the_pass_and_changes_nothing():
+    """coordinate_ascent with a prefetch: the same result and trials as without one, and before
+    each trial, prefetch gets that trial first. From the optimum (no change in the pass) it is
+    told, before trial k, exactly the pass's trials k, k+1, ... that are then scored."""
+    rng = random.Random(3)
+    values = {m: rng.uniform(0, 1) for m in itertools.product(SETS, repeat=len(CONTEXTS))}
+    candidates = [SETS[:3], SETS, SETS[1:], SETS]
+    for start in (("b",) * 4, max(values, key=values.get)):
+        plain, scored, told = [], [], []
+
+        def score_plain(m, calls=plain):
+            calls.append(m)
+            return values[m]
+
+        def score(m, calls=scored):
+            calls.append(m)
+            return values[m]
+
+        ref = coordinate_ascent(score_plain, start, candidates, 20)
+        got = coordinate_ascent(score, start, candidates, 20, prefetch=told.append)
+        assert got == ref and scored == plain
+        trials = scored[1:]  # (the first call scores the start)
+        assert [t[0] for t in told] == trials
+    assert got[2] == 1 and told == [trials[k:] for k in range(len(trials))]
+    assert len(trials) == sum(len(o) - (start[i] in o) for i, o in enumerate(candidates))
+
+
+@pytest.mark.slow
+def test_the_search_with_workers_gives_the_serial_result(tmp_path):
+    """The baselines' search with a pool of 2 workers (the next mappings rolled out beside the
+    one it needs) gives the serial search's result and records, in the same order."""
+    from conftest import compose_config
+
+    from ptdrl.config import bind
+    from ptdrl.evaluation.protocol import evaluation_setup
+    from ptdrl.evaluation.workers import RolloutPool
+    from ptdrl.params import inline_parameter_config
+    from ptdrl.stages.baselines import BaselinesConfig, MappingSearch
+
+    cfg = compose_config(
+        "baselines",
+        [
+            *SMALL_HOUSE,
+            "crowd.num_humans=2",
+            "env.episode.max_steps=40",
+            "baselines.episodes=3",
+            "baselines.sets=[default,'0','4']",
+            "baselines.candidates_per_context=3",
+        ],
+    )
+    c = bind(BaselinesConfig, cfg["baselines"], "baselines")
+    cfg = dict(cfg) | {"params": inline_parameter_config([str(c.env_params)])}
+    setup = evaluation_setup(cfg, c.episodes, c.seed)
+    out = {}
+    for workers in (1, 2):
+        with RolloutPool(setup, workers, threads=1) as pool:
+            search = MappingSearch(cfg, c, pool, progress=False)
+            out[workers] = (search.run(), search.records)
+    assert out[2] == out[1]
+    assert len(out[1][0]["tried"]) > len(c.sets)  # (the search went past the fixed sets)
+
+
 def test_load_baselines_refuses_another_w_and_other_files(tmp_path):
     path = tmp_path / "baselines.json"
     path.write_text(json.dumps({"w": 2.0, "best_fixed": {}, "tuned_oracle": {}}))
@@ -80,6 +142,7 @@ def _run_stage(tmp: Path) -> Path:
         "baselines.candidates_per_context=2",
         "baselines.max_passes=2",
         "baselines.num_threads=1",
+        "baselines.workers=1",  # (the background lane's one core; workers: the test below)
         "progress=false",
         f"hydra.run.dir={out}",
     )

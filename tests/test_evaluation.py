@@ -376,3 +376,45 @@ def test_bad_policy_checkpoints_are_refused_at_launch(tmp_path, change, message)
         return
     with pytest.raises((CheckpointError, ValueError), match=message):
         check(cfg, inputs)
+
+
+@pytest.mark.slow
+def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation():
+    """run_evaluation with a pool of 2 spawned workers (one torch thread each) returns exactly
+    the records and traces of the serial run on one thread, for every kind of baseline (APPLD's
+    classifier is sent to the workers), in the methods' order; a method that fails in a worker
+    raises its error here."""
+    from ptdrl.evaluation.protocol import evaluation_setup
+    from ptdrl.evaluation.workers import RolloutPool
+    from ptdrl.modules.context_classifier import ContextClassifier
+
+    cfg = compose_config(
+        "evaluate", [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=40"]
+    )
+    torch.manual_seed(0)
+    model = ContextClassifier(num_beams=cfg["lidar"]["num_beams"], hidden=(8,), max_range=3.5)
+    ctx = {k: str(v) for k, v in APPLD_SETS.items()}
+    methods = [
+        MethodSpec("Default", "fixed", set_name="default"),
+        MethodSpec("APPLD", "appld", context_sets=ctx),
+        MethodSpec("oracle", "appld_oracle", context_sets=ctx),
+        MethodSpec("Random", "random", sets=("0", "7"), min_hold=1, max_hold=3),
+        MethodSpec("Set 4", "fixed", set_name="4"),
+    ]
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        serial = run_evaluation(cfg, methods, 3, 11, (1.0,), model.predict, progress=False)
+    finally:
+        torch.set_num_threads(threads)
+    setup = evaluation_setup(cfg, 3, 11, model.predict)
+    with RolloutPool(setup, workers=2, threads=1) as pool:
+        parallel = run_evaluation(cfg, methods, 3, 11, (1.0,), model.predict, False, None, pool)
+        bad = [MethodSpec("Bad", "fixed", set_name="no such set")]
+        with pytest.raises(ValueError, match="no such set"):
+            run_evaluation(cfg, bad, 3, 11, (1.0,), model.predict, False, None, pool)
+    assert [r["method"] for r in parallel.records] == [r["method"] for r in serial.records]
+    assert parallel.records == serial.records
+    for name in serial.traces:
+        for key, value in serial.traces[name].items():
+            assert torch.equal(parallel.traces[name][key], value), (name, key)

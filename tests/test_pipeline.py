@@ -115,6 +115,10 @@ SMALLER = [
         for stage in ("collect", "vae", "mdnrnn", "ddqn", "appld", "baselines")
     ),
     "evaluate.num_threads=1",
+    # Rollouts in this process: worker processes would take the core of the suite's other lane
+    # (test_evaluation.py and test_baselines.py check the workers against the serial path).
+    "baselines.workers=1",
+    "evaluate.workers=1",
     "progress=false",
 ]
 

@@ -10,4 +10,6 @@ env_params: all          # params option: the sets of the rollout envs (as evalu
 sets: [default, "0", "1", "2", "3", "4", "5", "6", "7"]   # candidates (names among env_params' sets)
 candidates_per_context: 2  # per context, the sets with the most reward per step there when held fixed
 max_passes: 2            # coordinate-ascent passes at most (it stops after a pass without a change)
-num_threads: 2           # torch intra-op threads
+num_threads: 2           # torch intra-op threads (with workers > 1: split among them, >= 1 each)
+workers: auto            # rollout processes: "auto" (one per core: the search rolls out the
+                         # mappings it may try next beside the one it needs) or a count

@@ -29,4 +29,6 @@ plots:
   gif_method: null       # episode GIF of this method (null: the first PTDRL; "" for none)
   gif_episode: 0
   gif_max_frames: 600
-num_threads: 2            # torch intra-op threads
+num_threads: 2            # torch intra-op threads (with workers > 1: split among them, >= 1 each)
+workers: auto             # rollout processes: "auto" (one per core: methods side by side, one
+                          # torch thread each) or a count; 1: one method after the other, here

@@ -15,6 +15,7 @@ import json
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,12 +25,14 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
+from tqdm import tqdm
 
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.evaluation.rollout import START_KEYS, check_paired, nav_env_of, rollout_episodes
+from ptdrl.evaluation.workers import RolloutPool, RolloutSetup
 from ptdrl.io import atomic_torch_save
 from ptdrl.params import ParameterSets
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
@@ -200,70 +203,88 @@ def run_evaluation(
     classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
     progress: bool = True,
     cache: RolloutCache | None = None,
+    pool: RolloutPool | None = None,
 ) -> EvaluationResult:
     """Roll out every method's first episode in ``episodes`` paired envs (seed ``seed``); the
     records' ``method`` is the method's name (fields: ``rollout_episodes``).
     ``classifier`` (scan -> context) attributes each step to a context for every method and is
     APPLD's context source; without it APPLD cannot run. With a ``cache``, the methods that are
-    not trained are read from it when an evaluation with the same key rolled them out."""
+    not trained are read from it when an evaluation with the same key rolled them out. With a
+    ``pool`` (:class:`~ptdrl.evaluation.workers.RolloutPool` of :func:`evaluation_setup` for
+    these arguments) the rollouts run in its workers, several methods at once; without one,
+    here, one after the other. The records are the same either way."""
     if episodes < 1 or not methods:
         raise ValueError("evaluation needs episodes >= 1 and at least one method")
     names = [m.name for m in methods]
     if len(set(names)) != len(names):
         raise ValueError(f"evaluation method names must be unique, got {names}")
-    occ = load_map(cfg["map"])
-    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
-    nav = None
-
-    def roll_out(spec: MethodSpec) -> tuple[list[dict], dict[str, torch.Tensor]]:
-        nonlocal nav
-        env, policy = build_env_and_policy(cfg, spec, episodes, seed, occ, fields, classifier)
-        nav = nav_env_of(env)
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            out = rollout_episodes(
-                env, policy, spec.name, w_values, progress, classifier=classifier, trace=True
+    if pool is None:
+        setup = evaluation_setup(cfg, episodes, seed, classifier)
+        with RolloutPool(setup) as inline:
+            return run_evaluation(
+                cfg, methods, episodes, seed, w_values, classifier, progress, cache, inline
             )
-        env.close()
-        return out
-
+    setup = pool.setup
+    if (setup.episodes, setup.seed) != (episodes, seed):
+        raise ValueError("run_evaluation: the pool's setup is for other routes")
+    inline = pool.workers == 1  # per-step bars only then (a worker's would garble the others')
     done: dict[str, tuple[list[dict], dict[str, torch.Tensor]]] = {}
+    rolled: dict[str, tuple[MethodSpec, Future, StageLock | None, float]] = {}  # in the pool
     pending = list(methods)
-    while pending:  # with a cache, a method another job is rolling out waits for the end
-        progressed = False
-        for spec in list(pending):
-            start, how = time.perf_counter(), "rolled out"
-            if cache is None or not cache.cacheable(spec):
-                done[spec.name] = roll_out(spec)
-            elif (hit := cache.load(spec)) is not None:
-                done[spec.name], how = hit, f"reused {cache.path(spec)}"
-            else:
-                lock = cache.lock(spec)
-                if not lock.try_acquire():
-                    continue  # another job rolls it out: the next method first
-                try:
-                    hit = cache.load(spec)  # (stored by another job while this one looked)
-                    if hit is None:
-                        hit = roll_out(spec)
-                        cache.store(spec, *hit)
-                    else:
-                        how = f"reused {cache.path(spec)}"
-                    done[spec.name] = hit
-                finally:
-                    lock.release()
-            pending.remove(spec)
-            progressed = True
-            recs = done[spec.name][0]
-            arrived = sum(r["outcome"] == "success" for r in recs)
-            log.info(
-                f"[evaluate] {spec.name}: {len(recs)} episodes, {arrived} arrived, {how}, "
-                f"{time.perf_counter() - start:.0f} s"
-            )
-        if pending and not progressed:
-            time.sleep(1.0)
-    if nav is None:  # every method came from the cache: an env for the sets and v_max
-        env, _ = build_env_and_policy(cfg, methods[0], episodes, seed, occ, fields, classifier)
-        nav = nav_env_of(env)
-        env.close()
+
+    def finish(name: str) -> None:  # a rollout that ended: into the cache (if it has the lock)
+        spec, future, lock, start = rolled.pop(name)
+        try:
+            done[name] = future.result()
+            if lock is not None:
+                cache.store(spec, *done[name])
+        finally:
+            if lock is not None:
+                lock.release()
+        _log_rollout(spec, done[name][0], "rolled out", start)
+        bar.update(1)
+
+    bar = tqdm(total=len(methods), desc="evaluate", unit="method", disable=not progress or inline)
+    try:
+        while pending or rolled:  # with a cache, a method another job rolls out waits for it
+            for spec in list(pending):
+                start, lock = time.perf_counter(), None
+                if cache is not None and cache.cacheable(spec):
+                    if (hit := cache.load(spec)) is None:
+                        lock = cache.lock(spec)
+                        if not lock.try_acquire():
+                            continue  # another job rolls it out: the next method first
+                        if (hit := cache.load(spec)) is not None:  # (stored meanwhile)
+                            lock.release()
+                    if hit is not None:
+                        done[spec.name] = hit
+                        pending.remove(spec)
+                        _log_rollout(spec, hit[0], f"reused {cache.path(spec)}", start)
+                        bar.update(1)
+                        continue
+                future = pool.submit(roll_out_method, spec, tuple(w_values), progress and inline)
+                rolled[spec.name] = (spec, future, lock, start)
+                pending.remove(spec)
+                if future.done():  # (inline: stored before the next method runs)
+                    finish(spec.name)
+            running = [future for _, future, _, _ in rolled.values()]
+            if running:
+                wait(running, timeout=1.0 if pending else None, return_when=FIRST_COMPLETED)
+            elif pending:
+                time.sleep(1.0)  # only methods that other jobs hold: poll their locks
+            for name in [n for n, (_, f, _, _) in rolled.items() if f.done()]:
+                finish(name)
+    finally:
+        bar.close()
+        for _, _, lock, _ in rolled.values():  # (after an error: free what this job held)
+            if lock is not None:
+                lock.release()
+    # the env's sets and v_max, from an env built as the first method's (nothing is stepped)
+    env, _ = build_env_and_policy(
+        cfg, methods[0], episodes, seed, setup.occ, setup.fields, classifier
+    )
+    nav = nav_env_of(env)
+    env.close()
     records: list[dict] = []
     traces: dict[str, dict[str, torch.Tensor]] = {}
     reference: dict[str, torch.Tensor] | None = None
@@ -272,7 +293,45 @@ def run_evaluation(
         reference = check_paired(reference, extra, f"method {spec.name}")
         records += recs
         traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
-    return EvaluationResult(records, traces, nav.param_sets, float(nav.v_max), occ, fields)
+    return EvaluationResult(
+        records, traces, nav.param_sets, float(nav.v_max), setup.occ, setup.fields
+    )
+
+
+def evaluation_setup(
+    cfg: Mapping[str, Any],
+    episodes: int,
+    seed: int,
+    classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
+) -> RolloutSetup:
+    """The map and goal fields of ``cfg`` with the routes (``episodes``, ``seed``) and the
+    classifier: what every rollout of the evaluation shares."""
+    occ = load_map(cfg["map"])
+    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    return RolloutSetup(dict(cfg), int(episodes), int(seed), occ, fields, classifier)
+
+
+def roll_out_method(
+    setup: RolloutSetup, spec: MethodSpec, w_values: Sequence[float], progress: bool = False
+) -> tuple[list[dict], dict[str, torch.Tensor]]:
+    """``spec``'s records and start state with traces on the setup's routes (a pool task)."""
+    env, policy = build_env_and_policy(
+        setup.cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields, setup.classifier
+    )
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = rollout_episodes(
+            env, policy, spec.name, w_values, progress, classifier=setup.classifier, trace=True
+        )
+    env.close()
+    return out
+
+
+def _log_rollout(spec: MethodSpec, records: list[dict], how: str, start: float) -> None:
+    arrived = sum(r["outcome"] == "success" for r in records)
+    log.info(
+        f"[evaluate] {spec.name}: {len(records)} episodes, {arrived} arrived, {how}, "
+        f"{time.perf_counter() - start:.0f} s"
+    )
 
 
 def build_env_and_policy(

@@ -26,6 +26,7 @@ import json
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,8 +38,7 @@ from ptdrl.config import bind
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.envs.reward import RewardConfig
-from ptdrl.envs.world.build import load_map, plan_fields
-from ptdrl.evaluation.protocol import MethodSpec, build_env_and_policy
+from ptdrl.evaluation.protocol import MethodSpec, build_env_and_policy, evaluation_setup
 from ptdrl.evaluation.rollout import (
     check_paired,
     nav_env_of,
@@ -46,6 +46,7 @@ from ptdrl.evaluation.rollout import (
     write_records_csv,
 )
 from ptdrl.evaluation.stats import mean_ci
+from ptdrl.evaluation.workers import RolloutPool, RolloutSetup, available_cores, resolve_workers
 from ptdrl.params import inline_parameter_config
 
 log = logging.getLogger(__name__)
@@ -66,6 +67,7 @@ class BaselinesConfig:
     candidates_per_context: int  # sets tried per context by the tuned oracle's search
     max_passes: int  # coordinate-ascent passes at most
     num_threads: int
+    workers: int | str  # rollout processes: "auto" (one per core) or a count
 
     def __post_init__(self) -> None:
         bad = [
@@ -75,6 +77,7 @@ class BaselinesConfig:
         ]
         if bad:
             raise ValueError(f"config 'baselines': {bad} must be >= 1 in {self}")
+        resolve_workers(self.workers, 1, "baselines.workers")
         if not self.sets or len(set(self.sets)) != len(self.sets):
             raise ValueError(f"config 'baselines.sets': needs distinct set names, got {self.sets}")
 
@@ -99,8 +102,16 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ecfg = dict(cfg) | {"params": inline_parameter_config([str(c.env_params)])}
-    search = MappingSearch(ecfg, c, progress=bool(cfg["progress"]))
-    result = search.run()
+    setup = evaluation_setup(ecfg, c.episodes, c.seed)
+    workers = resolve_workers(c.workers, len(c.sets))
+    threads = max(1, c.num_threads // workers)
+    log.info(
+        f"[baselines] {workers} rollout process{'es' if workers > 1 else ''}, {threads} torch "
+        f"thread{'s' if threads > 1 else ''} each ({available_cores()} cores available)"
+    )
+    with RolloutPool(setup, workers, threads) as pool:
+        search = MappingSearch(ecfg, c, pool, progress=bool(cfg["progress"]))
+        result = search.run()
     (out / RESULT).write_text(json.dumps(result, indent=1))
     write_records_csv(search.records, out / "records.csv")
     log.info(
@@ -114,37 +125,54 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
 
 
 class MappingSearch:
-    """Rollouts of context -> set mappings on one batch of paired training routes, memoised."""
+    """Rollouts of context -> set mappings on one batch of paired training routes, memoised.
+    With a pool of several workers, the mappings that the search may try next are rolled out
+    beside the one it needs (:meth:`prefetch`); a mapping counts as tried, with its records,
+    only when the search asks for its score, so the result is the serial search's."""
 
-    def __init__(self, cfg: Mapping[str, Any], c: BaselinesConfig, progress: bool) -> None:
-        self.cfg, self.c, self.progress = cfg, c, progress
+    def __init__(
+        self, cfg: Mapping[str, Any], c: BaselinesConfig, pool: RolloutPool, progress: bool
+    ) -> None:
+        self.cfg, self.c, self.pool, self.progress = cfg, c, pool, progress
         reward = bind(RewardConfig, cfg["reward"], "reward")
         self.w = float(reward.w)
-        self.occ = load_map(cfg["map"])
-        self.fields = plan_fields(self.occ, cfg["map"], cfg["robot"]["radius"])
         self.scores: dict[tuple[str, ...], list[float]] = {}  # mapping -> per-route objective
         self.records: list[dict] = []
         self.reference: dict[str, torch.Tensor] | None = None
         self.penalty: float | None = None
         self.reward = reward
+        self._rolling: dict[tuple[str, ...], Future] = {}  # submitted, not yet scored
+
+    def prefetch(self, mappings: Sequence[tuple[str, ...]]) -> None:
+        """Start the rollouts of the first of ``mappings`` not yet scored or started, while
+        fewer than the pool's workers are running (never when the pool runs them here)."""
+        if self.pool.workers == 1:
+            return
+        for mapping in mappings:
+            running = sum(not f.done() for f in self._rolling.values())
+            if running >= self.pool.workers:
+                return
+            if mapping not in self.scores and mapping not in self._rolling:
+                self._rolling[mapping] = self._submit(mapping)
+
+    def _submit(self, mapping: tuple[str, ...]) -> Future:
+        name = "/".join(mapping)
+        spec = MethodSpec(
+            name, "appld_oracle", context_sets=dict(zip(CONTEXTS, mapping, strict=True))
+        )
+        if len(set(mapping)) == 1:
+            spec = MethodSpec(name, "fixed", set_name=mapping[0])
+        return self.pool.submit(roll_out_mapping, spec, self.w)
 
     def episode_scores(self, mapping: tuple[str, ...]) -> list[float]:
         """Per training route, the objective of ``mapping`` (a set name per context, CONTEXTS
         order), rolled out once."""
         if mapping not in self.scores:
             name = "/".join(mapping)
-            spec = MethodSpec(
-                name, "appld_oracle", context_sets=dict(zip(CONTEXTS, mapping, strict=True))
-            )
-            if len(set(mapping)) == 1:
-                spec = MethodSpec(name, "fixed", set_name=mapping[0])
-            env, policy = build_env_and_policy(
-                self.cfg, spec, self.c.episodes, self.c.seed, self.occ, self.fields
-            )
-            nav = nav_env_of(env)
+            future = self._rolling.pop(mapping, None) or self._submit(mapping)
+            recs, start, v_max = future.result()
             if self.penalty is None:
-                self.penalty = self.reward.resolve_collision_penalty(float(nav.v_max))
-            recs, start = rollout_episodes(env, policy, name, (self.w,), progress=False)
+                self.penalty = self.reward.resolve_collision_penalty(v_max)
             self.reference = check_paired(self.reference, start, f"baselines: mapping {name}")
             key = f"reward_w{self.w:g}"
             self.scores[mapping] = [
@@ -166,13 +194,15 @@ class MappingSearch:
         c = self.c
         with tqdm(desc="baselines", unit="mapping", disable=not self.progress) as bar:
             fixed = {}
-            for s in c.sets:
+            every_fixed = [(s,) * len(CONTEXTS) for s in c.sets]
+            for i, s in enumerate(c.sets):
+                self.prefetch(every_fixed[i:])
                 fixed[s] = self.score((s,) * len(CONTEXTS))
                 bar.update(1)
             best = max(c.sets, key=lambda s: fixed[s])  # first in c.sets on ties
             candidates = self._candidates()
             current, score, passes = coordinate_ascent(
-                self._counted(bar), (best,) * len(CONTEXTS), candidates, c.max_passes
+                self._counted(bar), (best,) * len(CONTEXTS), candidates, c.max_passes, self.prefetch
             )
         gain = [
             a - b
@@ -234,11 +264,14 @@ def coordinate_ascent(
     start: tuple[str, ...],
     candidates: Sequence[Sequence[str]],
     max_passes: int,
+    prefetch: Callable[[list[tuple[str, ...]]], None] | None = None,
 ) -> tuple[tuple[str, ...], float, int]:
     """Maximise ``score`` over mappings (one set per slot) by coordinate ascent from ``start``:
     each pass tries, slot by slot, every one of ``candidates[slot]`` with the other slots held,
     and keeps a strict improvement at once. Returns the mapping, its score and the passes run
-    (it stops after a pass without a change, or after ``max_passes``)."""
+    (it stops after a pass without a change, or after ``max_passes``). ``prefetch``, if given,
+    is told before each trial the trials that follow it in this pass if nothing changes (it
+    may start them; it must not change what ``score`` returns)."""
     current, best = tuple(start), score(tuple(start))
     for passes in range(1, max_passes + 1):
         changed = False
@@ -247,12 +280,42 @@ def coordinate_ascent(
                 trial = (*current[:i], s, *current[i + 1 :])
                 if trial == current:
                     continue
+                if prefetch is not None:
+                    prefetch(_trials_from(current, candidates, i, s))
                 value = score(trial)
                 if value > best:
                     current, best, changed = trial, value, True
         if not changed:
             return current, best, passes
     return current, best, max_passes
+
+
+def _trials_from(
+    current: tuple[str, ...], candidates: Sequence[Sequence[str]], slot: int, option: str
+) -> list[tuple[str, ...]]:
+    """The trials of a coordinate-ascent pass from ``(slot, option)`` on, all from ``current``."""
+    out = []
+    for i in range(slot, len(candidates)):
+        opts = candidates[i]
+        for s in opts[opts.index(option) :] if i == slot else opts:
+            trial = (*current[:i], s, *current[i + 1 :])
+            if trial != current:
+                out.append(trial)
+    return out
+
+
+def roll_out_mapping(
+    setup: RolloutSetup, spec: MethodSpec, w: float
+) -> tuple[list[dict], dict[str, torch.Tensor], float]:
+    """``spec``'s records (reward for ``w``) and start state on the setup's training routes, and
+    the env's ``v_max`` (m/s): a pool task."""
+    env, policy = build_env_and_policy(
+        setup.cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields
+    )
+    recs, start = rollout_episodes(env, policy, spec.name, (w,), progress=False)
+    v_max = float(nav_env_of(env).v_max)
+    env.close()
+    return recs, start, v_max
 
 
 def load_baselines(path: str | Path, w: float) -> dict[str, Any]:

@@ -27,10 +27,10 @@ from ptdrl.envs.factory import check_nav_config
 from ptdrl.envs.render import render_env, save_episode
 from ptdrl.evaluation.plots import plot_trajectories, plot_value_function
 from ptdrl.evaluation.protocol import (
-    EvaluationResult,
     MethodSpec,
     RolloutCache,
     build_env_and_policy,
+    evaluation_setup,
     run_evaluation,
 )
 from ptdrl.evaluation.rollout import nav_env_of, write_records_csv
@@ -42,6 +42,7 @@ from ptdrl.evaluation.tables import (
     table_ii,
     usage_table,
 )
+from ptdrl.evaluation.workers import RolloutPool, RolloutSetup, available_cores, resolve_workers
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
@@ -178,8 +179,10 @@ class EvaluateConfig:
     appld: ContextSetsConfig
     plots: PlotsConfig
     num_threads: int
+    workers: int | str  # rollout processes: "auto" (one per core) or a count
 
     def __post_init__(self) -> None:
+        resolve_workers(self.workers, 1, "evaluate.workers")
         unknown = sorted(set(self.baselines) - set(FAMILIES))
         if unknown or self.episodes < 1:
             raise ValueError(
@@ -326,6 +329,14 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     cfg = dict(cfg) | {"params": env_parameter_config(cfg)}
     methods = build_methods(cfg)
+    names = [m.name for m in methods]
+    ptdrl = [m.name for m in methods if m.kind == "ptdrl"]
+    gif_method = cfg["plots"].get("gif_method")
+    if gif_method is None:
+        gif_method = ptdrl[0] if ptdrl else names[0]
+    gif_spec = next((m for m in methods if m.name == gif_method), None)
+    if gif_method and gif_spec is None:
+        raise ValueError(f"config 'plots.gif_method': {gif_method!r} is not one of {names}")
     classifier = None
     if cfg.get("classifier"):
         from ptdrl.modules.context_classifier import load_context_classifier
@@ -333,19 +344,33 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         model = load_context_classifier(cfg["classifier"], cfg["env"]["device"])
         classifier = model.predict
     w_values = [float(w) for w in cfg["w_values"]]
-    res = run_evaluation(
-        cfg,
-        methods,
-        int(cfg["episodes"]),
-        int(cfg["seed"]),
-        w_values,
-        classifier,
-        bool(cfg["progress"]),
-        rollout_cache(cfg),
+    episodes, seed = int(cfg["episodes"]), int(cfg["seed"])
+    setup = evaluation_setup(cfg, episodes, seed, classifier)
+    workers = resolve_workers(cfg["workers"], len(methods) + bool(gif_spec))
+    threads = max(1, torch.get_num_threads() // workers)
+    log.info(
+        f"[evaluate] {workers} rollout process{'es' if workers > 1 else ''}, {threads} torch "
+        f"thread{'s' if threads > 1 else ''} each ({available_cores()} cores available)"
     )
+    with RolloutPool(setup, workers, threads) as pool:
+        gif = None
+        if gif_spec is not None:  # (a rollout of its own: beside the others' in the pool)
+            progress = bool(cfg["progress"]) and workers == 1
+            gif = pool.submit(record_episode_gif, gif_spec, out / "episode.gif", progress)
+        res = run_evaluation(
+            cfg,
+            methods,
+            episodes,
+            seed,
+            w_values,
+            classifier,
+            bool(cfg["progress"]),
+            rollout_cache(cfg),
+            pool,
+        )
+        if gif is not None:
+            gif.result()
     records, traces, env_sets = res.records, res.traces, res.param_sets
-    names = [m.name for m in methods]
-    ptdrl = [m.name for m in methods if m.kind == "ptdrl"]
     simple = ("Default", "APPLD", "APPLD-oracle", "Random", TUNED_ORACLE, "APPLR")
     baselines = [n for n in names if n in simple or n.startswith("Best fixed")]
     attribution = "cls" if classifier is not None else "gt"
@@ -410,30 +435,21 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         plot_trajectories(
             res.occ_map, traces, plot_methods, eps, env_sets.names, out / "trajectories.png"
         )
-    gif_method = cfg["plots"].get("gif_method")
-    if gif_method is None:
-        gif_method = ptdrl[0] if ptdrl else names[0]
-    if gif_method:
-        spec = next((m for m in methods if m.name == gif_method), None)
-        if spec is None:
-            raise ValueError(f"config 'plots.gif_method': {gif_method!r} is not one of {names}")
-        record_episode_gif(cfg, spec, res, classifier, out / "episode.gif")
     summary["report"] = text
     log.info(text)
     return summary
 
 
 def record_episode_gif(
-    cfg: Mapping[str, Any], spec: MethodSpec, res: EvaluationResult, classifier, path: Path
+    setup: RolloutSetup, spec: MethodSpec, path: Path, progress: bool = False
 ) -> Path:
-    """Re-run ``spec`` on the evaluation routes (map and fields of ``res``) and write env
-    ``plots.gif_episode`` as a GIF."""
+    """Re-run ``spec`` on the evaluation routes of ``setup`` and write env
+    ``plots.gif_episode`` as a GIF (a :class:`~ptdrl.evaluation.workers.RolloutPool` task)."""
+    cfg = setup.cfg
     p = cfg["plots"]
     index, max_frames = int(p["gif_episode"]), int(p["gif_max_frames"])
-    occ, fields = res.occ_map, res.fields
-    episodes = int(cfg["episodes"])
     env, policy = build_env_and_policy(
-        cfg, spec, episodes, int(cfg["seed"]), occ, fields, classifier
+        cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields, setup.classifier
     )
     nav = nav_env_of(env)
     max_steps = int(nav.episode_max_steps[index])
@@ -443,7 +459,7 @@ def record_episode_gif(
     with (
         set_exploration_type(ExplorationType.DETERMINISTIC),
         torch.no_grad(),
-        tqdm(desc=f"gif {spec.name}", unit="step", disable=not cfg["progress"]) as bar,
+        tqdm(desc=f"gif {spec.name}", unit="step", disable=not progress) as bar,
     ):
         for step in range(1, max_steps + 1):
             td = env.step(policy(td))["next"]

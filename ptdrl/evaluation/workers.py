@@ -1,0 +1,141 @@
+"""Whole rollouts of one evaluation in worker processes, one per core (issue 21, item 4).
+
+A rollout of a method on the evaluation's routes is a job of its own: it shares nothing with the
+other methods' rollouts but the routes, which every one re-creates from the seed. On a machine
+of ``n`` cores, ``n`` workers with one torch thread each roll out ``n`` methods at once. That
+is faster than one process with ``n`` threads: the env's tensors are small (70 envs), and a
+second intra-op thread speeds one step up by ~7 %. Each worker runs the code that the serial
+path runs, on one thread, so its records are those of a serial evaluation with one thread.
+
+TorchRL's ``ParallelEnv`` / multi-process collectors split one env's batch over processes and
+step them in lockstep. Here the jobs are independent rollouts of different policies. Python's
+``ProcessPoolExecutor`` with the ``spawn`` start method runs them. ``fork`` is unsafe once torch
+has started its OpenMP threads (``ptdrl/envs/processes.py``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import multiprocessing
+import os
+import signal
+import sys
+from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from ptdrl.envs.world.geodesic import GoalFields
+from ptdrl.envs.world.maps import OccupancyMap
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RolloutSetup:
+    """What every rollout of one evaluation shares; sent once to each worker. ``cfg``: the
+    evaluation env's config; ``episodes`` paired routes of seed ``seed``; the map ``occ`` and
+    its goal ``fields``; ``classifier`` (``scan [B, beams] -> context [B]``, picklable, e.g. a
+    module's bound ``predict``) or ``None``."""
+
+    cfg: Mapping[str, Any]
+    episodes: int
+    seed: int
+    occ: OccupancyMap
+    fields: GoalFields
+    classifier: Callable[[torch.Tensor], torch.Tensor] | None = None
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity, e.g. under taskset or a cgroup)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # (not Linux)
+        return os.cpu_count() or 1
+
+
+def resolve_workers(workers: int | str, tasks: int, key: str = "workers") -> int:
+    """``workers`` as a count: ``"auto"`` is one per available core; never more than ``tasks``
+    and at least 1. A count below 1 or another string is an error naming the config ``key``."""
+    if workers == "auto":
+        n = available_cores()
+    elif isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1:
+        n = workers
+    else:
+        raise ValueError(f"config '{key}': must be 'auto' or an integer >= 1, got {workers!r}")
+    return max(1, min(n, tasks))
+
+
+# In a worker process: the setup its initializer received, and its torch threads.
+_SETUP: RolloutSetup | None = None
+_THREADS = 1
+
+
+def _init_worker(setup: RolloutSetup, threads: int) -> None:
+    global _SETUP, _THREADS
+    _SETUP, _THREADS = setup, threads
+    torch.set_num_threads(threads)
+    if sys.platform == "linux":  # a worker ends with its parent (also a SIGKILLed one)
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def _run_task(fn: Callable[..., Any], args: tuple) -> Any:
+    # (numba's OpenMP layer may reset the process's threads on its first call: set them again)
+    torch.set_num_threads(_THREADS)
+    return fn(_SETUP, *args)
+
+
+class RolloutPool:
+    """Runs tasks ``fn(setup, *args)`` (``fn`` a module-level function, ``args`` picklable): in
+    this process when ``workers`` is 1 (at once, in ``submit``), else in ``workers`` spawned
+    processes of ``threads`` torch threads each. While the pool is open, ``NUMBA_NUM_THREADS``
+    and ``OMP_NUM_THREADS`` are set to ``threads`` in this process's environment (workers start
+    on demand and inherit it); :meth:`close` restores them."""
+
+    def __init__(self, setup: RolloutSetup, workers: int = 1, threads: int = 1) -> None:
+        self.setup, self.workers = setup, int(workers)
+        self._executor: ProcessPoolExecutor | None = None
+        self._saved_env: dict[str, str | None] = {}
+        if self.workers > 1:
+            threads_env = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
+            self._saved_env = {k: os.environ.get(k) for k in threads_env}
+            os.environ.update(threads_env)
+            self._executor = ProcessPoolExecutor(
+                self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(setup, threads),
+            )
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+        """``fn(setup, *args)``'s future (already done when the pool runs inline)."""
+        if self._executor is not None:
+            return self._executor.submit(_run_task, fn, args)
+        future: Future = Future()
+        try:
+            future.set_result(fn(self.setup, *args))
+        except BaseException as err:  # (raised again by future.result(), as a worker's would be)
+            future.set_exception(err)
+        return future
+
+    def close(self) -> None:
+        """Stop the workers (tasks not started are cancelled) and restore the environment."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+        for key, value in self._saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+        self._saved_env = {}
+
+    def __enter__(self) -> RolloutPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
