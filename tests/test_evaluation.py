@@ -418,3 +418,47 @@ def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation(
     for name in serial.traces:
         for key, value in serial.traces[name].items():
             assert torch.equal(parallel.traces[name][key], value), (name, key)
+
+
+def test_the_gif_rendered_during_the_rollout_is_the_gif_of_a_rollout_of_its_own(
+    tmp_path, monkeypatch
+):
+    """The episode GIF drawn while its method is rolled out has the frames of a separate
+    rollout (reset, every k-th step with k = ceil(max_steps / max_frames), the episode's last),
+    and drawing it leaves the records as they are."""
+    from ptdrl.evaluation import episode_gif
+    from ptdrl.evaluation.episode_gif import EpisodeGif, record_episode_gif
+    from ptdrl.evaluation.protocol import build_env_and_policy, evaluation_setup
+
+    saved = {}
+    monkeypatch.setattr(
+        episode_gif, "save_episode", lambda frames, path, fps: saved.setdefault(path, frames)
+    )
+    cfg = compose_config(
+        "evaluate", [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=40"]
+    )
+    methods = [MethodSpec("Random", "random", sets=("0", "4"), min_hold=1, max_hold=3)]
+    plain = run_evaluation(cfg, methods, 3, 11, (1.0,), progress=False)
+    during = EpisodeGif("Random", tmp_path / "during.gif", index=1, max_frames=5)
+    res = run_evaluation(cfg, methods, 3, 11, (1.0,), progress=False, gif=during)
+    assert res.records == plain.records
+    setup = evaluation_setup(cfg, 3, 11)
+    env, policy = build_env_and_policy(cfg, methods[0], 3, 11, setup.occ, setup.fields)
+    alone = EpisodeGif("Random", tmp_path / "alone.gif", index=1, max_frames=5)
+    record_episode_gif(env, policy, alone, "Random")
+    steps = res.records[1]["steps"]
+    every = math.ceil(40 / 5)
+    want = 1 + steps // every + (steps % every != 0)
+    frames, ref = saved[during.path], saved[alone.path]
+    assert len(frames) == len(ref) == want
+    assert all(np.array_equal(a, b) for a, b in zip(frames, ref, strict=True))
+    with pytest.raises(ValueError, match="gif_episode"):
+        run_evaluation(
+            cfg,
+            methods,
+            3,
+            11,
+            (1.0,),
+            progress=False,
+            gif=EpisodeGif("Random", tmp_path / "x.gif", 3, 5),
+        )

@@ -31,6 +31,7 @@ from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.evaluation.episode_gif import EpisodeGif, GifRecorder, record_episode_gif
 from ptdrl.evaluation.rollout import START_KEYS, check_paired, nav_env_of, rollout_episodes
 from ptdrl.evaluation.workers import RolloutPool, RolloutSetup
 from ptdrl.io import atomic_torch_save
@@ -204,6 +205,7 @@ def run_evaluation(
     progress: bool = True,
     cache: RolloutCache | None = None,
     pool: RolloutPool | None = None,
+    gif: EpisodeGif | None = None,
 ) -> EvaluationResult:
     """Roll out every method's first episode in ``episodes`` paired envs (seed ``seed``); the
     records' ``method`` is the method's name (fields: ``rollout_episodes``).
@@ -212,17 +214,26 @@ def run_evaluation(
     not trained are read from it when an evaluation with the same key rolled them out. With a
     ``pool`` (:class:`~ptdrl.evaluation.workers.RolloutPool` of :func:`evaluation_setup` for
     these arguments) the rollouts run in its workers, several methods at once; without one,
-    here, one after the other. The records are the same either way."""
+    here, one after the other. The records are the same either way. ``gif``: a GIF of one env
+    of one method, rendered while that method is rolled out (a method from the cache: by a
+    rollout of its own, in the pool)."""
     if episodes < 1 or not methods:
         raise ValueError("evaluation needs episodes >= 1 and at least one method")
     names = [m.name for m in methods]
     if len(set(names)) != len(names):
         raise ValueError(f"evaluation method names must be unique, got {names}")
+    if gif is not None and gif.method not in names:
+        raise ValueError(f"config 'plots.gif_method': {gif.method!r} is not one of {names}")
+    if gif is not None and not (0 <= gif.index < episodes and gif.max_frames >= 1):
+        raise ValueError(
+            f"config 'plots': gif_episode must be in [0, {episodes}) and gif_max_frames >= 1, "
+            f"got {gif.index} and {gif.max_frames}"
+        )
     if pool is None:
         setup = evaluation_setup(cfg, episodes, seed, classifier)
         with RolloutPool(setup) as inline:
             return run_evaluation(
-                cfg, methods, episodes, seed, w_values, classifier, progress, cache, inline
+                cfg, methods, episodes, seed, w_values, classifier, progress, cache, inline, gif
             )
     setup = pool.setup
     if (setup.episodes, setup.seed) != (episodes, seed):
@@ -231,6 +242,7 @@ def run_evaluation(
     done: dict[str, tuple[list[dict], dict[str, torch.Tensor]]] = {}
     rolled: dict[str, tuple[MethodSpec, Future, StageLock | None, float]] = {}  # in the pool
     pending = list(methods)
+    gif_rollout: Future | None = None  # the GIF's own rollout, if its method was not rolled out
 
     def finish(name: str) -> None:  # a rollout that ended: into the cache (if it has the lock)
         spec, future, lock, start = rolled.pop(name)
@@ -259,10 +271,15 @@ def run_evaluation(
                     if hit is not None:
                         done[spec.name] = hit
                         pending.remove(spec)
+                        if gif is not None and gif.method == spec.name:
+                            gif_rollout = pool.submit(roll_out_gif, spec, gif)
                         _log_rollout(spec, hit[0], f"reused {cache.path(spec)}", start)
                         bar.update(1)
                         continue
-                future = pool.submit(roll_out_method, spec, tuple(w_values), progress and inline)
+                with_gif = gif if gif is not None and gif.method == spec.name else None
+                future = pool.submit(
+                    roll_out_method, spec, tuple(w_values), progress and inline, with_gif
+                )
                 rolled[spec.name] = (spec, future, lock, start)
                 pending.remove(spec)
                 if future.done():  # (inline: stored before the next method runs)
@@ -274,6 +291,8 @@ def run_evaluation(
                 time.sleep(1.0)  # only methods that other jobs hold: poll their locks
             for name in [n for n, (_, f, _, _) in rolled.items() if f.done()]:
                 finish(name)
+        if gif_rollout is not None:
+            gif_rollout.result()
     finally:
         bar.close()
         for _, _, lock, _ in rolled.values():  # (after an error: free what this job held)
@@ -312,18 +331,43 @@ def evaluation_setup(
 
 
 def roll_out_method(
-    setup: RolloutSetup, spec: MethodSpec, w_values: Sequence[float], progress: bool = False
+    setup: RolloutSetup,
+    spec: MethodSpec,
+    w_values: Sequence[float],
+    progress: bool = False,
+    gif: EpisodeGif | None = None,
 ) -> tuple[list[dict], dict[str, torch.Tensor]]:
-    """``spec``'s records and start state with traces on the setup's routes (a pool task)."""
+    """``spec``'s records and start state with traces on the setup's routes (a pool task);
+    with ``gif``, also its GIF, rendered on the way."""
     env, policy = build_env_and_policy(
         setup.cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields, setup.classifier
     )
+    recorder = GifRecorder(gif, spec.name) if gif is not None else None
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         out = rollout_episodes(
-            env, policy, spec.name, w_values, progress, classifier=setup.classifier, trace=True
+            env,
+            policy,
+            spec.name,
+            w_values,
+            progress,
+            classifier=setup.classifier,
+            trace=True,
+            on_step=recorder,
         )
     env.close()
+    if recorder is not None:
+        recorder.save()
     return out
+
+
+def roll_out_gif(setup: RolloutSetup, spec: MethodSpec, gif: EpisodeGif) -> Path:
+    """``gif`` by a rollout of ``spec`` of its own on the setup's routes (a pool task)."""
+    env, policy = build_env_and_policy(
+        setup.cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields, setup.classifier
+    )
+    path = record_episode_gif(env, policy, gif, spec.name)
+    env.close()
+    return path
 
 
 def _log_rollout(spec: MethodSpec, records: list[dict], how: str, start: float) -> None:

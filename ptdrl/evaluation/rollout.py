@@ -60,6 +60,7 @@ def rollout_episodes(
     progress: bool = True,
     classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
     trace: bool = False,
+    on_step: Callable[[NavEnv, TensorDictBase | None, int], None] | None = None,
 ) -> tuple[list[dict], dict[str, torch.Tensor]]:
     """Every env's first episode under ``policy``; returns one record per env and the start state
     (with ``trace``, also ``trace_*`` tensors ``[T, B, ...]`` of every step, see below).
@@ -85,7 +86,8 @@ def rollout_episodes(
     recomputation for its configured ``w``. ``trace`` adds, per step, ``trace_pos`` (robot x, y
     after the step), ``trace_action``, ``trace_speed``, ``trace_min_dist``, ``trace_context_gt``,
     ``trace_context_cls`` and ``trace_active`` (the episode was still running) to the second
-    return value.
+    return value. ``on_step(nav, next, t)`` is called after the reset (``next`` None, ``t`` 0)
+    and after every step ``t`` (e.g. to render frames; it must not change the envs).
     """
     nav = nav_env_of(env)
     b, dev = nav.batch_size[0], nav.device
@@ -95,6 +97,8 @@ def rollout_episodes(
     w_column = torch.tensor(ws, device=dev)[:, None]  # [len(ws), 1]: step_reward broadcasts
     td = env.reset()
     start = start_state(nav)
+    if on_step is not None:
+        on_step(nav, None, 0)
     active = torch.ones(b, dtype=torch.bool, device=dev)
     steps = torch.zeros(b, dtype=torch.long, device=dev)
     near = torch.zeros(b, dtype=torch.long, device=dev)
@@ -174,6 +178,8 @@ def rollout_episodes(
                 for key, value in step.items():
                     traces[key].append(value)
             active = a & ~done
+            if on_step is not None:  # (step t of every env still running is its t-th)
+                on_step(nav, nxt, int(steps.max()))
             td = nxt  # no auto-reset: finished envs keep stepping but no longer count
             bar.update(1)
             bar.set_postfix(running=int(active.sum()), refresh=False)

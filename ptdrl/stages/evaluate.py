@@ -12,28 +12,24 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
-from torchrl.envs.utils import ExplorationType, set_exploration_type
-from tqdm import tqdm
 
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
-from ptdrl.envs.render import render_env, save_episode
+from ptdrl.evaluation.episode_gif import EpisodeGif
 from ptdrl.evaluation.plots import plot_trajectories, plot_value_function
 from ptdrl.evaluation.protocol import (
     MethodSpec,
     RolloutCache,
-    build_env_and_policy,
     evaluation_setup,
     run_evaluation,
 )
-from ptdrl.evaluation.rollout import nav_env_of, write_records_csv
+from ptdrl.evaluation.rollout import write_records_csv
 from ptdrl.evaluation.tables import (
     barn_table,
     mean_params_table,
@@ -42,7 +38,7 @@ from ptdrl.evaluation.tables import (
     table_ii,
     usage_table,
 )
-from ptdrl.evaluation.workers import RolloutPool, RolloutSetup, available_cores, resolve_workers
+from ptdrl.evaluation.workers import RolloutPool, available_cores, resolve_workers
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
@@ -334,9 +330,6 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     gif_method = cfg["plots"].get("gif_method")
     if gif_method is None:
         gif_method = ptdrl[0] if ptdrl else names[0]
-    gif_spec = next((m for m in methods if m.name == gif_method), None)
-    if gif_method and gif_spec is None:
-        raise ValueError(f"config 'plots.gif_method': {gif_method!r} is not one of {names}")
     classifier = None
     if cfg.get("classifier"):
         from ptdrl.modules.context_classifier import load_context_classifier
@@ -346,17 +339,19 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     w_values = [float(w) for w in cfg["w_values"]]
     episodes, seed = int(cfg["episodes"]), int(cfg["seed"])
     setup = evaluation_setup(cfg, episodes, seed, classifier)
-    workers = resolve_workers(cfg["workers"], len(methods) + bool(gif_spec))
+    workers = resolve_workers(cfg["workers"], len(methods))
     threads = max(1, torch.get_num_threads() // workers)
     log.info(
         f"[evaluate] {workers} rollout process{'es' if workers > 1 else ''}, {threads} torch "
         f"thread{'s' if threads > 1 else ''} each ({available_cores()} cores available)"
     )
+    p = cfg["plots"]
+    gif = None
+    if gif_method:  # (run_evaluation checks the method and the episode)
+        gif = EpisodeGif(
+            gif_method, out / "episode.gif", int(p["gif_episode"]), int(p["gif_max_frames"])
+        )
     with RolloutPool(setup, workers, threads) as pool:
-        gif = None
-        if gif_spec is not None:  # (a rollout of its own: beside the others' in the pool)
-            progress = bool(cfg["progress"]) and workers == 1
-            gif = pool.submit(record_episode_gif, gif_spec, out / "episode.gif", progress)
         res = run_evaluation(
             cfg,
             methods,
@@ -367,9 +362,8 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
             bool(cfg["progress"]),
             rollout_cache(cfg),
             pool,
+            gif,
         )
-        if gif is not None:
-            gif.result()
     records, traces, env_sets = res.records, res.traces, res.param_sets
     simple = ("Default", "APPLD", "APPLD-oracle", "Random", TUNED_ORACLE, "APPLR")
     baselines = [n for n in names if n in simple or n.startswith("Best fixed")]
@@ -438,35 +432,3 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     summary["report"] = text
     log.info(text)
     return summary
-
-
-def record_episode_gif(
-    setup: RolloutSetup, spec: MethodSpec, path: Path, progress: bool = False
-) -> Path:
-    """Re-run ``spec`` on the evaluation routes of ``setup`` and write env
-    ``plots.gif_episode`` as a GIF (a :class:`~ptdrl.evaluation.workers.RolloutPool` task)."""
-    cfg = setup.cfg
-    p = cfg["plots"]
-    index, max_frames = int(p["gif_episode"]), int(p["gif_max_frames"])
-    env, policy = build_env_and_policy(
-        cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields, setup.classifier
-    )
-    nav = nav_env_of(env)
-    max_steps = int(nav.episode_max_steps[index])
-    every = max(1, math.ceil(max_steps / max_frames))
-    td = env.reset()
-    frames = [render_env(nav, index, zoom=5.0, title=spec.name)]
-    with (
-        set_exploration_type(ExplorationType.DETERMINISTIC),
-        torch.no_grad(),
-        tqdm(desc=f"gif {spec.name}", unit="step", disable=not progress) as bar,
-    ):
-        for step in range(1, max_steps + 1):
-            td = env.step(policy(td))["next"]
-            bar.update(1)
-            done = bool(td["done"].reshape(-1)[index])
-            if done or step % every == 0:
-                frames.append(render_env(nav, index, zoom=5.0, title=spec.name))
-            if done:
-                break
-    return save_episode(frames, path, fps=1.0 / (nav.episode_cfg.dt * every))
