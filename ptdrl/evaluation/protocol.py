@@ -242,6 +242,8 @@ def run_evaluation(
     done: dict[str, tuple[list[dict], dict[str, torch.Tensor]]] = {}
     rolled: dict[str, tuple[MethodSpec, Future, StageLock | None, float]] = {}  # in the pool
     pending = list(methods)
+    if not inline:  # the trained methods' rollouts take longest (a world model): first
+        pending.sort(key=lambda m: m.kind not in TRAINED)
     gif_rollout: Future | None = None  # the GIF's own rollout, if its method was not rolled out
 
     def finish(name: str) -> None:  # a rollout that ended: into the cache (if it has the lock)
@@ -253,7 +255,9 @@ def run_evaluation(
         finally:
             if lock is not None:
                 lock.release()
-        _log_rollout(spec, done[name][0], "rolled out", start)
+        _log_rollout(
+            spec, done[name][0], "rolled out" + ("" if inline else " (s since submitted)"), start
+        )
         bar.update(1)
 
     bar = tqdm(total=len(methods), desc="evaluate", unit="method", disable=not progress or inline)
