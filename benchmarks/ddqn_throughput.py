@@ -28,6 +28,7 @@ from ptdrl.modules.vae import ConvVAE
 from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.stages.ddqn import STAGE_KEYS
 from ptdrl.stages.tuner_training import UNUSED_IN_TRAINING
+from ptdrl.threads import ThreadGovernor
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.tuner.env import encoder_bf16, make_tuner_env
 
@@ -38,6 +39,9 @@ def main() -> None:
     parser.add_argument("--batches", type=int, default=8)
     parser.add_argument("--updates-per-frame", type=float, default=0.125)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument(
+        "--follow-load", action="store_true", help="ThreadGovernor (the stage's ddqn.follow_load)"
+    )
     args, overrides = parser.parse_known_args()
     torch.set_num_threads(args.threads)
     cfg = compose_config("ddqn", ["inputs.vae=unused", "inputs.mdnrnn=unused", *overrides])
@@ -72,8 +76,14 @@ def main() -> None:
             )
 
         with tempfile.TemporaryDirectory() as tmp:
+            threads = ThreadGovernor(args.threads) if args.follow_load else None
             trainer = DDQNTrainer(
-                make_env, DDQNConfig.from_mapping(algo), Path(tmp), logger="", progress=False
+                make_env,
+                DDQNConfig.from_mapping(algo),
+                Path(tmp),
+                logger="",
+                progress=False,
+                threads=threads,
             )
             history = trainer.train().history
         rows = history[1:]  # drop the warm-up batch

@@ -6,7 +6,9 @@
 enabled: false               # the pipeline trains it (and evaluate adds "APPLR") only when true
 num_envs: 64                 # parallel NavEnvs of the collector (as ddqn.num_envs)
 logger: csv                  # TorchRL logger: csv | tensorboard | "" (none)
-num_threads: 2               # torch intra-op threads
+num_threads: 2               # torch intra-op threads (with follow_load: at most)
+follow_load: true            # fewer threads while other processes keep cores busy (ptdrl/threads.py:
+                             # 2 spinning threads beside a busy core ran 4.7x slower); false: fixed
 curve:                       # learning curve: the greedy tuner on the DDQN curve's held-out routes
   every: 100000              # (greedy.csv, greedy_curve.png) every this many frames (0: none) and
   episodes: 16               # at the end, beside Default, the best fixed set and the tuned oracle

@@ -4,7 +4,9 @@
 # (decisions, with tuner.decision_period > 1).
 num_envs: 64                 # parallel NavEnvs of the collector
 logger: csv                  # TorchRL logger: csv | tensorboard | "" (none)
-num_threads: 2               # torch intra-op threads
+num_threads: 2               # torch intra-op threads (with follow_load: at most)
+follow_load: true            # fewer threads while other processes keep cores busy (ptdrl/threads.py:
+                             # 2 spinning threads beside a busy core ran 4.7x slower); false: fixed
 report:                      # after training: the greedy tuner vs a fixed baseline on paired routes
   episodes: 16               # routes (0: no report)
   seed: 1234                 # route / crowd seed (training uses seed + 1, + 2, ...)

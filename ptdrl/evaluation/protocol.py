@@ -255,9 +255,8 @@ def run_evaluation(
         finally:
             if lock is not None:
                 lock.release()
-        _log_rollout(
-            spec, done[name][0], "rolled out" + ("" if inline else " (s since submitted)"), start
-        )
+        how = "rolled out" if inline else "rolled out by a worker (time since it was queued)"
+        _log_rollout(spec, done[name][0], how, start)
         bar.update(1)
 
     bar = tqdm(total=len(methods), desc="evaluate", unit="method", disable=not progress or inline)

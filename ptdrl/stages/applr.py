@@ -19,6 +19,7 @@ from ptdrl.envs.factory import check_nav_config
 from ptdrl.params import ParamRanges, param_ranges_from_config
 from ptdrl.policies.learned import CHECKPOINT
 from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
+from ptdrl.threads import ThreadGovernor
 from ptdrl.training.loop import LOGGERS
 from ptdrl.training.td3 import TD3Config, TD3Trainer
 from ptdrl.tuner.env import TunerConfig
@@ -29,7 +30,7 @@ log = logging.getLogger(__name__)
 NAME = "applr"
 INPUTS = ("vae", "mdnrnn", "baselines")  # baselines optional: the learning curve's lines
 # Keys of the applr section that configure the stage around the algorithm (TD3Config binds the rest).
-STAGE_KEYS = ("enabled", "num_envs", "logger", "num_threads", "ranges", "curve")
+STAGE_KEYS = ("enabled", "num_envs", "logger", "num_threads", "follow_load", "ranges", "curve")
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,8 @@ class APPLRStageConfig:
     enabled: bool
     num_envs: int
     logger: str | None
-    num_threads: int
+    num_threads: int  # torch intra-op threads (with follow_load: at most)
+    follow_load: bool  # fewer threads while other processes keep cores busy (ptdrl/threads.py)
     ranges: ParamRanges
     curve: CurveConfig  # the greedy tuner on the DDQN curve's held-out routes (ddqn.curve's)
 
@@ -65,6 +67,7 @@ def check(cfg: Mapping[str, Any]) -> APPLRStageConfig:
         num_envs=int(section["num_envs"]),
         logger=section["logger"],
         num_threads=int(section["num_threads"]),
+        follow_load=bool(section["follow_load"]),
         ranges=ranges,
         curve=bind(CurveConfig, section["curve"], "applr.curve"),
     )
@@ -77,6 +80,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     if not c.enabled:
         return {"enabled": False}
     algo = c.algo
+    threads = ThreadGovernor(c.num_threads, name=NAME) if c.follow_load else None
     torch.set_num_threads(c.num_threads)
     out = Path(out_dir)
     setup = tuner_setup(cfg, inputs, c.num_envs, algo.compile, c.curve, param_ranges=c.ranges)
@@ -92,6 +96,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         tuner=record,
         greedy_eval=setup.curve,
         eval_every=c.curve.every,
+        threads=threads,
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:

@@ -20,6 +20,7 @@ from ptdrl.evaluation.report import greedy_report
 from ptdrl.params import parameter_sets_from_config
 from ptdrl.policies.learned import CHECKPOINT, load_q_actor
 from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
+from ptdrl.threads import ThreadGovernor
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.training.loop import LOGGERS
 from ptdrl.tuner.env import TunerConfig
@@ -30,7 +31,7 @@ log = logging.getLogger(__name__)
 NAME = "ddqn"
 INPUTS = ("vae", "mdnrnn", "baselines")  # baselines optional: the learning curve's lines
 # Keys of the ddqn section that configure the stage around the algorithm (DDQNConfig binds the rest).
-STAGE_KEYS = ("num_envs", "logger", "report", "curve", "num_threads")
+STAGE_KEYS = ("num_envs", "logger", "report", "curve", "num_threads", "follow_load")
 
 
 @dataclass(frozen=True)
@@ -51,9 +52,12 @@ class DDQNStageConfig:
     logger: str | None  # TorchRL logger (LOGGERS; None or "": none)
     report: ReportConfig
     curve: CurveConfig
-    num_threads: int
+    num_threads: int  # torch intra-op threads (with follow_load: at most)
+    follow_load: bool  # fewer threads while other processes keep cores busy (ptdrl/threads.py)
 
     def __post_init__(self) -> None:
+        if self.num_threads < 1:
+            raise ValueError(f"config 'ddqn.num_threads': must be >= 1, got {self.num_threads}")
         if self.num_envs < 1 or (self.logger or "") not in LOGGERS or self.report.episodes < 0:
             raise ValueError(
                 f"config 'ddqn': need num_envs >= 1, logger in {LOGGERS}, report.episodes >= 0; "
@@ -79,6 +83,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     figures (frames, updates, episodes, frames/s, the greedy report)."""
     c = check(cfg)
     algo = c.algo
+    threads = ThreadGovernor(c.num_threads, name=NAME) if c.follow_load else None
     torch.set_num_threads(c.num_threads)
     out = Path(out_dir)
     setup = tuner_setup(cfg, inputs, c.num_envs, algo.compile, c.curve)
@@ -93,6 +98,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         tuner=tuner_record(cfg, world_model.state, world_model.encoder_bf16),
         greedy_eval=setup.curve,
         eval_every=c.curve.every,
+        threads=threads,
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:

@@ -49,6 +49,7 @@ from tqdm import tqdm
 from ptdrl.collectors.resume import restore_rollout, rollout_state
 from ptdrl.io import atomic_torch_save, atomic_write_csv
 from ptdrl.policies.learned import CHECKPOINT, CHECKPOINT_VERSION, CheckpointError
+from ptdrl.threads import ThreadGovernor
 from ptdrl.training.loop import stage_logger
 
 log = logging.getLogger(__name__)
@@ -116,11 +117,14 @@ class OffPolicyTrainer(ABC):
         tuner: dict | None = None,
         greedy_eval: Callable[[torch.nn.Module], dict[str, float]] | None = None,
         eval_every: int = 0,
+        threads: ThreadGovernor | None = None,
     ) -> None:
         """``greedy_eval(actor) -> {metric: value}``: scores the greedy policy (e.g. on fixed
         held-out routes), every ``eval_every`` frames and at the end; the rows (with ``frames``
         and ``eval_s``) go to ``greedy.csv``, the logger and the checkpoint. ``tuner``: saved
-        with the weights (what the state is, the parameters the actions mean)."""
+        with the weights (what the state is, the parameters the actions mean). ``threads``:
+        adjusts torch's threads to the machine's load once per collector batch."""
+        self.threads = threads
         self.make_env, self.cfg, self.out_dir = make_env, cfg, Path(out_dir)
         self.tuner = dict(tuner or {})
         if eval_every < 0:
@@ -245,6 +249,8 @@ class OffPolicyTrainer(ABC):
         t_batch = time.perf_counter()
         try:
             for batch in collector:
+                if self.threads is not None:
+                    self.threads.update()
                 t_collected = time.perf_counter()
                 row = self._consume(batch)
                 row["collect_s"] = t_collected - t_batch

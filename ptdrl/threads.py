@@ -1,0 +1,126 @@
+"""Torch intra-op threads that give way to other processes (issue 21, item 3).
+
+On Linux, torch's OpenMP is libgomp. Its threads spin while they wait for one another, so a
+parallel region waits for the slowest thread. With 2 threads on 2 cores and another process
+busy on one of them, one thread is descheduled, and every region waits for it. On the project's
+2-core VM the DDQN benchmark (B = 64) then ran at 239 frames/s instead of 1,122, 4.7x slower.
+With one thread it slowed down by only ~1.0-1.1x (697 -> 646 frames/s).
+``OMP_WAIT_POLICY=PASSIVE`` avoids the collapse but costs ~30 % on an idle machine (796 frames/s).
+(``docs/results/2026-12-22_eval_workers/``.)
+
+:class:`ThreadGovernor` keeps the fast setting on an idle machine and gives way when other
+processes keep cores busy. Every ``interval_s`` it reads the busy time of the cores this process
+may run on (``/proc/stat``) and its own CPU time (``/proc/self/stat``). The difference is what
+other processes used. It then runs ``min(max_threads, round(cores - others))`` torch threads,
+and at least one. It lowers the count at once and raises it only after two windows in a row
+agree. Nothing in torch, TorchRL or libgomp adapts the thread count to the load, hence this
+class. Outside Linux (no ``/proc``) it keeps ``max_threads``.
+
+The thread count does not change the results of the project's stages: a DDQN run on 1 and on 2
+threads ended with the same networks, optimizer and episodes, bit for bit (6,400 frames,
+checked 2026-12-22).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from pathlib import Path
+
+import torch
+
+log = logging.getLogger(__name__)
+
+_TICKS_PER_S = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+def _cores() -> list[int]:
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except AttributeError:  # (not Linux)
+        return list(range(os.cpu_count() or 1))
+
+
+def _busy_ticks(cores: list[int]) -> int | None:
+    """Busy clock ticks of ``cores`` since boot (all but idle and iowait), or None."""
+    try:
+        lines = Path("/proc/stat").read_text().splitlines()
+    except OSError:
+        return None
+    wanted, busy = {f"cpu{c}" for c in cores}, 0
+    for line in lines:
+        name, *fields = line.split()
+        if name in wanted:
+            ticks = [int(x) for x in fields]
+            busy += sum(ticks[:8]) - ticks[3] - ticks[4]  # user..steal, less idle and iowait
+    return busy
+
+
+def _own_ticks() -> int | None:
+    """This process's user + system clock ticks (all its threads), or None."""
+    try:
+        text = Path("/proc/self/stat").read_text()
+    except OSError:
+        return None
+    fields = text.rsplit(")", 1)[1].split()  # (the command name may hold spaces)
+    return int(fields[11]) + int(fields[12])  # utime, stime (fields 14 and 15 of proc(5))
+
+
+class ThreadGovernor:
+    """Sets torch's intra-op threads to ``max_threads`` less the cores that other processes
+    keep busy (see the module). Call :meth:`update` often (e.g. once per collector batch): it
+    does nothing until ``interval_s`` has passed since the last window."""
+
+    def __init__(self, max_threads: int, interval_s: float = 2.0, name: str = "") -> None:
+        if max_threads < 1 or not interval_s > 0:
+            raise ValueError(
+                f"ThreadGovernor: need max_threads >= 1 and interval_s > 0, got {max_threads}, {interval_s}"
+            )
+        self.max_threads, self.interval_s, self.name = int(max_threads), float(interval_s), name
+        self.cores = _cores()
+        self.threads = self.max_threads
+        self._raise_votes = 0
+        torch.set_num_threads(self.threads)
+        self._window = self._sample()
+
+    def _sample(self) -> tuple[float, int, int] | None:
+        busy, own = _busy_ticks(self.cores), _own_ticks()
+        if busy is None or own is None:
+            return None
+        return time.monotonic(), busy, own
+
+    def others(self, now: tuple[float, int, int]) -> float:
+        """Cores that other processes kept busy since the window began."""
+        t0, busy0, own0 = self._window
+        t1, busy1, own1 = now
+        seconds = max(t1 - t0, 1e-9)
+        return max(0.0, ((busy1 - busy0) - (own1 - own0)) / _TICKS_PER_S / seconds)
+
+    def update(self) -> int:
+        """The thread count now in force (changed if a window ended and the load asks for it)."""
+        if self._window is None or time.monotonic() - self._window[0] < self.interval_s:
+            return self.threads
+        now = self._sample()
+        if now is None:
+            return self.threads
+        others = self.others(now)
+        self._window = now
+        want = max(1, min(self.max_threads, round(len(self.cores) - others)))
+        if want < self.threads:
+            self._set(want, others)
+        elif want > self.threads:
+            self._raise_votes += 1
+            if self._raise_votes >= 2:
+                self._set(want, others)
+        else:
+            self._raise_votes = 0
+        return self.threads
+
+    def _set(self, threads: int, others: float) -> None:
+        self.threads, self._raise_votes = threads, 0
+        torch.set_num_threads(threads)
+        log.info(
+            f"[{self.name or 'threads'}] {threads} torch thread{'s' if threads > 1 else ''}: "
+            f"other processes kept {others:.1f} of {len(self.cores)} cores busy"
+        )
