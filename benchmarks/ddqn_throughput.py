@@ -28,7 +28,7 @@ from ptdrl.modules.vae import ConvVAE
 from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.stages.ddqn import STAGE_KEYS
 from ptdrl.stages.tuner_training import UNUSED_IN_TRAINING
-from ptdrl.threads import ThreadGovernor
+from ptdrl.threads import use_threads
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.tuner.env import encoder_bf16, make_tuner_env
 
@@ -76,14 +76,13 @@ def main() -> None:
             )
 
         with tempfile.TemporaryDirectory() as tmp:
-            threads = ThreadGovernor(args.threads) if args.follow_load else None
+            use_threads(args.threads, args.follow_load, "benchmark")
             trainer = DDQNTrainer(
                 make_env,
                 DDQNConfig.from_mapping(algo),
                 Path(tmp),
                 logger="",
                 progress=False,
-                threads=threads,
             )
             history = trainer.train().history
         rows = history[1:]  # drop the warm-up batch

@@ -124,3 +124,21 @@ class ThreadGovernor:
             f"[{self.name or 'threads'}] {threads} torch thread{'s' if threads > 1 else ''}: "
             f"other processes kept {others:.1f} of {len(self.cores)} cores busy"
         )
+
+
+# The governor of the stage running in this process (torch's thread count is process-wide too).
+_ACTIVE: ThreadGovernor | None = None
+
+
+def use_threads(num_threads: int, follow_load: bool, name: str = "") -> None:
+    """Set torch's intra-op threads for a stage: ``num_threads``, and with ``follow_load`` at most
+    that many, adjusted to the load at each :func:`tick` (it replaces an earlier stage's)."""
+    global _ACTIVE
+    torch.set_num_threads(num_threads)
+    _ACTIVE = ThreadGovernor(num_threads, name=name) if follow_load else None
+
+
+def tick() -> None:
+    """Let the stage's governor adjust the threads (cheap: call once per batch of work)."""
+    if _ACTIVE is not None:
+        _ACTIVE.update()

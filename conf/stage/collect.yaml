@@ -5,4 +5,5 @@ frames_per_batch: 1600    # rows written per collector batch
 min_hold: 1               # a random set is held for U{min_hold..max_hold} steps
 max_hold: 20
 seed: 0
-num_threads: 2            # torch intra-op threads
+num_threads: 2            # torch intra-op threads (with follow_load: at most)
+follow_load: true         # fewer threads while other processes keep cores busy (ptdrl/threads.py)

@@ -2,7 +2,8 @@
 action_keys: [cmd_vel, inflation_radius]   # a_t = [v, ω, inflation_radius] (as WorldModelTransform)
 encode_batch: 512         # cost-maps per VAE forward
 device: auto              # auto | cpu | cuda
-num_threads: 2          # torch intra-op threads
+num_threads: 2          # torch intra-op threads (with follow_load: at most)
+follow_load: true       # fewer threads while other processes keep cores busy (ptdrl/threads.py)
 logger: csv             # TorchRL logger of the validation passes and the hyper-parameters (csv | tensorboard | wandb | "")
 seed: 0
 

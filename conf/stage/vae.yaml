@@ -1,6 +1,7 @@
 # Stage vae (ptdrl/stages/vae.py), mounted as `vae:` by conf/vae.yaml and conf/pipeline.yaml.
 frame_stride: 4         # train on every 4th control step (at 10 Hz neighbours are near-duplicates)
-num_threads: 2          # torch intra-op threads
+num_threads: 2          # torch intra-op threads (with follow_load: at most)
+follow_load: true       # fewer threads while other processes keep cores busy (ptdrl/threads.py)
 logger: csv             # TorchRL logger of the epochs' metrics and the hyper-parameters (csv | tensorboard | wandb | "")
 max_episodes: null     # train on the first N episode ids only (null: all)
 val_fraction: 0.1      # held-out fraction of the episodes (split by episode id, seeded)

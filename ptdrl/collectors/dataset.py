@@ -29,6 +29,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from tqdm import tqdm
 
+from ptdrl import threads
 from ptdrl.collectors.resume import restore_rollout, rollout_state
 from ptdrl.envs.runtime_state import RuntimeStateError
 from ptdrl.io import atomic_torch_save, atomic_write_json
@@ -139,6 +140,7 @@ def collect_dataset(
     )
     try:
         for batch in collector:
+            threads.tick()
             rows = rows_from_batch(batch, episode_offset)
             if storage is None:
                 storage = _open_storage(path, rows, total_frames)

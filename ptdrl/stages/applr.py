@@ -12,14 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.params import ParamRanges, param_ranges_from_config
 from ptdrl.policies.learned import CHECKPOINT
 from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
-from ptdrl.threads import ThreadGovernor
+from ptdrl.threads import use_threads
 from ptdrl.training.loop import LOGGERS
 from ptdrl.training.td3 import TD3Config, TD3Trainer
 from ptdrl.tuner.env import TunerConfig
@@ -80,8 +78,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     if not c.enabled:
         return {"enabled": False}
     algo = c.algo
-    threads = ThreadGovernor(c.num_threads, name=NAME) if c.follow_load else None
-    torch.set_num_threads(c.num_threads)
+    use_threads(c.num_threads, c.follow_load, NAME)
     out = Path(out_dir)
     setup = tuner_setup(cfg, inputs, c.num_envs, algo.compile, c.curve, param_ranges=c.ranges)
     record = tuner_record(cfg, setup.world_model.state, setup.world_model.encoder_bf16)
@@ -96,7 +93,6 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         tuner=record,
         greedy_eval=setup.curve,
         eval_every=c.curve.every,
-        threads=threads,
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:

@@ -8,13 +8,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from ptdrl.collectors.dataset import collect_dataset
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config, make_nav_env
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.policies.random_switch import RandomSwitchPolicy
+from ptdrl.threads import use_threads
 
 NAME = "collect"
 INPUTS: tuple[str, ...] = ()
@@ -31,7 +30,8 @@ class CollectConfig:
     min_hold: int  # a random set is held U{min_hold..max_hold} steps
     max_hold: int
     seed: int
-    num_threads: int  # torch intra-op threads
+    num_threads: int  # torch intra-op threads (with follow_load: at most)
+    follow_load: bool  # fewer threads while other processes keep cores busy (ptdrl/threads.py)
 
     def __post_init__(self) -> None:
         positive = ("total_frames", "batch_size", "frames_per_batch", "min_hold", "num_threads")
@@ -54,7 +54,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     held ``U{min_hold..max_hold}`` steps, ``seed``) into ``out_dir/dataset``; returns the row
     and episode counts."""
     c = check(cfg)
-    torch.set_num_threads(c.num_threads)
+    use_threads(c.num_threads, c.follow_load, NAME)
     occ = load_map(cfg["map"])
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
 

@@ -12,15 +12,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.evaluation.report import greedy_report
 from ptdrl.params import parameter_sets_from_config
 from ptdrl.policies.learned import CHECKPOINT, load_q_actor
 from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
-from ptdrl.threads import ThreadGovernor
+from ptdrl.threads import use_threads
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
 from ptdrl.training.loop import LOGGERS
 from ptdrl.tuner.env import TunerConfig
@@ -83,8 +81,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     figures (frames, updates, episodes, frames/s, the greedy report)."""
     c = check(cfg)
     algo = c.algo
-    threads = ThreadGovernor(c.num_threads, name=NAME) if c.follow_load else None
-    torch.set_num_threads(c.num_threads)
+    use_threads(c.num_threads, c.follow_load, NAME)
     out = Path(out_dir)
     setup = tuner_setup(cfg, inputs, c.num_envs, algo.compile, c.curve)
     world_model = setup.world_model
@@ -98,7 +95,6 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         tuner=tuner_record(cfg, world_model.state, world_model.encoder_bf16),
         greedy_eval=setup.curve,
         eval_every=c.curve.every,
-        threads=threads,
     )
     resume = (out / CHECKPOINT).is_file()
     if resume:

@@ -8,11 +8,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from ptdrl.config import bind
 from ptdrl.stages import artifact
 from ptdrl.stages.collect import DATASET
+from ptdrl.threads import use_threads
 from ptdrl.training.mdnrnn import encode_dataset, load_latents, log_results, train_mdnrnn
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 
@@ -65,7 +64,8 @@ class MDNRNNConfig:
     action_keys: tuple[str, ...]  # observation keys of a_t (WorldModelTransform's)
     encode_batch: int  # cost-maps per VAE forward
     device: str  # auto | cpu | cuda[:i]
-    num_threads: int
+    num_threads: int  # torch intra-op threads (with follow_load: at most)
+    follow_load: bool  # fewer threads while other processes keep cores busy (ptdrl/threads.py)
     logger: str  # TorchRL logger ("": none)
     seed: int
     mdnrnn: MDNRNNModelConfig
@@ -81,7 +81,8 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     """Encode (or reuse ``out_dir/latents.pt``) and train; returns the test NLLs of the MDN-RNN and
     of the persistence baseline (scalars)."""
     c = cfg[NAME]
-    torch.set_num_threads(check(cfg).num_threads)
+    bound = check(cfg)
+    use_threads(bound.num_threads, bound.follow_load, NAME)
     progress = bool(cfg["progress"])
     cached = Path(out_dir) / LATENTS
     if cached.is_file():  # an earlier (killed) run of this folder encoded them already

@@ -7,10 +7,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from ptdrl.stages import artifact
 from ptdrl.stages.collect import DATASET
+from ptdrl.threads import use_threads
 from ptdrl.training.vae import VAEConfig, check_config, train_vae
 
 NAME = "vae"
@@ -25,7 +24,8 @@ def check(cfg: Mapping[str, Any]) -> VAEConfig:
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
     """Train on ``inputs['collect']``'s dataset; returns the held-out metrics (scalars)."""
     c = cfg[NAME]
-    torch.set_num_threads(check(cfg).num_threads)
+    bound = check(cfg)
+    use_threads(bound.num_threads, bound.follow_load, NAME)
     data = artifact(inputs, "collect", DATASET)
     metrics = train_vae(dict(c) | {"data": str(data), "progress": bool(cfg["progress"])}, out_dir)
     return {k: v for k, v in metrics.items() if isinstance(v, int | float | str)}

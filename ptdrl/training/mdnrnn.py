@@ -14,6 +14,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tqdm import tqdm
 
+from ptdrl import threads
 from ptdrl.collectors.costmaps import load_costmap_dataset
 from ptdrl.collectors.sequences import WindowSampler, episode_chunks, split_windows
 from ptdrl.collectors.splits import split_episodes
@@ -184,6 +185,7 @@ def train_mdnrnn(
         last = min(r * eval_every, max_steps)
         running = 0.0
         for _ in range((r - 1) * eval_every + 1, last + 1):
+            threads.tick()
             batch = split_windows(sampler.sample())
             loss = loss_fn(batch)["loss_nll"]
             optim.zero_grad(set_to_none=True)

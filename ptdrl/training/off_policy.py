@@ -46,10 +46,10 @@ from torchrl.envs.utils import ExplorationType
 from torchrl.record.loggers import Logger
 from tqdm import tqdm
 
+from ptdrl import threads
 from ptdrl.collectors.resume import restore_rollout, rollout_state
 from ptdrl.io import atomic_torch_save, atomic_write_csv
 from ptdrl.policies.learned import CHECKPOINT, CHECKPOINT_VERSION, CheckpointError
-from ptdrl.threads import ThreadGovernor
 from ptdrl.training.loop import stage_logger
 
 log = logging.getLogger(__name__)
@@ -117,14 +117,13 @@ class OffPolicyTrainer(ABC):
         tuner: dict | None = None,
         greedy_eval: Callable[[torch.nn.Module], dict[str, float]] | None = None,
         eval_every: int = 0,
-        threads: ThreadGovernor | None = None,
     ) -> None:
         """``greedy_eval(actor) -> {metric: value}``: scores the greedy policy (e.g. on fixed
         held-out routes), every ``eval_every`` frames and at the end; the rows (with ``frames``
         and ``eval_s``) go to ``greedy.csv``, the logger and the checkpoint. ``tuner``: saved
-        with the weights (what the state is, the parameters the actions mean). ``threads``:
-        adjusts torch's threads to the machine's load once per collector batch."""
-        self.threads = threads
+        with the weights (what the state is, the parameters the actions mean). Torch's threads
+        follow the machine's load once per collector batch when the stage asked for it
+        (:func:`ptdrl.threads.use_threads`)."""
         self.make_env, self.cfg, self.out_dir = make_env, cfg, Path(out_dir)
         self.tuner = dict(tuner or {})
         if eval_every < 0:
@@ -249,8 +248,7 @@ class OffPolicyTrainer(ABC):
         t_batch = time.perf_counter()
         try:
             for batch in collector:
-                if self.threads is not None:
-                    self.threads.update()
+                threads.tick()
                 t_collected = time.perf_counter()
                 row = self._consume(batch)
                 row["collect_s"] = t_collected - t_batch

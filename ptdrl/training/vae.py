@@ -19,6 +19,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tqdm import tqdm
 
+from ptdrl import threads
 from ptdrl.collectors.costmaps import load_costmap_dataset
 from ptdrl.collectors.splits import split_by_episode
 from ptdrl.config import bind
@@ -85,7 +86,8 @@ class VAEConfig:
     """The ``vae`` section (``conf/stage/vae.yaml``; bound by :func:`ptdrl.config.bind`)."""
 
     frame_stride: int  # train on every n-th control step
-    num_threads: int
+    num_threads: int  # torch intra-op threads (with follow_load: at most)
+    follow_load: bool  # fewer threads while other processes keep cores busy (ptdrl/threads.py)
     max_episodes: int | None  # the first N episode ids only (None: all)
     val_fraction: float
     seed: int
@@ -316,6 +318,7 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
             disable=not progress,
         )
         for x in batches:
+            threads.tick()
             b = x.shape[0]
             parts = _totals(loss_fn(TensorDict({"costmap": x}, batch_size=[b])))
             optimizer.zero_grad(set_to_none=True)
