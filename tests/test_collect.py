@@ -9,7 +9,8 @@ import torch
 from conftest import compose_config
 from tensordict import TensorDict
 
-from ptdrl.collectors.dataset import ROLLOUT, collect_dataset, load_dataset, read_meta
+from ptdrl.collectors import dataset as dataset_module
+from ptdrl.collectors.dataset import collect_dataset, load_dataset, read_meta, rollout_file
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 
@@ -108,20 +109,46 @@ def test_a_killed_collection_resumes_to_the_rows_of_an_uninterrupted_one(tmp_pat
     assert read_meta(tmp_path / "killed")["rows"] == 200
     resumed = _collect(tmp_path / "killed", cfg, m, f)
     assert read_meta(tmp_path / "killed")["rows"] == 400
-    assert not (tmp_path / "killed" / ROLLOUT).exists()  # a finished collection drops it
+    assert not list((tmp_path / "killed").glob("rollout-*.pt"))  # a finished one drops them
     for key in whole.keys(True, True):
         assert torch.equal(whole.get(key), resumed.get(key)), key
     assert int(whole["done"].sum()) >= 8  # episodes ended (and restarted) along the way
 
 
+def test_a_kill_between_the_saved_rollout_and_meta_resumes_exactly(tmp_path, small, monkeypatch):
+    """Killed after the rollout of 300 rows is saved but before meta.json says 300: meta still
+    says 200, the rollout after 200 rows is still there, and the resumed rows are the
+    uninterrupted run's (an older single rollout file would have been the 300 rows' one)."""
+    cfg, m, f = small
+    whole = _collect(tmp_path / "whole", cfg, m, f)
+    real, writes = dataset_module.atomic_write_json, []
+
+    def dies_at_third_meta(path, data, **kw):
+        writes.append(data["rows"])
+        if len(writes) == 3:
+            raise Interrupt
+        real(path, data, **kw)
+
+    monkeypatch.setattr(dataset_module, "atomic_write_json", dies_at_third_meta)
+    with pytest.raises(Interrupt):
+        _collect(tmp_path / "killed", cfg, m, f)
+    monkeypatch.setattr(dataset_module, "atomic_write_json", real)
+    killed = tmp_path / "killed"
+    assert read_meta(killed)["rows"] == 200 and rollout_file(killed, 300).is_file()
+    assert rollout_file(killed, 200).is_file()
+    resumed = _collect(killed, cfg, m, f)
+    for key in whole.keys(True, True):
+        assert torch.equal(whole.get(key), resumed.get(key)), key
+
+
 def test_without_a_usable_rollout_a_collection_resumes_with_new_episodes(tmp_path, small):
-    """A truncated ``rollout.pt`` is not loaded (a missing one, as an older collection left it,
+    """A truncated saved rollout is not loaded (a missing one, as an older collection left it,
     takes the same path)."""
     cfg, m, f = small
     with pytest.raises(Interrupt):
         _collect(tmp_path, cfg, m, f, die_at=70)
     first_ep = load_dataset(tmp_path)["episode"].clone()
-    rollout = tmp_path / ROLLOUT
+    rollout = rollout_file(tmp_path, 200)
     rollout.write_bytes(rollout.read_bytes()[:1000])
     data = _collect(tmp_path, cfg, m, f)
     assert data.shape[0] == 400 and read_meta(tmp_path)["rows"] == 400

@@ -8,7 +8,7 @@ the episode). Rows are in collection order; sort by ``(episode, step)`` for sequ
 
 The dataset is resumable: rows are written in place into a file preallocated for the total,
 and ``meta.json`` (written atomically after each batch) records how many rows are valid. Before
-it, ``rollout.pt`` saves the rollout in flight (:mod:`ptdrl.collectors.resume`: the envs, the
+it, ``rollout-<rows>.pt`` saves the rollout in flight (:mod:`ptdrl.collectors.resume`: the envs, the
 collector's carrier, the policy's state), so a killed collection continues its episodes and
 writes the same rows as an uninterrupted one, bit for bit. Where that file is missing, unreadable
 or of another batch, the collection restarts from the valid rows with fresh episodes (new
@@ -36,7 +36,20 @@ from ptdrl.io import atomic_torch_save, atomic_write_json
 
 META = "meta.json"
 DATA = "data"
-ROLLOUT = "rollout.pt"  # the rollout in flight after the last written batch
+ROLLOUT = "rollout-{rows}.pt"  # the rollout in flight after the first ``rows`` rows
+
+
+def rollout_file(path: Path, rows: int) -> Path:
+    """The saved rollout in flight after the first ``rows`` rows of the dataset at ``path``."""
+    return Path(path) / ROLLOUT.format(rows=rows)
+
+
+def _drop_rollouts(path: Path, keep: int | None = None) -> None:
+    """Delete the saved rollouts at ``path`` except the one after ``keep`` rows."""
+    for file in Path(path).glob(ROLLOUT.format(rows="*")):
+        if keep is None or file != rollout_file(path, keep):
+            file.unlink(missing_ok=True)
+
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +116,7 @@ def collect_dataset(
 
     ``make_env(seed)`` builds the (batched) NavEnv and ``make_policy(env, seed)`` the policy.
     A resume continues the saved rollout (the same rows as an uninterrupted run) or, without a
-    usable ``rollout.pt``, gets a seed that changes with each resume, so its episodes are new.
+    usable saved rollout, gets a seed that changes with each resume, so its episodes are new.
     """
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
@@ -129,7 +142,9 @@ def collect_dataset(
             episode_offset = saved["episode_offset"]
             log.info("%s: continuing the saved rollout after row %d", path, done_rows)
         except RuntimeStateError as err:  # e.g. another batch size; the valid rows stand
-            log.warning("%s: %s; continuing with fresh episodes", path / ROLLOUT, err)
+            log.warning(
+                "%s: %s; continuing with fresh episodes", rollout_file(path, done_rows), err
+            )
             collector.shutdown()  # (partly restored: built again)
             env = make_env(run_seed)
             policy = make_policy(env, run_seed)
@@ -148,11 +163,12 @@ def collect_dataset(
             storage[done_rows : done_rows + n] = rows[:n]
             done_rows += n
             next_episode = max(episode_offset, int(rows["episode"].max()) + 1)
-            if done_rows < total_frames:  # before meta: a kill between the two falls back
+            if done_rows < total_frames:  # (a file per row count: until meta.json names the
+                # new count, the rollout of the old one stays, so a kill in between resumes it)
                 rollout = rollout_state(collector, policy)
                 if rollout is not None:
                     state = {"rows": done_rows, "episode_offset": episode_offset}
-                    atomic_torch_save({**state, "rollout": rollout}, path / ROLLOUT)
+                    atomic_torch_save({**state, "rollout": rollout}, rollout_file(path, done_rows))
             atomic_write_json(
                 path / META,
                 {
@@ -163,19 +179,21 @@ def collect_dataset(
                 },
                 indent=1,
             )
+            _drop_rollouts(path, keep=done_rows)
             bar.update(n)
             if done_rows >= total_frames or n >= remaining:
                 break
     finally:
         bar.close()
         collector.shutdown()
-    (path / ROLLOUT).unlink(missing_ok=True)
+    _drop_rollouts(path)
     return load_dataset(path)
 
 
 def _saved_rollout(path: Path, rows: int) -> dict[str, Any] | None:
-    """``rollout.pt`` if it is the rollout after the ``rows`` valid rows, else None (said)."""
-    file = path / ROLLOUT
+    """The saved rollout after the ``rows`` valid rows, if it is there and readable, else None
+    (said)."""
+    file = rollout_file(path, rows)
     if not file.is_file():
         log.info("%s: no saved rollout; continuing with fresh episodes", path)
         return None
