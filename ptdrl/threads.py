@@ -42,6 +42,11 @@ def _cores() -> list[int]:
         return list(range(os.cpu_count() or 1))
 
 
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity, e.g. under taskset or a cgroup)."""
+    return len(_cores())
+
+
 def _busy_ticks(cores: list[int]) -> int | None:
     """Busy clock ticks of ``cores`` since boot (all but idle and iowait), or None."""
     try:

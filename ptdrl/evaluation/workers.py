@@ -30,6 +30,7 @@ import torch
 
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.threads import available_cores
 
 log = logging.getLogger(__name__)
 
@@ -47,14 +48,6 @@ class RolloutSetup:
     occ: OccupancyMap
     fields: GoalFields
     classifier: Callable[[torch.Tensor], torch.Tensor] | None = None
-
-
-def available_cores() -> int:
-    """The cores this process may run on (its CPU affinity, e.g. under taskset or a cgroup)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # (not Linux)
-        return os.cpu_count() or 1
 
 
 def resolve_workers(workers: int | str, tasks: int, key: str = "workers") -> int:
@@ -110,6 +103,21 @@ class RolloutPool:
                 initializer=_init_worker,
                 initargs=(setup, threads),
             )
+
+    @classmethod
+    def for_stage(
+        cls, setup: RolloutSetup, workers: int | str, num_threads: int, tasks: int, stage: str
+    ) -> RolloutPool:
+        """The pool of a stage: ``workers`` (its config value, see :func:`resolve_workers`) for
+        ``tasks`` rollouts, the stage's ``num_threads`` split among them (at least 1 each);
+        logs the choice."""
+        n = resolve_workers(workers, tasks, f"{stage}.workers")
+        threads = max(1, num_threads // n)
+        log.info(
+            f"[{stage}] {n} rollout process{'es' if n > 1 else ''}, {threads} torch "
+            f"thread{'s' if threads > 1 else ''} each ({available_cores()} cores available)"
+        )
+        return cls(setup, n, threads)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
         """``fn(setup, *args)``'s future (already done when the pool runs inline)."""

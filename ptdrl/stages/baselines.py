@@ -46,7 +46,7 @@ from ptdrl.evaluation.rollout import (
     write_records_csv,
 )
 from ptdrl.evaluation.stats import mean_ci
-from ptdrl.evaluation.workers import RolloutPool, RolloutSetup, available_cores, resolve_workers
+from ptdrl.evaluation.workers import RolloutPool, RolloutSetup, resolve_workers
 from ptdrl.params import inline_parameter_config
 
 log = logging.getLogger(__name__)
@@ -103,13 +103,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     out.mkdir(parents=True, exist_ok=True)
     ecfg = dict(cfg) | {"params": inline_parameter_config([str(c.env_params)])}
     setup = evaluation_setup(ecfg, c.episodes, c.seed)
-    workers = resolve_workers(c.workers, len(c.sets))
-    threads = max(1, c.num_threads // workers)
-    log.info(
-        f"[baselines] {workers} rollout process{'es' if workers > 1 else ''}, {threads} torch "
-        f"thread{'s' if threads > 1 else ''} each ({available_cores()} cores available)"
-    )
-    with RolloutPool(setup, workers, threads) as pool:
+    with RolloutPool.for_stage(setup, c.workers, c.num_threads, len(c.sets), NAME) as pool:
         search = MappingSearch(ecfg, c, pool, progress=bool(cfg["progress"]))
         result = search.run()
     (out / RESULT).write_text(json.dumps(result, indent=1))
@@ -133,7 +127,7 @@ class MappingSearch:
     def __init__(
         self, cfg: Mapping[str, Any], c: BaselinesConfig, pool: RolloutPool, progress: bool
     ) -> None:
-        self.cfg, self.c, self.pool, self.progress = cfg, c, pool, progress
+        self.c, self.pool, self.progress = c, pool, progress
         reward = bind(RewardConfig, cfg["reward"], "reward")
         self.w = float(reward.w)
         self.scores: dict[tuple[str, ...], list[float]] = {}  # mapping -> per-route objective

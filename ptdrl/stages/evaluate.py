@@ -38,7 +38,7 @@ from ptdrl.evaluation.tables import (
     table_ii,
     usage_table,
 )
-from ptdrl.evaluation.workers import RolloutPool, available_cores, resolve_workers
+from ptdrl.evaluation.workers import RolloutPool, resolve_workers
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
@@ -339,19 +339,14 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     w_values = [float(w) for w in cfg["w_values"]]
     episodes, seed = int(cfg["episodes"]), int(cfg["seed"])
     setup = evaluation_setup(cfg, episodes, seed, classifier)
-    workers = resolve_workers(cfg["workers"], len(methods))
-    threads = max(1, torch.get_num_threads() // workers)
-    log.info(
-        f"[evaluate] {workers} rollout process{'es' if workers > 1 else ''}, {threads} torch "
-        f"thread{'s' if threads > 1 else ''} each ({available_cores()} cores available)"
-    )
     p = cfg["plots"]
     gif = None
     if gif_method:  # (run_evaluation checks the method and the episode)
         gif = EpisodeGif(
             gif_method, out / "episode.gif", int(p["gif_episode"]), int(p["gif_max_frames"])
         )
-    with RolloutPool(setup, workers, threads) as pool:
+    workers, threads = cfg["workers"], int(cfg["num_threads"])
+    with RolloutPool.for_stage(setup, workers, threads, len(methods), NAME) as pool:
         res = run_evaluation(
             cfg,
             methods,
