@@ -18,6 +18,12 @@ then speed against room: gaps and collision rates with 95% CIs), ``time_vs_rewar
 ``speed_vs_gap.png``, and prints the tables (with, per ground-truth context, each set's reward
 per step: what the reward makes optimal there). ``records=<episodes.csv>`` makes the tables and
 figures of an earlier run's episodes again, without rolling out.
+
+Every failed episode is also put into a failure class (``ptdrl/evaluation/failures.py``: blocked
+by a person, stuck with nobody near, oscillation, too slow, unreachable, or the collision's kind;
+thresholds in ``failures``): ``failures.csv`` (one row per failed episode, with the figures
+behind its class), a failure table in ``table.md`` and ``failures_<set>.png`` (the map with each
+episode's path, failures coloured by class, for the sets in ``failure_maps``).
 """
 
 from __future__ import annotations
@@ -36,7 +42,15 @@ from hydra.utils import get_original_cwd
 from omegaconf import DictConfig, OmegaConf
 from stage_main import absolute_paths
 
+from ptdrl.config import bind
 from ptdrl.envs.factory import make_nav_env
+from ptdrl.evaluation.failures import (
+    FailureRules,
+    TraceRecorder,
+    classify_failures,
+    failure_table,
+)
+from ptdrl.evaluation.plots import plot_failures
 from ptdrl.evaluation.rollout import rollout_episodes
 from ptdrl.evaluation.stats import mean_ci
 from ptdrl.evaluation.tables import context_reward_table, outcome_table, speed_safety_table
@@ -54,6 +68,7 @@ def main(cfg: DictConfig) -> None:
     w_values = [float(w) for w in c["w_values"]]
     if episodes < 1 or not w_values:
         raise ValueError("need episodes >= 1 and at least one value in w_values")
+    rules = bind(FailureRules, c["failures"], "failures")
     out = Path(c["output"])
     if not out.is_absolute():  # relative to this run's Hydra output folder
         out = Path(HydraConfig.get().runtime.output_dir) / out
@@ -61,7 +76,9 @@ def main(cfg: DictConfig) -> None:
     if c.get("records"):
         records = read_csv(Path(c["records"]))
         names = list(dict.fromkeys(r["method"] for r in records))  # the run's order
-        report(records, names, w_values, out)
+        beside = Path(c["records"]).with_name("failures.csv")
+        failures = read_csv(beside, FAILURE_COLUMNS) if beside.is_file() else None
+        report(records, names, w_values, out, failures)
         return
 
     base_dir = get_original_cwd()
@@ -69,6 +86,10 @@ def main(cfg: DictConfig) -> None:
     names = list(first.param_sets.names)
     order = sorted(range(len(names)), key=lambda i: (names[i] != "default", i))  # default first
     shared = {"occ_map": first.world.map, "fields": first.world.fields}
+    names_in_maps = [str(x) for x in c["failure_maps"]]
+    unknown = sorted(set(names_in_maps) - set(names))
+    if unknown:
+        raise ValueError(f"failure_maps: {unknown} are not sets of this run ({names})")
     print(
         f"{len(names)} sets, {episodes} paired episodes each (seed {seed}), "
         f"{c['crowd']['num_humans']} humans, max {c['env']['episode']['max_steps']} steps, "
@@ -77,15 +98,27 @@ def main(cfg: DictConfig) -> None:
     del first
 
     records: list[dict] = []
+    failures: list[dict] = []
     reference: dict[str, torch.Tensor] | None = None
     for idx in order:
         set_cfg = copy.deepcopy(c)
         # The set in force at reset shapes the first cost-map: make it the held set too.
         set_cfg["env"]["episode"]["initial_set"] = idx
         env = make_nav_env(set_cfg, batch_size=episodes, seed=seed, base_dir=base_dir, **shared)
-        recs, start = rollout_episodes(env, FixedSetPolicy(idx), f"set {names[idx]}", w_values)
+        recorder = TraceRecorder()
+        recs, start = rollout_episodes(
+            env, FixedSetPolicy(idx), f"set {names[idx]}", w_values, on_step=recorder
+        )
         for rec in recs:
             rec["method"] = names[idx]
+        trace = recorder.tensors()
+        failed = classify_failures(recs, trace, env.episode_cfg.dt, rules)
+        failures += failed
+        if names[idx] in names_in_maps:
+            title = f"{env.world.map.name}: set {names[idx]}, failures by class"
+            plot_failures(
+                env.world.map, trace["pos"], recs, failed, title, out / f"failures_{names[idx]}.png"
+            )
         if reference is None:
             reference = start
         for key, value in start.items():
@@ -94,11 +127,24 @@ def main(cfg: DictConfig) -> None:
         records += recs
 
     write_csv(records, out / "episodes.csv")
-    report(records, [names[i] for i in order], w_values, out)
+    if failures:
+        write_csv(failures, out / "failures.csv")
+    report(records, [names[i] for i in order], w_values, out, failures)
 
 
-def report(records: list[dict], names: list[str], w_values: list[float], out: Path) -> None:
-    """``table.md``, ``time_vs_reward.png`` and ``speed_vs_gap.png`` of the sets ``names``."""
+# Columns a failures.csv must have (``records=`` re-reads it beside the episodes.csv).
+FAILURE_COLUMNS = {"method", "episode", "outcome", "failure"}
+
+
+def report(
+    records: list[dict],
+    names: list[str],
+    w_values: list[float],
+    out: Path,
+    failures: list[dict] | None = None,
+) -> None:
+    """``table.md``, ``time_vs_reward.png`` and ``speed_vs_gap.png`` of the sets ``names``, with
+    the failure table when ``failures`` (rows of ``classify_failures``) is given."""
     per_context = [
         "Reward per step in each ground-truth context (bold: the best set there)\n\n"
         + context_reward_table(records, names, w, label="set")
@@ -111,6 +157,14 @@ def report(records: list[dict], names: list[str], w_values: list[float], out: Pa
             speed_safety_table(records, names, label="set"),
             *per_context,
         ]
+        + (
+            []
+            if failures is None
+            else [
+                "Failures by class (share of episodes)\n\n"
+                + failure_table(failures, records, names)
+            ]
+        )
     )
     (out / "table.md").write_text(table + "\n")
     plot(records, names, w_values[0], out / "time_vs_reward.png")
@@ -126,14 +180,19 @@ def write_csv(records: list[dict], path: Path) -> None:
         writer.writerows(records)
 
 
-def read_csv(path: Path) -> list[dict]:
-    """The records of an ``episodes.csv``: numbers as floats, other cells as text."""
+# Columns an episodes.csv must have.
+EPISODE_COLUMNS = {"method", "outcome", "min_human_dist", "mean_speed"}
+
+
+def read_csv(path: Path, columns: set[str] = EPISODE_COLUMNS) -> list[dict]:
+    """The rows of an ``episodes.csv`` (or ``failures.csv``) with at least ``columns``: numbers
+    as floats, other cells as text."""
     if not path.is_file():
-        raise FileNotFoundError(f"records={path}: no such episodes.csv")
+        raise FileNotFoundError(f"records={path}: no such file")
     with path.open(newline="") as f:
         rows = list(csv.DictReader(f))
-    if not rows or not {"method", "outcome", "min_human_dist", "mean_speed"} <= set(rows[0]):
-        raise ValueError(f"records={path}: not an episodes.csv of experiments/fixed_sets.py")
+    if not rows or not columns <= set(rows[0]):
+        raise ValueError(f"{path}: not a {path.name} of experiments/fixed_sets.py")
     for row in rows:
         for key, value in row.items():
             if key == "method":

@@ -155,3 +155,45 @@ def plot_trajectories(
     fig.tight_layout(rect=(0, 0, 0.93, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_failures(
+    occ_map: OccupancyMap,
+    pos: torch.Tensor,
+    records: Sequence[dict],
+    failures: Sequence[dict],
+    title: str,
+    path: str | Path,
+) -> None:
+    """The map with every episode's path (``pos [T + 1, B, 2]``, m; successes faint green) and,
+    for each failed one (:func:`~ptdrl.evaluation.failures.classify_failures` rows), its path
+    and end point in the colour of its failure class, labelled with the episode."""
+    grid = occ_map.occupied.cpu().numpy().astype(float)
+    res, (ox, oy) = occ_map.resolution, occ_map.origin
+    h, w = grid.shape
+    aspect = w / h
+    fig, ax = plt.subplots(figsize=(min(14.0, 3.0 + 8.0 * aspect), 8.0))
+    ax.imshow(grid, origin="lower", extent=(ox, ox + w * res, oy, oy + h * res), cmap="Greys")
+    classes = sorted({f["failure"] for f in failures})
+    colour = {c: plt.get_cmap("tab10")(i % 10) for i, c in enumerate(classes)}
+    failed = {f["episode"]: f for f in failures}
+    for rec in records:
+        i, n = rec["episode"], rec["steps"]
+        p = pos[: n + 1, i].numpy()
+        f = failed.get(i)
+        if f is None:
+            ax.plot(p[:, 0], p[:, 1], color="tab:green", lw=0.6, alpha=0.3)
+            continue
+        c = colour[f["failure"]]
+        ax.plot(p[:, 0], p[:, 1], color=c, lw=0.9, alpha=0.8)
+        ax.plot(*p[-1], "x", color=c, ms=8, mew=2)
+        ax.annotate(str(i), p[-1], textcoords="offset points", xytext=(3, 3), fontsize=7)
+    handles = [plt.Line2D([], [], color="tab:green", alpha=0.5, label="success")]
+    handles += [plt.Line2D([], [], marker="x", color=colour[c], label=c) for c in classes]
+    ax.legend(handles=handles, fontsize=8, loc="best")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
