@@ -14,7 +14,9 @@ occdist_scale_by_resolution: true   # ROS (APPLD tuned its sets this way); false
 recovery_rotate_vel: 1.0      # rad/s, rotate in place when no trajectory is valid ...
 recovery_rotate_steps: 30     # ... for this many control steps, then stop
 wavefront_rounds: 2           # row+column sweep rounds: exact for local paths with up to 3 turns
-free_local_goal: true         # the local goal backs off along the path to a cell below the
-                              # inscribed cost (ROS takes it even inside a person, then rejects
-                              # every rollout; move_base re-plans around people, our plan is static;
-                              # false: ROS's local goal, which froze the robot in 18 % of its steps)
+local_goal: free              # path: ROS's local goal, the last path point in the window (inside a
+                              # person it rejects every rollout: move_base re-plans around people,
+                              # our plan is static; it froze the robot in 18 % of its steps);
+                              # free: backed off along the path to a cell below the inscribed cost;
+                              # reachable: ... to one the robot can reach on the cost-map (people
+                              # across a narrow corridor: the robot draws up to them)

@@ -30,6 +30,7 @@ place that scales it to [0, 1].
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -47,7 +48,7 @@ from ptdrl.envs.navstack.costmap import (
     build_costmap,
     to_occupancy_grid_uint8,
 )
-from ptdrl.envs.navstack.dwa import DWAConfig, DWAPlanner, DWAResult
+from ptdrl.envs.navstack.dwa import DWAConfig, DWAPlanner, DWAResult, reachable_from
 from ptdrl.envs.navstack.global_planner import (
     GlobalPlan,
     local_goal,
@@ -386,8 +387,13 @@ class NavEnv(EnvBase):
         idx = torch.arange(self.plan.points.shape[1], device=self.device)[None]
         path_valid = (idx >= self.plan.progress[:, None]) & (idx < self.plan.lengths[:, None])
         path_xy = path_in_window(self.plan, self.costmap)  # for the local goal and the DWA
+        mode, reach = self.planner.cfg.local_goal, None
+        if mode == "reachable":
+            cc = self.costmap_cfg
+            radius = math.ceil((cc.inscribed_radius + cc.footprint_padding) / cc.resolution)
+            reach = reachable_from(self.costmap, r.pos, radius, self.planner.cfg.wavefront_rounds)
         goal = local_goal(
-            self.plan, self.costmap, path_xy=path_xy, free=self.planner.cfg.free_local_goal
+            self.plan, self.costmap, path_xy=path_xy, free=mode != "path", reachable=reach
         )
         result = self.planner.plan(
             self.costmap,

@@ -70,11 +70,21 @@ class DWAConfig:
     recovery_rotate_vel: float  # rad/s, in-place rotation when no trajectory is valid
     recovery_rotate_steps: int  # control steps of rotation before the recovery stops the robot
     wavefront_rounds: int  # sweep rounds of the wavefront (exact for paths with 2r - 1 turns)
-    free_local_goal: bool  # local goal backed off to a free cell (global_planner.local_goal)
+    local_goal: str  # path (ROS) | free | reachable: where the local goal backs off to
+    # (global_planner.local_goal)
 
     def __post_init__(self) -> None:
         if self.sim_time <= 0 or self.sim_granularity <= 0 or self.angular_sim_granularity <= 0:
             raise ValueError(f"dwa: sim_time and granularities must be positive, got {self}")
+        if self.local_goal not in LOCAL_GOALS:
+            raise ValueError(
+                f"dwa.local_goal must be one of {LOCAL_GOALS}, got {self.local_goal!r}"
+            )
+
+
+# dwa.local_goal: ROS's last path point in the window, the furthest free one, or the furthest
+# one the robot can reach on the cost-map (global_planner.local_goal).
+LOCAL_GOALS = ("path", "free", "reachable")
 
 
 @dataclass
@@ -292,6 +302,23 @@ def unit_offsets(
     unit_col = (c * fwd - sn * side).reshape(-1, t.numel()).T.contiguous()
     unit_row = (sn * fwd + c * side).reshape(-1, t.numel()).T.contiguous()
     return unit_col, unit_row
+
+
+def reachable_from(
+    cmap: LocalCostmap, pos: torch.Tensor, radius_cells: int, rounds: int
+) -> torch.Tensor:
+    """``[B, S, S]`` bool: the cost-map cells below the inscribed cost that the wavefront (with
+    ``rounds`` sweep rounds, as the DWA's) reaches from the robots at ``pos [B, 2]`` (m). It is
+    seeded on the free cells within ``radius_cells`` of the robot's cell, so a robot standing in
+    a person's inscribed zone reaches what it could escape to."""
+    s = cmap.costs.shape[-1]
+    traversable = cmap.costs < INSCRIBED
+    centre = cmap.world_to_window(pos[:, None])[:, 0].floor()  # [B, 2] (col, row)
+    k = torch.arange(s, device=pos.device, dtype=centre.dtype)
+    dc = k[None, None, :] - centre[:, 0, None, None]
+    dr = k[None, :, None] - centre[:, 1, None, None]
+    seeds = dc * dc + dr * dr <= radius_cells * radius_cells  # [B, S, S]
+    return wavefront(traversable, seeds[None], rounds)[0] < UNREACHABLE
 
 
 def rollout_cells(

@@ -95,6 +95,7 @@ def local_goal(
     margin_cells: float = 1.0,
     path_xy: tuple[torch.Tensor, torch.Tensor] | None = None,
     free: bool = False,
+    reachable: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """The furthest path point ``[B, 2]`` reachable from ``plan.progress`` without leaving the
     cost-map window (``margin_cells`` inside its border); the progress point if it is outside.
@@ -104,7 +105,14 @@ def local_goal(
     inscribed cost (unchanged if there is none). ROS's DWA takes the last path point in the
     window even inside an inflated person, and then rejects every rollout (the goal wavefront
     reaches no cell); move_base avoids it by re-planning the global path on a cost-map that
-    holds the people. The plan here is static, so the free local goal stands in for that."""
+    holds the people. The plan here is static, so the free local goal stands in for that.
+
+    ``reachable [B, S, S]`` (bool, with ``free``): the cells the robot can reach on the cost-map
+    (:func:`~ptdrl.envs.navstack.dwa.reachable_from`); the goal then backs off further, to the
+    furthest path point in a reachable cell. Where people close the way across a narrow
+    corridor, a free cell beyond them is no goal the DWA can score (its wavefront reaches no
+    rollout, and the robot stands until they leave); the reachable one lets it draw up to them,
+    as a move_base robot re-planning around them would."""
     size = cmap.costs.shape[-1]
     x, y = path_in_window(plan, cmap) if path_xy is None else path_xy  # [B, L] cells
     lo, hi = margin_cells, size - margin_cells
@@ -120,6 +128,10 @@ def local_goal(
         cand = (
             inside & (cost < INSCRIBED) & (idx >= plan.progress[:, None]) & (idx <= last[:, None])
         )
+        if reachable is not None:
+            reach = reachable.flatten(1).gather(1, row * size + col)
+            near = torch.where(cand & reach, idx, -1).amax(1)
+            cand = torch.where((near >= 0)[:, None], cand & reach, cand)
         best = torch.where(cand, idx, -1).amax(1)
         last = torch.where(best >= 0, best, last)
     return plan.points[torch.arange(plan.points.shape[0], device=last.device), last]
