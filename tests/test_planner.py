@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 import torch
 from conftest import box_map
+from scipy import ndimage
 
-from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
+from ptdrl.envs.navstack.costmap import INSCRIBED, CostmapConfig, build_costmap
+from ptdrl.envs.navstack.dwa import reachable_from
 from ptdrl.envs.navstack.global_planner import local_goal, plan_paths, update_progress
 from ptdrl.envs.world.geodesic import build_goal_fields
 from ptdrl.envs.world.maps import MapError, OccupancyMap
@@ -176,6 +178,41 @@ def test_free_local_goal_backs_off_from_a_person_on_the_path():
     assert torch.equal(local_goal(plan, everywhere), local_goal(plan, everywhere, free=True))
 
 
+def test_reachable_local_goal_stops_short_of_people_that_close_the_way():
+    """People across the corridor 1 m ahead (an inscribed band across the window at x in
+    [4.0, 4.2) m): the free local goal is the free path point beyond them, which the robot cannot
+    reach; the reachable one is the last path point before the band. Reachability is checked
+    against scipy's connected components of the free cells."""
+    _, m = box_map(12.0, 4.0, places={"w": (1.0, 2.0), "e": (11.0, 2.0)})
+    fields = build_goal_fields(m, clearance=0.2, num_goals=2)
+    plan = plan_paths(fields, torch.tensor([1]), torch.tensor([[1.0, 2.0]]))
+    robot = torch.tensor([[3.0, 2.0]])
+    plan.progress = update_progress(plan, robot, horizon=100)
+    cfg = CostmapConfig(60, 0.05, 10.0, 0.2, 0.035, 3.5, False)
+    ranges = torch.full((1, 8), 3.5)
+    cmap = build_costmap(
+        robot, torch.zeros(1), ranges, torch.zeros(8), 3.5, torch.tensor([0.42]), cfg
+    )
+    x0 = float(cmap.origin[0, 0])
+    band = slice(round((4.0 - x0) / 0.05), round((4.2 - x0) / 0.05))
+    cmap.costs[0, :, band] = INSCRIBED
+    reach = reachable_from(cmap, robot, 5, 8)
+    labels, _ = ndimage.label((cmap.costs[0] < INSCRIBED).numpy())  # 4-connected
+    row, col = (int(v) for v in cmap.world_to_window(robot[:, None])[0, 0].floor().flip(0))
+    assert np.array_equal(reach[0].numpy(), labels == labels[row, col])
+    free = local_goal(plan, cmap, free=True)
+    near = local_goal(plan, cmap, free=True, reachable=reach)
+    assert float(free[0, 0]) > 4.2
+    assert 3.8 <= float(near[0, 0]) < 4.0 and abs(float(near[0, 1]) - 2.0) < 0.1
+    # with the way open, the two agree
+    cmap.costs[0, :, band] = 0
+    open_reach = reachable_from(cmap, robot, 5, 8)
+    assert bool(open_reach[0].all())
+    assert torch.equal(
+        local_goal(plan, cmap, free=True, reachable=open_reach), local_goal(plan, cmap, free=True)
+    )
+
+
 def test_procedural_hospital_routes_are_long_enough(hospital):
     m, fields = hospital  # plan_fields(m, the hospital's config, robot radius 0.2 m)
     start, goal = fields.sample_routes(64, 15.0, torch.Generator().manual_seed(0))
@@ -199,3 +236,13 @@ def test_a_room_joined_only_through_a_diagonal_gap_gets_no_goal():
     assert fields.traversable.numpy()[30:45, 30:45].sum() == 0
     reach = fields.distance[:, fields.traversable.reshape(-1)]
     assert bool(torch.isfinite(reach).all())
+
+
+def test_an_unknown_local_goal_is_refused_where_the_dwa_is_configured():
+    from ptdrl.config import bind, compose_config
+    from ptdrl.envs.navstack.dwa import DWAConfig
+
+    dwa = compose_config("nav")["dwa"]
+    assert bind(DWAConfig, dwa, "dwa").local_goal in ("path", "free", "reachable")
+    with pytest.raises(ValueError, match=r"dwa\.local_goal must be one of .*got 'nearest'"):
+        bind(DWAConfig, dwa | {"local_goal": "nearest"}, "dwa")
