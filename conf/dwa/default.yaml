@@ -14,7 +14,7 @@ occdist_scale_by_resolution: true   # ROS (APPLD tuned its sets this way); false
 recovery_rotate_vel: 1.0      # rad/s, rotate in place when no trajectory is valid ...
 recovery_rotate_steps: 30     # ... for this many control steps, then stop
 wavefront_rounds: 2           # row+column sweep rounds: exact for local paths with up to 3 turns
-local_goal: free              # path: ROS's local goal, the last path point in the window (inside a
+local_goal: reachable         # path: ROS's local goal, the last path point in the window (inside a
                               # person it rejects every rollout: move_base re-plans around people,
                               # our plan is static; it froze the robot in 18 % of its steps);
                               # free: backed off along the path to a cell below the inscribed cost;
