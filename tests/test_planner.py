@@ -200,8 +200,12 @@ def test_reachable_local_goal_stops_short_of_people_that_close_the_way():
     labels, _ = ndimage.label((cmap.costs[0] < INSCRIBED).numpy())  # 4-connected
     row, col = (int(v) for v in cmap.world_to_window(robot[:, None])[0, 0].floor().flip(0))
     assert np.array_equal(reach[0].numpy(), labels == labels[row, col])
+    assert torch.equal(reachable_from(cmap, robot, 5, 8, torch.tensor([True])), reach)
+    assert bool(reachable_from(cmap, robot, 5, 8, torch.tensor([False])).all())  # not computed
     free = local_goal(plan, cmap, free=True)
-    near = local_goal(plan, cmap, free=True, reachable=reach)
+    near = local_goal(
+        plan, cmap, free=True, reachable=lambda m: reachable_from(cmap, robot, 5, 8, m)
+    )
     assert float(free[0, 0]) > 4.2
     assert 3.8 <= float(near[0, 0]) < 4.0 and abs(float(near[0, 1]) - 2.0) < 0.1
     # with the way open, the two agree

@@ -389,9 +389,12 @@ class NavEnv(EnvBase):
         path_xy = path_in_window(self.plan, self.costmap)  # for the local goal and the DWA
         mode, reach = self.planner.cfg.local_goal, None
         if mode == "reachable":
-            cc = self.costmap_cfg
+            cc, rounds = self.costmap_cfg, self.planner.cfg.wavefront_rounds
             radius = math.ceil((cc.inscribed_radius + cc.footprint_padding) / cc.resolution)
-            reach = reachable_from(self.costmap, r.pos, radius, self.planner.cfg.wavefront_rounds)
+
+            def reach(mask: torch.Tensor) -> torch.Tensor:
+                return reachable_from(self.costmap, r.pos, radius, rounds, mask)
+
         goal = local_goal(
             self.plan, self.costmap, path_xy=path_xy, free=mode != "path", reachable=reach
         )

@@ -305,20 +305,31 @@ def unit_offsets(
 
 
 def reachable_from(
-    cmap: LocalCostmap, pos: torch.Tensor, radius_cells: int, rounds: int
+    cmap: LocalCostmap,
+    pos: torch.Tensor,
+    radius_cells: int,
+    rounds: int,
+    mask: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """``[B, S, S]`` bool: the cost-map cells below the inscribed cost that the wavefront (with
     ``rounds`` sweep rounds, as the DWA's) reaches from the robots at ``pos [B, 2]`` (m). It is
     seeded on the free cells within ``radius_cells`` of the robot's cell, so a robot standing in
-    a person's inscribed zone reaches what it could escape to."""
-    s = cmap.costs.shape[-1]
-    traversable = cmap.costs < INSCRIBED
-    centre = cmap.world_to_window(pos[:, None])[:, 0].floor()  # [B, 2] (col, row)
+    a person's inscribed zone reaches what it could escape to. ``mask [B]``: only these envs
+    (the others' rows are all True)."""
+    b, s = cmap.costs.shape[0], cmap.costs.shape[-1]
+    rows = torch.arange(b, device=pos.device) if mask is None else mask.nonzero().squeeze(1)
+    traversable = cmap.costs.index_select(0, rows) < INSCRIBED
+    centre = cmap.world_to_window(pos[:, None])[:, 0].floor().index_select(0, rows)  # (col, row)
     k = torch.arange(s, device=pos.device, dtype=centre.dtype)
     dc = k[None, None, :] - centre[:, 0, None, None]
     dr = k[None, :, None] - centre[:, 1, None, None]
-    seeds = dc * dc + dr * dr <= radius_cells * radius_cells  # [B, S, S]
-    return wavefront(traversable, seeds[None], rounds)[0] < UNREACHABLE
+    seeds = dc * dc + dr * dr <= radius_cells * radius_cells  # [b', S, S]
+    reached = wavefront(traversable, seeds[None], rounds)[0] < UNREACHABLE
+    if mask is None:
+        return reached
+    out = torch.ones_like(cmap.costs, dtype=torch.bool)
+    out[rows] = reached
+    return out
 
 
 def rollout_cells(

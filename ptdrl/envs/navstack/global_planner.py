@@ -7,6 +7,7 @@ computed once per map), extracted once per episode per env, batched.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -95,7 +96,7 @@ def local_goal(
     margin_cells: float = 1.0,
     path_xy: tuple[torch.Tensor, torch.Tensor] | None = None,
     free: bool = False,
-    reachable: torch.Tensor | None = None,
+    reachable: Callable[[torch.Tensor], torch.Tensor] | None = None,
 ) -> torch.Tensor:
     """The furthest path point ``[B, 2]`` reachable from ``plan.progress`` without leaving the
     cost-map window (``margin_cells`` inside its border); the progress point if it is outside.
@@ -107,9 +108,12 @@ def local_goal(
     reaches no cell); move_base avoids it by re-planning the global path on a cost-map that
     holds the people. The plan here is static, so the free local goal stands in for that.
 
-    ``reachable [B, S, S]`` (bool, with ``free``): the cells the robot can reach on the cost-map
-    (:func:`~ptdrl.envs.navstack.dwa.reachable_from`); the goal then backs off further, to the
-    furthest path point in a reachable cell. Where people close the way across a narrow
+    ``reachable`` (with ``free``): ``mask [B] -> [B, S, S]`` bool, the cost-map cells the robots
+    of ``mask`` can reach (:func:`~ptdrl.envs.navstack.dwa.reachable_from`; any value for the
+    others). Where a path cell between the robot and the free goal is at or above the inscribed
+    cost, the goal backs off further, to the furthest path point in a reachable cell (the
+    others keep the free goal, which the unbroken path reaches: the wavefront runs only where
+    something lies on the path). Where people close the way across a narrow
     corridor, a free cell beyond them is no goal the DWA can score (its wavefront reaches no
     rollout, and the robot stands until they leave); the reachable one lets it draw up to them,
     as a move_base robot re-planning around them would."""
@@ -128,10 +132,13 @@ def local_goal(
         cand = (
             inside & (cost < INSCRIBED) & (idx >= plan.progress[:, None]) & (idx <= last[:, None])
         )
-        if reachable is not None:
-            reach = reachable.flatten(1).gather(1, row * size + col)
-            near = torch.where(cand & reach, idx, -1).amax(1)
-            cand = torch.where((near >= 0)[:, None], cand & reach, cand)
         best = torch.where(cand, idx, -1).amax(1)
+        if reachable is not None:
+            ahead = (idx >= plan.progress[:, None]) & (idx <= best[:, None])
+            blocked = (ahead & inside & (cost >= INSCRIBED)).any(1) & (best >= 0)
+            if bool(blocked.any()):
+                reach = reachable(blocked).flatten(1).gather(1, row * size + col)
+                near = torch.where(cand & reach, idx, -1).amax(1)
+                best = torch.where(blocked & (near >= 0), near, best)
         last = torch.where(best >= 0, best, last)
     return plan.points[torch.arange(plan.points.shape[0], device=last.device), last]
