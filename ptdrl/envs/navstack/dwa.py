@@ -318,6 +318,8 @@ def reachable_from(
     (the others' rows are all True)."""
     b, s = cmap.costs.shape[0], cmap.costs.shape[-1]
     rows = torch.arange(b, device=pos.device) if mask is None else mask.nonzero().squeeze(1)
+    if rows.numel() == 0:
+        return torch.ones_like(cmap.costs, dtype=torch.bool)
     traversable = cmap.costs.index_select(0, rows) < INSCRIBED
     centre = cmap.world_to_window(pos[:, None])[:, 0].floor().index_select(0, rows)  # (col, row)
     k = torch.arange(s, device=pos.device, dtype=centre.dtype)
