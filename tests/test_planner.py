@@ -126,13 +126,20 @@ def test_map_without_room_for_the_robot_is_a_clear_error():
         build_goal_fields(m, clearance=0.2)
 
 
-def test_local_goal_is_the_furthest_path_point_inside_the_window():
+def _corridor_plan():
+    """A 12 m x 4 m box, a global path from x = 1 to x = 11 m along y = 2 m, the robot at
+    (3, 2) m with its progress on the path, and a 3 m local cost-map configuration."""
     _, m = box_map(12.0, 4.0, places={"w": (1.0, 2.0), "e": (11.0, 2.0)})
     fields = build_goal_fields(m, clearance=0.2, num_goals=2)
     plan = plan_paths(fields, torch.tensor([1]), torch.tensor([[1.0, 2.0]]))
     robot = torch.tensor([[3.0, 2.0]])
     plan.progress = update_progress(plan, robot, horizon=100)
     cfg = CostmapConfig(60, 0.05, 10.0, 0.2, 0.035, 3.5, False)
+    return plan, robot, cfg
+
+
+def test_local_goal_is_the_furthest_path_point_inside_the_window():
+    plan, robot, cfg = _corridor_plan()
     cmap = build_costmap(
         robot,
         torch.zeros(1),
@@ -153,12 +160,7 @@ def test_free_local_goal_backs_off_from_a_person_on_the_path():
     (0.2 + 0.035 m of their centres) are blocked, so the first free cell centre is 4.075 and a
     free local goal lies below x = 4.1; ROS's local goal stays at the window's edge, inside the
     zone. With nothing on the path, both agree; with every point blocked, nothing changes."""
-    _, m = box_map(12.0, 4.0, places={"w": (1.0, 2.0), "e": (11.0, 2.0)})
-    fields = build_goal_fields(m, clearance=0.2, num_goals=2)
-    plan = plan_paths(fields, torch.tensor([1]), torch.tensor([[1.0, 2.0]]))
-    robot = torch.tensor([[3.0, 2.0]])
-    plan.progress = update_progress(plan, robot, horizon=100)
-    cfg = CostmapConfig(60, 0.05, 10.0, 0.2, 0.035, 3.5, False)
+    plan, robot, cfg = _corridor_plan()
 
     def cmap_with_hit(rng: float):
         ranges = torch.full((1, 8), 3.5)
@@ -183,12 +185,7 @@ def test_reachable_local_goal_stops_short_of_people_that_close_the_way():
     [4.0, 4.2) m): the free local goal is the free path point beyond them, which the robot cannot
     reach; the reachable one is the last path point before the band. Reachability is checked
     against scipy's connected components of the free cells."""
-    _, m = box_map(12.0, 4.0, places={"w": (1.0, 2.0), "e": (11.0, 2.0)})
-    fields = build_goal_fields(m, clearance=0.2, num_goals=2)
-    plan = plan_paths(fields, torch.tensor([1]), torch.tensor([[1.0, 2.0]]))
-    robot = torch.tensor([[3.0, 2.0]])
-    plan.progress = update_progress(plan, robot, horizon=100)
-    cfg = CostmapConfig(60, 0.05, 10.0, 0.2, 0.035, 3.5, False)
+    plan, robot, cfg = _corridor_plan()
     ranges = torch.full((1, 8), 3.5)
     cmap = build_costmap(
         robot, torch.zeros(1), ranges, torch.zeros(8), 3.5, torch.tensor([0.42]), cfg
