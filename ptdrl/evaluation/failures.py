@@ -1,7 +1,7 @@
 """Why an episode failed: each collision and time-out put into one class, from per-step traces.
 
 A collision keeps the class of its contact (who moved, :data:`COLLISION_KINDS`). A time-out is
-classified by what the robot did with its 2,000 steps (thresholds in :class:`FailureRules`,
+classified by what the robot did until the time ran out (thresholds in :class:`FailureRules`,
 ``conf/fixed_sets.yaml``, ``failures``):
 
 * ``unreachable``: the goal had no finite path from the start;

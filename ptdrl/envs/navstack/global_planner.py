@@ -111,12 +111,12 @@ def local_goal(
     ``reachable`` (with ``free``): ``mask [B] -> [B, S, S]`` bool, the cost-map cells the robots
     of ``mask`` can reach (:func:`~ptdrl.envs.navstack.dwa.reachable_from`; any value for the
     others). Where a path cell between the robot and the free goal is at or above the inscribed
-    cost, the goal backs off further, to the furthest path point in a reachable cell (the
-    others keep the free goal, which the unbroken path reaches: the wavefront runs only where
-    something lies on the path). Where people close the way across a narrow
-    corridor, a free cell beyond them is no goal the DWA can score (its wavefront reaches no
-    rollout, and the robot stands until they leave); the reachable one lets it draw up to them,
-    as a move_base robot re-planning around them would."""
+    cost, the goal backs off further, to the furthest path point in a reachable cell; the other
+    envs keep the free goal, which the unbroken path reaches (so the wavefront runs only where
+    something lies on the path). Where people close the way across a narrow corridor, a free
+    cell beyond them is no goal the DWA can score (its wavefront reaches no rollout, and the
+    robot stands until they leave); the reachable one lets the robot draw up to them, as a
+    move_base robot re-planning around them would."""
     size = cmap.costs.shape[-1]
     x, y = path_in_window(plan, cmap) if path_xy is None else path_xy  # [B, L] cells
     lo, hi = margin_cells, size - margin_cells
