@@ -174,7 +174,6 @@ def test_the_collected_dataset_is_what_the_vae_reads(dataset):
         "cmd_vel": (torch.float32, (n, 2)),
         "inflation_radius": (torch.float32, (n, 1)),
         "action": (torch.int64, (n,)),
-        "reward": (torch.float32, (n, 1)),
         "done": (torch.bool, (n, 1)),
         "terminated": (torch.bool, (n, 1)),
         "truncated": (torch.bool, (n, 1)),
@@ -184,6 +183,8 @@ def test_the_collected_dataset_is_what_the_vae_reads(dataset):
     }
     for key, (dtype, shape) in spec.items():
         assert data[key].dtype == dtype and tuple(data[key].shape) == shape, key
+    # no reward: the stage is shared by jobs that differ in reward.w (ptdrl/collectors/dataset.py)
+    assert "reward" not in data.keys()
     costmap = data["costmap"]
     assert 0 < int(costmap.max()) <= 100  # ROS's 0-100, and some cost in view
     # The 60 x 60 rolling window is padded to 64 x 64 with free space.

@@ -2,8 +2,8 @@
 
 One row per control step ``t`` of some env: the observation before acting (``costmap`` as
 NavEnv gives it, uint8 on ROS's 0-100 scale, ``velocity``, ``context``), the action (parameter-set index), what
-the step produced (``cmd_vel`` executed, ``inflation_radius`` of the chosen set, ``reward``,
-``done`` / ``terminated`` / ``truncated``), and ``episode`` (a global id) with ``step`` (index in
+the step produced (``cmd_vel`` executed, ``inflation_radius`` of the chosen set,
+``done`` / ``terminated`` / ``truncated``; no reward: see ``NEXT_KEYS``), and ``episode`` (a global id) with ``step`` (index in
 the episode). Rows are in collection order; sort by ``(episode, step)`` for sequences.
 
 The dataset is resumable: rows are written in place into a file preallocated for the total,
@@ -53,9 +53,12 @@ def _drop_rollouts(path: Path, keep: int | None = None) -> None:
 
 log = logging.getLogger(__name__)
 
-# Root keys copied from the observation at t, and keys taken from the step's "next" entry.
+# Root keys copied from the observation at t, and keys taken from the step's "next" entry. No
+# reward: the collect stage's key leaves the reward out (its data does not depend on it), so
+# jobs that differ only in reward.w share one dataset, and a stored reward would be the w of
+# whichever job collected first. The world model never reads it.
 OBS_KEYS = ("velocity", "context")
-NEXT_KEYS = ("cmd_vel", "inflation_radius", "reward", "done", "terminated", "truncated")
+NEXT_KEYS = ("cmd_vel", "inflation_radius", "done", "terminated", "truncated")
 
 
 def read_meta(path: str | Path) -> dict:
