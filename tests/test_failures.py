@@ -139,7 +139,12 @@ def test_failure_rules_are_checked_where_they_are_read():
 
 def test_the_recorder_keeps_one_row_per_step_of_the_env_it_watches():
     cfg_steps = 6
-    overrides = ["crowd.num_humans=2", "env.compile=false", f"env.episode.max_steps={cfg_steps}"]
+    overrides = [
+        *SMALL_HOUSE,
+        "crowd.num_humans=2",
+        "env.compile=false",
+        f"env.episode.max_steps={cfg_steps}",
+    ]
     env = make_nav_env(compose_config("nav", overrides), batch_size=2, seed=3)
     recorder = TraceRecorder()
     records, _ = rollout_episodes(env, FixedSetPolicy(0), "set 0", progress=False, on_step=recorder)
