@@ -105,6 +105,14 @@ def plot_value_function(
     plt.close(fig)
 
 
+def _map_image(occ_map: OccupancyMap) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """The occupancy grid as a float image ``[H, W]`` and its extent (m) for ``imshow``."""
+    grid = occ_map.occupied.cpu().numpy().astype(float)
+    res, (ox, oy) = occ_map.resolution, occ_map.origin
+    h, w = grid.shape
+    return grid, (ox, ox + w * res, oy, oy + h * res)
+
+
 def plot_trajectories(
     occ_map: OccupancyMap,
     traces: dict[str, dict[str, torch.Tensor]],
@@ -114,10 +122,7 @@ def plot_trajectories(
     path: str | Path,
 ) -> None:
     """One panel per (episode, method): the robot's path on the map, coloured by the set in force."""
-    grid = occ_map.occupied.cpu().numpy().astype(float)
-    res, (ox, oy) = occ_map.resolution, occ_map.origin
-    h, w = grid.shape
-    extent = (ox, ox + w * res, oy, oy + h * res)
+    grid, extent = _map_image(occ_map)
     cmap = plt.get_cmap("tab10")
     fig, axes = plt.subplots(
         len(episodes),
@@ -168,12 +173,10 @@ def plot_failures(
     """The map with every episode's path (``pos [T + 1, B, 2]``, m; successes faint green) and,
     for each failed one (:func:`~ptdrl.evaluation.failures.classify_failures` rows), its path
     and end point in the colour of its failure class, labelled with the episode."""
-    grid = occ_map.occupied.cpu().numpy().astype(float)
-    res, (ox, oy) = occ_map.resolution, occ_map.origin
-    h, w = grid.shape
-    aspect = w / h
+    grid, extent = _map_image(occ_map)
+    aspect = grid.shape[1] / grid.shape[0]
     fig, ax = plt.subplots(figsize=(min(14.0, 3.0 + 8.0 * aspect), 8.0))
-    ax.imshow(grid, origin="lower", extent=(ox, ox + w * res, oy, oy + h * res), cmap="Greys")
+    ax.imshow(grid, origin="lower", extent=extent, cmap="Greys")
     classes = sorted({f["failure"] for f in failures})
     colour = {c: plt.get_cmap("tab10")(i % 10) for i, c in enumerate(classes)}
     failed = {f["episode"]: f for f in failures}
