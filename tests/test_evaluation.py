@@ -378,6 +378,36 @@ def test_bad_policy_checkpoints_are_refused_at_launch(tmp_path, change, message)
         check(cfg, inputs)
 
 
+def _pid_and_seed(setup) -> tuple[int, int]:
+    import os
+
+    return os.getpid(), setup.seed
+
+
+def _pool_in_a_job() -> list[tuple[int, int]]:
+    """A 2-worker RolloutPool started where Hydra's joblib launcher runs a job."""
+    from ptdrl.evaluation.workers import RolloutPool, RolloutSetup
+
+    setup = RolloutSetup(cfg={}, episodes=1, seed=7, occ=None, fields=None)
+    with RolloutPool(setup, workers=2, threads=1) as pool:
+        return [pool.submit(_pid_and_seed).result() for _ in range(2)]
+
+
+@pytest.mark.slow
+def test_rollout_workers_start_inside_a_joblib_job():
+    """Inside a loky worker (hydra/launcher=joblib) the global start method is 'loky', which a
+    spawned child cannot resolve: the pool's workers must start there all the same."""
+    import os
+
+    from joblib import Parallel, delayed
+
+    # (n_jobs=1 would run the job in this process: 2 jobs in 2 loky workers, as the launcher)
+    jobs = Parallel(n_jobs=2, backend="loky")(delayed(_pool_in_a_job)() for _ in range(2))
+    for results in jobs:
+        assert [seed for _, seed in results] == [7, 7]
+        assert all(pid != os.getpid() for pid, _ in results)
+
+
 @pytest.mark.slow
 def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation():
     """run_evaluation with a pool of 2 spawned workers (one torch thread each) returns exactly

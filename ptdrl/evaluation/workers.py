@@ -82,6 +82,20 @@ def _run_task(fn: Callable[..., Any], args: tuple) -> Any:
     return fn(_SETUP, *args)
 
 
+def _standard_start_method() -> None:
+    """Make this process's global start method ``spawn`` if it is not one of Python's own.
+
+    A spawned child is told to use its parent's *global* start method, whatever context spawned
+    it (``multiprocessing.spawn.get_preparation_data``). Inside a job of Hydra's joblib launcher
+    that is ``loky``, which a plain child cannot resolve: every worker then died with "cannot
+    find context for 'loky'" and the stage with ``BrokenProcessPool``."""
+    if multiprocessing.get_start_method(allow_none=True) not in (
+        None,
+        *multiprocessing.get_all_start_methods(),
+    ):
+        multiprocessing.set_start_method("spawn", force=True)
+
+
 class RolloutPool:
     """Runs tasks ``fn(setup, *args)`` (``fn`` a module-level function, ``args`` picklable): in
     this process when ``workers`` is 1 (at once, in ``submit``), else in ``workers`` spawned
@@ -97,6 +111,7 @@ class RolloutPool:
             threads_env = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
             self._saved_env = {k: os.environ.get(k) for k in threads_env}
             os.environ.update(threads_env)
+            _standard_start_method()
             self._executor = ProcessPoolExecutor(
                 self.workers,
                 mp_context=multiprocessing.get_context("spawn"),
