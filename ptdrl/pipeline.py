@@ -93,14 +93,26 @@ def _section(cfg: Mapping[str, Any], stage: str) -> dict:
     return {k: v for k, v in cfg[stage].items() if k not in UNKEYED}
 
 
+def _pool_keyed(groups: Mapping[str, Any], drives_pool: bool) -> dict[str, Any]:
+    """``groups`` with ``map.pool`` left out where it changes nothing: when it is null (so that
+    stage keys from before the key existed stay) and for stages that drive the map group's own
+    map (appld, baselines, evaluate; only collect and the tuner stages drive the pool)."""
+    groups = dict(groups)
+    if "pool" in groups["map"] and (groups["map"]["pool"] is None or not drives_pool):
+        groups["map"] = {k: v for k, v in groups["map"].items() if k != "pool"}
+    return groups
+
+
 def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     """The payload (hashed config) of every stage from the resolved ``conf/pipeline.yaml``: its
     own section, the config groups it depends on and the keys of the stages it reads. The
     ``params`` group enters by value (its sets, inline), so a stage is keyed by the sets it used
     and an invalid selection or user file is an error here, before any stage runs."""
     cfg = {**cfg, "params": inline_parameter_config(cfg["params"])}
-    world = {g: cfg[g] for g in WORLD_GROUPS}
-    collect = {"version": DATA_VERSION, "world": world, "collect": _section(cfg, "collect")}
+    world = _pool_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=False)
+    world_pool = _pool_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=True)
+    nav, nav_pool = (_pool_keyed(nav_config(cfg), pooled) for pooled in (False, True))
+    collect = {"version": DATA_VERSION, "world": world_pool, "collect": _section(cfg, "collect")}
     vae = {"collect": config_key(collect), "vae": _section(cfg, "vae")}
     mdnrnn = {"vae": config_key(vae), "mdnrnn": _section(cfg, "mdnrnn")}
     appld = {"version": DATA_VERSION, "world": world, "appld": _section(cfg, "appld")}
@@ -113,7 +125,7 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     ddqn = {
         "mdnrnn": config_key(mdnrnn),
         "baselines": config_key(baselines),  # the learning curve's lines
-        "nav": nav_config(cfg),
+        "nav": nav_pool,
         "ddqn": _section(cfg, "ddqn"),
     }
     applr: dict[str, Any] = {"enabled": False}  # off: one empty stage folder for every job
@@ -121,14 +133,14 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
         applr = {
             "mdnrnn": config_key(mdnrnn),
             "baselines": config_key(baselines),  # the learning curve's lines
-            "nav": nav_config(cfg),
+            "nav": nav_pool,
             "applr": _section(cfg, "applr"),
         }
     evaluate = {
         "ddqn": config_key(ddqn),
         "appld": config_key(appld),
         "baselines": config_key(baselines),
-        "nav": nav_config(cfg),
+        "nav": nav,
         "evaluate": _section(cfg, "evaluate"),
     }
     if cfg["applr"]["enabled"]:  # (only then: a pipeline without it keeps its evaluate key)

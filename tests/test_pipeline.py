@@ -34,6 +34,28 @@ def _keys(*overrides: str) -> dict[str, str]:
     return {name: config_key(p) for name, p in stage_configs(cfg).items()}
 
 
+def test_a_map_pool_keys_only_the_stages_that_drive_it():
+    """map.pool null keys every stage as a config without the key (the stage folders computed
+    before it existed are reused); a pool keys collect, the world model, the tuner and the
+    evaluation (which reads the tuner), not the APPLD classifier or the baselines, which drive
+    the map group's own map."""
+    base = _keys()
+    cfg = compose_config("pipeline", ["preset=smoke"])
+    cfg = {**cfg, "map": {k: v for k, v in cfg["map"].items() if k != "pool"}}
+    assert {name: config_key(p) for name, p in stage_configs(cfg).items()} == base
+    pooled = _keys("map.pool={every: 100, maps: [{seed: 1}, {seed: 2}]}")
+    assert {k: pooled[k] == base[k] for k in base} == {
+        "collect": False,
+        "vae": False,
+        "mdnrnn": False,
+        "ddqn": False,
+        "applr": True,
+        "appld": True,
+        "baselines": True,
+        "evaluate": False,
+    }
+
+
 def test_reward_sweeps_share_the_world_model_and_world_changes_do_not():
     base = _keys()
     reward = _keys("reward.w=2", "reward.d=0.5")

@@ -24,3 +24,10 @@ routes: null               # null: routes are sampled. Fixed routes: auto (the s
                            # launch directory). Env i of a batch drives route i mod R from its
                            # start pose; the route's goal tolerance and time limit replace
                            # env.episode's (conf/map/barn.yaml: auto).
+pool: null                 # null: the envs drive this map. Train on several maps in turn
+                           # (ptdrl/envs/world/pool.py; the collect and DDQN stages only, the
+                           # evaluation and the baselines drive this map):
+                           #   {every: 2000, maps: [{seed: 1}, {seed: 2}]}  (overrides of this group)
+                           #   {every: 2000, glob: /data/barn/world_*.yaml, split: {modulo: 5, keep: [1, 2, 3, 4]}}
+                           # every: batch steps on one map, then all episodes in flight are
+                           # truncated and every env moves on to the next map

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -16,11 +16,18 @@ from ptdrl.envs.navstack.dwa import DWAConfig
 from ptdrl.envs.navstack.safety import SafetyConfig
 from ptdrl.envs.processes import check_process
 from ptdrl.envs.reward import RewardConfig
-from ptdrl.envs.world.build import bind_map_config, build_world, load_map_routes
+from ptdrl.envs.world.build import (
+    PoolMap,
+    bind_map_config,
+    build_world,
+    check_map_pool,
+    load_map_routes,
+)
 from ptdrl.envs.world.crowd import CrowdConfig
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.pool import pool_rotation_steps
 from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.params import ParameterSets, ParamRanges, parameter_sets_from_config
 
@@ -35,31 +42,42 @@ def make_nav_env(
     param_sets: ParameterSets | None = None,
     base_dir: str | Path = ".",
     param_ranges: ParamRanges | None = None,
+    pool: Sequence[PoolMap] = (),
 ) -> NavEnv:
     """A NavEnv from a resolved ``conf/nav.yaml`` mapping; arguments override ``cfg['env']``.
-    ``param_ranges``: continuous parameters as the action (NavEnv)."""
+    ``param_ranges``: continuous parameters as the action (NavEnv). ``pool``: the maps of
+    ``map.pool`` (:func:`~ptdrl.envs.world.build.load_map_pool`) to drive in turn, every
+    ``map.pool.every`` batch steps, instead of the map group's own map (world ``i`` seeded
+    ``seed + i``)."""
     check_process("make_nav_env")  # before any torch work: a forked child would hang in it
     env_cfg = cfg["env"]
     b = int(batch_size if batch_size is not None else env_cfg["batch_size"])
-    world = build_world(
-        cfg["map"],
-        cfg["crowd"],
-        cfg["robot"],
-        cfg["lidar"],
-        b,
-        seed=int(seed if seed is not None else env_cfg["seed"]),
-        device=device if device is not None else env_cfg["device"],
-        occ_map=occ_map,
-        fields=fields,
-        compile=bool(env_cfg["compile"]),
-    )
+    seed = int(seed if seed is not None else env_cfg["seed"])
+    if pool and (occ_map is not None or fields is not None):
+        raise ValueError("make_nav_env: give either a map pool or occ_map / fields, not both")
+    maps = [(p.map_cfg, p.occ_map, p.fields) for p in pool] or [(cfg["map"], occ_map, fields)]
+    worlds = [
+        build_world(
+            map_cfg,
+            cfg["crowd"],
+            cfg["robot"],
+            cfg["lidar"],
+            b,
+            seed=seed + i,
+            device=device if device is not None else env_cfg["device"],
+            occ_map=occ,
+            fields=planned,
+            compile=bool(env_cfg["compile"]),
+        )
+        for i, (map_cfg, occ, planned) in enumerate(maps)
+    ]
     sets = (
         param_sets
         if param_sets is not None
         else parameter_sets_from_config(cfg["params"], base_dir)
     )
     return NavEnv(
-        world,
+        worlds[0],
         sets,
         costmap=bind(CostmapConfig, cfg["costmap"], "costmap"),
         dwa=bind(DWAConfig, cfg["dwa"], "dwa"),
@@ -68,6 +86,8 @@ def make_nav_env(
         contexts=bind(ContextConfig, env_cfg["contexts"], "env.contexts"),
         safety=bind(SafetyConfig, cfg["safety"], "safety"),
         param_ranges=param_ranges,
+        pool=worlds[1:],
+        rotate_every=pool_rotation_steps(cfg["map"]) if len(worlds) > 1 else 0,
     )
 
 
@@ -79,6 +99,7 @@ def check_nav_config(cfg: Mapping[str, Any], base_dir: str | Path = ".") -> Para
     env_cfg = cfg["env"]
     bind_map_config(cfg["map"])
     load_map_routes(cfg["map"])
+    check_map_pool(cfg["map"])
     sections = (
         (CrowdConfig, cfg["crowd"], "crowd"),
         (RobotConfig, cfg["robot"], "robot"),

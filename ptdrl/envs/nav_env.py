@@ -30,7 +30,9 @@ place that scales it to [0, 1].
 
 from __future__ import annotations
 
+import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -62,6 +64,8 @@ from ptdrl.envs.processes import check_process
 from ptdrl.envs.reward import RewardConfig, step_reward
 from ptdrl.envs.world.world import COLLISION_KINDS, World
 from ptdrl.params import INFLATION_RADIUS, MAX_VEL_X, PARAM_NAMES, ParameterSets, ParamRanges
+
+log = logging.getLogger(__name__)
 
 
 class _EpisodeEnds(NamedTuple):
@@ -132,11 +136,18 @@ class NavEnv(EnvBase):
         contexts: ContextConfig,
         safety: SafetyConfig,
         param_ranges: ParamRanges | None = None,
+        pool: Sequence[World] = (),
+        rotate_every: int = 0,
     ) -> None:
         """``param_ranges``: the action is continuous parameters ``[B, 8]`` inside these ranges
         (an APPLR-style tuner) instead of set indices; ``param_sets`` then still give the
         parameters in force at a reset (``env.initial_set``'s) and ``v_max`` of the reward, so
-        that its episodes stay paired with those of the set-choosing methods."""
+        that its episodes stay paired with those of the set-choosing methods.
+
+        ``pool``: more worlds (other maps, built like ``world``) to drive in turn, ``world``
+        first (``map.pool``): every ``rotate_every`` steps of the batch, every episode in flight
+        is truncated, and at the reset of all envs that follows they move on to the next world
+        (:meth:`_rotate`)."""
         check_process("NavEnv")
         b = world.batch_size
         super().__init__(device=world.device, batch_size=torch.Size([b]))
@@ -149,6 +160,7 @@ class NavEnv(EnvBase):
             reward,
             contexts,
         )
+        self._init_pool(world, pool, rotate_every)
         self.planner = DWAPlanner(dwa, compile=world.compile)
         self.safety_cfg = safety
         if not 0 <= episode.initial_set < len(param_sets):
@@ -174,6 +186,44 @@ class NavEnv(EnvBase):
         self.plan: GlobalPlan = plan_paths(world.fields, world.goal, world.robot.pos)
         self.last_dwa: DWAResult | None = None
         self._rebuild_costmap()
+
+    def _init_pool(self, world: World, pool: Sequence[World], rotate_every: int) -> None:
+        """The worlds driven in turn (``worlds``: ``world`` first) and the rotation's state.
+        With a pool, the runtime state also holds every world's and the rotation's counters."""
+        self.worlds = [world, *pool]
+        if pool and rotate_every < 1:
+            raise ValueError(f"map.pool.every must be >= 1 batch step, got {rotate_every}")
+        for other in pool:
+            if other.batch_size != world.batch_size or other.device != world.device:
+                raise ValueError("the worlds of a pool need the same batch size and device")
+        self.rotate_every = int(rotate_every) if pool else 0
+        self.world_index = 0  # which of ``worlds`` is driven
+        self.batch_steps = 0  # steps of the batch since the start (the rotation's clock)
+        self.rotation_due = False  # every episode was truncated: the next full reset rotates
+        if pool:
+            self.RUNTIME_STATE = (
+                *type(self).RUNTIME_STATE,
+                "world_index",
+                "batch_steps",
+                "rotation_due",
+            )
+            self.RUNTIME_CHILDREN = tuple(f"pool_world_{i}" for i in range(len(self.worlds)))
+            for i, w in enumerate(self.worlds):
+                setattr(self, f"pool_world_{i}", w)
+
+    def _rotate(self) -> None:
+        """Drive the next world of the pool (all envs are being reset)."""
+        self.world_index = (self.world_index + 1) % len(self.worlds)
+        self.world = self.worlds[self.world_index]
+        log.info(
+            "map pool: batch step %d, map %d/%d (%s)",
+            self.batch_steps,
+            self.world_index + 1,
+            len(self.worlds),
+            self.world.map.name,
+        )
+        self._episode_limits(self.world, self.episode_cfg)
+        self.rotation_due = False
 
     def _episode_limits(self, world: World, episode: EpisodeConfig) -> None:
         """Each env's arrival distance and time-out: ``env.episode``'s ``goal_tolerance`` (m) and
@@ -281,10 +331,14 @@ class NavEnv(EnvBase):
         """Continue from :meth:`runtime_state`'s copy (``RuntimeStateError`` names the attribute
         that does not fit)."""
         runtime_state.restore(self, state)
+        if len(self.worlds) > 1:
+            self.world = self.worlds[self.world_index]
+            self._episode_limits(self.world, self.episode_cfg)
         self.last_dwa = None
 
     def _set_seed(self, seed: int | None) -> None:
-        self.world.seed(0 if seed is None else int(seed))
+        for i, world in enumerate(self.worlds):  # (pool world i: seed + i, as it was built)
+            world.seed((0 if seed is None else int(seed)) + i)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         b, dev = self.batch_size[0], self.device
@@ -292,6 +346,8 @@ class NavEnv(EnvBase):
         mask = (
             torch.ones(b, dtype=torch.bool, device=dev) if mask is None else mask.reshape(b).to(dev)
         )
+        if self.rotation_due and bool(mask.all()):
+            self._rotate()
         if bool(mask.any()):
             self.world.reset(mask)
             self._replan(mask)
@@ -473,7 +529,13 @@ class NavEnv(EnvBase):
             self._replan(more)
         success = at_goal & ~more
         terminated = collision | success
-        truncated = (self.step_count >= self.max_steps) & ~terminated
+        timed_out = self.step_count >= self.max_steps
+        if self.rotate_every:  # the pool moves on: every episode in flight ends here
+            self.batch_steps += 1
+            if self.batch_steps % self.rotate_every == 0:
+                self.rotation_due = True
+                timed_out = torch.ones_like(timed_out)
+        truncated = timed_out & ~terminated
         return _EpisodeEnds(collision, success, terminated, truncated)
 
     def _reward(self, ends: _EpisodeEnds) -> tuple[torch.Tensor, torch.Tensor]:

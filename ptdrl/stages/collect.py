@@ -11,7 +11,7 @@ from typing import Any
 from ptdrl.collectors.dataset import collect_dataset
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config, make_nav_env
-from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.build import load_map, load_map_pool, plan_fields
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 from ptdrl.threads import use_threads
 
@@ -51,15 +51,18 @@ def check(cfg: Mapping[str, Any]) -> CollectConfig:
 
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
     """Collect ``collect.total_frames`` steps (``batch_size`` envs, ``frames_per_batch``, sets
-    held ``U{min_hold..max_hold}`` steps, ``seed``) into ``out_dir/dataset``; returns the row
-    and episode counts."""
+    held ``U{min_hold..max_hold}`` steps, ``seed``; the maps of ``map.pool`` in turn if it is
+    set) into ``out_dir/dataset``; returns the row and episode counts."""
     c = check(cfg)
     use_threads(c.num_threads, c.follow_load, NAME)
-    occ = load_map(cfg["map"])
-    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"])  # map.pool: the maps in turn
+    occ = None if pool else load_map(cfg["map"])
+    fields = None if pool else plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
 
     def make_env(seed: int):
-        return make_nav_env(cfg, batch_size=c.batch_size, seed=seed, occ_map=occ, fields=fields)
+        return make_nav_env(
+            cfg, batch_size=c.batch_size, seed=seed, occ_map=occ, fields=fields, pool=pool
+        )
 
     def make_policy(env, seed: int):
         return RandomSwitchPolicy(

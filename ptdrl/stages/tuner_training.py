@@ -13,7 +13,7 @@ from typing import Any
 
 from torchrl.envs import EnvBase
 
-from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.build import load_map, load_map_pool, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.evaluation.protocol import MethodSpec
@@ -88,8 +88,9 @@ def tuner_setup(
     training env (``num_envs`` NavEnvs + the world model; continuous actions with
     ``param_ranges``; the run's ``tuner.decision_period``) and the greedy curve (``None`` when
     ``curve.every`` is 0)."""
-    occ = load_map(cfg["map"])
+    occ = load_map(cfg["map"])  # (the greedy curve's map: the map group's, also with a pool)
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"])  # map.pool: the training maps
     world_model = load_env_world_model(
         cfg,
         artifact(inputs, "vae", VAE_CHECKPOINT),
@@ -103,11 +104,12 @@ def tuner_setup(
             world_model,
             num_envs,
             seed,
-            occ,
-            fields,
+            None if pool else occ,
+            None if pool else fields,
             drop_keys=UNUSED_IN_TRAINING,
             param_ranges=param_ranges,
             decision_period=int(cfg["tuner"]["decision_period"]),
+            pool=pool,
         )
 
     probe = None

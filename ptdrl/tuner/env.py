@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -14,6 +14,7 @@ from torchrl.envs import ActionScaling, Compose, ExcludeTransform, RewardSum, Tr
 
 from ptdrl.config import bind
 from ptdrl.envs.factory import make_nav_env
+from ptdrl.envs.world.build import PoolMap
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.modules.mdnrnn import load_mdnrnn
@@ -146,6 +147,7 @@ def make_tuner_env(
     drop_keys: tuple[str, ...] = (),
     param_ranges: ParamRanges | None = None,
     decision_period: int = 1,
+    pool: Sequence[PoolMap] = (),
 ) -> TransformedEnv:
     """``NavEnv`` (batch ``[B]``) wrapped with ``world_model`` and ``RewardSum``. The transform
     object is shared between calls (its networks are frozen). ``drop_keys``: observations the
@@ -154,7 +156,8 @@ def make_tuner_env(
     ``param_ranges``: the action is continuous parameters (NavEnv), normalised to ``[-1, 1]`` by
     TorchRL's ``ActionScaling`` (the continuous tuner's actions). ``decision_period`` > 1: one
     env step is that many NavEnv steps with the action held (training at a lower decision rate,
-    :class:`~ptdrl.tuner.decision.DecisionPeriod`; evaluation holds the action instead)."""
+    :class:`~ptdrl.tuner.decision.DecisionPeriod`; evaluation holds the action instead).
+    ``pool``: the maps of ``map.pool`` in turn (:func:`ptdrl.envs.factory.make_nav_env`)."""
     nav = make_nav_env(
         cfg,
         batch_size=batch_size,
@@ -162,6 +165,7 @@ def make_tuner_env(
         occ_map=occ_map,
         fields=fields,
         param_ranges=param_ranges,
+        pool=pool,
     )
     device = nav.device
     transforms = [world_model.clone().to(device)]

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from tqdm import tqdm
 
 from ptdrl.config import bind
 from ptdrl.envs.world.crowd import CrowdConfig
@@ -16,6 +17,7 @@ from ptdrl.envs.world.geodesic import GoalFields, build_goal_fields
 from ptdrl.envs.world.hospital import generate_hospital
 from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import MapError, OccupancyMap, pad_free
+from ptdrl.envs.world.pool import pool_map_configs
 from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.envs.world.ros_map import load_ros_map
 from ptdrl.envs.world.routes import FixedRoutes, load_routes, routes_file
@@ -46,6 +48,7 @@ class MapConfig:
     outside_is: str  # SEMANTICS: what the space past the map's edge is
     outside_margin: float  # m of free ground around the map when outside_is is free
     routes: str | None  # fixed routes: null (sampled), "auto" (the map's sidecar) or a file
+    pool: dict | None  # maps to train on in turn (ptdrl.envs.world.pool), null: this map only
 
     def __post_init__(self) -> None:
         if self.kind not in MAP_KINDS:
@@ -88,9 +91,41 @@ def map_path(path: str) -> Path:
 
 
 def bind_map_config(map_cfg: Mapping[str, Any]) -> MapConfig:
-    """The bound ``map`` group; ``routes`` may be absent (null: sampled routes), as in the
-    configs that stage folders of older runs recorded."""
-    return bind(MapConfig, {"routes": None, **map_cfg}, "map")
+    """The bound ``map`` group; ``routes`` and ``pool`` may be absent (null: sampled routes, one
+    map), as in the configs that stage folders of older runs recorded."""
+    return bind(MapConfig, {"routes": None, "pool": None, **map_cfg}, "map")
+
+
+@dataclass(frozen=True)
+class PoolMap:
+    """One map of ``map.pool``: its map group, the map and its goal fields."""
+
+    map_cfg: dict
+    occ_map: OccupancyMap
+    fields: GoalFields
+
+
+def check_map_pool(map_cfg: Mapping[str, Any]) -> list[dict]:
+    """The map groups of ``map.pool`` ([] without one), each bound and its routes file read:
+    what a stage checks at launch (``MapError`` naming the pool map otherwise)."""
+    configs = pool_map_configs(map_cfg)
+    for i, cfg in enumerate(configs):
+        try:
+            bind_map_config(cfg)
+            load_map_routes(cfg)
+        except (MapError, TypeError, ValueError) as err:
+            raise MapError(f"config 'map.pool': map {i} ({cfg.get('path') or cfg}): {err}") from err
+    return configs
+
+
+def load_map_pool(map_cfg: Mapping[str, Any], robot_radius: float) -> list[PoolMap]:
+    """Every map of ``map.pool`` with its goal fields, in rotation order ([] without a pool)."""
+    configs = check_map_pool(map_cfg)
+    out = []
+    for cfg in tqdm(configs, desc="map pool", unit="map", disable=len(configs) < 2):
+        occ = load_map(cfg)
+        out.append(PoolMap(cfg, occ, plan_fields(occ, cfg, robot_radius)))
+    return out
 
 
 def load_map_routes(map_cfg: Mapping[str, Any]) -> FixedRoutes | None:

@@ -1,0 +1,124 @@
+"""Several maps to train on in turn (``map.pool``): the generalisation ablation (1, 4, 16
+procedural buildings) and BARN's training worlds.
+
+``map.pool`` is null (one map) or a mapping::
+
+    every: 2000          # batch steps on one map; then every episode in flight is truncated and
+                         # all envs move on to the next map of the list (back to the first after
+                         # the last)
+    maps: [{seed: 1}, {seed: 2}]   # overrides of the map group, one map each ...
+    glob: null           # ... or map_server YAMLs matched by this glob (kind ros), in natural
+                         # order (world_2 before world_10), of which file i is kept when
+    split: null          # i mod split.modulo is in split.keep ({modulo: 5, keep: [1, 2, 3, 4]})
+
+Each pool map is the map group with its pool removed and the override applied, so it keeps
+every other key (resolution, routes: auto, outside_is, ...). Only the training envs drive the
+pool (the collect and DDQN stages, :func:`ptdrl.envs.factory.make_nav_env`'s ``pool``); the
+evaluation, the greedy curve and the baselines drive the map group itself.
+"""
+
+from __future__ import annotations
+
+import glob as globbing
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ptdrl.envs.world.maps import MapError
+
+POOL_KEYS = ("every", "maps", "glob", "split")
+
+
+@dataclass(frozen=True)
+class PoolSplit:
+    """Keep file ``i`` (natural order) of a glob when ``i % modulo`` is in ``keep``."""
+
+    modulo: int
+    keep: tuple[int, ...]
+
+
+def _natural_key(path: str) -> list[Any]:
+    """Sort key that orders the numbers in a name by value (``world_2`` before ``world_10``)."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path)]
+
+
+def pool_rotation_steps(map_cfg: Mapping[str, Any]) -> int:
+    """``map.pool.every`` (batch steps per map), 0 without a pool."""
+    pool = map_cfg.get("pool")
+    return 0 if not pool else int(pool["every"])
+
+
+def pool_map_configs(map_cfg: Mapping[str, Any], base_dir: str | Path = ".") -> list[dict]:
+    """The map group of every pool map, in rotation order ([] without ``map.pool``), checked:
+    a clear ``MapError`` naming ``map.pool`` and the key for a bad pool. ``base_dir``: where a
+    relative glob is resolved (the launch directory)."""
+    pool = map_cfg.get("pool")
+    if pool is None:
+        return []
+    where = "config 'map.pool'"
+    if not isinstance(pool, Mapping):
+        raise MapError(f"{where}: expected a mapping with keys {POOL_KEYS}, got {pool!r}")
+    unknown = sorted(set(pool) - set(POOL_KEYS))
+    if unknown or "every" not in pool:
+        raise MapError(f"{where}: unknown keys {unknown}; 'every' is required (keys {POOL_KEYS})")
+    every = pool["every"]
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise MapError(f"{where}: field 'every' must be an integer >= 1 batch step, got {every!r}")
+    maps, pattern, split = pool.get("maps"), pool.get("glob"), pool.get("split")
+    if (maps is None) == (pattern is None):
+        raise MapError(f"{where}: give exactly one of 'maps' (overrides) and 'glob' (files)")
+    base = {k: v for k, v in map_cfg.items() if k != "pool"}
+    if maps is not None:
+        if split is not None:
+            raise MapError(f"{where}: field 'split' applies to 'glob' only")
+        if not isinstance(maps, (list, tuple)) or not maps:
+            raise MapError(f"{where}: field 'maps' must be a non-empty list, got {maps!r}")
+        out = []
+        for i, override in enumerate(maps):
+            if not isinstance(override, Mapping):
+                raise MapError(
+                    f"{where}: maps[{i}] must be a mapping of map keys, got {override!r}"
+                )
+            bad = sorted(set(override) - set(base) | ({"pool"} & set(override)))
+            if bad:
+                raise MapError(f"{where}: maps[{i}] has keys that are not map keys: {bad}")
+            out.append({**base, **dict(override)})
+        return out
+    files = _glob_files(str(pattern), Path(base_dir), where)
+    if split is not None:
+        files = _split(files, split, where)
+    if not files:
+        raise MapError(f"{where}: the split keeps none of the files of glob {pattern!r}")
+    return [{**base, "kind": "ros", "path": path} for path in files]
+
+
+def _glob_files(pattern: str, base_dir: Path, where: str) -> list[str]:
+    full = pattern if Path(pattern).is_absolute() else str(base_dir / pattern)
+    files = sorted(globbing.glob(full), key=_natural_key)
+    if not files:
+        raise MapError(f"{where}: field 'glob' matches no file: {full!r}")
+    return files
+
+
+def _split(files: list[str], split: Any, where: str) -> list[str]:
+    if not isinstance(split, Mapping) or set(split) != {"modulo", "keep"}:
+        raise MapError(
+            f"{where}: field 'split' must be {{modulo: int, keep: [ints]}}, got {split!r}"
+        )
+    modulo, keep = split["modulo"], split["keep"]
+    if isinstance(modulo, bool) or not isinstance(modulo, int) or modulo < 1:
+        raise MapError(f"{where}: split.modulo must be an integer >= 1, got {modulo!r}")
+    ok = (
+        isinstance(keep, (list, tuple))
+        and keep
+        and all(isinstance(k, int) and not isinstance(k, bool) and 0 <= k < modulo for k in keep)
+    )
+    if not ok:
+        raise MapError(
+            f"{where}: split.keep must be a non-empty list of residues in 0..{modulo - 1}, "
+            f"got {keep!r}"
+        )
+    rule = PoolSplit(modulo, tuple(keep))
+    return [f for i, f in enumerate(files) if i % rule.modulo in rule.keep]
