@@ -384,31 +384,30 @@ def _pid_and_seed(setup) -> tuple[int, int]:
     return os.getpid(), setup.seed
 
 
-def _pool_in_a_job() -> list[tuple[int, int]]:
-    """A 2-worker RolloutPool started where Hydra's joblib launcher runs a job."""
+def _pool_in_a_job() -> tuple[int, tuple[int, int]]:
+    """This job's pid and what a task in a 2-worker RolloutPool started here returned."""
+    import os
+
     from ptdrl.evaluation.workers import RolloutPool, RolloutSetup
 
     setup = RolloutSetup(cfg={}, episodes=1, seed=7, occ=None, fields=None)
-    with RolloutPool(setup, workers=2, threads=1) as pool:
-        return [pool.submit(_pid_and_seed).result() for _ in range(2)]
+    with RolloutPool(setup, workers=2, threads=1) as pool:  # (one task: one worker starts)
+        return os.getpid(), pool.submit(_pid_and_seed).result()
 
 
 @pytest.mark.slow
 def test_rollout_workers_start_inside_a_joblib_job():
-    """Inside a loky worker (hydra/launcher=joblib) the global start method is 'loky', which a
-    spawned child cannot resolve: the pool's workers must start there all the same."""
+    """Inside a loky worker (a job of hydra/launcher=joblib) the global start method is 'loky',
+    which a spawned child cannot resolve: the pool's workers must start there all the same."""
     import os
 
     from joblib import Parallel, delayed
 
-    # (n_jobs=1 would run the job in this process: 2 jobs in 2 loky workers, as the launcher)
-    jobs = Parallel(n_jobs=2, backend="loky")(delayed(_pool_in_a_job)() for _ in range(2))
-    for results in jobs:
-        assert [seed for _, seed in results] == [7, 7]
-        assert all(pid != os.getpid() for pid, _ in results)
+    # (n_jobs=2: the job runs in a loky worker, as under the launcher; n_jobs=1 runs it here)
+    [(job, (worker, seed))] = Parallel(n_jobs=2, backend="loky")([delayed(_pool_in_a_job)()])
+    assert seed == 7 and len({os.getpid(), job, worker}) == 3
 
 
-@pytest.mark.slow
 def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation():
     """run_evaluation with a pool of 2 spawned workers (one torch thread each) returns exactly
     the records and traces of the serial run on one thread, for every kind of baseline (APPLD's
