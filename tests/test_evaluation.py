@@ -491,3 +491,50 @@ def test_the_gif_rendered_during_the_rollout_is_the_gif_of_a_rollout_of_its_own(
             progress=False,
             gif=EpisodeGif("Random", tmp_path / "x.gif", 3, 5),
         )
+
+
+def _stage_evaluation(out, *overrides: str) -> list[dict]:
+    """The evaluate stage's ``evaluate`` (Default and random switching, 2 routes, no figures)
+    on the small house; its records as written to ``results.json``."""
+    import json
+
+    from ptdrl.stages import nav_config
+    from ptdrl.stages.evaluate import check, evaluate
+
+    cfg = compose_config(
+        "evaluate",
+        [
+            *CACHE_OVERRIDES,
+            "evaluate.episodes=2",
+            "evaluate.workers=1",
+            "evaluate.w_values=[1.0]",
+            "evaluate.baselines=[default,random]",
+            "evaluate.plots.gif_method=''",
+            "evaluate.plots.trajectory_episodes=[]",
+            *overrides,
+        ],
+    )
+    check(cfg)
+    evaluate(nav_config(cfg) | dict(cfg["evaluate"]) | {"progress": False}, out)
+    return json.loads((out / "results.json").read_text())
+
+
+def test_an_evaluation_on_several_maps_is_each_map_evaluated_alone_numbered_across(tmp_path):
+    """evaluate.maps: the records are those of one evaluation per map, with the map's name and
+    the episodes numbered on across the maps (so that the methods stay paired), and a table per
+    map; bad lists are refused at launch."""
+    from ptdrl.envs.world.maps import MapError
+
+    both = _stage_evaluation(tmp_path / "both", "evaluate.maps={maps: [{seed: 1}, {seed: 2}]}")
+    alone = [_stage_evaluation(tmp_path / f"s{s}", f"map.seed={s}") for s in (1, 2)]
+    want = []
+    for k, records in enumerate(alone):  # (one file twice: labelled by its stem and seed)
+        for r in records:
+            want.append(r | {"map": f"map seed {k + 1}", "episode": r["episode"] + 2 * k})
+    assert both == want
+    assert alone[0] != alone[1]  # (two sets of routes: the test can tell the maps apart)
+    text = (tmp_path / "both" / "results.md").read_text()
+    assert "## Per map" in text
+    assert "\n| map seed 1 |" in text and "\n| map seed 2 |" in text
+    with pytest.raises(MapError, match=r"evaluate\.maps"):
+        _stage_evaluation(tmp_path / "bad", "evaluate.maps={maps: [{sede: 1}]}")

@@ -1,5 +1,11 @@
 # Stage evaluate (ptdrl/stages/evaluate.py), mounted as `evaluate:` by conf/evaluate.yaml and conf/pipeline.yaml.
-episodes: 70             # paired routes per method (the paper: 70)
+episodes: 70             # paired routes per method (the paper: 70), per map
+maps: null               # null: the map group's map. Several maps, each with `episodes` routes,
+                         # as map.pool lists them (no `every`): {maps: [{seed: 5}, {seed: 6}]} or
+                         # {glob: /data/barn/world_*.yaml, split: {modulo: 5, keep: [0]}}; the
+                         # records carry `map`, their episodes are numbered across the maps (the
+                         # pairing), results.md adds a table per map; the figures and the GIF
+                         # are of the first map
 seed: 4321               # routes and crowds: unseen in training (seeds 1, 2, ...) and the report (1234)
 env_params: all          # params option (conf/params/<name>.yaml): the sets of every evaluation env
                          # (all a method may use: 0..7 and default; v_max = 1.59 as in training),

@@ -255,7 +255,9 @@ def speed_safety_table(records: list[dict], methods: Sequence[str], label: str =
     return "\n".join(lines + ["| " + " | ".join(row.values()) + " |" for row in rows])
 
 
-def barn_table(records: list[dict], methods: Sequence[str], label: str = "method") -> str:
+def barn_table(
+    records: list[dict], methods: Sequence[str], label: str = "method", per_route: bool = True
+) -> str:
     """Markdown table of the BARN score (``../shared/barn/README.md``: a run scores
     ``success * T_opt / clip(T, 2 T_opt, 8 T_opt)``, :func:`~ptdrl.evaluation.rollout.barn_score`)
     per method: the mean over its runs ± 95% CI (t), the success rate with its 95% Wilson
@@ -270,7 +272,7 @@ def barn_table(records: list[dict], methods: Sequence[str], label: str = "method
         "collision",
         "timeout",
         "score per route",
-    ]
+    ][: 7 if per_route else 6]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     for name in methods:
         rs = [
@@ -280,7 +282,7 @@ def barn_table(records: list[dict], methods: Sequence[str], label: str = "method
         ]
         n = len(rs)
         if n == 0:
-            lines.append(f"| {name} | 0 | — | — | — | — | — |")
+            lines.append("| " + " | ".join([name, "0", *["—"] * (len(head) - 2)]) + " |")
             continue
         rate = {o: sum(r["outcome"] == o for r in rs) for o in OUTCOMES}
         per_route = []
@@ -295,6 +297,32 @@ def barn_table(records: list[dict], methods: Sequence[str], label: str = "method
             f"{rate['collision'] / n:.2f}",
             f"{rate['timeout'] / n:.2f}",
             ", ".join(per_route),
-        ]
+        ][: len(head)]
         lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def per_map_table(records: list[dict], methods: Sequence[str], w: float) -> str:
+    """Markdown table, one row per map (records' ``map``, in order of appearance) and per method
+    its mean total reward at ``w`` and success rate on that map's routes (``reward / success``),
+    and its mean BARN score where the records have one (``reward / success / score``)."""
+    maps = list(dict.fromkeys(r["map"] for r in records))
+    barn = any(not math.isnan(r.get("barn_score", math.nan)) for r in records)
+    lines = [
+        "| map | " + " | ".join(methods) + " |",
+        "|---|" + "|".join("---" for _ in methods) + "|",
+    ]
+    for m in maps:
+        cells = []
+        for name in methods:
+            rs = [r for r in records if r["map"] == m and r["method"] == name]
+            if not rs:
+                cells.append("—")
+                continue
+            reward = float(np.mean([r[f"reward_w{w:g}"] for r in rs]))
+            cell = f"{reward:.0f} / {sum(r['outcome'] == 'success' for r in rs) / len(rs):.2f}"
+            if barn:
+                cell += f" / {float(np.nanmean([r.get('barn_score', math.nan) for r in rs])):.3f}"
+            cells.append(cell)
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

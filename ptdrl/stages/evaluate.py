@@ -21,6 +21,8 @@ import torch
 
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
+from ptdrl.envs.world.build import check_map_configs
+from ptdrl.envs.world.pool import evaluation_map_configs, map_labels
 from ptdrl.evaluation.episode_gif import EpisodeGif
 from ptdrl.evaluation.plots import plot_trajectories, plot_value_function
 from ptdrl.evaluation.protocol import (
@@ -35,6 +37,7 @@ from ptdrl.evaluation.tables import (
     mean_params_table,
     outcome_table,
     paired_table,
+    per_map_table,
     table_ii,
     usage_table,
 )
@@ -163,7 +166,8 @@ class PlotsConfig:
 class EvaluateConfig:
     """The ``evaluate`` section (``conf/stage/evaluate.yaml``)."""
 
-    episodes: int  # paired routes per method
+    episodes: int  # paired routes per method (per map)
+    maps: dict | None  # several maps (ptdrl.envs.world.pool.evaluation_map_configs), None: one
     seed: int
     env_params: Any  # a params option (name) or a params mapping
     w_values: tuple[float, ...]
@@ -193,7 +197,8 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
     and fit together (:func:`check_policies`)."""
     check_nav_config(cfg)
     bind(TunerConfig, cfg["tuner"], "tuner")
-    c = bind(EvaluateConfig, cfg[NAME], NAME)
+    c = bind(EvaluateConfig, {"maps": None, **cfg[NAME]}, NAME)
+    check_map_configs(evaluation_map_configs(cfg["map"], c.maps), "config 'evaluate.maps'")
     # The evaluation envs' sets: a user set named like a library set with other values fails here.
     env_parameter_config(dict(cfg[NAME]) | {"ptdrl": [*c.ptdrl, {"params": cfg["params"]}]})
     for i, entry in enumerate(c.ptdrl):
@@ -318,6 +323,40 @@ def rollout_cache(cfg: Mapping[str, Any]) -> RolloutCache | None:
     )
 
 
+def _maps_heading(maps: list[Mapping[str, Any]]) -> str:
+    if len(maps) > 1:
+        labels = map_labels(maps)
+        return f"{len(maps)} maps ({labels[0]} ... {labels[-1]})"
+    m = maps[0]
+    return f"map {m.get('path') or m['kind'] + ' seed ' + str(m.get('seed'))}"
+
+
+def _evaluate_map(
+    cfg: Mapping[str, Any],
+    methods: list[MethodSpec],
+    classifier: Any,
+    w_values: list[float],
+    gif: EpisodeGif | None,
+) -> Any:
+    """Every method's rollouts on the routes of ``cfg``'s map (workers of ``cfg``)."""
+    episodes, seed = int(cfg["episodes"]), int(cfg["seed"])
+    setup = evaluation_setup(cfg, episodes, seed, classifier)
+    workers, threads = cfg["workers"], int(cfg["num_threads"])
+    with RolloutPool.for_stage(setup, workers, threads, len(methods), NAME) as pool:
+        return run_evaluation(
+            cfg,
+            methods,
+            episodes,
+            seed,
+            w_values,
+            classifier,
+            bool(cfg["progress"]),
+            rollout_cache(cfg),
+            pool,
+            gif,
+        )
+
+
 def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     """Evaluate every method of ``cfg`` (the NavEnv groups, the ``evaluate`` section's keys,
     ``classifier`` and ``ptdrl`` with absolute paths) into ``out_dir``."""
@@ -337,41 +376,45 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         model = load_context_classifier(cfg["classifier"], cfg["env"]["device"])
         classifier = model.predict
     w_values = [float(w) for w in cfg["w_values"]]
-    episodes, seed = int(cfg["episodes"]), int(cfg["seed"])
-    setup = evaluation_setup(cfg, episodes, seed, classifier)
+    episodes = int(cfg["episodes"])
     p = cfg["plots"]
     gif = None
     if gif_method:  # (run_evaluation checks the method and the episode)
         gif = EpisodeGif(
             gif_method, out / "episode.gif", int(p["gif_episode"]), int(p["gif_max_frames"])
         )
-    workers, threads = cfg["workers"], int(cfg["num_threads"])
-    with RolloutPool.for_stage(setup, workers, threads, len(methods), NAME) as pool:
-        res = run_evaluation(
-            cfg,
-            methods,
-            episodes,
-            seed,
-            w_values,
-            classifier,
-            bool(cfg["progress"]),
-            rollout_cache(cfg),
-            pool,
-            gif,
-        )
-    records, traces, env_sets = res.records, res.traces, res.param_sets
+    maps = evaluation_map_configs(cfg["map"], cfg.get("maps")) or [cfg["map"]]
+    labels = map_labels(maps)
+    records, res = [], None
+    for k, map_cfg in enumerate(maps):  # (one map: the map group's, its records as they were)
+        map_run = dict(cfg) | {"map": map_cfg}
+        if len(maps) > 1:
+            log.info("[evaluate] map %d/%d: %s", k + 1, len(maps), labels[k])
+        got = _evaluate_map(map_run, methods, classifier, w_values, gif if k == 0 else None)
+        if len(maps) > 1:  # episodes numbered across the maps: the methods stay paired
+            for r in got.records:
+                r["map"] = labels[k]
+                r["episode"] += k * episodes
+        records += got.records
+        res = res or got  # (the figures: the first map's)
+    traces, env_sets = res.traces, res.param_sets
     simple = ("Default", "APPLD", "APPLD-oracle", "Random", TUNED_ORACLE, "APPLR")
     baselines = [n for n in names if n in simple or n.startswith("Best fixed")]
     attribution = "cls" if classifier is not None else "gt"
     sections = [
         f"# Evaluation: {cfg['episodes']} paired episodes per method (seed {cfg['seed']}, "
-        f"map {cfg['map'].get('path') or cfg['map']['kind'] + ' seed ' + str(cfg['map'].get('seed'))}, "
+        f"{_maps_heading(maps)}, "
         f"{cfg['crowd']['num_humans']} humans, d = {cfg['reward']['d']} m)",
         "## Outcomes\n\n" + outcome_table(records, names, w_values),
     ]
+    if len(maps) > 1:
+        sections.append(
+            f"## Per map (w = {w_values[0]:g}; figures and GIF: the first map)\n\n"
+            + per_map_table(records, names, w_values[0])
+        )
     summary: dict[str, Any] = {"methods": names, "tables": {}}
     if any("barn_score" in r for r in records):  # fixed routes with BARN's T_opt (map.routes)
-        barn = barn_table(records, names)
+        barn = barn_table(records, names, per_route=len(maps) == 1)
         sections.append("## BARN score\n\n" + barn)
         summary["tables"]["barn"] = barn
     for w in w_values:

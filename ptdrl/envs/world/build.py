@@ -108,13 +108,18 @@ class PoolMap:
 def check_map_pool(map_cfg: Mapping[str, Any]) -> list[dict]:
     """The map groups of ``map.pool`` ([] without one), each bound and its routes file read:
     what a stage checks at launch (``MapError`` naming the pool map otherwise)."""
-    configs = pool_map_configs(map_cfg)
+    return check_map_configs(pool_map_configs(map_cfg), "config 'map.pool'")
+
+
+def check_map_configs(configs: list[dict], where: str) -> list[dict]:
+    """``configs`` (map groups of a list, e.g. ``map.pool``'s), each bound and its routes file
+    read (a ``MapError`` that names ``where`` and the map otherwise)."""
     for i, cfg in enumerate(configs):
         try:
             bind_map_config(cfg)
             load_map_routes(cfg)
         except (MapError, TypeError, ValueError) as err:
-            raise MapError(f"config 'map.pool': map {i} ({cfg.get('path') or cfg}): {err}") from err
+            raise MapError(f"{where}: map {i} ({cfg.get('path') or cfg}): {err}") from err
     return configs
 
 

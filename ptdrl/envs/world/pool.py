@@ -21,14 +21,15 @@ from __future__ import annotations
 
 import glob as globbing
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ptdrl.envs.world.maps import MapError
 
-POOL_KEYS = ("every", "maps", "glob", "split")
+LIST_KEYS = ("maps", "glob", "split")  # a list of maps (map.pool, evaluate.maps)
+POOL_KEYS = ("every", *LIST_KEYS)
 
 
 @dataclass(frozen=True)
@@ -66,7 +67,29 @@ def pool_map_configs(map_cfg: Mapping[str, Any], base_dir: str | Path = ".") -> 
     every = pool["every"]
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise MapError(f"{where}: field 'every' must be an integer >= 1 batch step, got {every!r}")
-    maps, pattern, split = pool.get("maps"), pool.get("glob"), pool.get("split")
+    spec = {k: v for k, v in pool.items() if k != "every"}
+    return map_list_configs(spec, map_cfg, where, base_dir)
+
+
+def evaluation_map_configs(
+    map_cfg: Mapping[str, Any], spec: Mapping[str, Any] | None, base_dir: str | Path = "."
+) -> list[dict]:
+    """The map groups of ``evaluate.maps`` (``spec``: ``maps``, or ``glob`` with an optional
+    ``split``, as in ``map.pool``; ``None``: [], the map group alone), checked."""
+    if spec is None:
+        return []
+    where = "config 'evaluate.maps'"
+    if not isinstance(spec, Mapping) or set(spec) - set(LIST_KEYS):
+        raise MapError(f"{where}: expected a mapping with keys among {LIST_KEYS}, got {spec!r}")
+    return map_list_configs(spec, map_cfg, where, base_dir)
+
+
+def map_list_configs(
+    spec: Mapping[str, Any], map_cfg: Mapping[str, Any], where: str, base_dir: str | Path = "."
+) -> list[dict]:
+    """The map groups of a list ``spec`` (``maps``: overrides of ``map_cfg``; or ``glob`` with
+    an optional ``split``), each ``map_cfg`` without its pool and with the override applied."""
+    maps, pattern, split = spec.get("maps"), spec.get("glob"), spec.get("split")
     if (maps is None) == (pattern is None):
         raise MapError(f"{where}: give exactly one of 'maps' (overrides) and 'glob' (files)")
     base = {k: v for k, v in map_cfg.items() if k != "pool"}
@@ -92,6 +115,27 @@ def pool_map_configs(map_cfg: Mapping[str, Any], base_dir: str | Path = ".") -> 
     if not files:
         raise MapError(f"{where}: the split keeps none of the files of glob {pattern!r}")
     return [{**base, "kind": "ros", "path": path} for path in files]
+
+
+def map_label(map_cfg: Mapping[str, Any]) -> str:
+    """A short name of a map group: the map file's stem, or ``<kind> seed <seed>``."""
+    if map_cfg.get("kind") == "ros" and map_cfg.get("path"):
+        return Path(str(map_cfg["path"])).stem
+    return f"{map_cfg.get('kind')} seed {map_cfg.get('seed')}"
+
+
+def map_labels(configs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """:func:`map_label` of each map, made unique: `` seed <seed>`` added where one file is
+    listed twice (goal places drawn with other seeds), then `` #<index>``."""
+    labels = [map_label(c) for c in configs]
+    if len(set(labels)) < len(labels):
+        labels = [
+            label if c.get("kind") != "ros" else f"{label} seed {c.get('seed')}"
+            for label, c in zip(labels, configs, strict=True)
+        ]
+    if len(set(labels)) < len(labels):
+        labels = [f"{label} #{i}" for i, label in enumerate(labels)]
+    return labels
 
 
 def _glob_files(pattern: str, base_dir: Path, where: str) -> list[str]:
