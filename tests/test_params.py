@@ -32,7 +32,7 @@ DESIGN_TABLE = {
     "default": [0.50, 1.57, 6, 20, 0.10, 16, 7, 0.42],
 }
 # The BARN challenge's reference planner (conf/param_sets.yaml cites its source and the
-# conversion of occdist_scale); in the library, in no group option.
+# conversion of occdist_scale); in the library, and in the BARN preset's option "barn".
 BARN_TABLE = {"barn_default": [0.50, 1.57, 6, 20, 2.0, 0.75, 1.0, 0.30]}
 GROUPS = {
     "ptdrl8": ["0", "1", "2", "3", "4", "5", "6", "7"],
@@ -40,13 +40,14 @@ GROUPS = {
     "ptdrl2": ["0", "3"],
     "default": ["default"],
     "all": ["0", "1", "2", "3", "4", "5", "6", "7", "default"],
+    "barn": ["0", "1", "2", "3", "4", "5", "6", "7", "default", "barn_default"],
 }
 
 
 @pytest.mark.parametrize("group", sorted(GROUPS))
 def test_each_group_holds_the_design_tables_sets_in_order(group):
     names = GROUPS[group]
-    expected = torch.tensor([DESIGN_TABLE[n] for n in names], dtype=torch.float32)
+    expected = torch.tensor([(DESIGN_TABLE | BARN_TABLE)[n] for n in names], dtype=torch.float32)
     composed = parameter_sets_from_config(compose_config("nav", [f"params={group}"])["params"])
     assert composed.names == tuple(names)
     assert composed.table.dtype == torch.float32 and torch.equal(composed.table, expected)

@@ -17,8 +17,9 @@ dwa:
   # the robot itself accelerates at the Jackal's limits (conf/robot/jackal.yaml).
   acc_lim_x: 10.0
   acc_lim_theta: 20.0
+baselines:                 # (the best fixed set and the tuned oracle: BARN's Default is a candidate)
+  env_params: barn         # conf/params/barn.yaml: the library's 0-7 and default, and BARN's
+  sets: [barn_default, "0", "1", "2", "3", "4", "5", "6", "7"]
 evaluate:
   default_set: barn_default
-  env_params:              # the evaluation env's sets: the library's 0-7 and default, and BARN's
-    file: null
-    select: ["0", "1", "2", "3", "4", "5", "6", "7", "default", "barn_default"]
+  env_params: barn

@@ -108,12 +108,13 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         result = search.run()
     (out / RESULT).write_text(json.dumps(result, indent=1))
     write_records_csv(search.records, out / "records.csv")
+    value = result["switching_value"]
+    ci = "(no CI)" if value["ci"] is None else f"± {value['ci']:.1f}"  # (one route: none)
     log.info(
         f"[baselines] w = {result['w']:g}: best fixed set {result['best_fixed']['set']!r} "
         f"({result['best_fixed']['score']:.1f}); tuned oracle {result['tuned_oracle']['sets']} "
         f"({result['tuned_oracle']['score']:.1f}, {len(result['tried'])} mappings tried); "
-        f"switching is worth {result['switching_value']['mean']:+.1f} "
-        f"± {result['switching_value']['ci']:.1f} on {c.episodes} training routes"
+        f"switching is worth {value['mean']:+.1f} {ci} on {c.episodes} training routes"
     )
     return {k: result[k] for k in ("w", "best_fixed", "tuned_oracle", "switching_value")}
 
