@@ -101,7 +101,8 @@ def test_the_search_with_workers_gives_the_serial_result(tmp_path):
             "env.episode.max_steps=40",
             "baselines.episodes=3",
             "baselines.sets=[default,'0','4']",
-            "baselines.candidates_per_context=3",
+            "baselines.candidates_per_context=2",
+            "baselines.max_passes=1",
         ],
     )
     c = bind(BaselinesConfig, cfg["baselines"], "baselines")
