@@ -7,8 +7,8 @@
 # the greedy curve's) is the first training world.
 #   python experiments/pipeline.py preset=barn_train barn_dir=/path/to/barn
 # All envs drive one world at a time (map.pool): at the default DDQN budget (800k frames, 64 envs:
-# 12,500 batch steps) the tuner sees 12 of the 200 training worlds, the collect stage 2. Fewer
-# envs or more frames see more (ddqn.num_envs=16: 50). Not trained or measured yet.
+# 12,500 batch steps) the tuner sees 13 of the 200 training worlds, the collect stage 3. Fewer
+# envs or more frames see more (ddqn.num_envs=16: 51). Not trained or measured yet.
 defaults:
   - barn
   - _self_
