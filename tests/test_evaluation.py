@@ -378,23 +378,6 @@ def test_bad_policy_checkpoints_are_refused_at_launch(tmp_path, change, message)
         check(cfg, inputs)
 
 
-def _pid_and_seed(setup) -> tuple[int, int]:
-    import os
-
-    return os.getpid(), setup.seed
-
-
-def _pool_in_a_job() -> tuple[int, tuple[int, int]]:
-    """This job's pid and what a task in a 2-worker RolloutPool started here returned."""
-    import os
-
-    from ptdrl.evaluation.workers import RolloutPool, RolloutSetup
-
-    setup = RolloutSetup(cfg={}, episodes=1, seed=7, occ=None, fields=None)
-    with RolloutPool(setup, workers=2, threads=1) as pool:  # (one task: one worker starts)
-        return os.getpid(), pool.submit(_pid_and_seed).result()
-
-
 @pytest.mark.slow
 def test_rollout_workers_start_inside_a_joblib_job():
     """Inside a loky worker (a job of hydra/launcher=joblib) the global start method is 'loky',
@@ -402,9 +385,10 @@ def test_rollout_workers_start_inside_a_joblib_job():
     import os
 
     from joblib import Parallel, delayed
+    from joblib_job import pool_in_a_job
 
     # (n_jobs=2: the job runs in a loky worker, as under the launcher; n_jobs=1 runs it here)
-    [(job, (worker, seed))] = Parallel(n_jobs=2, backend="loky")([delayed(_pool_in_a_job)()])
+    [(job, (worker, seed))] = Parallel(n_jobs=2, backend="loky")([delayed(pool_in_a_job)()])
     assert seed == 7 and len({os.getpid(), job, worker}) == 3
 
 
