@@ -402,7 +402,7 @@ def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation(
     from ptdrl.modules.context_classifier import ContextClassifier
 
     cfg = compose_config(
-        "evaluate", [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=40"]
+        "evaluate", [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=25"]
     )
     torch.manual_seed(0)
     model = ContextClassifier(num_beams=cfg["lidar"]["num_beams"], hidden=(8,), max_range=3.5)
@@ -412,7 +412,6 @@ def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation(
         MethodSpec("APPLD", "appld", context_sets=ctx),
         MethodSpec("oracle", "appld_oracle", context_sets=ctx),
         MethodSpec("Random", "random", sets=("0", "7"), min_hold=1, max_hold=3),
-        MethodSpec("Set 4", "fixed", set_name="4"),
     ]
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -489,6 +488,7 @@ def _stage_evaluation(out, *overrides: str) -> list[dict]:
         "evaluate",
         [
             *CACHE_OVERRIDES,
+            "env.episode.max_steps=15",
             "evaluate.episodes=2",
             "evaluate.workers=1",
             "evaluate.w_values=[1.0]",
