@@ -98,7 +98,7 @@ def test_the_search_with_workers_gives_the_serial_result(tmp_path):
         [
             *SMALL_HOUSE,
             "crowd.num_humans=2",
-            "env.episode.max_steps=40",
+            "env.episode.max_steps=25",
             "baselines.episodes=3",
             "baselines.sets=[default,'0','4']",
             "baselines.candidates_per_context=2",

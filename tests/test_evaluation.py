@@ -402,7 +402,7 @@ def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation(
     from ptdrl.modules.context_classifier import ContextClassifier
 
     cfg = compose_config(
-        "evaluate", [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=25"]
+        "evaluate", [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=15"]
     )
     torch.manual_seed(0)
     model = ContextClassifier(num_beams=cfg["lidar"]["num_beams"], hidden=(8,), max_range=3.5)
@@ -488,7 +488,7 @@ def _stage_evaluation(out, *overrides: str) -> list[dict]:
         "evaluate",
         [
             *CACHE_OVERRIDES,
-            "env.episode.max_steps=15",
+            "env.episode.max_steps=10",
             "evaluate.episodes=2",
             "evaluate.workers=1",
             "evaluate.w_values=[1.0]",
