@@ -22,7 +22,6 @@ from __future__ import annotations
 import glob as globbing
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,14 +29,6 @@ from ptdrl.envs.world.maps import MapError
 
 LIST_KEYS = ("maps", "glob", "split")  # a list of maps (map.pool, evaluate.maps)
 POOL_KEYS = ("every", *LIST_KEYS)
-
-
-@dataclass(frozen=True)
-class PoolSplit:
-    """Keep file ``i`` (natural order) of a glob when ``i % modulo`` is in ``keep``."""
-
-    modulo: int
-    keep: tuple[int, ...]
 
 
 def _natural_key(path: str) -> list[Any]:
@@ -164,5 +155,4 @@ def _split(files: list[str], split: Any, where: str) -> list[str]:
             f"{where}: split.keep must be a non-empty list of residues in 0..{modulo - 1}, "
             f"got {keep!r}"
         )
-    rule = PoolSplit(modulo, tuple(keep))
-    return [f for i, f in enumerate(files) if i % rule.modulo in rule.keep]
+    return [f for i, f in enumerate(files) if i % modulo in keep]  # file i: natural order
