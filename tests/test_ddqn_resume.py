@@ -1,16 +1,17 @@
-"""A real ``experiments/ddqn.py`` process, SIGKILLed after its first checkpoint and resumed,
+"""A real ``experiments/ddqn.py`` process, SIGKILLed at random points and resumed,
 ends with the frames, updates and per-batch rows that the schedule gives an uninterrupted run
 (computed here by hand), and with what an uninterrupted run of the same config ends with, bit
 for bit: its episodes, replay buffer and networks (the episodes in flight continue).
 
-No wall-clock limits: the kill waits for the first checkpoint however long it takes, so a slow
-machine makes the test slower, never failing. The simulator and the gradient step run eagerly
+No wall-clock limits: the kill waits for its batch however long it takes, so a slow machine
+makes the test slower, never failing. The simulator and the gradient step run eagerly
 (compiling would triple the run; the compiled step is checked in test_ddqn.py)."""
 
 from __future__ import annotations
 
 import csv
 import math
+import random
 import subprocess
 import time
 from pathlib import Path
@@ -82,28 +83,48 @@ def _rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def _kill_and_resume(tmp: Path) -> tuple[Path, Path]:
-    """A run SIGKILLed after its first checkpoint, then resumed, and an uninterrupted run of the
-    same config: their run folders."""
+def _logged_batches(run_dir: Path) -> int:
+    """The batches the run has logged so far (one row each in TorchRL's CSV log)."""
+    try:
+        return len((run_dir / "logs/ddqn/scalars/fps.csv").read_text().splitlines())
+    except OSError:  # not written yet
+        return 0
+
+
+def _kill_and_resume(tmp: Path) -> tuple[Path, Path, str]:
+    """A run SIGKILLed twice at random points, then resumed, and an uninterrupted run of the same
+    config: their run folders, and where the kills came. The first kill comes after a random one
+    of the batches 1-4 of 20, before the first checkpoint (batch 5): the next run starts afresh;
+    the second after a random one of the batches 6-16, between two checkpoints: the last run
+    resumes. Each a random 0-0.2 s on, in the middle of collecting or updating (the seed of the
+    points is in the tests' messages)."""
     vae, rnn = _tiny_world_model(tmp)
     whole, whole_log = tmp / "whole", tmp / "whole.log"
     _finish(_start(_command(vae, rnn, whole), whole_log), whole_log)
-    killed, killed_log = tmp / "killed", tmp / "killed.log"
-    proc = _start(_command(vae, rnn, killed), killed_log)
-    ckpt = killed / CHECKPOINT
-    while not ckpt.exists() and proc.poll() is None:  # no deadline: wait as long as it takes
-        time.sleep(0.05)
-    # Kill between checkpoints, in the middle of collecting or updating: the first checkpoint
-    # is at 200 of 800 frames, so the run is far from its end whatever the machine's speed.
-    time.sleep(0.3)
-    proc.kill()  # SIGKILL: no handler, no flush
-    assert proc.wait() == -9, "the run ended before it could be killed:\n" + _log(killed_log)
-    at_kill = read_ddqn_checkpoint(ckpt)["counters"]
-    assert 0 < at_kill["frames"] < TOTAL
+    seed = random.randrange(2**32)
+    rng = random.Random(seed)
+    points = [
+        (rng.randint(1, 4), rng.uniform(0.0, 0.2)),
+        (rng.randint(6, 16), rng.uniform(0.0, 0.2)),
+    ]
+    where = " then ".join(f"after batch {b} + {d:.3f} s" for b, d in points) + f" (seed {seed})"
+    killed = tmp / "killed"
+    for i, (after, delay) in enumerate(points):
+        log = tmp / f"killed{i}.log"
+        proc = _start(_command(vae, rnn, killed), log)
+        while _logged_batches(killed) < after and proc.poll() is None:  # no deadline
+            time.sleep(0.01)
+        time.sleep(delay)
+        proc.kill()  # SIGKILL: no handler, no flush
+        assert proc.wait() == -9, f"kills {where}: run {i} ended first:\n" + _log(log)
+        ckpt = killed / CHECKPOINT
+        where += f"; checkpoint at kill {i}: {ckpt.exists()}"  # (False at the first, unless
+        # the batches are faster than the delay: then a resume is tested twice)
+    assert 0 < read_ddqn_checkpoint(ckpt)["counters"]["frames"] < TOTAL, where
 
     resume_log = tmp / "resume.log"
     _finish(_start(_command(vae, rnn, killed), resume_log), resume_log)
-    return killed, whole
+    return killed, whole, where
 
 
 @pytest.mark.slow
@@ -111,7 +132,7 @@ def _kill_and_resume(tmp: Path) -> tuple[Path, Path]:
 def test_sigkill_then_resume_matches_uninterrupted_run(background):
     """The schedule of an uninterrupted run, by hand: batches of 4 envs x 10 steps (40 frames)
     up to 800 frames, and after each batch floor(0.25 (frames - 200)) updates in all."""
-    killed, _ = background
+    killed, _, where = background
     frames = list(range(40, TOTAL + 1, 40))
     updates = [max(0, math.floor(0.25 * (f - 200))) for f in frames]
     counters = read_ddqn_checkpoint(killed / CHECKPOINT)["counters"]
@@ -121,12 +142,12 @@ def test_sigkill_then_resume_matches_uninterrupted_run(background):
         len(frames),
     )
     rows = _rows(killed / "metrics.csv")
-    assert [int(r["frames"]) for r in rows] == frames
+    assert [int(r["frames"]) for r in rows] == frames, where
     assert [int(r["updates"]) for r in rows] == updates
     # The TorchRL CSV logs of the killed run hold each step once (rows after the last
     # checkpoint were logged, then dropped on resume and logged again).
     steps = [int(line.split(",")[0]) for line in (killed / "logs/ddqn/scalars/fps.csv").open()]
-    assert steps == sorted(set(steps)) and len(steps) == TOTAL // 40
+    assert steps == sorted(set(steps)) and len(steps) == TOTAL // 40, where
 
 
 def _same(a, b, where: str = "") -> None:
@@ -153,8 +174,8 @@ def _same(a, b, where: str = "") -> None:
 @pytest.mark.slow
 @pytest.mark.background(run=_kill_and_resume)
 def test_sigkill_then_resume_repeats_the_uninterrupted_run_bit_for_bit(background):
-    killed, whole = background
-    assert _rows(killed / "episodes.csv") == _rows(whole / "episodes.csv")
+    killed, whole, where = background
+    assert _rows(killed / "episodes.csv") == _rows(whole / "episodes.csv"), where
     assert len(_rows(whole / "episodes.csv")) >= 8  # episodes of 60 steps ended on the way
     a, b = read_ddqn_checkpoint(killed / CHECKPOINT), read_ddqn_checkpoint(whole / CHECKPOINT)
     count = ("frames", "updates", "batches", "episodes")  # (not elapsed_s: wall-clock)

@@ -152,13 +152,27 @@ JOBLIB = importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not 
 
 # The stages that the fault phase recomputes (their done.json removed), and in which it kills
 # the pipeline; the other stages are reused. The ddqn stage's resume: test_ddqn_resume.py.
-KILLED = ("collect", "vae", "mdnrnn", "evaluate")
-OUTPUTS = {"collect": "dataset", "vae": "vae.pt", "mdnrnn": "mdnrnn.pt", "evaluate": "records.csv"}
+KILLED = ("collect", "vae", "mdnrnn", "appld", "baselines", "evaluate")
+OUTPUTS = {
+    "collect": "dataset",
+    "vae": "vae.pt",
+    "mdnrnn": "mdnrnn.pt",
+    "appld": "context_classifier.pt",
+    "baselines": "records.csv",
+    "evaluate": "records.csv",
+}
 # Each kill comes a random delay (s) within this after its stage started: at most about the
 # stage's length on a quiet 2-core machine. A kill that comes after its stage ended lands in a
 # later stage (whose own kill is then skipped once it is done) or finds the run over: still a
 # kill at a random point, never a failure.
-KILL_WITHIN_S = {"collect": 0.3, "vae": 2.0, "mdnrnn": 0.5, "evaluate": 4.0}
+KILL_WITHIN_S = {
+    "collect": 0.3,
+    "vae": 2.0,
+    "mdnrnn": 0.5,
+    "appld": 1.0,
+    "baselines": 1.0,
+    "evaluate": 4.0,
+}
 # collect's kill counts from its first written batch (of three), so that it usually lands
 # between batches, where the resume continues the saved rollout
 KILL_AFTER = {"collect": "dataset/meta.json"}
@@ -195,7 +209,7 @@ def _kill_in(
 
 def _multirun_then_killed(tmp: Path) -> tuple[Path, Path, Path, dict]:
     """A multirun over reward.w = 1, 2 (2 parallel jobs under joblib); then job 0's collect, vae,
-    mdnrnn and evaluate stages recomputed (their done.json removed, their outputs kept aside; the
+    mdnrnn, appld, baselines and evaluate stages recomputed (their done.json removed, their outputs kept aside; the
     dataset moved away, so that collect starts again) by
     single runs SIGKILLed at random points of each, and a last run to the end. The stages
     folder, the sweep folder, the last run's folder and the fault phase's record: the folders
@@ -278,10 +292,11 @@ def test_smoke_pipeline_multirun_over_reward(background):
 @pytest.mark.slow
 @pytest.mark.background(run=_multirun_then_killed)
 def test_stages_killed_at_random_points_recompute_the_same_result(background):
-    """SIGKILLed in collect, vae, mdnrnn and evaluate (each at a random delay after it started)
-    and run again: the same job's folders, the other stages reused, and the recollected dataset,
-    the recomputed VAE and MDN-RNN weights and the evaluation records bit for bit those of the
-    uninterrupted multirun job (a collection killed between batches continues its episodes)."""
+    """SIGKILLed in collect, vae, mdnrnn, appld, baselines and evaluate (each at a random delay
+    after it started) and run again: the same job's folders, the ddqn stage reused, and the
+    recollected dataset, the recomputed VAE, MDN-RNN and context-classifier weights and the
+    baselines' and the evaluation's records bit for bit those of the uninterrupted multirun job
+    (a collection killed between batches continues its episodes)."""
     _, sweep, again, faults = background
     assert faults["kills"][0] is not None, faults[
         "kills"
@@ -291,14 +306,13 @@ def test_stages_killed_at_random_points_recompute_the_same_result(background):
     assert {name: stage["folder"] for name, stage in result.items()} == {
         name: stage["folder"] for name, stage in job.items()
     }
-    for name in ("appld", "baselines", "ddqn"):
-        assert result[name]["reused"], name
+    assert result["ddqn"]["reused"]
     for name in KILLED:
         folder = Path(result[name]["folder"])
         assert StageStore.summary(folder) is not None and not (folder / LOCK).exists(), name
         first, again_ = faults["kept"] / f"{name}-{OUTPUTS[name]}", folder / OUTPUTS[name]
-        if name == "evaluate":
-            assert again_.read_text() == first.read_text()
+        if name in ("baselines", "evaluate"):  # the records of every rollout
+            assert again_.read_text() == first.read_text(), name
             continue
         if name == "collect":
             a, b = load_dataset(first), load_dataset(again_)

@@ -217,6 +217,8 @@ class OffPolicyTrainer(ABC):
             raise CheckpointError(
                 f"{ckpt_path} exists: pass resume=true to continue that run, or use a new folder"
             )
+        else:  # a run killed before its first checkpoint logged rows that this one redoes
+            _truncate_scalar_logs(self.out_dir / "logs", 0)
         logger = self._logger()
         remaining = self.total_batches - self.counters.batches
         if remaining <= 0:
@@ -480,8 +482,9 @@ def _seed_everything(seed: int) -> None:
 
 
 def _truncate_scalar_logs(log_dir: Path, max_step: int) -> None:
-    """Drop rows logged after the checkpoint (a killed run logged them; the resume redoes them)
-    from TorchRL CSVLogger's ``step,value`` files."""
+    """Drop rows logged after step ``max_step`` (the checkpoint's frames, or 0 for a fresh start:
+    a killed run logged them; this one redoes them) from TorchRL CSVLogger's ``step,value``
+    files."""
     for file in log_dir.glob("**/scalars/*.csv"):
         with contextlib.suppress(OSError):
             lines = file.read_text().splitlines()
