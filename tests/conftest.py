@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 # One numba thread, set before numba is imported: else the first call of the DWA's CPU
 # wavefront (numba's OpenMP layer) sets the process's OpenMP threads, torch's intra-op threads
@@ -95,10 +96,31 @@ def _background_runs(request, tmp_path_factory) -> dict[str, Future]:
             run = marker.kwargs["run"]
             if run not in started:
                 tmp = tmp_path_factory.mktemp(run.__name__.strip("_"))
-                started[run] = lane.submit(run, tmp)
+                started[run] = lane.submit(_timed, run, tmp)
             runs[item.nodeid] = started[run]
     yield runs
     lane.shutdown(wait=True, cancel_futures=True)  # after a -x stop: the one running finishes
+
+
+# (name, start, end) of each background run, seconds since the lane started: the suite's summary
+# prints them, to show how the two lanes' lengths compare (the suite's budget).
+LANE: list[tuple[str, float, float]] = []
+_LANE_T0 = time.perf_counter()
+
+
+def _timed(run, tmp: Path):
+    start = time.perf_counter() - _LANE_T0
+    try:
+        return run(tmp)
+    finally:
+        LANE.append((run.__name__.strip("_"), start, time.perf_counter() - _LANE_T0))
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """The background lane's runs: when each started and ended (wall-clock, not a test)."""
+    if LANE:
+        runs = ", ".join(f"{name} {a:.0f}-{b:.0f} s" for name, a, b in LANE)
+        terminalreporter.write_line(f"background lane (s since the session started): {runs}")
 
 
 @pytest.fixture

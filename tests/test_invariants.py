@@ -1,14 +1,18 @@
 """The step invariants (ptdrl/envs/invariants.py): each check flags a hand-placed violation and
-nothing else, and random play with auto-reset breaks none of them (a short version of
-``benchmarks/invariants.py``'s >= 200,000 env-steps)."""
+nothing else, and random play with auto-reset breaks none of them: a short version in the quick
+suite, and ``benchmarks/invariants.py``'s 204,800 env-steps in the slow one (issue 20, item 4)."""
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
-from conftest import compose_config
+from conftest import REPO, compose_config
 
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.envs.invariants import INVARIANTS, StepInvariants, random_play
@@ -120,3 +124,29 @@ def test_random_play_with_auto_reset_breaks_no_invariant(hospital):
     report = checker.report()
     assert report["env_steps"] == 16 * 80 and bool(torch.stack(resets).sum(0).min() >= 2)
     assert report["violations"] == dict.fromkeys(INVARIANTS, 0), report
+
+
+ENVS, STEPS = 256, 400  # per map: 102,400 env-steps, 204,800 over the two maps
+MAX_STEPS = 250  # episodes cut at 250 steps: every env is reset (auto-reset) at least once
+
+
+def _invariants_benchmark(tmp: Path) -> tuple[int, list[dict], str]:
+    """``benchmarks/invariants.py`` on the procedural and the AWS hospital (20 humans, random set
+    switching, auto-reset): its exit status, its per-map JSON reports and its stderr's tail."""
+    cmd = [sys.executable, str(REPO / "benchmarks" / "invariants.py")]
+    cmd += ["--envs", str(ENVS), "--steps", str(STEPS), f"env.episode.max_steps={MAX_STEPS}"]
+    out = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
+    reports = [json.loads(ln) for ln in out.stdout.splitlines() if ln.startswith("{")]
+    return out.returncode, reports, out.stderr[-3000:]
+
+
+@pytest.mark.slow
+@pytest.mark.background(run=_invariants_benchmark)
+def test_204800_env_steps_of_random_play_in_both_hospitals_break_no_invariant(background):
+    rc, reports, err = background
+    assert [r["map"] for r in reports] == ["hospital", "aws_hospital"], err
+    for report in reports:
+        assert report["env_steps"] == ENVS * STEPS
+        assert report["violations"] == dict.fromkeys(INVARIANTS, 0), report
+        assert report["episodes"] >= ENVS, report  # every env was reset on the way
+    assert rc == 0, err
