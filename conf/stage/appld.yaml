@@ -4,7 +4,8 @@ batch_size: 16         # parallel envs during collection
 min_hold: 1            # the collection policy holds a random set for U{min_hold..max_hold} steps
 max_hold: 20
 seed: 0                # envs and collection policy
-num_threads: 2          # torch intra-op threads
+num_threads: 2         # torch intra-op threads (with follow_load: at most)
+follow_load: true      # fewer threads while other processes keep cores busy (ptdrl/threads.py)
 model:                 # ptdrl.modules.context_classifier.ContextClassifier (inputs: lidar.num_beams)
   hidden: [128, 32]    # the reference: 720 -> 128 -> 32 -> 4 on a 720-beam lidar; ours 360 -> ...
 train:

@@ -13,6 +13,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tqdm import tqdm
 
+from ptdrl import threads
 from ptdrl.collectors.dataset import make_collector
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.policies.random_switch import RandomSwitchPolicy
@@ -52,6 +53,7 @@ def collect_context_data(
     bar = tqdm(total=total_frames, desc="collecting", unit="step", disable=not progress)
     try:
         for batch in collector:
+            threads.tick()
             flat = batch.reshape(-1)
             part = TensorDict(
                 {

@@ -15,6 +15,7 @@ import torch
 from ptdrl.collectors.contexts import collect_context_data
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
+from ptdrl.threads import use_threads
 from ptdrl.training.context_classifier import (
     ClassifierModelConfig,
     ClassifierTrainConfig,
@@ -38,7 +39,8 @@ class AppldConfig:
     min_hold: int  # the collection policy holds a random set U{min_hold..max_hold} steps
     max_hold: int
     seed: int
-    num_threads: int
+    num_threads: int  # torch intra-op threads (with follow_load: at most)
+    follow_load: bool  # fewer threads while other processes keep cores busy (ptdrl/threads.py)
     model: ClassifierModelConfig
     train: ClassifierTrainConfig
 
@@ -57,7 +59,7 @@ def check(cfg: Mapping[str, Any]) -> AppldConfig:
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
     """Returns the held-out accuracy figures (scalars)."""
     c, section = check(cfg), cfg[NAME]
-    torch.set_num_threads(c.num_threads)
+    use_threads(c.num_threads, c.follow_load, NAME)
     progress = bool(cfg["progress"])
     data = collect_context_data(
         cfg, c.total_frames, c.batch_size, c.seed, c.min_hold, c.max_hold, progress=progress

@@ -29,6 +29,7 @@ import torch
 import torch.nn.functional as F
 from tensordict import TensorDictBase
 
+from ptdrl import threads
 from ptdrl.collectors.contexts import check_context_data
 from ptdrl.collectors.splits import split_by_episode
 from ptdrl.config import bind
@@ -166,6 +167,7 @@ def train_context_classifier(
         }
 
     def train_epoch(epoch: int) -> dict[str, float]:
+        threads.tick()
         model.train()
         loss_sum, hits = 0.0, 0
         for idx in torch.randperm(len(x_train), generator=shuffle).split(batch_size):
