@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import math
 import random
+import statistics
 import subprocess
 import time
 from pathlib import Path
@@ -96,30 +97,33 @@ def _kill_and_resume(tmp: Path) -> tuple[Path, Path, str]:
     config: their run folders, and where the kills came. The first kill comes after a random one
     of the batches 1-4 of 20, before the first checkpoint (batch 5): the next run starts afresh;
     the second after a random one of the batches 6-16, between two checkpoints: the last run
-    resumes. Each a random 0-0.2 s on, in the middle of collecting or updating (the seed of the
-    points is in the tests' messages)."""
+    resumes. Each a random fraction of a batch on, in the middle of collecting or updating (the
+    seed of the points is in the tests' messages)."""
     vae, rnn = _tiny_world_model(tmp)
     whole, whole_log = tmp / "whole", tmp / "whole.log"
     _finish(_start(_command(vae, rnn, whole), whole_log), whole_log)
+    # A batch's length on this machine (the uninterrupted run's median), so that a kill lands
+    # within a batch, never past the run's end, however fast or slow the machine is.
+    batch_s = statistics.median(
+        float(r["collect_s"]) + float(r["update_s"]) for r in _rows(whole / "metrics.csv")
+    )
     seed = random.randrange(2**32)
     rng = random.Random(seed)
-    points = [
-        (rng.randint(1, 4), rng.uniform(0.0, 0.2)),
-        (rng.randint(6, 16), rng.uniform(0.0, 0.2)),
-    ]
-    where = " then ".join(f"after batch {b} + {d:.3f} s" for b, d in points) + f" (seed {seed})"
+    points = [(rng.randint(1, 4), rng.random()), (rng.randint(6, 16), rng.random())]
+    where = " then ".join(f"after batch {b} + {u:.2f} batch" for b, u in points)
+    where += f" (seed {seed}; a batch {batch_s:.3f} s)"
     killed = tmp / "killed"
-    for i, (after, delay) in enumerate(points):
+    for i, (after, within) in enumerate(points):
         log = tmp / f"killed{i}.log"
         proc = _start(_command(vae, rnn, killed), log)
         while _logged_batches(killed) < after and proc.poll() is None:  # no deadline
             time.sleep(0.01)
-        time.sleep(delay)
+        time.sleep(within * batch_s)
         proc.kill()  # SIGKILL: no handler, no flush
         assert proc.wait() == -9, f"kills {where}: run {i} ended first:\n" + _log(log)
         ckpt = killed / CHECKPOINT
-        where += f"; checkpoint at kill {i}: {ckpt.exists()}"  # (False at the first, unless
-        # the batches are faster than the delay: then a resume is tested twice)
+        where += f"; checkpoint at kill {i}: {ckpt.exists()}"  # (False at the first unless its
+        # batches ran faster than the uninterrupted run's: then a resume is tested twice)
     assert 0 < read_ddqn_checkpoint(ckpt)["counters"]["frames"] < TOTAL, where
 
     resume_log = tmp / "resume.log"
