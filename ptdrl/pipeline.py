@@ -101,13 +101,20 @@ def _section(cfg: Mapping[str, Any], stage: str) -> dict:
     }
 
 
+# Keys of the map group added later whose null is what the stages did before: left out of the
+# stage keys when null, so that the stage folders computed before they existed are reused.
+MAP_UNKEYED_IF_NULL = ("pool", "places")
+
+
 def _pool_keyed(groups: Mapping[str, Any], drives_pool: bool) -> dict[str, Any]:
-    """``groups`` with ``map.pool`` left out where it changes nothing: when it is null (so that
-    stage keys from before the key existed stay) and for stages that drive the map group's own
-    map (appld, baselines, evaluate; only collect and the tuner stages drive the pool)."""
-    groups = dict(groups)
-    if "pool" in groups["map"] and (groups["map"]["pool"] is None or not drives_pool):
-        groups["map"] = {k: v for k, v in groups["map"].items() if k != "pool"}
+    """``groups`` with the :data:`MAP_UNKEYED_IF_NULL` keys of ``map`` left out when null, and
+    ``map.pool`` also for stages that drive the map group's own map (appld, baselines,
+    evaluate; only collect and the tuner stages drive the pool)."""
+    groups, m = dict(groups), groups["map"]
+    drop = {k for k in MAP_UNKEYED_IF_NULL if k in m and m[k] is None}
+    if not drives_pool:
+        drop.add("pool")
+    groups["map"] = {k: v for k, v in m.items() if k not in drop}
     return groups
 
 

@@ -17,7 +17,7 @@ from conftest import REPO, compose_config
 from tensordict import TensorDict
 
 from ptdrl.envs.factory import check_nav_config, make_nav_env
-from ptdrl.envs.world.build import build_world, load_map
+from ptdrl.envs.world.build import build_world, load_map, plan_fields
 from ptdrl.envs.world.maps import MapError
 from ptdrl.envs.world.world import WALL
 from ptdrl.evaluation.rollout import barn_score, rollout_episodes
@@ -297,3 +297,58 @@ def test_barn_table_means_with_ci_and_per_route():
     assert rows["A"].endswith("| 0.25 | 0.25 | 0: 0.250, 1: 0.125 |")
     assert "| B | 1 | 0.125 ± — | 1.00 [" in rows["B"]
     assert rows["C"] == "| C | 0 | — | — | — | — | — |"
+
+
+# --- moving obstacles: people who cross the field (conf/preset/dynabarn.yaml) -----------------
+
+DYNABARN_PLACES = {
+    "start_west": (1.8, 5.0),
+    "start_east": (4.7, 5.0),
+    "west": (-2.0, 13.0),
+    "east": (8.5, 13.0),
+}
+
+
+def test_map_places_become_goal_places_and_bad_ones_are_named():
+    cfg = compose_config("nav", ["+preset=dynabarn", f"map.path={BARN / 'world_1.yaml'}"])
+    assert cfg["crowd"]["num_humans"] == 4
+    occ = load_map(cfg["map"])
+    fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
+    # the route's goal first, then the four places (num_goals 5: no sampled goal place)
+    assert fields.goal_names[0] == "route_0" and len(fields.goal_names) == 5
+    for name, (x, y) in DYNABARN_PLACES.items():
+        k = fields.goal_names.index(name)
+        assert math.dist(fields.goals[k].tolist(), (x, y)) <= 0.5, name  # snapped to a cell
+    in_wall = {**cfg["map"], "places": {"in_the_side_wall": [1.0, 3.0]}}  # x = 1.0: the wall
+    with pytest.raises(MapError, match=r"'places' \['in_the_side_wall'\]"):
+        plan_fields(load_map(in_wall), in_wall, cfg["robot"]["radius"])
+    for bad in ([1.0], [1.0, math.nan], "west"):
+        with pytest.raises(MapError, match="field 'places' entry 'p' must be \\[x, y\\]"):
+            load_map({**cfg["map"], "places": {"p": bad}})
+
+
+def test_dynabarn_people_walk_into_the_cylinder_field():
+    """In 8 envs x 200 steps (20 s) of the dynabarn preset, people walk into the cylinder field
+    (x 1.0-5.4 m, y 6.2-11 m; an entry: outside at one step, inside at the next, not across a
+    reset): they walk between the places inside the containment and those past the field's far
+    end, through the robot's way."""
+    cfg = compose_config(
+        "nav", ["+preset=dynabarn", f"map.path={BARN / 'world_1.yaml'}", "env.compile=false"]
+    )
+    env = make_nav_env(cfg, batch_size=8, seed=0)
+
+    def in_field() -> torch.Tensor:  # [8, 4]
+        x, y = env.world.crowd.pos[..., 0], env.world.crowd.pos[..., 1]
+        return (x > 1.0) & (x < 5.4) & (y > 6.2) & (y < 11.0)
+
+    td, before = env.reset(), in_field()
+    entered = torch.zeros(8, dtype=torch.bool)
+    for _ in range(200):
+        td["action"] = torch.full((8,), set_index(env, "0"))
+        td = env.step(td)["next"].clone()
+        now = in_field()
+        entered |= (now & ~before).any(1)
+        if bool(td["done"].any()):  # (a reset puts new people anywhere: no entry)
+            td = env.reset(td.exclude("done", "terminated", "truncated").set("_reset", td["done"]))
+        before = in_field()
+    assert int(entered.sum()) >= 4, entered  # in most envs somebody walked into the field

@@ -24,6 +24,10 @@ routes: null               # null: routes are sampled. Fixed routes: auto (the s
                            # launch directory). Env i of a batch drives route i mod R from its
                            # start pose; the route's goal tolerance and time limit replace
                            # env.episode's (conf/map/barn.yaml: auto).
+places: null               # more named goal places, {name: [x, y]} in m (the map's frame): people
+                           # walk between goal places, so places set where they go (e.g. the
+                           # two sides of a BARN field: conf/preset/dynabarn.yaml); each must get a
+                           # free cell within 0.5 m, else an error. They count in num_goals.
 pool: null                 # null: the envs drive this map. Train on several maps in turn
                            # (ptdrl/envs/world/pool.py; the collect and DDQN stages only, the
                            # evaluation and the baselines drive this map):

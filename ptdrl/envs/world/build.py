@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -49,6 +50,7 @@ class MapConfig:
     outside_margin: float  # m of free ground around the map when outside_is is free
     routes: str | None  # fixed routes: null (sampled), "auto" (the map's sidecar) or a file
     pool: dict | None  # maps to train on in turn (ptdrl.envs.world.pool), null: this map only
+    places: dict | None  # more named goal places {name: [x, y]} (m, map frame), null: none
 
     def __post_init__(self) -> None:
         if self.kind not in MAP_KINDS:
@@ -71,6 +73,12 @@ class MapConfig:
             raise MapError(
                 "config 'map': field 'routes' must be null, 'auto' or a routes file, got ''"
             )
+        for name, xy in (self.places or {}).items():
+            ok = isinstance(xy, list | tuple) and len(xy) == 2
+            if not (ok and all(isinstance(v, int | float) and math.isfinite(v) for v in xy)):
+                raise MapError(
+                    f"config 'map': field 'places' entry {name!r} must be [x, y] in m, got {xy!r}"
+                )
         if not (self.resolution > 0 and self.planning_resolution > 0):
             raise MapError(
                 f"config 'map': resolution and planning_resolution must be > 0, got "
@@ -91,9 +99,10 @@ def map_path(path: str) -> Path:
 
 
 def bind_map_config(map_cfg: Mapping[str, Any]) -> MapConfig:
-    """The bound ``map`` group; ``routes`` and ``pool`` may be absent (null: sampled routes, one
-    map), as in the configs that stage folders of older runs recorded."""
-    return bind(MapConfig, {"routes": None, "pool": None, **map_cfg}, "map")
+    """The bound ``map`` group; ``routes``, ``pool`` and ``places`` may be absent (null: sampled
+    routes, one map, no places of the config), as in the configs that stage folders of older runs
+    recorded."""
+    return bind(MapConfig, {"routes": None, "pool": None, "places": None, **map_cfg}, "map")
 
 
 @dataclass(frozen=True)
@@ -149,7 +158,7 @@ def load_map_routes(map_cfg: Mapping[str, Any]) -> FixedRoutes | None:
 def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
     """The map described by a ``conf/map`` entry: a procedural hospital or a ROS map file, with
     ``unknown_is`` (ROS maps) and ``outside_is`` (a free ring ``outside_margin`` m wide when
-    free) applied."""
+    free) applied, and the config's ``places`` added to the map's own."""
     c = bind_map_config(map_cfg)
     if c.kind == "procedural_hospital":
         occ = generate_hospital(seed=c.seed, resolution=c.resolution, **dict(c.hospital or {}))
@@ -160,7 +169,11 @@ def load_map(map_cfg: Mapping[str, Any]) -> OccupancyMap:
             unknown_occupied=c.unknown_is == "occupied",
             outside_occupied=c.outside_is == "occupied",
         )
-    return pad_free(occ, c.outside_margin) if c.outside_is == "free" else occ
+    occ = pad_free(occ, c.outside_margin) if c.outside_is == "free" else occ
+    if c.places:
+        extra = {str(k): (float(x), float(y)) for k, (x, y) in c.places.items()}
+        occ = dataclasses.replace(occ, places={**occ.places, **extra})
+    return occ
 
 
 def planning_clearance(map_cfg: Mapping[str, Any], robot: RobotConfig | float) -> float:
@@ -176,9 +189,10 @@ def plan_fields(
 ) -> GoalFields:
     """Geodesic fields for the map's routes, keeping :func:`planning_clearance` (m) from walls:
     ``map.planning_clearance``, at least ``robot_radius`` (m); with fixed routes
-    (``map.routes``), their goals come first (:func:`load_map_routes`)."""
+    (``map.routes``), their goals come first (:func:`load_map_routes`), then the map's places
+    (those of ``map.places`` must all become goal places: ``MapError`` otherwise)."""
     routes = load_map_routes(map_cfg)
-    return build_goal_fields(
+    fields = build_goal_fields(
         occ_map,
         clearance=planning_clearance(map_cfg, robot_radius),
         resolution=float(map_cfg["planning_resolution"]),
@@ -191,6 +205,17 @@ def plan_fields(
         fixed_goals=None if routes is None else routes.goal,
         fixed_goals_source="" if routes is None else routes.source,
     )
+    # A place of the config that build_goal_fields left out (no roomy free cell of the largest
+    # component within 0.5 m, or the cell of another goal) is an error, not a silent omission.
+    missing = [name for name in (map_cfg.get("places") or {}) if name not in fields.goal_names]
+    if missing:
+        raise MapError(
+            f"{occ_map.name}: config 'map': field 'places' {missing} are not goal places: each "
+            f"needs a free cell of the connected free space within 0.5 m, at least "
+            f"map.start_clearance ({map_cfg['start_clearance']} m) from walls, that no other "
+            f"goal place (or route goal) takes"
+        )
+    return fields
 
 
 def build_world(
