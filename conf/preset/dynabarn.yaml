@@ -1,13 +1,13 @@
 # @package _global_
 # BARN with moving obstacles (issue 19, item 5; after DynaBARN, Nair et al. 2022, whose obstacles
 # move through the field): the BARN preset (conf/preset/barn.yaml) and a few people who walk
-# across the open ground where the robot leaves the cylinder field. A BARN field's side walls
-# (x = 1.0 and 5.4 m) and the containment behind the start close it on three sides; its far end
-# (y > 11 m) opens onto the free margin, and the route's goal is at (3.25, 14) m. The goal places
-# are that goal and the four places below, two on each side of the field, beyond the margin's
-# walls' reach: a person walking between a west and an east place crosses the robot's way to the
-# goal. People pick their next goal place at random (ptdrl/envs/world/crowd.py), so they cross in
-# about half of their walks; they see the robot and give way to it as in the hospital.
+# through the cylinder field. A BARN field's side walls (x = 1.0 and 5.4 m) and the containment
+# behind the start close it on three sides; its far end (y > 11 m) opens onto the free margin,
+# where the route's goal lies (3.25, 14) m. The goal places are that goal and the four places
+# below (map.places): two inside the containment beside the robot's start and two on the open
+# ground past the far end. People pick their next goal place at random
+# (ptdrl/envs/world/crowd.py); between an inside and an outside place they walk through the
+# field, towards the robot or behind it. They see the robot and give way to it as in the hospital.
 #   python experiments/evaluate.py +preset=dynabarn map.path=/path/to/barn/world_1.yaml
 defaults:
   - barn
