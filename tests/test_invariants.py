@@ -1,6 +1,7 @@
 """The step invariants (ptdrl/envs/invariants.py): each check flags a hand-placed violation and
 nothing else, and random play with auto-reset breaks none of them: a short version in the quick
-suite, and ``benchmarks/invariants.py``'s 204,800 env-steps in the slow one (issue 20, item 4)."""
+suite, and ``benchmarks/invariants.py``'s 204,800 env-steps in a test marked long, which
+``.ci/run`` runs after the suite (issue 20, item 4)."""
 
 from __future__ import annotations
 
@@ -141,6 +142,7 @@ def _invariants_benchmark(tmp: Path) -> tuple[int, list[dict], str]:
 
 
 @pytest.mark.slow
+@pytest.mark.long  # (~2.3 min of a core: .ci/run runs it after the suite)
 @pytest.mark.background(run=_invariants_benchmark)
 def test_204800_env_steps_of_random_play_in_both_hospitals_break_no_invariant(background):
     rc, reports, err = background
