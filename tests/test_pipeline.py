@@ -209,9 +209,9 @@ def _kill_in(
 
 def _multirun_then_killed(tmp: Path) -> tuple[Path, Path, Path, dict]:
     """A multirun over reward.w = 1, 2 (2 parallel jobs under joblib); then job 0's collect, vae,
-    mdnrnn, appld, baselines and evaluate stages recomputed (their done.json removed, their outputs kept aside; the
-    dataset moved away, so that collect starts again) by
-    single runs SIGKILLed at random points of each, and a last run to the end. The stages
+    mdnrnn, appld, baselines and evaluate stages recomputed (their done.json removed, their
+    outputs kept aside; the dataset moved away, so that collect starts again) by single runs
+    SIGKILLed at random points of each, and a last run to the end. The stages
     folder, the sweep folder, the last run's folder and the fault phase's record: the folders
     locked at each kill, and where the first outputs were kept."""
     stages, sweep, again = tmp / "stages", tmp / "multirun", tmp / "again"
