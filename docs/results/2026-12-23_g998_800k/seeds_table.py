@@ -4,7 +4,9 @@ over seeds with the 95 % CI across seeds, and each baseline's difference with th
 seeds and the paired per-route CI (per route the seeds' mean, then a t interval over routes),
 as ``experiments/sweep_summary.py`` computes them for a multirun.
 
-    python docs/results/2026-12-23_g998_800k/seeds_table.py <evaluation folder>/results.json
+    python docs/results/2026-12-23_g998_800k/seeds_table.py <evaluation folder>/results.json [key]
+
+``key``: the record field scored (default ``reward_w1``; ``reward_w2`` for w = 2).
 """
 
 from __future__ import annotations
@@ -20,13 +22,13 @@ from ptdrl.evaluation.stats import mean_ci
 SEEDS = ("PTDRL-8-s0", "PTDRL-8-s1", "PTDRL-8-s2")
 
 
-def main(path: str) -> None:
+def main(path: str, key: str = "reward_w1") -> None:
     records = json.load(open(path))
     per = defaultdict(dict)  # method -> episode -> record
     for r in records:
         per[r["method"]][r["episode"]] = r
     episodes = sorted(per[SEEDS[0]])
-    seed_means = [np.mean([per[s][e]["reward_w1"] for e in episodes]) for s in SEEDS]
+    seed_means = [np.mean([per[s][e][key] for e in episodes]) for s in SEEDS]
     mean, ci = mean_ci(seed_means)
     success = np.mean([per[s][e]["outcome"] == "success" for s in SEEDS for e in episodes])
     print(f"PTDRL-8: seeds {', '.join(f'{m:.0f}' for m in seed_means)}; mean {mean:.0f} ± {ci:.0f}")
@@ -38,10 +40,10 @@ def main(path: str) -> None:
     for name, runs in per.items():
         if name in SEEDS:
             continue
-        base = np.array([runs[e]["reward_w1"] for e in episodes])
+        base = np.array([runs[e][key] for e in episodes])
         diffs = [base.mean() - m for m in seed_means]
         d, d_ci = mean_ci(diffs)
-        route = base - np.mean([[per[s][e]["reward_w1"] for e in episodes] for s in SEEDS], 0)
+        route = base - np.mean([[per[s][e][key] for e in episodes] for s in SEEDS], 0)
         _, r_ci = mean_ci(route)
         won = np.mean([runs[e]["outcome"] == "success" for e in episodes])
         print(
@@ -50,4 +52,4 @@ def main(path: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(*sys.argv[1:3])
