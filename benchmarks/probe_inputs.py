@@ -333,6 +333,16 @@ def cases(f: dict[str, Path]) -> list[Case]:
         ),
         world("`map.unknown_is=maybe`", "map.unknown_is=maybe", needs=("unknown_is", "maybe")),
         world("`map=barn` without `map.path`", "map=barn", needs=("map", "path")),
+        world(
+            "`map.places={p: [1.0]}` (not `[x, y]`)",
+            "map.places={p: [1.0]}",
+            needs=("places", "'p'", "[x, y]"),
+        ),
+        world(
+            "`map.places` far outside the map",
+            "map.places={far_away: [1000.0, 1000.0]}",
+            needs=("places", "far_away"),
+        ),
         world("legal: a copy of the small house by path", f"map.path={f['map_ok']}", expect="ok"),
     ]
     if "barn_ok" in f:
