@@ -580,8 +580,10 @@ def judge(case: Case, rc: int | None, out: str, stdout_tail: str = "") -> tuple[
         return "unclear", f"legal input refused: {message or (tail[-1] if tail else '')}"
     if rc == 0:
         return "unclear", f"accepted: {tail[-1] if tail else 'exit 0'}"
+    if not message and tail:  # a clean exit (SystemExit with a message): its last line is it
+        message = tail[-1]
     if not message:
-        return "unclear", f"no exception message; last output: {tail[-1] if tail else ''}"
+        return "unclear", "no exception message and no output"
     if in_library(frame):
         return "unclear", f"from inside {frame.split('site-packages/')[1]}: {message}"
     started = [m for m in WORK.get(case.entry, ()) if m in out]
