@@ -106,7 +106,7 @@ def _section(cfg: Mapping[str, Any], stage: str) -> dict:
 MAP_UNKEYED_IF_NULL = ("pool", "places")
 
 
-def _pool_keyed(groups: Mapping[str, Any], drives_pool: bool) -> dict[str, Any]:
+def _map_keyed(groups: Mapping[str, Any], drives_pool: bool) -> dict[str, Any]:
     """``groups`` with the :data:`MAP_UNKEYED_IF_NULL` keys of ``map`` left out when null, and
     ``map.pool`` also for stages that drive the map group's own map (appld, baselines,
     evaluate; only collect and the tuner stages drive the pool)."""
@@ -124,9 +124,9 @@ def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     ``params`` group enters by value (its sets, inline), so a stage is keyed by the sets it used
     and an invalid selection or user file is an error here, before any stage runs."""
     cfg = {**cfg, "params": inline_parameter_config(cfg["params"])}
-    world = _pool_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=False)
-    world_pool = _pool_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=True)
-    nav, nav_pool = (_pool_keyed(nav_config(cfg), pooled) for pooled in (False, True))
+    world = _map_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=False)
+    world_pool = _map_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=True)
+    nav, nav_pool = (_map_keyed(nav_config(cfg), pooled) for pooled in (False, True))
     collect = {"version": DATA_VERSION, "world": world_pool, "collect": _section(cfg, "collect")}
     vae = {"collect": config_key(collect), "vae": _section(cfg, "vae")}
     mdnrnn = {"vae": config_key(vae), "mdnrnn": _section(cfg, "mdnrnn")}
