@@ -3,11 +3,15 @@ seeds with 95 % CIs across seeds (and, against ``reference``, the paired per-rou
 
 python experiments/sweep_summary.py sweep=multirun/pipeline/<date> [reference=PTDRL-8]
     [seed_keys=[ddqn.seed]] [output=<folder>]
+python experiments/sweep_summary.py 'sweep=[<control multirun>,<ablation multirun>]' \
+    compare.method=PTDRL-8 [compare.reference='<configuration>']
 
 Writes ``summary.md`` and ``time_vs_distance.png`` (time of successes against the smallest gap to
 people, one point per method and configuration) into ``output`` (default ``<sweep>/summary``),
 and, where the jobs' DDQN stages drew learning curves, their table in ``summary.md`` and
-``greedy_curves.png`` (every seed's curve, their mean and CI, the baselines' lines).
+``greedy_curves.png`` (every seed's curve, their mean and CI, the baselines' lines). Several
+multirun folders are read as one sweep; with ``compare.method``, one method across the
+configurations (an ablation against its control; CIs across seeds and per route).
 See :mod:`ptdrl.evaluation.sweep`.
 """
 
@@ -21,8 +25,10 @@ from omegaconf import DictConfig
 from stage_main import resolved
 
 from ptdrl.evaluation.sweep import (
+    compare_configs,
+    comparison_table,
     greedy_curve_table,
-    load_sweep,
+    load_sweeps,
     plot_greedy_curves,
     plot_time_vs_distance,
     summary_table,
@@ -32,15 +38,24 @@ from ptdrl.evaluation.sweep import (
 @hydra.main(version_base=None, config_path="../conf", config_name="sweep_summary")
 def main(cfg: DictConfig) -> None:
     c = resolved(cfg)
-    sweep = Path(to_absolute_path(str(c["sweep"])))
-    out = Path(to_absolute_path(str(c["output"]))) if c["output"] else sweep / "summary"
-    jobs = load_sweep(sweep)
+    given = c["sweep"] if isinstance(c["sweep"], list) else [c["sweep"]]
+    sweeps = [Path(to_absolute_path(str(s))) for s in given]
+    out = Path(to_absolute_path(str(c["output"]))) if c["output"] else sweeps[0] / "summary"
+    jobs = load_sweeps(sweeps)
     seed_keys = [str(k) for k in c["seed_keys"]]
     text, rows = summary_table(jobs, seed_keys, c["reference"])
+    if c["compare"]["method"]:
+        method = str(c["compare"]["method"])
+        w = c["compare"]["w"]
+        versus = compare_configs(
+            jobs, seed_keys, method, c["compare"]["reference"], None if w is None else float(w)
+        )
+        text += "\n" + comparison_table(versus, method)
     curves, curve_data = greedy_curve_table(jobs, seed_keys)
     text += f"\n{curves}" if curves else ""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.md").write_text(f"# Sweep {sweep}\n\n{len(jobs)} jobs\n\n{text}")
+    names = ", ".join(str(s) for s in sweeps)
+    (out / "summary.md").write_text(f"# Sweep {names}\n\n{len(jobs)} jobs\n\n{text}")
     plot_time_vs_distance(rows, out / "time_vs_distance.png")
     if curve_data:
         plot_greedy_curves(curve_data, out / "greedy_curves.png")

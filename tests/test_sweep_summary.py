@@ -14,8 +14,11 @@ from conftest import run_experiment
 from scipy import stats
 
 from ptdrl.evaluation.sweep import (
+    compare_configs,
+    comparison_table,
     greedy_curve_table,
     load_sweep,
+    load_sweeps,
     paired_over_seeds,
     short_labels,
     summarize_method,
@@ -180,3 +183,106 @@ def test_figure_labels_keep_only_the_overrides_that_tell_configurations_apart():
         configs[2]: "ddqn.total_frames=800000, tuner.state=zv",
     }
     assert short_labels(configs[:1]) == {configs[0]: configs[0]}
+    control = "ddqn.total_frames=400000, evaluate.baselines=[default,appld]"  # in every other
+    assert short_labels([control, configs[0]])[control] == "(shared overrides only)"
+
+
+def welch_half(a, b) -> float:
+    """scipy's Welch interval of mean(b) − mean(a): the independent reference."""
+    ci = stats.ttest_ind(b, a, equal_var=False).confidence_interval(0.95)
+    return (ci.high - ci.low) / 2
+
+
+def test_a_method_is_compared_across_configurations_over_seeds_and_routes(sweep):
+    root, _, ptdrl = sweep
+    rows = compare_configs(load_sweep(root), ["ddqn.seed"], "PTDRL-8", "reward.w=1")
+    ref, other = rows
+    assert ref["config"] == "reward.w=1" and "delta" not in ref
+    w1 = [np.mean(ptdrl[1, k]) for k in range(3)]
+    w2 = [np.mean(ptdrl[2, k]) for k in range(3)]
+    assert ref["mean"] == pytest.approx(np.mean(w1))
+    assert ref["seed_half"] == pytest.approx(t_half(w1))
+    assert other["config"] == "reward.w=2" and other["seeds"] == 3
+    assert other["delta"] == pytest.approx(np.mean(w2) - np.mean(w1))
+    assert other["seed_ci"] == pytest.approx(welch_half(w1, w2))
+    per_route = np.mean([ptdrl[2, k] for k in range(3)], 0) - np.mean(
+        [ptdrl[1, k] for k in range(3)], 0
+    )
+    assert other["unpaired"] is None  # Default drove the same routes in both
+    assert other["route_ci"] == pytest.approx(t_half(per_route))
+    text = comparison_table(rows, "PTDRL-8")
+    assert "PTDRL-8 across configurations (reference: reward.w=1)" in text
+    assert (
+        f"| reward.w=2 | 3 | {np.mean(w2):.1f} ± {t_half(w2):.1f} | {np.mean(w2) - np.mean(w1):+.1f}"
+        in text
+    )
+
+
+def test_configurations_on_other_routes_get_no_per_route_ci(tmp_path):
+    rng = np.random.default_rng(1)
+    default = rng.uniform(-800, -500, ROUTES).tolist()
+    moved = [*default[:3], default[3] - 5.0, default[4]]  # the anchor's time differs on route 3
+    n = 0
+    for name, anchor in (("a", default), ("b", moved)):
+        for seed in range(2):
+            p = (np.asarray(default) + rng.normal(0, 30, ROUTES)).tolist()
+            records = {"Default": anchor, "PTDRL-8": p}
+            fake_job(tmp_path, n, [f"tag={name}", f"ddqn.seed={seed}"], 1.0, records)
+            n += 1
+    # fake_job writes time_s = 10 + episode for every method: make route 3's time differ too
+    rec = tmp_path / "stages" / "evaluate-2" / "records.csv"
+    rows = list(csv.DictReader(rec.open()))
+    for r in rows:
+        if r["method"] == "Default" and r["episode"] == "3":
+            r["time_s"] = "99.0"
+    with rec.open("w", newline="") as f:
+        writer = csv.DictWriter(f, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    rows = compare_configs(load_sweep(tmp_path), ["ddqn.seed"], "PTDRL-8")
+    assert rows[0]["config"] == "tag=a"  # no reference given: the first configuration
+    assert rows[1]["unpaired"] == "Default differs on episode 3"
+    assert np.isnan(rows[1]["route_ci"]) and np.isfinite(rows[1]["seed_ci"])
+    assert "tag=b: not paired with the reference (Default differs on episode 3)" in (
+        comparison_table(rows, "PTDRL-8")
+    )
+
+
+def test_the_reference_configuration_is_named_by_its_overrides(sweep):
+    root, _, _ = sweep
+    jobs = load_sweep(root)
+    rows = compare_configs(jobs, ["ddqn.seed"], "PTDRL-8", "reward.w=2")
+    assert [r["config"] for r in rows if "delta" not in r] == ["reward.w=2"]
+    with pytest.raises(ValueError, match=r"'reward.w=3' matches no configuration"):
+        compare_configs(jobs, ["ddqn.seed"], "PTDRL-8", "reward.w=3")
+    # without the seed key every job is its own configuration: "ddqn.seed=0" names two of them
+    with pytest.raises(ValueError, match=r"'ddqn.seed=0' matches 2 configurations"):
+        compare_configs(jobs, [], "PTDRL-8", "ddqn.seed=0")
+    # scored at one w: the w = 2 jobs' records hold reward_w2 only
+    with pytest.raises(ValueError, match=r"job .*/3: its records have no reward_w1 column"):
+        compare_configs(jobs, ["ddqn.seed"], "PTDRL-8", w=1.0)
+    with pytest.raises(ValueError, match=r"job .*: no records of method 'PTDRL-4'"):
+        compare_configs(jobs, ["ddqn.seed"], "PTDRL-4")
+
+
+def test_several_multirun_folders_are_one_sweep(sweep, tmp_path_factory):
+    root, default, _ = sweep
+    extra = tmp_path_factory.mktemp("ablation")
+    rng = np.random.default_rng(2)
+    for seed in range(3):
+        p = (np.asarray(default) + rng.normal(100, 30, ROUTES)).tolist()
+        over = ["reward.w=1", "tuner.decision_period=10", f"ddqn.seed={seed}"]
+        fake_job(extra, seed, over, 1.0, {"Default": default, "PTDRL-8": p})
+    jobs = load_sweeps([root, extra])
+    assert len(jobs) == 9
+    with pytest.raises(ValueError, match="no sweep folder given"):
+        load_sweeps([])
+    out = run_experiment(
+        "sweep_summary.py",
+        f"sweep=[{root},{extra}]",
+        "compare.method=PTDRL-8",
+        "compare.reference='reward.w=1'",  # (quoted: the value holds an =)
+        f"output={tmp_path_factory.mktemp('out')}",
+    )
+    assert "PTDRL-8 across configurations (reference: reward.w=1)" in out
+    assert "| reward.w=1, tuner.decision_period=10 | 3 |" in out

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from scipy import stats
 
 from ptdrl.evaluation.stats import fmt, mean_ci
 
@@ -70,6 +71,14 @@ def read_records(path: Path) -> list[dict]:
                 except (TypeError, ValueError):
                     pass
     return rows
+
+
+def load_sweeps(folders: Sequence[str | Path]) -> list[Job]:
+    """The jobs of several multirun folders (studies run one after the other, e.g. ablations
+    against a control), in the folders' order: :func:`load_sweep` of each."""
+    if not folders:
+        raise ValueError("no sweep folder given")
+    return [job for folder in folders for job in load_sweep(folder)]
 
 
 def load_sweep(folder: str | Path) -> list[Job]:
@@ -221,6 +230,147 @@ def summary_table(
     return "\n\n".join(sections) + "\n", rows
 
 
+def _welch_half(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> float:
+    """Half-width of the CI of ``mean(b) - mean(a)`` for two independent samples of unequal
+    variance (Welch–Satterthwaite degrees of freedom); nan with fewer than 2 values in either."""
+    if a.size < 2 or b.size < 2:
+        return math.nan
+    va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
+    if va + vb == 0:
+        return 0.0
+    dof = (va + vb) ** 2 / (va**2 / (a.size - 1) + vb**2 / (b.size - 1))
+    return float(stats.t.ppf(0.5 + level / 2, dof) * math.sqrt(va + vb))
+
+
+def _route_rewards(
+    jobs: Sequence[Job], method: str, w: float | None = None
+) -> tuple[list[float], np.ndarray]:
+    """The episodes (sorted) and ``[seeds, routes]``: ``method``'s total reward per route in
+    each seed's job, at that job's own ``w`` (or at ``w``, a column the records must have)."""
+    rows, episodes = [], None
+    for job in jobs:
+        key = f"reward_w{job.w if w is None else w:g}"
+        rs = {r["episode"]: r.get(key) for r in job.records if r["method"] == method}
+        if not rs:
+            raise ValueError(f"job {job.folder}: no records of method {method!r}")
+        if any(v is None for v in rs.values()):
+            raise ValueError(f"job {job.folder}: its records have no {key} column")
+        if episodes is None:
+            episodes = sorted(rs)
+        elif sorted(rs) != episodes:
+            raise ValueError(f"job {job.folder}: {method} ran other routes than its other seeds")
+        rows.append([rs[e] for e in episodes])
+    return episodes, np.asarray(rows)
+
+
+def _same_routes(a: Sequence[Job], b: Sequence[Job], method: str) -> str | None:
+    """Why two configurations' evaluations are *not* paired route by route (None: they are).
+    Paired means: the same episodes, and an untrained method other than ``method`` (the first of
+    ``a``'s records, e.g. Default) that ended every route with the same outcome and time in both,
+    i.e. the same routes and crowds."""
+    ra, rb = a[0].records, b[0].records
+    anchors = [m for m in dict.fromkeys(r["method"] for r in ra) if m != method]
+    if not anchors:
+        return f"no method beside {method} to check that the routes are the same"
+    anchor = anchors[0]
+
+    def key(records: list[dict]) -> dict:
+        return {r["episode"]: (r["outcome"], r["time_s"]) for r in records if r["method"] == anchor}
+
+    ka, kb = key(ra), key(rb)
+    if not kb:
+        return f"{anchor} is not in both"
+    if set(ka) != set(kb):
+        return "other episodes"
+    for e in sorted(ka):
+        if ka[e] != kb[e]:
+            return f"{anchor} differs on episode {e:g}"
+    return None
+
+
+def _find_config(groups: dict[str, list[Job]], name: str | None) -> str:
+    """The configuration ``name`` names: its full name, or the one configuration that has every
+    ``key=value`` of ``name`` (``"ddqn.gamma=0.99, ddqn.n_step=5"``); None: the first."""
+    if name is None:
+        return next(iter(groups))
+    if name in groups:
+        return name
+    want = {part.strip() for part in str(name).split(",") if part.strip()}
+    hits = [c for c in groups if want <= set(c.split(", "))]
+    if len(hits) != 1:
+        why = "matches no configuration" if not hits else f"matches {len(hits)} configurations"
+        raise ValueError(f"reference configuration {name!r} {why}; the sweep has: {list(groups)}")
+    return hits[0]
+
+
+def compare_configs(
+    jobs: Sequence[Job],
+    seed_keys: Sequence[str],
+    method: str,
+    reference: str | None = None,
+    w: float | None = None,
+) -> list[dict]:
+    """``method`` in every configuration against ``method`` in the ``reference`` configuration
+    (see :func:`_find_config`; None: the first): the ablation table, scored at each job's own
+    ``reward.w`` or, given ``w``, all at that one (e.g. a w = 2 policy against a w = 1 one). Per
+    configuration the mean over seeds, and the difference with the CI **across seeds** (the two
+    configurations' seeds are independent trainings: a Welch interval of the difference of
+    their seed means) and the **paired per-route** CI (per route each configuration's mean over
+    its seeds, then a t interval of the difference over routes) where the evaluations ran the
+    same routes (see :func:`_same_routes`; else ``route_ci`` is nan and ``unpaired`` says why)."""
+    groups = group_by_config(jobs, seed_keys)
+    reference = _find_config(groups, reference)
+    ref_eps, ref = _route_rewards(groups[reference], method, w)
+    rows = []
+    for config, group in groups.items():
+        eps, x = _route_rewards(group, method, w)
+        mean, seed_half = mean_ci(x.mean(1))
+        row = {"config": config, "seeds": len(group), "mean": mean, "seed_half": seed_half}
+        if config != reference:
+            row["delta"] = float(x.mean(1).mean() - ref.mean(1).mean())
+            row["seed_ci"] = _welch_half(ref.mean(1), x.mean(1))
+            same = eps == ref_eps
+            why = _same_routes(groups[reference], group, method) if same else "other episodes"
+            row["unpaired"] = why
+            row["route_ci"] = mean_ci(x.mean(0) - ref.mean(0))[1] if why is None else math.nan
+        rows.append(row)
+    return rows
+
+
+def _shared(rows: Sequence[dict]) -> set[str]:
+    """The ``key=value`` overrides that every row's configuration has."""
+    return set.intersection(*(set(r["config"].split(", ")) for r in rows))
+
+
+def comparison_table(rows: Sequence[dict], method: str) -> str:
+    """Markdown of :func:`compare_configs` (the first row without ``delta`` is the reference)."""
+    ref = next(r for r in rows if "delta" not in r)
+    names = short_labels([r["config"] for r in rows])
+    lines = [
+        f"### {method} across configurations (reference: {names[ref['config']]})",
+        "",
+        "Mean over seeds ± 95 % CI across seeds; Δ = configuration − reference, with a Welch CI"
+        " across the two sets of seeds and the paired per-route CI. Configurations without the"
+        f" overrides they all share: {', '.join(sorted(_shared(rows))) or 'none'}.",
+        "",
+        "| configuration | seeds | total reward | Δ | CI across seeds | paired per-route CI |",
+        "|---|---|---|---|---|---|",
+    ]
+    notes = []
+    for r in rows:
+        cells = [names[r["config"]], str(r["seeds"]), fmt(r["mean"], r["seed_half"])]
+        if "delta" in r:
+            cells += [f"{r['delta']:+.1f}", f"± {_num(r['seed_ci'])}", f"± {_num(r['route_ci'])}"]
+            if r["unpaired"]:
+                notes.append(
+                    f"{names[r['config']]}: not paired with the reference ({r['unpaired']})"
+                )
+        else:
+            cells += ["(reference)", "", ""]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines + ([""] + [f"- {n}" for n in notes] if notes else [])) + "\n"
+
+
 def _num(x: float) -> str:
     return "—" if math.isnan(x) else f"{x:.1f}"
 
@@ -228,12 +378,15 @@ def _num(x: float) -> str:
 def short_labels(configs: Sequence[str]) -> dict[str, str]:
     """Each configuration's name (``k=v, k=v, ...``) without the overrides every configuration
     shares: what tells them apart, for figure titles and labels (a lone configuration keeps its
-    name)."""
+    name; one that has only the shared overrides, a control, is "(shared overrides only)")."""
     parts = {c: c.split(", ") for c in configs}
     if len(parts) < 2:
         return {c: c for c in configs}
     common = set.intersection(*(set(p) for p in parts.values()))
-    return {c: ", ".join(x for x in p if x not in common) or c for c, p in parts.items()}
+    return {
+        c: ", ".join(x for x in p if x not in common) or "(shared overrides only)"
+        for c, p in parts.items()
+    }
 
 
 def plot_time_vs_distance(rows: Sequence[MethodSummary], path: Path) -> None:
