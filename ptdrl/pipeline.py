@@ -101,21 +101,34 @@ def _section(cfg: Mapping[str, Any], stage: str) -> dict:
     }
 
 
-# Keys of the map group added later whose null is what the stages did before: left out of the
-# stage keys when null, so that the stage folders computed before they existed are reused.
-MAP_UNKEYED_IF_NULL = ("pool", "places")
+# Config keys added later whose null is what the stages did before (dotted paths): left out of
+# the stage keys when null, so that the stage folders computed before they existed are reused.
+UNKEYED_IF_NULL = ("map.pool", "map.places", "env.episode.route_speed")
+
+
+def _without(groups: Mapping[str, Any], path: str, only_if_null: bool) -> dict[str, Any]:
+    """``groups`` (nested mappings) without the dotted ``path`` (only where it is null, with
+    ``only_if_null``); copies the mappings it changes."""
+    head, _, rest = path.partition(".")
+    if head not in groups:
+        return dict(groups)
+    out = dict(groups)
+    if rest:
+        if isinstance(groups[head], Mapping):
+            out[head] = _without(groups[head], rest, only_if_null)
+    elif not only_if_null or groups[head] is None:
+        del out[head]
+    return out
 
 
 def _map_keyed(groups: Mapping[str, Any], drives_pool: bool) -> dict[str, Any]:
-    """``groups`` with the :data:`MAP_UNKEYED_IF_NULL` keys of ``map`` left out when null, and
-    ``map.pool`` also for stages that drive the map group's own map (appld, baselines,
-    evaluate; only collect and the tuner stages drive the pool)."""
-    groups, m = dict(groups), groups["map"]
-    drop = {k for k in MAP_UNKEYED_IF_NULL if k in m and m[k] is None}
-    if not drives_pool:
-        drop.add("pool")
-    groups["map"] = {k: v for k, v in m.items() if k not in drop}
-    return groups
+    """``groups`` with the :data:`UNKEYED_IF_NULL` keys left out when null, and ``map.pool``
+    also for stages that drive the map group's own map (appld, baselines, evaluate; only collect
+    and the tuner stages drive the pool)."""
+    out = dict(groups)
+    for path in UNKEYED_IF_NULL:
+        out = _without(out, path, only_if_null=True)
+    return out if drives_pool else _without(out, "map.pool", only_if_null=False)
 
 
 def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:

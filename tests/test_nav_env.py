@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import inspect
+import itertools
 import math
 
 import pytest
 import torch
 from conftest import compose_config, corridor_map
+from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from ptdrl.envs.factory import make_nav_env
@@ -447,3 +449,64 @@ def test_continuous_parameters_outside_their_range_are_refused(nav_cfg, corridor
     out = env.step(td)["next"]
     assert out["params"][0, 0] == 2.0 and out["params"][0, 2] == 6.0
     assert out["param_set"].tolist() == [-1, 1]  # env 0's values are no set any more
+
+
+def _route_speed_env(nav_cfg, corridor, **episode):
+    m, f, mc = corridor
+    cfg = dict(
+        nav_cfg,
+        map=mc,
+        crowd=dict(nav_cfg["crowd"], num_humans=0),
+        env=dict(nav_cfg["env"], episode=dict(nav_cfg["env"]["episode"], **episode)),
+    )
+    return make_nav_env(cfg, batch_size=3, seed=0, occ_map=m, fields=f)
+
+
+def test_route_speed_gives_each_route_the_time_its_plan_needs(nav_cfg, corridor):
+    """``env.episode.route_speed`` 20 m/s, ``max_steps`` 3: a route of L m times out after
+    ceil(L / (20 m/s x 0.1 s)) steps (8-10 for the corridor's 15+ m routes), L the plan's polyline
+    length summed here by hand; a partial reset gives only the reset env a new time-out."""
+    env = _route_speed_env(nav_cfg, corridor, max_steps=3, route_speed=20.0)
+    assert _route_speed_env(nav_cfg, corridor).episode_max_steps.tolist() == [2000] * 3
+
+    def expected() -> list[int]:
+        out = []
+        for i in range(3):
+            pts = env.plan.points[i, : int(env.plan.lengths[i])].double()
+            length = sum(float((b - a).norm()) for a, b in itertools.pairwise(pts))
+            straight = float((pts[-1] - pts[0]).norm())
+            assert straight - 1e-6 <= length <= 1.1 * straight  # a corridor: nearly straight
+            out.append(max(3, math.ceil(length / (20.0 * 0.1))))
+        return out
+
+    td = env.reset()
+    limits = expected()
+    assert env.episode_max_steps.tolist() == limits and min(limits) >= 8
+    first = [-1] * 3
+    for step in range(1, max(limits) + 2):
+        td["action"] = torch.full((3,), set_index(env, "4"))  # crawling: never arrives
+        td = env.step(td)["next"]
+        for i in range(3):
+            if bool(td["truncated"][i]) and first[i] < 0:
+                first[i] = step
+        assert not bool(td["terminated"].any())
+    assert first == limits
+    env.reset(TensorDict({"_reset": torch.tensor([[False], [True], [False]])}, batch_size=[3]))
+    now = expected()
+    assert env.episode_max_steps.tolist() == now and [now[0], now[2]] == [limits[0], limits[2]]
+
+
+@pytest.mark.parametrize(
+    ("episode", "message"),
+    [
+        ({"route_speed": 0.0}, "env.episode.route_speed must be null or > 0 m/s, got 0.0"),
+        ({"route_speed": float("nan")}, "env.episode.route_speed must be null or > 0 m/s"),
+        (
+            {"route_speed": 0.25, "goals_per_episode": 2},
+            "env.episode.route_speed needs goals_per_episode 1",
+        ),
+    ],
+)
+def test_bad_route_speeds_are_refused(nav_cfg, corridor, episode, message):
+    with pytest.raises(ValueError, match=message):
+        _route_speed_env(nav_cfg, corridor, **episode)

@@ -2,6 +2,9 @@
 episode:
   dt: 0.1                 # s per control step (10 Hz)
   max_steps: 2000         # time-out (truncation), as the reference code
+  route_speed: null       # m/s: a sampled route's time-out is at least its global plan's
+                          # length over this speed (e.g. 0.25, half Default's top speed, for
+                          # buildings with routes longer than max_steps allows); null: max_steps
   goal_tolerance: 0.3     # m
   goals_per_episode: 1    # >1: the robot goes on to new rooms before the episode ends
   initial_set: 0          # set in force at reset

@@ -90,8 +90,12 @@ class EpisodeConfig:
     )
     observation_size: int  # cost-map observation is zero-padded to this many cells per side
     progress_horizon: int  # path points searched ahead for the robot's progress
+    # m/s: a sampled route's time-out is at least its global plan's length over this speed
+    # (routes longer than max_steps allows, in large buildings); None: max_steps for every route
+    route_speed: float | None
 
     def __post_init__(self) -> None:
+        speed = self.route_speed
         checks = {
             "dt": (self.dt > 0, "> 0 s"),
             "max_steps": (self.max_steps >= 1, ">= 1"),
@@ -100,8 +104,14 @@ class EpisodeConfig:
             "initial_set": (self.initial_set >= 0, "a set index >= 0"),
             "observation_size": (self.observation_size >= 1, ">= 1 cells"),
             "progress_horizon": (self.progress_horizon >= 1, ">= 1 path points"),
+            "route_speed": (speed is None or speed > 0, "null or > 0 m/s"),
         }
         require("env.episode", self, checks)
+        if speed is not None and self.goals_per_episode != 1:
+            raise ValueError(
+                "env.episode.route_speed needs goals_per_episode 1 (the time-out is set from the"
+                f" route at the reset), got goals_per_episode {self.goals_per_episode}"
+            )
 
 
 class NavEnv(EnvBase):
@@ -245,12 +255,23 @@ class NavEnv(EnvBase):
         steps = (routes.time_limit_s.double() / episode.dt - 1e-9).ceil().long()
         self.max_steps = steps.clamp_min(1)[which]
 
+    def _time_outs(self) -> torch.Tensor | int:
+        """The time-out in steps, per env ``[B]`` or one for all: :attr:`episode_max_steps`."""
+        speed = self.episode_cfg.route_speed
+        if speed is None or self.world.routes is not None:
+            return self.max_steps
+        # the length (m) of the episode's global plan, made at the reset, over route_speed
+        steps = (self.plan.path_length.double() / (speed * self.episode_cfg.dt) - 1e-9).ceil()
+        return steps.long().clamp_min(self.episode_cfg.max_steps)
+
     @property
     def episode_max_steps(self) -> torch.Tensor:
-        """Each env's time-out in steps ``[B]`` (int64): ``env.episode.max_steps`` or, with fixed
-        routes, the route's time limit over ``dt``."""
+        """Each env's time-out in steps ``[B]`` (int64): ``env.episode.max_steps``; with
+        ``env.episode.route_speed`` at least ``ceil(plan length / (route_speed dt))`` for the
+        global plan of the current episode; with fixed routes, the route's time limit over
+        ``dt``."""
         b = self.batch_size[0]
-        return torch.as_tensor(self.max_steps, device=self.device).expand(b).clone()
+        return torch.as_tensor(self._time_outs(), device=self.device).expand(b).clone()
 
     # --- specs -----------------------------------------------------------------------------------
 
@@ -529,7 +550,7 @@ class NavEnv(EnvBase):
             self._replan(more)
         success = at_goal & ~more
         terminated = collision | success
-        timed_out = self.step_count >= self.max_steps
+        timed_out = self.step_count >= self._time_outs()
         if self.rotate_every:  # the pool moves on: every episode in flight ends here
             self.batch_steps += 1
             if self.batch_steps % self.rotate_every == 0:

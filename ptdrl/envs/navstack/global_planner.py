@@ -32,6 +32,12 @@ class GlobalPlan:
         (computed once per plan: ``points`` are only replaced, by :func:`merge_plans`)."""
         return point_spacing(self.points)
 
+    @cached_property
+    def path_length(self) -> torch.Tensor:
+        """Length (m) ``[B]`` of each polyline, from its first point to its goal (once per plan;
+        the padding repeats the goal and adds nothing)."""
+        return (self.points[:, 1:] - self.points[:, :-1]).norm(dim=-1).sum(1)
+
     @property
     def goal(self) -> torch.Tensor:
         """Final point ``[B, 2]``."""
