@@ -327,14 +327,24 @@ def compare_configs(
         mean, seed_half = mean_ci(x.mean(1))
         row = {"config": config, "seeds": len(group), "mean": mean, "seed_half": seed_half}
         if config != reference:
-            row["delta"] = float(x.mean(1).mean() - ref.mean(1).mean())
-            row["seed_ci"] = _welch_half(ref.mean(1), x.mean(1))
             same = eps == ref_eps
             why = _same_routes(groups[reference], group, method) if same else "other episodes"
-            row["unpaired"] = why
-            row["route_ci"] = mean_ci(x.mean(0) - ref.mean(0))[1] if why is None else math.nan
+            row.update(difference_over_seeds(ref, x, paired=why is None), unpaired=why)
         rows.append(row)
     return rows
+
+
+def difference_over_seeds(ref: np.ndarray, x: np.ndarray, paired: bool = True) -> dict[str, float]:
+    """``x − ref`` for two sets of independent trainings, ``[seeds, routes]`` rewards each: the
+    difference of the seed means (``delta``), its Welch CI across seeds (``seed_ci``) and, where
+    both ran the same routes (``paired``), the per-route CI (``route_ci``: per route each set's
+    mean over its seeds, then a t interval of the difference over routes; else nan)."""
+    route_ci = mean_ci(x.mean(0) - ref.mean(0))[1] if paired else math.nan
+    return {
+        "delta": float(x.mean(1).mean() - ref.mean(1).mean()),
+        "seed_ci": _welch_half(ref.mean(1), x.mean(1)),
+        "route_ci": route_ci,
+    }
 
 
 def _shared(rows: Sequence[dict]) -> set[str]:
