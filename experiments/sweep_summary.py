@@ -4,7 +4,7 @@ seeds with 95 % CIs across seeds (and, against ``reference``, the paired per-rou
 python experiments/sweep_summary.py sweep=multirun/pipeline/<date> [reference=PTDRL-8]
     [seed_keys=[ddqn.seed]] [output=<folder>]
 python experiments/sweep_summary.py 'sweep=[<control multirun>,<ablation multirun>]' \
-    compare.method=PTDRL-8 [compare.reference='<configuration>']
+    compare.method=PTDRL-8 ["compare.reference='<key=value ...>'"]   # (quoted: it holds an =)
 
 Writes ``summary.md`` and ``time_vs_distance.png`` (time of successes against the smallest gap to
 people, one point per method and configuration) into ``output`` (default ``<sweep>/summary``),
