@@ -160,18 +160,10 @@ def paired_over_seeds(jobs: Sequence[Job], method: str, reference: str) -> dict[
     """``method − reference`` total reward: the mean, the CI across seeds (t over the seeds'
     mean differences) and the paired per-route CI (t over routes of the difference averaged over
     seeds). Every job must hold both methods on the same episodes."""
-    diffs = []  # [seeds][routes]
-    for job in jobs:
-        key = f"reward_w{job.w:g}"
-        a = {r["episode"]: r[key] for r in job.records if r["method"] == method}
-        b = {r["episode"]: r[key] for r in job.records if r["method"] == reference}
-        if not a or set(a) != set(b):
-            raise ValueError(f"job {job.folder}: {method} and {reference} are not paired")
-        diffs.append([a[e] - b[e] for e in sorted(a)])
-    routes = len(diffs[0])
-    if any(len(d) != routes for d in diffs):
-        raise ValueError(f"{method} − {reference}: the seeds' jobs ran different route counts")
-    x = np.asarray(diffs)  # [S, R]
+    (episodes, a), (ref_episodes, b) = _route_rewards(jobs, method), _route_rewards(jobs, reference)
+    if ref_episodes != episodes:
+        raise ValueError(f"{method} and {reference} are not paired: they ran other episodes")
+    x = a - b  # [S, R]
     mean, seed_ci = mean_ci(x.mean(1))
     _, route_ci = mean_ci(x.mean(0))
     return {"mean": mean, "seed_ci": seed_ci, "route_ci": route_ci, "seeds": len(jobs)}
