@@ -82,6 +82,7 @@ def test_prefetch_is_told_the_rest_of_the_pass_and_changes_nothing():
 
 
 @pytest.mark.slow
+@pytest.mark.long  # (~17 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_the_search_with_workers_gives_the_serial_result(tmp_path):
     """The baselines' search with a pool of 2 workers (the next mappings rolled out beside the
     one it needs) gives the serial search's result and records, in the same order."""

@@ -392,6 +392,7 @@ def test_rollout_workers_start_inside_a_joblib_job():
     assert seed == 7 and len({os.getpid(), job, worker}) == 3
 
 
+@pytest.mark.long  # (~13 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation():
     """run_evaluation with a pool of 2 spawned workers (one torch thread each) returns exactly
     the records and traces of the serial run on one thread, for every kind of baseline (APPLD's

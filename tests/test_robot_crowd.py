@@ -59,6 +59,7 @@ def standing_robot_in_a_corridor(world_cfg, steps: int = 10_000) -> dict:
 
 
 @pytest.mark.slow
+@pytest.mark.long  # (~11 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_twenty_people_pass_a_standing_robot_in_a_2m_corridor_for_10000_steps(world_cfg):
     """Both directions, wheelchairs included: not one contact with the robot in 10,000 steps
     (1,000 s at 10 Hz) of each of two crowds."""
