@@ -91,6 +91,7 @@ def humans_in_walls(steps: int = 1_250) -> dict:
 
 
 @pytest.mark.slow
+@pytest.mark.long  # (~10 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_64_humans_never_enter_a_wall_in_8_envs_x_1250_steps():
     """64 humans in each of 8 envs walk 1,250 steps (2 min at 10 Hz): the 640,000 human-steps
     of 10,000 steps of one env, in an eighth of the Python loop's iterations."""

@@ -23,6 +23,7 @@ def cfg() -> dict:
     return compose_config("nav", SMALL)
 
 
+@pytest.mark.long  # (~6 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_check_env_through_make(cfg):
     env = gymnasium.make(ENV_ID, cfg=cfg)
     assert isinstance(env.unwrapped, NavGymEnv)
