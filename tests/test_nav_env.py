@@ -84,6 +84,7 @@ def test_fast_set_is_faster_on_an_empty_route(nav_cfg):
     assert torch.all(fast > 0) and torch.all(fast < 0.6 * slow), (fast, slow)
 
 
+@pytest.mark.long  # (~6 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_slow_set_keeps_more_distance_near_a_crowd(nav_cfg, hospital):
     """The trade-off PTDRL exploits: on the same routes among 20 people, the slow careful set
     (3) keeps a larger minimum distance to people than the fast one (0)."""

@@ -71,6 +71,7 @@ def test_keys_added_later_key_no_stage_while_null():
     assert {k for k in base if timed[k] == base[k]} == {"applr"}
 
 
+@pytest.mark.long  # (~6 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_reward_sweeps_share_the_world_model_and_world_changes_do_not():
     base = _keys()
     reward = _keys("reward.w=2", "reward.d=0.5")

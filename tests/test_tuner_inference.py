@@ -167,6 +167,7 @@ def test_exported_step_matches_the_tuner_on_a_recorded_episode(run, tmp_path):
             td = env.step_mdp(td)
 
 
+@pytest.mark.long  # (~9 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_render_episode_drives_with_the_trained_tuner(run, tmp_path):
     """``render_episode.py policy=tuner run=<folder>``: the deployment path (Tuner on what a robot
     publishes) drives the rendered episode with the run's own sets and writes the GIF."""
