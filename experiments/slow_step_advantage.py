@@ -32,21 +32,24 @@ from ptdrl.envs.factory import make_nav_env
 from ptdrl.evaluation.stats import mean_ci
 
 
-def _drive(env, td, sets: list[int], alive: torch.Tensor):
+def drive_sets(env, td, sets: list[int], alive: torch.Tensor):
     """Step with set ``sets[t]`` at step ``t`` (all envs). Returns the rewards ``[T, B]`` of the
-    envs still in their episode (0 after it ended), the final ``alive [B]`` mask and the last
-    observation."""
+    envs still in their episode (0 after it ended), the final ``alive [B]`` mask, the last
+    observation and ``steps [B]``, the steps each env drove in its episode (its ending one
+    included)."""
     b = env.batch_size[0]
     rewards = []
     alive = alive.clone()
+    steps = torch.zeros(b, dtype=torch.long)
     for s in sets:
         td.set("action", torch.full((b,), s, dtype=torch.long))
         td = env.step(td).get("next")
         rewards.append(torch.where(alive, td.get("reward")[:, 0].double(), 0.0))
+        steps += alive
         alive &= ~td.get("done")[:, 0]
         if not bool(alive.any()):
             break
-    return torch.stack(rewards), alive, td
+    return torch.stack(rewards), alive, td, steps
 
 
 def _discounted(rewards: torch.Tensor, gamma: float) -> torch.Tensor:
@@ -67,7 +70,7 @@ def branch(cfg: dict, at: int, seed: int) -> dict[str, np.ndarray]:
             raise ValueError(f"config '{key}': {cfg[key]} is not a set index (sets {names})")
     fast, slow, horizon = int(cfg["fast_set"]), int(cfg["slow_set"]), int(cfg["horizon"])
     start = torch.ones(b, dtype=torch.bool)
-    _, alive, td = _drive(env, env.reset(), [fast] * at, start)
+    _, alive, td, _ = drive_sets(env, env.reset(), [fast] * at, start)
     near = env.world.ranges.amin(1) < float(cfg["reward"]["d"])
     to_goal = env.world.distance_to_goal()
     state, obs = env.runtime_state(), td.clone()
@@ -77,7 +80,7 @@ def branch(cfg: dict, at: int, seed: int) -> dict[str, np.ndarray]:
         ("detour", [slow] * int(cfg["slow_steps"]) + [fast] * (horizon - int(cfg["slow_steps"]))),
     ):
         env.load_runtime_state(state)
-        returns[name], still, _ = _drive(env, obs.clone(), sets, alive)
+        returns[name], still, _, _ = drive_sets(env, obs.clone(), sets, alive)
         ended &= ~still
     keep = (alive & ended).numpy()  # in its first episode at the branch, ended in both branches
     out = {"near": near.numpy()[keep], "to_goal": to_goal.numpy()[keep]}
