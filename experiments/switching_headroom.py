@@ -38,6 +38,7 @@ from tqdm import tqdm
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.evaluation.stats import mean_ci
+from ptdrl.params import parameter_sets_from_config
 
 
 def branch(cfg: dict, at: int, seed: int) -> dict[str, np.ndarray]:
@@ -137,7 +138,7 @@ def main(cfg: DictConfig) -> None:
     torch.set_num_threads(1)
     c = absolute_paths(OmegaConf.to_container(cfg, resolve=True))
     check_config(c)
-    names = [str(s["name"]) for s in c["params"]["sets"]]
+    names = list(parameter_sets_from_config(c["params"]).names)
     base = int(c["base_set"])
     if not 0 <= base < len(names):
         raise ValueError(f"config 'base_set': {base} is not a set index (sets {names})")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SMALL_HOUSE, compose_config
+from conftest import SMALL_HOUSE, compose_config, run_experiment
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import switching_headroom as sh
@@ -73,3 +73,18 @@ def test_bad_settings_are_refused():
     for bad in ({"replicates": 1}, {"hold_steps": 100}, {"hold_steps": 0}, {"branch_at": [-1]}):
         with pytest.raises(ValueError):
             sh.check_config({**good, **bad})
+
+
+@pytest.mark.long  # (~8 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
+def test_the_script_writes_its_table_and_data(tmp_path):
+    out = run_experiment(
+        "switching_headroom.py", *SMALL_HOUSE, "crowd.num_humans=2", "env.compile=false",
+        "env.episode.max_steps=30", "envs=2", "branch_at=[5,10]", "hold_steps=5", "horizon=30",
+        "progress=false", f"hydra.run.dir={tmp_path}",
+    )  # fmt: skip
+    text = (tmp_path / "switching_headroom.md").read_text()
+    assert text.strip() == out.strip()
+    assert "| all | 4 |" in text  # 2 envs x 2 branch points, every one ended (time-out at 30)
+    data = np.load(tmp_path / "switching_headroom.npz")
+    assert data["adv"].shape == (4, 2, 8)  # states x replicates x sets 0-7
+    np.testing.assert_array_equal(data["adv"][:, :, 1], 0.0)  # the base set 1 against itself
