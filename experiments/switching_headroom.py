@@ -19,7 +19,7 @@ best set picked from one replicate's noisy returns is scored on another replicat
 profit from noise; the mean over replicates of ``max_a A`` (the *in-sample headroom*) does,
 and bounds it from above. Envs not in their first episode at the branch, or not ended within
 ``horizon`` steps in every branch, are left out (and counted). Writes ``output`` (markdown)
-under the run folder and prints it.
+under the run folder and prints it, with the per-state data (``.npz``) and a box plot (``.png``).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import hydra
+import matplotlib
 import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
@@ -39,6 +40,9 @@ from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.factory import make_nav_env
 from ptdrl.evaluation.stats import mean_ci
 from ptdrl.params import parameter_sets_from_config
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # (after the backend is chosen)
 
 
 def branch(cfg: dict, at: int, seed: int) -> dict[str, np.ndarray]:
@@ -123,6 +127,29 @@ def table(rows: dict[str, np.ndarray], names: list[str], base: int) -> str:
     return "\n".join(lines)
 
 
+def plot(rows: dict[str, np.ndarray], names: list[str], base: int, path: Path) -> None:
+    """Box plot per set of its advantage over the base set (mean over replicates, one point per
+    state), beside the two headrooms; a line at 0."""
+    adv = rows["adv"].mean(1)  # [S, N]
+    cross, in_sample = headroom(rows["adv"])
+    labels = [f"set {x}" for i, x in enumerate(names) if i != base]
+    data = [adv[:, i] for i in range(len(names)) if i != base] + [cross, in_sample]
+    labels += ["headroom\n(cross-val.)", "headroom\n(in-sample)"]
+    fig, ax = plt.subplots(figsize=(1.0 * len(data) + 2, 4))
+    ax.boxplot(data, showmeans=True, whis=(5, 95), sym=".")
+    ax.set_xticks(range(1, len(data) + 1), labels, fontsize=8)
+    ax.axhline(0.0, color="grey", lw=0.8)
+    ax.set_ylabel(f"return from the branch − set {names[base]}'s")
+    ax.set_title(
+        f"one decision of each set on set {names[base]}'s routes ({len(adv)} states; "
+        "whiskers 5-95 %, triangle: mean)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def check_config(cfg: dict) -> None:
     """Clear errors for settings the measurement cannot use."""
     if int(cfg["replicates"]) < 2:
@@ -164,6 +191,7 @@ def main(cfg: DictConfig) -> None:
     out = Path(HydraConfig.get().runtime.output_dir) / c["output"]
     out.write_text(text)
     np.savez(out.with_suffix(".npz"), **rows)
+    plot(rows, names, base, out.with_suffix(".png"))
     print(text)
 
 

@@ -85,6 +85,7 @@ def test_the_script_writes_its_table_and_data(tmp_path):
     text = (tmp_path / "switching_headroom.md").read_text()
     assert text.strip() == out.strip()
     assert "| all | 4 |" in text  # 2 envs x 2 branch points, every one ended (time-out at 30)
+    assert (tmp_path / "switching_headroom.png").stat().st_size > 0
     data = np.load(tmp_path / "switching_headroom.npz")
     assert data["adv"].shape == (4, 2, 8)  # states x replicates x sets 0-7
     np.testing.assert_array_equal(data["adv"][:, :, 1], 0.0)  # the base set 1 against itself
