@@ -7,10 +7,10 @@ A rollout oracle (one step of policy iteration on the true simulator): ``envs`` 
 ``base_set`` for ``branch_at`` steps; there the simulation is copied (``NavEnv.runtime_state``)
 and driven on once per set ``a``: ``a`` for ``hold_steps`` steps (one decision), then the base
 set until the episode ends. The advantage ``A(s, a) = G(a) - G(base)`` is the difference of the
-undiscounted returns from the branch (the evaluation's metric). By the performance-difference
-lemma, a tuner that took ``argmax_a A(s, a)`` at every decision would gain about the mean of
-that maximum per decision, times the decisions of a route; a learned tuner can gain more only by
-planning several decisions ahead.
+undiscounted returns from the branch (the evaluation's metric). ``A(s, a) > 0`` says that
+leaving the fixed set for one decision pays in state ``s``: the table shows how often and by how
+much, per ground-truth context. (It does not add up to a per-route gain: the states before one
+avoidable mishap all show the same advantage, and only one switch is needed.)
 
 Each state is driven ``replicates`` times, each time with the crowd's random generator reseeded
 at the branch (the same stream for every set of one replicate: common random numbers). The
@@ -150,6 +150,28 @@ def plot(rows: dict[str, np.ndarray], names: list[str], base: int, path: Path) -
     plt.close(fig)
 
 
+def report(rows: dict[str, np.ndarray], names: list[str], cfg: dict, gain: float = 50.0) -> str:
+    """The markdown of :func:`main`: the setting, :func:`table`, and how concentrated the
+    headroom is: the median state's, and the share of states where one set gains more than
+    ``gain`` in every replicate (a gain that the crowd's noise does not explain)."""
+    base = int(cfg["base_set"])
+    cross, _ = headroom(rows["adv"])
+    robust = rows["adv"].min(1).max(1) > gain  # [S]: some set gains > gain in every replicate
+    return (
+        f"Base set {names[base]} (sets {', '.join(names)}); one decision = {cfg['hold_steps']} "
+        f"steps of a set, then the base set to the end; branch after {cfg['branch_at']} steps, "
+        f"{cfg['envs']} envs each, {cfg['replicates']} crowd replicates, w = "
+        f"{cfg['reward']['w']:g}, seed {cfg['seed']}. Advantage = G(set) − G(base), the "
+        "undiscounted return from the branch; mean ± 95 % CI over states.\n\n"
+        + table(rows, names, base)
+        + f"\n\nThe median state's cross-validated headroom: {np.median(cross):+.1f}. States "
+        f"where one set gains more than {gain:g} in every replicate: {int(robust.sum())} of "
+        f"{robust.size}. Median steps of a route with the base set (branch + the base branch's "
+        f"steps to the end): {np.median(rows['route_steps']):.0f}. States left out (a branch "
+        f"not ended within {cfg['horizon']} steps): {int(rows['cut'].sum())}.\n"
+    )
+
+
 def check_config(cfg: dict) -> None:
     """Clear errors for settings the measurement cannot use."""
     if int(cfg["replicates"]) < 2:
@@ -173,21 +195,7 @@ def main(cfg: DictConfig) -> None:
     for i, at in enumerate(tqdm(c["branch_at"], desc="branch points", disable=not c["progress"])):
         parts.append(branch(c, int(at), int(c["seed"]) + i))
     rows = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    cross, _ = headroom(rows["adv"])
-    decisions = parts[0]["route_steps"] / int(c["hold_steps"])
-    per_route = float(cross.mean() * np.median(decisions)) if decisions.size else float("nan")
-    text = (
-        f"Base set {names[base]} (sets {', '.join(names)}); one decision = {c['hold_steps']} "
-        f"steps of a set, then the base set to the end; branch after {c['branch_at']} steps, "
-        f"{c['envs']} envs each, {c['replicates']} crowd replicates, w = "
-        f"{c['reward']['w']:g}, seed {c['seed']}. Advantage = G(set) − G(base), the undiscounted "
-        f"return from the branch; mean ± 95 % CI over states.\n\n"
-        + table(rows, names, base)
-        + f"\n\nRoutes of the first branch point: median {np.median(decisions):.0f} decisions "
-        f"with the base set, so the cross-validated headroom per decision is worth about "
-        f"{per_route:+.0f} per route (one policy-iteration step from the base set). Envs left out (a branch not ended within {c['horizon']} steps): "
-        f"{int(rows['cut'].sum())}.\n"
-    )
+    text = report(rows, names, c)
     out = Path(HydraConfig.get().runtime.output_dir) / c["output"]
     out.write_text(text)
     np.savez(out.with_suffix(".npz"), **rows)
