@@ -59,7 +59,6 @@ def branch(cfg: dict, at: int, seed: int) -> dict[str, np.ndarray]:
     context = env.ground_truth_contexts()
     state, obs = env.runtime_state(), td.clone()
     returns = torch.zeros(replicates, n, b, dtype=torch.float64)
-    base_steps = torch.zeros(b, dtype=torch.long)
     ended = alive.clone()
     for r in range(replicates):
         for a in range(n):
@@ -70,7 +69,7 @@ def branch(cfg: dict, at: int, seed: int) -> dict[str, np.ndarray]:
             returns[r, a] = rewards.sum(0)
             ended &= ~still
             if a == base and r == 0:
-                base_steps = steps
+                base_steps = steps  # [B]: the base set's steps from the branch to the end
     keep = alive & ended
     adv = (returns - returns[:, base : base + 1]).permute(2, 0, 1)  # [B, R, N]
     return {

@@ -10,12 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from conftest import SMALL_HOUSE, compose_config, run_experiment
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import switching_headroom as sh
 
 from ptdrl.envs.contexts import CONTEXTS
+from ptdrl.params import PARAM_NAMES, parameter_sets_from_config
 
 
 def test_headroom_by_hand():
@@ -37,16 +39,11 @@ def test_headroom_by_hand():
 
 
 def test_the_base_set_under_another_index_gains_exactly_nothing(tmp_path):
-    one = "max_vel_x: 0.8, max_vel_theta: 0.73, vx_samples: 6, vtheta_samples: 42, "
-    one += (
-        "occdist_scale: 0.04, path_distance_bias: 32, goal_distance_bias: 20, inflation_radius: 0.4"
-    )
-    slow = "max_vel_x: 0.15, max_vel_theta: 1.34, vx_samples: 8, vtheta_samples: 59, "
-    slow += "occdist_scale: 0.43, path_distance_bias: 32, goal_distance_bias: 20, inflation_radius: 0.15"
-    sets = tmp_path / "sets.yaml"
-    sets.write_text(
-        f"sets:\n  - {{name: a, {one}}}\n  - {{name: slow, {slow}}}\n  - {{name: b, {one}}}\n"
-    )
+    library = parameter_sets_from_config({"file": None, "select": ["1", "4"]})
+    one, slow = (dict(zip(PARAM_NAMES, row.tolist(), strict=True)) for row in library.table)
+    sets = tmp_path / "sets.yaml"  # the library's sets 1 and 4, set 1 twice under two names
+    sets.write_text(yaml.safe_dump({"sets": [{"name": "a", **one}, {"name": "slow", **slow},
+                                             {"name": "b", **one}]}))  # fmt: skip
     cfg = compose_config(
         "switching_headroom",
         [
