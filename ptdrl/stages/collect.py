@@ -55,7 +55,8 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     set) into ``out_dir/dataset``; returns the row and episode counts."""
     c = check(cfg)
     use_threads(c.num_threads, c.follow_load, NAME)
-    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"])  # map.pool: the maps in turn
+    # map.pool: the maps in turn
+    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"], bool(cfg["progress"]))
     occ = None if pool else load_map(cfg["map"])
     fields = None if pool else plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
 

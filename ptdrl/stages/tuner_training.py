@@ -90,7 +90,8 @@ def tuner_setup(
     ``curve.every`` is 0)."""
     occ = load_map(cfg["map"])  # (the greedy curve's map: the map group's, also with a pool)
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
-    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"])  # map.pool: the training maps
+    # map.pool: the training maps
+    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"], bool(cfg["progress"]))
     world_model = load_env_world_model(
         cfg,
         artifact(inputs, "vae", VAE_CHECKPOINT),

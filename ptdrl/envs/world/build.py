@@ -132,11 +132,14 @@ def check_map_configs(configs: list[dict], where: str) -> list[dict]:
     return configs
 
 
-def load_map_pool(map_cfg: Mapping[str, Any], robot_radius: float) -> list[PoolMap]:
-    """Every map of ``map.pool`` with its goal fields, in rotation order ([] without a pool)."""
+def load_map_pool(
+    map_cfg: Mapping[str, Any], robot_radius: float, progress: bool = True
+) -> list[PoolMap]:
+    """Every map of ``map.pool`` with its goal fields, in rotation order ([] without a pool);
+    a progress bar over the maps with ``progress`` (the run's ``progress`` flag)."""
     configs = check_map_pool(map_cfg)
     out = []
-    for cfg in tqdm(configs, desc="map pool", unit="map", disable=len(configs) < 2):
+    for cfg in tqdm(configs, desc="map pool", unit="map", disable=not progress or len(configs) < 2):
         occ = load_map(cfg)
         out.append(PoolMap(cfg, occ, plan_fields(occ, cfg, robot_radius)))
     return out
