@@ -70,6 +70,26 @@ def test_diagnosis_states(env_parts, state, dim):
             torch.testing.assert_close(td["state"][b], expected, atol=1e-5, rtol=0)
 
 
+@pytest.mark.parametrize("state", ["zv", "oracle", "scan"])
+def test_networks_a_state_does_not_read_are_not_run(env_parts, state):
+    """``oracle`` and ``scan`` never encode a cost-map and no state but ``zhv`` steps the
+    MDN-RNN: either call raises here, and the keys they would fill stay zero."""
+    env, vae, rnn = make(env_parts, 3, state=state)
+
+    def boom(*args, **kwargs):
+        raise AssertionError("a network the state does not read was run")
+
+    rnn.step = boom
+    if state != "zv":
+        vae.encode = boom
+        env.transform._step_encoder = boom
+    td = env.reset()
+    for _ in range(4):  # (rand_step also resets envs whose episodes end)
+        td = env.step_mdp(env.rand_step(td.clone()))
+        assert not td["h"].any() and not td["c"].any()
+        assert td["z"].any() == (state == "zv")
+
+
 @pytest.mark.parametrize("compile_encoder", [False, True])
 def test_state_is_z_h_v_and_h_follows_the_mdnrnn(env_parts, compile_encoder):
     env, vae, rnn = make(env_parts, 3, compile_encoder)

@@ -13,7 +13,10 @@ At every step of the wrapped NavEnv:
 (the raw lidar ranges and ``v``, no world model: the paper's 722-d variant, here beams + 2).
 
 ``h`` and ``c`` ride in the tensordict (so partial resets and collectors handle them like any
-observation). Both networks are frozen (no gradients, eval mode).
+observation). Both networks are frozen (no gradients, eval mode). A network that the chosen state
+does not read is not run: ``z`` stays zero for ``oracle`` and ``scan`` (no encoding), ``h`` and
+``c`` stay zero for every state but ``zhv`` (no MDN-RNN step); the keys stay, so the specs do not
+depend on the state.
 """
 
 from __future__ import annotations
@@ -51,7 +54,8 @@ class WorldModelTransform(Transform):
         ``zv``: ``[z, v]``, without the MDN-RNN's memory; ``oracle``: ``[context one-hot (4),
         v (2), human_gap (1)]``, the ground truth (a diagnosis: can the learner reach the tuned
         oracle when its state is perfect?); ``scan``: ``[scan (m, num_beams), v]``, the raw lidar
-        (an ablation of the world model). ``z``, ``h`` and ``c`` are computed in every case.
+        (an ablation of the world model). ``z``, ``h`` and ``c`` are computed only where the state
+        reads them (else zeros).
 
         ``compile_encoder``: ``torch.compile`` the VAE encoder for the every-step encoding of
         the whole batch (equal to eager to float rounding; the first step compiles, a few
@@ -77,6 +81,8 @@ class WorldModelTransform(Transform):
             out_keys=["z", "h", "c", "state"],
         )
         self.state = state
+        self.uses_z = state in ("zhv", "zv")  # the VAE encodes each step's cost-map
+        self.uses_h = state == "zhv"  # the MDN-RNN steps its memory
         self.vae, self.mdnrnn = vae.eval(), mdnrnn.eval()
         for p in list(self.vae.parameters()) + list(self.mdnrnn.parameters()):
             p.requires_grad_(False)
@@ -102,6 +108,10 @@ class WorldModelTransform(Transform):
 
     @torch.no_grad()
     def _encode(self, costmap: torch.Tensor, every_step: bool = False) -> torch.Tensor:
+        """``z`` of the cost-maps ``[N, 1, H, W]`` (``[N, latent_dim]``; zeros, no encoding,
+        where the state does not read ``z``)."""
+        if not self.uses_z:
+            return torch.zeros(costmap.shape[0], self.latent_dim, device=costmap.device)
         encoder = self._step_encoder if every_step else self.vae.encode
         x = costmap_to_unit(costmap)
         with torch.autocast(x.device.type, torch.bfloat16, enabled=self.encoder_bf16):
@@ -147,11 +157,12 @@ class WorldModelTransform(Transform):
 
     @torch.no_grad()
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        action = torch.cat(
-            [next_tensordict.get("cmd_vel"), next_tensordict.get("inflation_radius")], -1
-        )
-        state = (tensordict.get("h"), tensordict.get("c"))
-        _, _, _, (h, c) = self.mdnrnn.step(tensordict.get("z"), action, state)
+        h, c = tensordict.get("h"), tensordict.get("c")
+        if self.uses_h:
+            action = torch.cat(
+                [next_tensordict.get("cmd_vel"), next_tensordict.get("inflation_radius")], -1
+            )
+            _, _, _, (h, c) = self.mdnrnn.step(tensordict.get("z"), action, (h, c))
         z = self._encode(next_tensordict.get("costmap"), every_step=True)
         return self._write(next_tensordict, z, h, c)
 
