@@ -7,7 +7,9 @@ seed_keys: [ddqn.seed]      # overrides that make a job a seed of its configurat
 reference: null             # a method name: every other method's difference from it (CIs across
                             # seeds and per route); null: no difference table
 compare:                    # one method across configurations (an ablation table):
-  method: null              #   e.g. PTDRL-8; null: no such table
+  method: null              #   e.g. PTDRL-8, or a shell pattern naming one method per job
+                            #   (PTDRL-*: the tuner with 8 sets in one configuration and 4 in
+                            #   another, params=ptdrl4); null: no such table
   reference: null           #   the configuration the others are compared with, by its name in
                             #   summary.md, or the key=value overrides only it has; null: the first
   w: null                   #   scored at this reward w (its reward_w<w> column); null: each job's own

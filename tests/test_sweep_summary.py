@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -286,3 +287,70 @@ def test_several_multirun_folders_are_one_sweep(sweep, tmp_path_factory):
     )
     assert "PTDRL-8 across configurations (reference: reward.w=1)" in out
     assert "| reward.w=1, tuner.decision_period=10 | 3 |" in out
+
+
+def barn_job(root: Path, n: int, overrides: list[str], scores: dict[str, np.ndarray]):
+    """A job of a BARN evaluation: two worlds, two episodes each (episode numbers restart per
+    world), ``scores[method]`` ``[4]`` the BARN score per route in (world_a 0, 1, world_b 0, 1)
+    order; reward = −1000 × (1 − score)."""
+    fake_job(root, n, overrides, 1.0, {})  # the folders; the records are written here
+    routes = [("world_a", 0), ("world_a", 1), ("world_b", 0), ("world_b", 1)]
+    with (root / f"stages/evaluate-{n}" / "records.csv").open("w", newline="") as f:
+        cols = ["method", "episode", "outcome", "time_s", "reward_w1", "min_human_dist"]
+        writer = csv.DictWriter(f, [*cols, "barn_score", "map"])
+        writer.writeheader()
+        for method, values in scores.items():
+            for (world, e), v in zip(routes, values, strict=True):
+                row = [method, e, "success", 20.0 + e, -1000 * (1 - v), "inf", v, world]
+                writer.writerow(dict(zip([*cols, "barn_score", "map"], row, strict=True)))
+
+
+def test_routes_are_told_apart_by_map_and_the_barn_score_is_summarised(tmp_path):
+    """Episode 0 of world_a and of world_b are two routes; the BARN score's mean over seeds
+    and its difference from Default (CI across seeds and per route) against scipy."""
+    rng = np.random.default_rng(3)
+    default = rng.uniform(0.2, 0.3, 4)
+    tuner = [default + rng.uniform(0.05, 0.15, 4) for _ in range(3)]
+    for seed in range(3):
+        barn_job(
+            tmp_path, seed, [f"ddqn.seed={seed}"], {"Default": default, "PTDRL-8": tuner[seed]}
+        )
+    jobs = load_sweep(tmp_path)
+    s = summarize_method("base", jobs, "PTDRL-8")
+    seed_means = [t.mean() for t in tuner]
+    assert s.barn == pytest.approx((np.mean(seed_means), t_half(seed_means)))
+    d = paired_over_seeds(jobs, "PTDRL-8", "Default", column="barn_score")
+    per_seed = [np.mean(t - default) for t in tuner]
+    per_route = np.mean([t - default for t in tuner], 0)  # 4 routes, not 2
+    assert d["mean"] == pytest.approx(np.mean(per_seed))
+    assert d["seed_ci"] == pytest.approx(t_half(per_seed))
+    assert d["route_ci"] == pytest.approx(t_half(per_route))
+    text, _ = summary_table(jobs, ["ddqn.seed"], reference="Default")
+    assert "BARN score" in text
+    assert (
+        f"{np.mean(per_seed):+.3f} | ± {t_half(per_seed):.3f} | ± {t_half(per_route):.3f}" in text
+    )
+    r = paired_over_seeds(jobs, "PTDRL-8", "Default")  # the reward, also over the 4 routes
+    assert r["route_ci"] == pytest.approx(t_half(1000 * per_route))
+
+
+def test_a_method_pattern_compares_tuners_with_other_numbers_of_sets(sweep, tmp_path_factory):
+    """``PTDRL-*`` names PTDRL-8 in the control's jobs and PTDRL-4 in the ablation's."""
+    root, default, ptdrl = sweep
+    extra = tmp_path_factory.mktemp("sets4")
+    rng = np.random.default_rng(4)
+    four = []
+    for seed in range(3):
+        four.append((np.asarray(default) + rng.normal(80, 30, ROUTES)).tolist())
+        over = ["reward.w=1", "params=ptdrl4", f"ddqn.seed={seed}"]
+        fake_job(extra, seed, over, 1.0, {"Default": default, "PTDRL-4": four[-1]})
+    jobs = [j for j in load_sweeps([root, extra]) if j.overrides["reward.w"] == "1"]
+    ref, other = compare_configs(jobs, ["ddqn.seed"], "PTDRL-*")
+    w1 = [np.mean(ptdrl[1, k]) for k in range(3)]
+    mean4 = [np.mean(x) for x in four]
+    assert ref["mean"] == pytest.approx(np.mean(w1))
+    assert other["delta"] == pytest.approx(np.mean(mean4) - np.mean(w1))
+    assert other["seed_ci"] == pytest.approx(welch_half(w1, mean4))
+    assert other["unpaired"] is None  # Default is the anchor, not a tuner
+    with pytest.raises(ValueError, match=re.escape("'*' names 2 methods")):
+        compare_configs(jobs, ["ddqn.seed"], "*")

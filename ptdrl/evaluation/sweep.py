@@ -13,7 +13,10 @@ world model, which does not depend on it, is shared by them) are the training se
   routes: per route the difference averaged over seeds, then a t interval over routes).
 
 Methods that are not trained (Default, APPLD, the tuned baselines) give the same records in every
-seed's job; their CI across seeds is then 0 or undefined, as it should be.
+seed's job; their CI across seeds is then 0 or undefined, as it should be. A route is an episode
+of one map (an evaluation over several maps, e.g. BARN's validation worlds, names the map of each
+record); where the records hold a BARN score (``barn_score``), it is summarised and compared like
+the total reward.
 
 The learning curves too: each job's DDQN stage evaluated the greedy tuner on fixed held-out
 routes every ``ddqn.curve.every`` frames (``greedy.csv``, beside the baselines on the same routes
@@ -25,6 +28,7 @@ point, each seed's reward and their mean with the CI across seeds, and
 from __future__ import annotations
 
 import csv
+import fnmatch
 import json
 import math
 import textwrap
@@ -39,6 +43,7 @@ from scipy import stats
 from ptdrl.evaluation.stats import fmt, mean_ci
 
 RECORDS = "records.csv"
+BARN = "barn_score"  # the records' BARN metric column (evaluations of fixed-route BARN worlds)
 GREEDY, GREEDY_LINES = "greedy.csv", "greedy_lines.json"  # the ddqn stage's learning curve
 
 
@@ -109,6 +114,30 @@ def load_sweep(folder: str | Path) -> list[Job]:
     return jobs
 
 
+def route_key(record: dict) -> tuple[str, float]:
+    """The route a record drove: its map (``""`` where the records name none) and episode."""
+    return (str(record.get("map", "")), record["episode"])
+
+
+def job_method(job: Job, pattern: str) -> str:
+    """The one method of ``job``'s records that ``pattern`` names: the name itself or a shell
+    pattern (e.g. ``PTDRL-*``, the trained tuner whatever its number of sets)."""
+    methods = list(dict.fromkeys(r["method"] for r in job.records))
+    if pattern in methods:
+        return pattern
+    hits = [m for m in methods if fnmatch.fnmatchcase(m, pattern)]
+    if not hits:
+        raise ValueError(f"job {job.folder}: no records of method {pattern!r}")
+    if len(hits) > 1:
+        raise ValueError(f"job {job.folder}: {pattern!r} names {len(hits)} methods: {hits}")
+    return hits[0]
+
+
+def has_barn_score(jobs: Sequence[Job]) -> bool:
+    """Whether every record of ``jobs`` holds a BARN score."""
+    return all(isinstance(r.get(BARN), float) for job in jobs for r in job.records)
+
+
 @dataclass(frozen=True)
 class MethodSummary:
     """One configuration's method over its seeds: per-seed means and the seeds' aggregate."""
@@ -121,6 +150,7 @@ class MethodSummary:
     success: tuple[float, float]
     collision: tuple[float, float]
     min_dist: tuple[float, float]
+    barn: tuple[float, float] = (math.nan, math.nan)  # BARN score (nan: the records have none)
 
 
 def group_by_config(jobs: Sequence[Job], seed_keys: Sequence[str]) -> dict[str, list[Job]]:
@@ -135,11 +165,9 @@ def group_by_config(jobs: Sequence[Job], seed_keys: Sequence[str]) -> dict[str, 
 
 def summarize_method(config: str, jobs: Sequence[Job], method: str) -> MethodSummary:
     """``method`` over the seeds ``jobs`` of one configuration (see the module)."""
-    per_seed = []
+    per_seed, barn = [], has_barn_score(jobs)
     for job in jobs:
-        rs = [r for r in job.records if r["method"] == method]
-        if not rs:
-            raise ValueError(f"job {job.folder}: no records of method {method!r}")
+        rs = [r for r in job.records if r["method"] == job_method(job, method)]
         times = [r["time_s"] for r in rs if r["outcome"] == "success"]
         gaps = [r["min_human_dist"] for r in rs if math.isfinite(r.get("min_human_dist", math.inf))]
         per_seed.append(
@@ -149,6 +177,7 @@ def summarize_method(config: str, jobs: Sequence[Job], method: str) -> MethodSum
                 sum(r["outcome"] == "success" for r in rs) / len(rs),
                 sum(r["outcome"] == "collision" for r in rs) / len(rs),
                 float(np.mean(gaps)) if gaps else math.nan,
+                float(np.mean([r[BARN] for r in rs])) if barn else math.nan,
             )
         )
     cols = list(zip(*per_seed, strict=True))
@@ -156,11 +185,15 @@ def summarize_method(config: str, jobs: Sequence[Job], method: str) -> MethodSum
     return MethodSummary(config, method, len(jobs), *agg)
 
 
-def paired_over_seeds(jobs: Sequence[Job], method: str, reference: str) -> dict[str, float]:
-    """``method − reference`` total reward: the mean, the CI across seeds (t over the seeds'
-    mean differences) and the paired per-route CI (t over routes of the difference averaged over
-    seeds). Every job must hold both methods on the same episodes."""
-    (episodes, a), (ref_episodes, b) = _route_rewards(jobs, method), _route_rewards(jobs, reference)
+def paired_over_seeds(
+    jobs: Sequence[Job], method: str, reference: str, column: str | None = None
+) -> dict[str, float]:
+    """``method − reference`` total reward (or ``column``, e.g. the BARN score): the mean, the
+    CI across seeds (t over the seeds' mean differences) and the paired per-route CI (t over
+    routes of the difference averaged over seeds). Every job must hold both methods on the same
+    routes."""
+    episodes, a = _route_rewards(jobs, method, column=column)
+    ref_episodes, b = _route_rewards(jobs, reference, column=column)
     if ref_episodes != episodes:
         raise ValueError(f"{method} and {reference} are not paired: they ran other episodes")
     x = a - b  # [S, R]
@@ -177,7 +210,7 @@ def summary_table(
     sections, rows = [], []
     for config, group in group_by_config(jobs, seed_keys).items():
         methods = list(dict.fromkeys(r["method"] for r in group[0].records))
-        w = {job.w for job in group}
+        w, barn = {job.w for job in group}, has_barn_score(group)
         head = [
             "method",
             "seeds",
@@ -186,6 +219,7 @@ def summary_table(
             "success",
             "collision",
             "min human dist (m)",
+            *(["BARN score"] if barn else []),
         ]
         lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
         for m in methods:
@@ -197,6 +231,7 @@ def summary_table(
                 fmt(*s.success, digits=3),
                 fmt(*s.collision, digits=3),
                 fmt(*s.min_dist, digits=2),
+                *([fmt(*s.barn, digits=3)] if barn else []),
             ]
             lines.append(f"| {m} | {s.seeds} | " + " | ".join(cells) + " |")
         seeds = ", ".join(
@@ -205,18 +240,25 @@ def summary_table(
         text = f"### {config}\n\n{len(group)} seeds ({', '.join(seed_keys)}: {seeds}); mean over"
         text += " seeds ± 95 % CI across seeds\n\n" + "\n".join(lines)
         if reference and reference in methods:
-            diff_lines = [
-                "| comparison | seeds | Δ total reward | CI across seeds | paired per-route CI |",
-                "|---|---|---|---|---|",
-            ]
+            head = "| comparison | seeds | Δ total reward | CI across seeds | paired per-route CI |"
+            if barn:
+                head += " Δ BARN score | CI across seeds | paired per-route CI |"
+            diff_lines = [head, "|" + "---|" * (8 if barn else 5)]
             for m in methods:
                 if m == reference:
                     continue
                 d = paired_over_seeds(group, m, reference)
-                diff_lines.append(
+                line = (
                     f"| {m} − {reference} | {d['seeds']} | {d['mean']:+.1f} | "
                     f"± {_num(d['seed_ci'])} | ± {_num(d['route_ci'])} |"
                 )
+                if barn:
+                    b = paired_over_seeds(group, m, reference, column=BARN)
+                    line += (
+                        f" {b['mean']:+.3f} | ± {_num(b['seed_ci'], 3)} |"
+                        f" ± {_num(b['route_ci'], 3)} |"
+                    )
+                diff_lines.append(line)
             text += "\n\n" + "\n".join(diff_lines)
         sections.append(text)
     return "\n\n".join(sections) + "\n", rows
@@ -235,16 +277,16 @@ def _welch_half(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> float:
 
 
 def _route_rewards(
-    jobs: Sequence[Job], method: str, w: float | None = None
-) -> tuple[list[float], np.ndarray]:
-    """The episodes (sorted) and ``[seeds, routes]``: ``method``'s total reward per route in
-    each seed's job, at that job's own ``w`` (or at ``w``, a column the records must have)."""
+    jobs: Sequence[Job], method: str, w: float | None = None, column: str | None = None
+) -> tuple[list[tuple[str, float]], np.ndarray]:
+    """The routes (:func:`route_key`, sorted) and ``[seeds, routes]``: ``method``'s (see
+    :func:`job_method`) total reward per route in each seed's job, at that job's own ``w`` (or
+    at ``w``, a column the records must have), or its ``column`` (e.g. the BARN score)."""
     rows, episodes = [], None
     for job in jobs:
-        key = f"reward_w{job.w if w is None else w:g}"
-        rs = {r["episode"]: r.get(key) for r in job.records if r["method"] == method}
-        if not rs:
-            raise ValueError(f"job {job.folder}: no records of method {method!r}")
+        key = column or f"reward_w{job.w if w is None else w:g}"
+        name = job_method(job, method)
+        rs = {route_key(r): r.get(key) for r in job.records if r["method"] == name}
         if any(v is None for v in rs.values()):
             raise ValueError(f"job {job.folder}: its records have no {key} column")
         if episodes is None:
@@ -261,13 +303,14 @@ def _same_routes(a: Sequence[Job], b: Sequence[Job], method: str) -> str | None:
     ``a``'s records, e.g. Default) that ended every route with the same outcome and time in both,
     i.e. the same routes and crowds."""
     ra, rb = a[0].records, b[0].records
-    anchors = [m for m in dict.fromkeys(r["method"] for r in ra) if m != method]
+    trained = {job_method(a[0], method), job_method(b[0], method)}
+    anchors = [m for m in dict.fromkeys(r["method"] for r in ra) if m not in trained]
     if not anchors:
         return f"no method beside {method} to check that the routes are the same"
     anchor = anchors[0]
 
     def key(records: list[dict]) -> dict:
-        return {r["episode"]: (r["outcome"], r["time_s"]) for r in records if r["method"] == anchor}
+        return {route_key(r): (r["outcome"], r["time_s"]) for r in records if r["method"] == anchor}
 
     ka, kb = key(ra), key(rb)
     if not kb:
@@ -276,7 +319,7 @@ def _same_routes(a: Sequence[Job], b: Sequence[Job], method: str) -> str | None:
         return "other episodes"
     for e in sorted(ka):
         if ka[e] != kb[e]:
-            return f"{anchor} differs on episode {e:g}"
+            return f"{anchor} differs on episode {e[1]:g}" + (f" of {e[0]}" if e[0] else "")
     return None
 
 
@@ -302,9 +345,9 @@ def compare_configs(
     reference: str | None = None,
     w: float | None = None,
 ) -> list[dict]:
-    """``method`` in every configuration against ``method`` in the ``reference`` configuration
-    (see :func:`_find_config`; None: the first): the ablation table, scored at each job's own
-    ``reward.w`` or, given ``w``, all at that one (e.g. a w = 2 policy against a w = 1 one). Per
+    """``method`` (a name or pattern, :func:`job_method`) in every configuration against
+    ``method`` in the ``reference`` configuration (see :func:`_find_config`; None: the first):
+    the ablation table, scored at each job's own ``reward.w`` or, given ``w``, all at that one (e.g. a w = 2 policy against a w = 1 one). Per
     configuration the mean over seeds, and the difference with the CI **across seeds** (the two
     configurations' seeds are independent trainings: a Welch interval of the difference of
     their seed means) and the **paired per-route** CI (per route each configuration's mean over
@@ -373,8 +416,8 @@ def comparison_table(rows: Sequence[dict], method: str) -> str:
     return "\n".join(lines + ([""] + [f"- {n}" for n in notes] if notes else [])) + "\n"
 
 
-def _num(x: float) -> str:
-    return "—" if math.isnan(x) else f"{x:.1f}"
+def _num(x: float, digits: int = 1) -> str:
+    return "—" if math.isnan(x) else f"{x:.{digits}f}"
 
 
 def short_labels(configs: Sequence[str]) -> dict[str, str]:
