@@ -108,6 +108,28 @@ def test_reward_sweeps_share_the_world_model_and_world_changes_do_not():
     assert _keys(*threads) == base
 
 
+def test_the_wd_study_is_one_sweep_of_24_jobs_on_one_world_model():
+    """``+study=wd`` (issue 18, item 6): Hydra's own sweeper expands it into w x d x seed (4 x 3
+    x 2) jobs; every job keys the same world model and APPLD classifier, and one baselines stage
+    per (w, d)."""
+    from hydra import compose, initialize_config_dir
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    with initialize_config_dir(str(REPO / "conf"), version_base=None):
+        params = compose("pipeline", ["+study=wd"], return_hydra_config=True).hydra.sweeper.params
+    parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+    (jobs,) = BasicSweeper.split_arguments(parsed, None)
+    want = {(w, d, s) for w in ("0.5", "1", "2", "4") for d in ("0.5", "0.75", "1.0") for s in "01"}
+    got = [tuple(o.split("=")[1] for o in job) for job in jobs]
+    assert len(got) == 24 and set(got) == want
+    keys = [_keys(*job) for job in jobs]
+    for stage in ("collect", "vae", "mdnrnn", "appld"):
+        assert len({k[stage] for k in keys}) == 1
+    assert len({k["baselines"] for k in keys}) == 12
+    assert len({k["ddqn"] for k in keys}) == 24
+
+
 def test_config_key_is_canonical():
     assert config_key({"a": 1, "b": {"c": 2}}) == config_key({"b": {"c": 2}, "a": 1})
     assert config_key({"a": 1}) != config_key({"a": 2})
