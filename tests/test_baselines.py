@@ -111,11 +111,69 @@ def test_the_search_with_workers_gives_the_serial_result(tmp_path):
     setup = evaluation_setup(cfg, c.episodes, c.seed)
     out = {}
     for workers in (1, 2):
-        with RolloutPool(setup, workers, threads=1) as pool:
+        with RolloutPool((setup,), workers, threads=1) as pool:
             search = MappingSearch(cfg, c, pool, progress=False)
             out[workers] = (search.run(), search.records)
     assert out[2] == out[1]
     assert len(out[1][0]["tried"]) > len(c.sets)  # (the search went past the fixed sets)
+
+
+def test_several_training_maps_score_each_mapping_over_all_their_routes():
+    """``baselines.maps`` with two maps: every mapping tried scores, route by route, what the
+    one-map searches on each map score (map A's routes, then B's), its mean over both is the
+    score, and the best fixed set is the best of those means; the records name their map and
+    are numbered across the maps."""
+    from conftest import compose_config
+
+    from ptdrl.envs.world.pool import evaluation_map_configs
+    from ptdrl.evaluation.protocol import evaluation_setup
+    from ptdrl.evaluation.workers import RolloutPool
+    from ptdrl.params import inline_parameter_config
+    from ptdrl.stages.baselines import MappingSearch, check
+
+    maps = "{maps: [{seed: 1}, {seed: 2}]}"  # the small house, goal places drawn twice
+    cfg = compose_config(
+        "baselines",
+        [
+            *SMALL_HOUSE,
+            "crowd.num_humans=2",
+            "env.episode.max_steps=25",
+            "baselines.episodes=2",
+            "baselines.sets=[default,'0','4']",
+            "baselines.max_passes=1",
+            f"baselines.maps={maps}",
+        ],
+    )
+    c = check(cfg)
+    cfg = dict(cfg) | {"params": inline_parameter_config([str(c.env_params)])}
+    groups = evaluation_map_configs(cfg["map"], c.maps, key="baselines.maps")
+    setups = [evaluation_setup(cfg | {"map": m}, c.episodes, c.seed) for m in groups]
+
+    def search(chosen, mappings=None):
+        with RolloutPool(tuple(chosen), 1) as pool:
+            s = MappingSearch(cfg, c, pool, progress=False)
+            if mappings is None:
+                return s.run(), s
+            return {m: s.episode_scores(m) for m in mappings}, s
+
+    both, both_search = search(setups)
+    tried = list(both_search.scores)
+    each = [search([setup], tried)[0] for setup in setups]
+    for m in tried:
+        assert both_search.scores[m] == each[0][m] + each[1][m]
+    fixed = {s: sum(both_search.scores[(s,) * 4]) / 4 for s in c.sets}
+    assert both["best_fixed"]["set"] == max(fixed, key=fixed.get)
+    assert both["episodes"] == 4
+    recs = [r for r in both_search.records if r["method"] == "default/default/default/default"]
+    assert [(r["map"], r["episode"]) for r in recs] == [
+        ("map seed 1", 0),
+        ("map seed 1", 1),
+        ("map seed 2", 2),
+        ("map seed 2", 3),
+    ]
+    bad = compose_config("baselines", [*SMALL_HOUSE, "baselines.maps={glob: /nowhere/*.yaml}"])
+    with pytest.raises(Exception, match=r"config 'baselines.maps'.*matches no file"):
+        check(bad)
 
 
 def test_load_baselines_refuses_another_w_and_other_files(tmp_path):

@@ -6,6 +6,9 @@
 # at 20 routes on 2 cores, most of it the slow sets' time-outs: an estimate, not timed yet).
 episodes: 20             # paired training routes per mapping
 seed: 1                  # training routes (the evaluation uses 4321, the fixed-set report 1234)
+maps: null               # null: the map group's map. Several training maps, each with `episodes`
+                         # routes, as evaluate.maps lists them ({maps: [{seed: 1}, ...]} or
+                         # {glob: ..., split: ...}); a mapping's score is its mean over all routes
 env_params: all          # params option: the sets of the rollout envs (as evaluate.env_params)
 sets: [default, "0", "1", "2", "3", "4", "5", "6", "7"]   # candidates (names among env_params' sets)
 candidates_per_context: 2  # per context, the sets with the most reward per step there when held fixed

@@ -97,13 +97,16 @@ def _standard_start_method() -> None:
 
 
 class RolloutPool:
-    """Runs tasks ``fn(setup, *args)`` (``fn`` a module-level function, ``args`` picklable): in
+    """Runs tasks ``fn(setup, *args)`` (``fn`` a module-level function, ``args`` picklable;
+    ``setup`` a :class:`RolloutSetup`, or one per map where a stage rolls out on several): in
     this process when ``workers`` is 1 (at once, in ``submit``), else in ``workers`` spawned
     processes of ``threads`` torch threads each. While the pool is open, ``NUMBA_NUM_THREADS``
     and ``OMP_NUM_THREADS`` are set to ``threads`` in this process's environment (workers start
     on demand and inherit it); :meth:`close` restores them."""
 
-    def __init__(self, setup: RolloutSetup, workers: int = 1, threads: int = 1) -> None:
+    def __init__(
+        self, setup: RolloutSetup | tuple[RolloutSetup, ...], workers: int = 1, threads: int = 1
+    ) -> None:
         self.setup, self.workers = setup, int(workers)
         self._executor: ProcessPoolExecutor | None = None
         self._saved_env: dict[str, str | None] = {}
@@ -121,7 +124,12 @@ class RolloutPool:
 
     @classmethod
     def for_stage(
-        cls, setup: RolloutSetup, workers: int | str, num_threads: int, tasks: int, stage: str
+        cls,
+        setup: RolloutSetup | tuple[RolloutSetup, ...],
+        workers: int | str,
+        num_threads: int,
+        tasks: int,
+        stage: str,
     ) -> RolloutPool:
         """The pool of a stage: ``workers`` (its config value, see :func:`resolve_workers`) for
         ``tasks`` rollouts, the stage's ``num_threads`` split among them (at least 1 each);

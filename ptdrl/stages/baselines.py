@@ -2,7 +2,9 @@
 routes) for the run's reward.
 
 * **Best fixed set**: every candidate set held for whole episodes on ``episodes`` paired training
-  routes (seed ``seed``); the one with the highest mean objective wins.
+  routes (seed ``seed``) of the map group's map, or of each map of ``maps`` (training maps listed
+  as ``evaluate.maps`` lists maps, e.g. BARN training worlds); the one with the highest mean
+  objective over all routes wins.
 * **Tuned oracle**: the best mapping from the ground-truth context to a set, found by coordinate
   ascent over mappings on the same routes. It starts from the best fixed set in every context;
   a pass tries, for each context in turn, each of that context's candidate sets with the other
@@ -38,6 +40,8 @@ from ptdrl.config import bind
 from ptdrl.envs.contexts import CONTEXTS
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.envs.reward import RewardConfig
+from ptdrl.envs.world.build import check_map_configs
+from ptdrl.envs.world.pool import evaluation_map_configs, map_labels
 from ptdrl.evaluation.protocol import MethodSpec, build_env_and_policy, evaluation_setup
 from ptdrl.evaluation.rollout import (
     check_paired,
@@ -68,6 +72,7 @@ class BaselinesConfig:
     max_passes: int  # coordinate-ascent passes at most
     num_threads: int
     workers: int | str  # rollout processes: "auto" (one per core) or a count
+    maps: dict | None = None  # training maps (as evaluate.maps), None: the map group's map
 
     def __post_init__(self) -> None:
         bad = [
@@ -87,6 +92,8 @@ def check(cfg: Mapping[str, Any]) -> BaselinesConfig:
     the key), before anything runs."""
     check_nav_config(cfg)
     c = bind(BaselinesConfig, cfg[NAME], NAME)
+    maps = evaluation_map_configs(cfg["map"], c.maps, key="baselines.maps")
+    check_map_configs(maps, "config 'baselines.maps'")
     names = [s["name"] for s in inline_parameter_config([str(c.env_params)])["sets"]]
     unknown = [s for s in c.sets if s not in names]
     if unknown:
@@ -102,8 +109,11 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ecfg = dict(cfg) | {"params": inline_parameter_config([str(c.env_params)])}
-    setup = evaluation_setup(ecfg, c.episodes, c.seed)
-    with RolloutPool.for_stage(setup, c.workers, c.num_threads, len(c.sets), NAME) as pool:
+    maps = evaluation_map_configs(cfg["map"], c.maps, key="baselines.maps") or [cfg["map"]]
+    setups = tuple(evaluation_setup(ecfg | {"map": m}, c.episodes, c.seed) for m in maps)
+    if len(maps) > 1:
+        log.info(f"[baselines] {len(maps)} training maps, {c.episodes} routes each")
+    with RolloutPool.for_stage(setups, c.workers, c.num_threads, len(c.sets), NAME) as pool:
         search = MappingSearch(ecfg, c, pool, progress=bool(cfg["progress"]))
         result = search.run()
     (out / RESULT).write_text(json.dumps(result, indent=1))
@@ -114,7 +124,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         f"[baselines] w = {result['w']:g}: best fixed set {result['best_fixed']['set']!r} "
         f"({result['best_fixed']['score']:.1f}); tuned oracle {result['tuned_oracle']['sets']} "
         f"({result['tuned_oracle']['score']:.1f}, {len(result['tried'])} mappings tried); "
-        f"switching is worth {value['mean']:+.1f} {ci} on {c.episodes} training routes"
+        f"switching is worth {value['mean']:+.1f} {ci} on {result['episodes']} training routes"
     )
     return {k: result[k] for k in ("w", "best_fixed", "tuned_oracle", "switching_value")}
 
@@ -211,7 +221,7 @@ class MappingSearch:
         return {
             "w": self.w,
             "d": float(self.reward.d),
-            "episodes": c.episodes,
+            "episodes": len(gain),  # training routes over all maps
             "seed": c.seed,
             "collision_penalty": self.penalty,
             "best_fixed": {"set": best, "score": fixed[best], "fixed_scores": fixed},
@@ -300,17 +310,28 @@ def _trials_from(
 
 
 def roll_out_mapping(
-    setup: RolloutSetup, spec: MethodSpec, w: float
+    setups: tuple[RolloutSetup, ...], spec: MethodSpec, w: float
 ) -> tuple[list[dict], dict[str, torch.Tensor], float]:
-    """``spec``'s records (reward for ``w``) and start state on the setup's training routes, and
-    the env's ``v_max`` (m/s): a pool task."""
-    env, policy = build_env_and_policy(
-        setup.cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields
-    )
-    recs, start = rollout_episodes(env, policy, spec.name, (w,), progress=False)
-    v_max = float(nav_env_of(env).v_max)
-    env.close()
-    return recs, start, v_max
+    """``spec``'s records (reward for ``w``) and start state on the training routes of every
+    map's setup, and the env's ``v_max`` (m/s): a pool task. With several maps the records
+    name their map and are numbered across the maps (as the evaluation's), and the start states
+    are concatenated in the maps' order."""
+    labels = map_labels([s.cfg["map"] for s in setups])
+    records, starts, v_max = [], [], 0.0
+    for k, setup in enumerate(setups):
+        env, policy = build_env_and_policy(
+            setup.cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields
+        )
+        recs, start = rollout_episodes(env, policy, spec.name, (w,), progress=False)
+        v_max = float(nav_env_of(env).v_max)
+        env.close()
+        if len(setups) > 1:
+            for r in recs:
+                r["map"], r["episode"] = labels[k], r["episode"] + k * setup.episodes
+        records += recs
+        starts.append(start)
+    start = {key: torch.cat([s[key] for s in starts]) for key in starts[0]}
+    return records, start, v_max
 
 
 def load_baselines(path: str | Path, w: float) -> dict[str, Any]:

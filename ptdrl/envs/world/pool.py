@@ -63,13 +63,17 @@ def pool_map_configs(map_cfg: Mapping[str, Any], base_dir: str | Path = ".") -> 
 
 
 def evaluation_map_configs(
-    map_cfg: Mapping[str, Any], spec: Mapping[str, Any] | None, base_dir: str | Path = "."
+    map_cfg: Mapping[str, Any],
+    spec: Mapping[str, Any] | None,
+    base_dir: str | Path = ".",
+    key: str = "evaluate.maps",
 ) -> list[dict]:
-    """The map groups of ``evaluate.maps`` (``spec``: ``maps``, or ``glob`` with an optional
-    ``split``, as in ``map.pool``; ``None``: [], the map group alone), checked."""
+    """The map groups of ``evaluate.maps`` (or of the config ``key`` that lists maps the same
+    way, e.g. ``baselines.maps``; ``spec``: ``maps``, or ``glob`` with an optional ``split``,
+    as in ``map.pool``; ``None``: [], the map group alone), checked."""
     if spec is None:
         return []
-    where = "config 'evaluate.maps'"
+    where = f"config '{key}'"
     if not isinstance(spec, Mapping) or set(spec) - set(LIST_KEYS):
         raise MapError(f"{where}: expected a mapping with keys among {LIST_KEYS}, got {spec!r}")
     return map_list_configs(spec, map_cfg, where, base_dir)
