@@ -523,3 +523,44 @@ def test_an_evaluation_on_several_maps_is_each_map_evaluated_alone_numbered_acro
     assert "\n| map seed 1 |" in text and "\n| map seed 2 |" in text
     with pytest.raises(MapError, match=r"evaluate\.maps"):
         _stage_evaluation(tmp_path / "bad", "evaluate.maps={maps: [{sede: 1}]}")
+
+
+def test_fallback_policy_keeps_the_fallback_unless_the_argmax_beats_it_by_the_margin():
+    """FallbackQPolicy against the rule written out per env: argmax where max Q − Q[fallback] >
+    margin, else the fallback; margin 0 is the greedy policy, inf the fallback everywhere."""
+    from ptdrl.policies.learned import FallbackQPolicy
+
+    torch.manual_seed(0)
+    q = torch.randn(50, 5) * 10
+
+    def actor(td):
+        return td.set("action_value", q).set("action", q.argmax(-1))
+
+    for margin in (0.0, 3.0, 10.0, math.inf):
+        policy = FallbackQPolicy(actor, fallback=2, margin=margin)
+        got = policy(TensorDict({"state": torch.zeros(50, 3)}, [50]))["action"].tolist()
+        want = [int(row.argmax()) if float(row.max() - row[2]) > margin else 2 for row in q]
+        assert got == want
+    assert FallbackQPolicy(actor, 2, 0.0)(TensorDict({}, [50]))["action"].equal(q.argmax(-1))
+    assert set(FallbackQPolicy(actor, 2, math.inf)(TensorDict({}, [50]))["action"].tolist()) == {2}
+    with pytest.raises(ValueError, match="margin must be >= 0"):
+        FallbackQPolicy(actor, 2, -1.0)
+
+
+def test_a_fallback_entry_names_one_of_the_policys_sets_or_the_best_fixed_set(tmp_path):
+    from ptdrl.stages.evaluate import build_methods
+
+    cfg = compose_config("evaluate")["evaluate"] | {"baselines": []}
+    files = {"ddqn": "d.pt", "vae": "v.pt", "mdnrnn": "m.pt"}
+    entry = {"name": "fb", "params": "ptdrl8", **files, "fallback": {"set": "1", "margin": 20}}
+    (spec,) = build_methods(cfg | {"ptdrl": [entry]})
+    assert (spec.fallback_set, spec.fallback_margin) == ("1", 20.0)
+    tuned = {"tuned": {"best_fixed": {"set": "5"}}}
+    best = entry | {"fallback": {"set": "best_fixed", "margin": 0}}
+    assert build_methods(cfg | tuned | {"ptdrl": [best]})[0].fallback_set == "5"
+    with pytest.raises(ValueError, match=r"best_fixed needs inputs\.baselines"):
+        build_methods(cfg | {"ptdrl": [best]})
+    with pytest.raises(ValueError, match=r"fallback set 'default' must be one of"):
+        build_methods(cfg | {"ptdrl": [entry | {"fallback": {"set": "default", "margin": 1}}]})
+    with pytest.raises(ValueError, match=r"needs exactly 'set' and 'margin'"):
+        build_methods(cfg | {"ptdrl": [entry | {"fallback": {"set": "1"}}]})

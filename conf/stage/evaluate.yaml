@@ -20,7 +20,10 @@ baselines: [default, appld, appld_oracle, best_fixed, tuned_oracle, random]   # 
                          # (~2-3 min each at 70 episodes on 2 cores)
 ptdrl: []                # more PTDRL policies (other runs): {name, ddqn, vae, mdnrnn (checkpoint
                          # files), params (the params option it was trained with, or a mapping
-                         # {file, select}) or sets: [names among the env's sets]}
+                         # {file, select}) or sets: [names among the env's sets]}, and optionally
+                         # fallback: {set: <one of its sets, or best_fixed: the baselines stage's>,
+                         # margin: <Q units>}: that set unless the Q-argmax beats it by more
+                         # (ptdrl.policies.learned.FallbackQPolicy)
 default_set: default     # the Default method's set (a name among the env's sets)
 fixed_sets: ["0", "1", "2", "3", "4", "5", "6", "7"]       # the "fixed" family: one method each
 random:                  # random switching among these sets, each held U{min_hold..max_hold} steps

@@ -39,7 +39,12 @@ from ptdrl.params import ParameterSets
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
 from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.fixed import FixedSetPolicy
-from ptdrl.policies.learned import load_q_actor, policy_decision_period, policy_state_kind
+from ptdrl.policies.learned import (
+    FallbackQPolicy,
+    load_q_actor,
+    policy_decision_period,
+    policy_state_kind,
+)
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 from ptdrl.stage_lock import StageLock
 from ptdrl.tuner.decision import HoldAction
@@ -56,8 +61,11 @@ class MethodSpec:
     """One evaluated method. ``fixed``: ``set_name``; ``random``: switches among ``sets`` (names,
     held ``U{min_hold..max_hold}`` steps); ``appld`` / ``appld_oracle``: ``context_sets``
     (``{context: set name}``); ``ptdrl``: ``ddqn`` / ``vae`` / ``mdnrnn`` checkpoints and
-    ``sets``, the set names it was trained on, in its action order; ``applr``: the continuous
-    tuner's ``td3`` checkpoint (its parameter ranges inside) with its ``vae`` / ``mdnrnn``."""
+    ``sets``, the set names it was trained on, in its action order, and optionally a
+    ``fallback_set`` (one of ``sets``) kept unless the Q-argmax beats it by more than
+    ``fallback_margin`` (:class:`~ptdrl.policies.learned.FallbackQPolicy`); ``applr``: the
+    continuous tuner's ``td3`` checkpoint (its parameter ranges inside) with its ``vae`` /
+    ``mdnrnn``."""
 
     name: str
     kind: str
@@ -70,6 +78,8 @@ class MethodSpec:
     td3: str | None = None
     min_hold: int = 1
     max_hold: int = 20
+    fallback_set: str | None = None
+    fallback_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -80,6 +90,15 @@ class MethodSpec:
             raise ValueError(f"method {self.name!r}: a fixed method needs 'set_name'")
         if self.kind == "ptdrl" and not (self.ddqn and self.vae and self.mdnrnn and self.sets):
             raise ValueError(f"method {self.name!r}: ptdrl needs 'ddqn', 'vae', 'mdnrnn', 'sets'")
+        if self.fallback_set is not None and (
+            self.kind != "ptdrl" or self.fallback_set not in self.sets
+        ):
+            raise ValueError(
+                f"method {self.name!r}: fallback set {self.fallback_set!r} must be one of the "
+                f"PTDRL policy's sets {list(self.sets)}"
+            )
+        if not self.fallback_margin >= 0:
+            raise ValueError(f"method {self.name!r}: fallback margin must be >= 0")
         if self.kind == "applr" and not (self.td3 and self.vae and self.mdnrnn):
             raise ValueError(f"method {self.name!r}: applr needs 'td3', 'vae', 'mdnrnn'")
 
@@ -397,6 +416,9 @@ def build_env_and_policy(
         env = make_tuner_env(cfg, wm, episodes, seed, occ, fields)
         sets = env.base_env.param_sets
         actor = load_q_actor(spec.ddqn, cfg["env"]["device"])
+        if spec.fallback_set is not None:
+            fallback = spec.sets.index(spec.fallback_set)
+            actor = FallbackQPolicy(actor, fallback, spec.fallback_margin)
         policy = MappedActionPolicy(actor, set_indices(spec.sets, sets, spec.name))
         return env, HoldAction(policy, policy_decision_period(spec.ddqn))
     if spec.kind == "applr":

@@ -4,9 +4,12 @@ here, so that neither imports the training code)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 
 from ptdrl.modules.qnet import make_q_actor
 
@@ -108,3 +111,31 @@ def policy_state_kind(path: str | Path) -> str:
     """The state a DDQN checkpoint's policy reads (``tuner.state`` when it was trained; ``zhv``
     for checkpoints that predate the option)."""
     return str((read_ddqn_checkpoint(path).get("tuner") or {}).get("state", "zhv"))
+
+
+class FallbackQPolicy(TensorDictModuleBase):
+    """The greedy Q-policy that keeps a fallback action unless the learned values say clearly
+    otherwise: per env it takes the Q-argmax where its value beats the fallback action's by more
+    than ``margin`` (Q units: the discounted reward's), else the fallback (e.g. the best fixed
+    set's index). ``margin`` 0 is the greedy policy but for exact ties; ``inf`` the fallback
+    alone. A conservative rule in the spirit of safe policy improvement with a baseline
+    (SPIBB, Laroche et al. 2019) for a Q-function whose per-decision advantages are smaller than
+    its estimation noise (docs/results/2026-12-24_headroom); TorchRL has no such module.
+    ``actor``: a TorchRL ``QValueActor`` (writes ``action_value [..., A]`` and ``action``)."""
+
+    def __init__(
+        self, actor: Callable[[TensorDictBase], TensorDictBase], fallback: int, margin: float
+    ) -> None:
+        super().__init__()
+        if not margin >= 0:  # (also refuses nan)
+            raise ValueError(f"fallback margin must be >= 0 (or inf), got {margin}")
+        self.actor, self.fallback, self.margin = actor, int(fallback), float(margin)
+        self.in_keys, self.out_keys = ["state"], ["action"]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        td = self.actor(tensordict)
+        q = td.get("action_value")
+        best = q.argmax(-1)
+        gain = q.gather(-1, best.unsqueeze(-1)).squeeze(-1) - q[..., self.fallback]
+        keep = ~(gain > self.margin)  # (margin inf: the fallback everywhere)
+        return td.set("action", torch.where(keep, torch.full_like(best, self.fallback), best))

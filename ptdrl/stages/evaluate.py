@@ -90,6 +90,15 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
             sets = tuple(str(s) for s in entry["sets"])
         else:
             sets = parameter_sets_from_config(entry["params"]).names
+        fallback = dict(entry.get("fallback") or {})
+        if fallback and set(fallback) != {"set", "margin"}:
+            raise ValueError(
+                f"config 'ptdrl[{i}].fallback': needs exactly 'set' and 'margin', got {fallback}"
+            )
+        if fallback.get("set") == "best_fixed":  # the baselines stage's choice
+            if not tuned:
+                raise ValueError(f"config 'ptdrl[{i}].fallback': best_fixed needs inputs.baselines")
+            fallback["set"] = tuned["best_fixed"]["set"]
         methods.append(
             MethodSpec(
                 str(entry["name"]),
@@ -98,6 +107,8 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
                 ddqn=str(entry["ddqn"]),
                 vae=str(entry["vae"]),
                 mdnrnn=str(entry["mdnrnn"]),
+                fallback_set=None if not fallback else str(fallback["set"]),
+                fallback_margin=float(fallback.get("margin", 0.0)),
             )
         )
     applr = cfg.get("applr_policy")  # the applr stage's TD3 tuner ({td3, vae, mdnrnn}), if given
