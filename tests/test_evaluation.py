@@ -564,3 +564,34 @@ def test_a_fallback_entry_names_one_of_the_policys_sets_or_the_best_fixed_set(tm
         build_methods(cfg | {"ptdrl": [entry | {"fallback": {"set": "default", "margin": 1}}]})
     with pytest.raises(ValueError, match=r"needs exactly 'set' and 'margin'"):
         build_methods(cfg | {"ptdrl": [entry | {"fallback": {"set": "1"}}]})
+
+
+def test_a_fallback_policy_rolls_out_the_fixed_set_at_margin_inf_and_the_greedy_at_0(tmp_path):
+    """On the same routes: PTDRL with fallback set 1 and margin inf ends every route as the
+    fixed set 1 does (outcome, steps, reward), with margin 0 as the plain greedy PTDRL does."""
+    files = {k: str(v) for k, v in _policy_checkpoints(tmp_path).items()}
+    cfg = compose_config(
+        "evaluate", [*SMALL_HOUSE, "params=all", "crowd.num_humans=3", "env.episode.max_steps=40"]
+    )
+    sets = tuple(str(i) for i in range(8))
+
+    def ptdrl(name, **fallback):
+        return MethodSpec(name, "ptdrl", sets=sets, **files, **fallback)
+
+    methods = [
+        MethodSpec("set 1", "fixed", set_name="1"),
+        ptdrl("inf", fallback_set="1", fallback_margin=math.inf),
+        ptdrl("greedy"),
+        ptdrl("zero", fallback_set="1", fallback_margin=0.0),
+    ]
+    res = run_evaluation(cfg, methods, episodes=3, seed=5, w_values=(1.0,), progress=False)
+
+    def outcomes(name):
+        rs = sorted((r for r in res.records if r["method"] == name), key=lambda r: r["episode"])
+        return [(r["outcome"], r["steps"], round(r["reward_w1"], 6)) for r in rs]
+
+    assert outcomes("inf") == outcomes("set 1")
+    assert outcomes("zero") == outcomes("greedy")
+    names = list(res.param_sets.names)
+    inf = res.traces["inf"]
+    assert set(inf["trace_action"][inf["trace_active"]].tolist()) == {names.index("1")}
