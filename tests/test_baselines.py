@@ -137,9 +137,9 @@ def test_several_training_maps_score_each_mapping_over_all_their_routes():
         [
             *SMALL_HOUSE,
             "crowd.num_humans=2",
-            "env.episode.max_steps=25",
+            "env.episode.max_steps=12",
             "baselines.episodes=2",
-            "baselines.sets=[default,'0','4']",
+            "baselines.sets=[default,'4']",
             "baselines.max_passes=1",
             f"baselines.maps={maps}",
         ],

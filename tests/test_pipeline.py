@@ -4,6 +4,7 @@ world-model stages (collect -> vae -> mdnrnn) wrote checked against hand computa
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import json
 import math
@@ -15,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import torch
+import yaml
 from conftest import SMALL_HOUSE, compose_config, experiment_command, run_experiment
 
 from ptdrl.collectors.dataset import load_dataset
@@ -123,7 +125,15 @@ def test_the_wd_study_is_one_sweep_of_24_jobs_on_one_world_model():
     want = {(w, d, s) for w in ("0.5", "1", "2", "4") for d in ("0.5", "0.75", "1.0") for s in "01"}
     got = [tuple(o.split("=")[1] for o in job) for job in jobs]
     assert len(got) == 24 and set(got) == want
-    keys = [_keys(*job) for job in jobs]
+    base = compose_config("pipeline", ["preset=smoke"])  # (one compose; each job's values set)
+    keys = []
+    for job in jobs:
+        cfg = copy.deepcopy(base)
+        for item in job:
+            (group, key), value = item.split("=")[0].split("."), item.split("=")[1]
+            cfg[group][key] = yaml.safe_load(value)
+        keys.append({name: config_key(p) for name, p in stage_configs(cfg).items()})
+    assert keys[0] == _keys(*jobs[0])  # (setting the values is what composing them gives)
     for stage in ("collect", "vae", "mdnrnn", "appld"):
         assert len({k[stage] for k in keys}) == 1
     assert len({k["baselines"] for k in keys}) == 12
