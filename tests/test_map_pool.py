@@ -17,7 +17,7 @@ from torchrl.envs.utils import step_mdp
 from ptdrl.envs.factory import check_nav_config, make_nav_env
 from ptdrl.envs.world.build import load_map_pool
 from ptdrl.envs.world.maps import MapError
-from ptdrl.envs.world.pool import pool_map_configs
+from ptdrl.envs.world.pool import pool_map_configs, pool_maps_driven
 
 BARN = REPO.parent / "shared" / "barn"
 needs_barn = pytest.mark.skipif(not BARN.is_dir(), reason="../shared/barn is not there")
@@ -175,3 +175,41 @@ def test_a_pooled_run_continues_from_its_runtime_state_bit_for_bit(tmp_path):
         assert got_world == want_world
         for key in ("scan", "reward", "done", "truncated", "velocity", "distance_to_goal"):
             assert torch.equal(got[key], want[key]), key
+
+
+def test_pool_maps_driven_counts_the_rotations_of_a_run():
+    """A run of S batch steps rotates at steps every, 2 every, ... <= S: S // every + 1 maps, one
+    more for the reset after the last step; None without a pool."""
+    base = compose_config("nav", [])["map"]
+    assert pool_maps_driven(base, 1000) is None
+    pooled = {**base, "pool": {"every": 1000, "maps": [{"seed": 1}]}}
+    assert [pool_maps_driven(pooled, s) for s in (1, 999, 1000, 12500)] == [2, 2, 3, 14]
+
+
+@needs_barn
+def test_a_pool_cut_to_the_maps_a_run_drives_drives_them_alike_and_never_past_them(tmp_path):
+    """The first 2 of a pool of 3 maps (every 4 steps): the same steps as the whole pool while
+    the run stays on them (8 steps: worlds 1 and 2), then an error where the whole pool would
+    move on to the third, never a silent return to the first."""
+    here = barn_worlds(tmp_path, (1, 2, 3))
+    cfg = pooled_cfg(
+        here / "world_1.yaml",
+        f"{{every: 4, glob: '{here}/world_*.yaml'}}",
+        "env.compile=false",
+        "crowd.num_humans=2",
+    )
+    whole = load_map_pool(cfg["map"], cfg["robot"]["radius"])
+    cut = load_map_pool(cfg["map"], cfg["robot"]["radius"], max_maps=2)
+    assert len(whole) == 3 and len(cut) == 2
+    b = 2
+    actions = torch.randint(0, 8, (12, b), generator=torch.Generator().manual_seed(4))
+    full_steps = drive(make_nav_env(cfg, batch_size=b, seed=5, pool=whole), 12, actions)
+    env = make_nav_env(cfg, batch_size=b, seed=5, pool=cut)
+    cut_steps = drive(env, 7, actions)
+    for (want, want_world, _), (got, got_world, _) in zip(full_steps, cut_steps, strict=False):
+        assert got_world == want_world
+        for key in ("scan", "reward", "done", "velocity", "distance_to_goal"):
+            assert torch.equal(got[key], want[key]), key
+    assert [w for _, w, _ in full_steps[6:8]] == [1, 2]  # the whole pool moves on at step 8
+    with pytest.raises(RuntimeError, match=r"holds the first 2 of the pool's 3 maps"):
+        drive(env, 1, actions[7:], cut_steps[-1][2])

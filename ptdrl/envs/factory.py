@@ -27,7 +27,7 @@ from ptdrl.envs.world.crowd import CrowdConfig
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import OccupancyMap
-from ptdrl.envs.world.pool import pool_rotation_steps
+from ptdrl.envs.world.pool import pool_map_configs, pool_rotation_steps
 from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.params import ParameterSets, ParamRanges, parameter_sets_from_config
 
@@ -88,6 +88,7 @@ def make_nav_env(
         param_ranges=param_ranges,
         pool=worlds[1:],
         rotate_every=pool_rotation_steps(cfg["map"]) if len(worlds) > 1 else 0,
+        pool_total=len(pool_map_configs(cfg["map"], base_dir)) if pool else 0,
     )
 
 

@@ -148,6 +148,7 @@ class NavEnv(EnvBase):
         param_ranges: ParamRanges | None = None,
         pool: Sequence[World] = (),
         rotate_every: int = 0,
+        pool_total: int = 0,
     ) -> None:
         """``param_ranges``: the action is continuous parameters ``[B, 8]`` inside these ranges
         (an APPLR-style tuner) instead of set indices; ``param_sets`` then still give the
@@ -157,7 +158,9 @@ class NavEnv(EnvBase):
         ``pool``: more worlds (other maps, built like ``world``) to drive in turn, ``world``
         first (``map.pool``): every ``rotate_every`` steps of the batch, every episode in flight
         is truncated, and at the reset of all envs that follows they move on to the next world
-        (:meth:`_rotate`)."""
+        (:meth:`_rotate`). ``pool_total``: the size of the whole pool where ``world`` and
+        ``pool`` are only its first maps (those the run drives): moving past them is an error,
+        never a silent return to the first."""
         check_process("NavEnv")
         b = world.batch_size
         super().__init__(device=world.device, batch_size=torch.Size([b]))
@@ -171,6 +174,7 @@ class NavEnv(EnvBase):
             contexts,
         )
         self._init_pool(world, pool, rotate_every)
+        self.pool_total = max(int(pool_total), len(self.worlds))
         self.planner = DWAPlanner(dwa, compile=world.compile)
         self.safety_cfg = safety
         if not 0 <= episode.initial_set < len(param_sets):
@@ -223,6 +227,12 @@ class NavEnv(EnvBase):
 
     def _rotate(self) -> None:
         """Drive the next world of the pool (all envs are being reset)."""
+        if self.world_index + 1 == len(self.worlds) < self.pool_total:
+            raise RuntimeError(
+                f"map pool: this env holds the first {len(self.worlds)} of the pool's "
+                f"{self.pool_total} maps (those its run was to drive) and cannot move on to "
+                f"map {len(self.worlds) + 1}: build it with more (load_map_pool max_maps)"
+            )
         self.world_index = (self.world_index + 1) % len(self.worlds)
         self.world = self.worlds[self.world_index]
         log.info(

@@ -12,6 +12,7 @@ from ptdrl.collectors.dataset import collect_dataset
 from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config, make_nav_env
 from ptdrl.envs.world.build import load_map, load_map_pool, plan_fields
+from ptdrl.envs.world.pool import pool_maps_driven
 from ptdrl.policies.random_switch import RandomSwitchPolicy
 from ptdrl.threads import use_threads
 
@@ -55,8 +56,11 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     set) into ``out_dir/dataset``; returns the row and episode counts."""
     c = check(cfg)
     use_threads(c.num_threads, c.follow_load, NAME)
-    # map.pool: the maps in turn
-    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"], bool(cfg["progress"]))
+    # map.pool: the maps in turn (those that total_frames drives: at most one collector batch
+    # past it, in steps of the batch)
+    batch_steps = (c.total_frames + c.frames_per_batch) // c.batch_size + 1
+    max_maps = pool_maps_driven(cfg["map"], batch_steps)
+    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"], bool(cfg["progress"]), max_maps)
     occ = None if pool else load_map(cfg["map"])
     fields = None if pool else plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
 

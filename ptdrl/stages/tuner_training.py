@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ from torchrl.envs import EnvBase
 from ptdrl.envs.world.build import load_map, load_map_pool, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.pool import pool_maps_driven
 from ptdrl.evaluation.protocol import MethodSpec
 from ptdrl.evaluation.report import GreedyCurve
 from ptdrl.modules.world_model import WorldModelTransform
@@ -83,15 +85,23 @@ def tuner_setup(
     compile_encoder: bool,
     curve: CurveConfig,
     param_ranges: ParamRanges | None = None,
+    frames: tuple[int, int] | None = None,
 ) -> TunerSetup:
     """The map and its goal fields, the world model of the ``vae`` / ``mdnrnn`` inputs, the
     training env (``num_envs`` NavEnvs + the world model; continuous actions with
     ``param_ranges``; the run's ``tuner.decision_period``) and the greedy curve (``None`` when
-    ``curve.every`` is 0)."""
+    ``curve.every`` is 0). ``frames``: the run's ``(total_frames, steps_per_batch)``; with a
+    ``map.pool``, only the pool maps such a run drives are built (else all of them)."""
     occ = load_map(cfg["map"])  # (the greedy curve's map: the map group's, also with a pool)
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
     # map.pool: the training maps
-    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"], bool(cfg["progress"]))
+    period = int(cfg["tuner"]["decision_period"])
+    max_maps = None
+    if frames is not None:  # the env steps of the collector's batches, in control steps
+        total, per_batch = frames
+        batch_steps = math.ceil(total / (num_envs * per_batch)) * per_batch * period
+        max_maps = pool_maps_driven(cfg["map"], batch_steps)
+    pool = load_map_pool(cfg["map"], cfg["robot"]["radius"], bool(cfg["progress"]), max_maps)
     world_model = load_env_world_model(
         cfg,
         artifact(inputs, "vae", VAE_CHECKPOINT),
@@ -109,7 +119,7 @@ def tuner_setup(
             None if pool else fields,
             drop_keys=UNUSED_IN_TRAINING,
             param_ranges=param_ranges,
-            decision_period=int(cfg["tuner"]["decision_period"]),
+            decision_period=period,
             pool=pool,
         )
 

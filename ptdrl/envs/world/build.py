@@ -133,11 +133,15 @@ def check_map_configs(configs: list[dict], where: str) -> list[dict]:
 
 
 def load_map_pool(
-    map_cfg: Mapping[str, Any], robot_radius: float, progress: bool = True
+    map_cfg: Mapping[str, Any],
+    robot_radius: float,
+    progress: bool = True,
+    max_maps: int | None = None,
 ) -> list[PoolMap]:
-    """Every map of ``map.pool`` with its goal fields, in rotation order ([] without a pool);
-    a progress bar over the maps with ``progress`` (the run's ``progress`` flag)."""
-    configs = check_map_pool(map_cfg)
+    """Every map of ``map.pool`` with its goal fields, in rotation order ([] without a pool), or
+    its first ``max_maps`` (those a run drives, :func:`~ptdrl.envs.world.pool.pool_maps_driven`;
+    the env refuses to rotate past them); a progress bar over the maps with ``progress``."""
+    configs = check_map_pool(map_cfg)[:max_maps]
     out = []
     for cfg in tqdm(configs, desc="map pool", unit="map", disable=not progress or len(configs) < 2):
         occ = load_map(cfg)

@@ -42,6 +42,16 @@ def pool_rotation_steps(map_cfg: Mapping[str, Any]) -> int:
     return 0 if not pool else int(pool["every"])
 
 
+def pool_maps_driven(map_cfg: Mapping[str, Any], batch_steps: int) -> int | None:
+    """How many maps of ``map.pool`` a run of at most ``batch_steps`` steps of its batch can
+    drive (the rotation moves on every ``map.pool.every`` steps; one map more, for the reset after
+    the last step), or None without a pool: what a stage needs to build. Every pool map held in
+    memory costs ~20 MB at 64 envs (its goal fields and its world); BARN's 200 training worlds
+    held 5-7 GB per DDQN job, of which it drove 13."""
+    every = pool_rotation_steps(map_cfg)
+    return None if not every else int(batch_steps) // every + 2
+
+
 def pool_map_configs(map_cfg: Mapping[str, Any], base_dir: str | Path = ".") -> list[dict]:
     """The map group of every pool map, in rotation order ([] without ``map.pool``), checked:
     a clear ``MapError`` naming ``map.pool`` and the key for a bad pool. ``base_dir``: where a
