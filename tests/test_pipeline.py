@@ -140,6 +140,17 @@ def test_the_wd_study_is_one_sweep_of_24_jobs_on_one_world_model():
     assert len({k["ddqn"] for k in keys}) == 24
 
 
+def test_barn_training_uses_the_default_runs_learner():
+    """preset=barn_train replaces preset=default in the pipeline's defaults: it must bring the
+    default run's learner along (it ran conf/stage/ddqn.yaml's 300k frames before), and choose
+    its baselines on training worlds (positions 1 mod 10 of the glob, all 1 mod 5)."""
+    default = compose_config("pipeline", [])
+    barn = compose_config("pipeline", ["preset=barn_train", "barn_dir=/data/barn"])
+    assert barn["ddqn"] == default["ddqn"]
+    assert barn["baselines"]["maps"]["split"] == {"modulo": 10, "keep": [1]}
+    assert barn["map"]["pool"]["split"] == {"modulo": 5, "keep": [1, 2, 3, 4]}
+
+
 def test_config_key_is_canonical():
     assert config_key({"a": 1, "b": {"c": 2}}) == config_key({"b": {"c": 2}, "a": 1})
     assert config_key({"a": 1}) != config_key({"a": 2})

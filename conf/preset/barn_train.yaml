@@ -8,8 +8,9 @@
 #   python experiments/pipeline.py preset=barn_train barn_dir=/path/to/barn
 # All envs drive one world at a time (map.pool): at the default DDQN budget (800k frames, 64 envs:
 # 12,500 batch steps) the tuner sees 13 of the 200 training worlds, the collect stage 3. Fewer
-# envs or more frames see more (ddqn.num_envs=16: 51). Not trained or measured yet.
+# envs or more frames see more (ddqn.num_envs=16: 51); only the worlds a run drives are built.
 defaults:
+  - default              # the default run's learner (conf/preset/default.yaml: 800k frames, ...)
   - barn
   - _self_
 barn_dir: ???
