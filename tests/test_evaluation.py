@@ -595,3 +595,14 @@ def test_a_fallback_policy_rolls_out_the_fixed_set_at_margin_inf_and_the_greedy_
     names = list(res.param_sets.names)
     inf = res.traces["inf"]
     assert set(inf["trace_action"][inf["trace_active"]].tolist()) == {names.index("1")}
+
+
+@pytest.mark.long  # (spawns 2 workers: .ci/run runs it after the suite)
+def test_several_maps_in_one_pool_of_workers_give_the_serial_records(tmp_path):
+    """evaluate.maps with 2 worker processes kept for all the maps (each task carries its map's
+    setup, RolloutPool.on) gives the records of the serial evaluation, map by map."""
+    maps = "evaluate.maps={maps: [{seed: 1}, {seed: 2}, {seed: 3}]}"
+    serial = _stage_evaluation(tmp_path / "serial", maps)
+    pooled = _stage_evaluation(tmp_path / "pooled", maps, "evaluate.workers=2")
+    assert pooled == serial
+    assert {r["map"] for r in pooled} == {"map seed 1", "map seed 2", "map seed 3"}

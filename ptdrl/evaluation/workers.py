@@ -82,6 +82,11 @@ def _run_task(fn: Callable[..., Any], args: tuple) -> Any:
     return fn(_SETUP, *args)
 
 
+def _run_task_on(fn: Callable[..., Any], setup: Any, args: tuple) -> Any:
+    torch.set_num_threads(_THREADS)  # (as _run_task; the setup came with the task)
+    return fn(setup, *args)
+
+
 def _standard_start_method() -> None:
     """Make this process's global start method ``spawn`` if it is not one of Python's own.
 
@@ -98,18 +103,23 @@ def _standard_start_method() -> None:
 
 class RolloutPool:
     """Runs tasks ``fn(setup, *args)`` (``fn`` a module-level function, ``args`` picklable;
-    ``setup`` a :class:`RolloutSetup`, or one per map where a stage rolls out on several): in
+    ``setup`` a :class:`RolloutSetup`, or one per map where a stage rolls out on several, or
+    None where every task carries its own, through a view :meth:`on`): in
     this process when ``workers`` is 1 (at once, in ``submit``), else in ``workers`` spawned
     processes of ``threads`` torch threads each. While the pool is open, ``NUMBA_NUM_THREADS``
     and ``OMP_NUM_THREADS`` are set to ``threads`` in this process's environment (workers start
     on demand and inherit it); :meth:`close` restores them."""
 
     def __init__(
-        self, setup: RolloutSetup | tuple[RolloutSetup, ...], workers: int = 1, threads: int = 1
+        self,
+        setup: RolloutSetup | tuple[RolloutSetup, ...] | None,
+        workers: int = 1,
+        threads: int = 1,
     ) -> None:
         self.setup, self.workers = setup, int(workers)
         self._executor: ProcessPoolExecutor | None = None
         self._saved_env: dict[str, str | None] = {}
+        self._view = False  # (a view of another pool's workers: see on())
         if self.workers > 1:
             threads_env = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
             self._saved_env = {k: os.environ.get(k) for k in threads_env}
@@ -125,7 +135,7 @@ class RolloutPool:
     @classmethod
     def for_stage(
         cls,
-        setup: RolloutSetup | tuple[RolloutSetup, ...],
+        setup: RolloutSetup | tuple[RolloutSetup, ...] | None,
         workers: int | str,
         num_threads: int,
         tasks: int,
@@ -142,9 +152,23 @@ class RolloutPool:
         )
         return cls(setup, n, threads)
 
+    def on(self, setup: RolloutSetup | tuple[RolloutSetup, ...]) -> RolloutPool:
+        """A view of this pool's workers for another ``setup`` (e.g. the next map of an
+        evaluation over several maps): its tasks carry ``setup`` (pickled with each task) instead
+        of the one the workers got at their start. The workers, their torch threads and what
+        they compiled (the simulator's kernels, shared by maps of one shape) stay; starting new
+        workers per map cost ~30 s a map, most of a BARN world's evaluation. Closing the view
+        leaves the workers running; close this pool."""
+        view = RolloutPool.__new__(RolloutPool)
+        view.setup, view.workers, view._executor = setup, self.workers, self._executor
+        view._saved_env, view._view = {}, True
+        return view
+
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
         """``fn(setup, *args)``'s future (already done when the pool runs inline)."""
         if self._executor is not None:
+            if self._view:
+                return self._executor.submit(_run_task_on, fn, self.setup, args)
             return self._executor.submit(_run_task, fn, args)
         future: Future = Future()
         try:
@@ -154,7 +178,10 @@ class RolloutPool:
         return future
 
     def close(self) -> None:
-        """Stop the workers (tasks not started are cancelled) and restore the environment."""
+        """Stop the workers (tasks not started are cancelled) and restore the environment (a
+        view: nothing)."""
+        if self._view:
+            return
         if self._executor is not None:
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None

@@ -10,6 +10,7 @@ input, tuned for the run's ``reward.w``. A family whose input is missing is left
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 from collections.abc import Mapping
@@ -348,12 +349,15 @@ def _evaluate_map(
     classifier: Any,
     w_values: list[float],
     gif: EpisodeGif | None,
+    shared: RolloutPool | None = None,
 ) -> Any:
-    """Every method's rollouts on the routes of ``cfg``'s map (workers of ``cfg``)."""
+    """Every method's rollouts on the routes of ``cfg``'s map (workers of ``cfg``, or the
+    ``shared`` pool's: those of an evaluation over several maps)."""
     episodes, seed = int(cfg["episodes"]), int(cfg["seed"])
     setup = evaluation_setup(cfg, episodes, seed, classifier)
     workers, threads = cfg["workers"], int(cfg["num_threads"])
-    with RolloutPool.for_stage(setup, workers, threads, len(methods), NAME) as pool:
+    pool = shared.on(setup) if shared is not None else None
+    with pool or RolloutPool.for_stage(setup, workers, threads, len(methods), NAME) as pool:
         return run_evaluation(
             cfg,
             methods,
@@ -397,17 +401,26 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     maps = evaluation_map_configs(cfg["map"], cfg.get("maps")) or [cfg["map"]]
     labels = map_labels(maps)
     records, res = [], None
-    for k, map_cfg in enumerate(maps):  # (one map: the map group's, its records as they were)
-        map_run = dict(cfg) | {"map": map_cfg}
-        if len(maps) > 1:
-            log.info("[evaluate] map %d/%d: %s", k + 1, len(maps), labels[k])
-        got = _evaluate_map(map_run, methods, classifier, w_values, gif if k == 0 else None)
-        if len(maps) > 1:  # episodes numbered across the maps: the methods stay paired
-            for r in got.records:
-                r["map"] = labels[k]
-                r["episode"] += k * episodes
-        records += got.records
-        res = res or got  # (the figures: the first map's)
+    with contextlib.ExitStack() as stack:
+        shared = None  # several maps: one pool of workers for all of them
+        if len(maps) > 1:  # (the workers get each map's setup with its tasks: pool.on)
+            workers, threads = cfg["workers"], int(cfg["num_threads"])
+            shared = stack.enter_context(
+                RolloutPool.for_stage(None, workers, threads, len(methods), NAME)
+            )
+        for k, map_cfg in enumerate(maps):  # (one map: the map group's, its records as they were)
+            map_run = dict(cfg) | {"map": map_cfg}
+            if len(maps) > 1:
+                log.info("[evaluate] map %d/%d: %s", k + 1, len(maps), labels[k])
+            got = _evaluate_map(
+                map_run, methods, classifier, w_values, gif if k == 0 else None, shared
+            )
+            if len(maps) > 1:  # episodes numbered across the maps: the methods stay paired
+                for r in got.records:
+                    r["map"] = labels[k]
+                    r["episode"] += k * episodes
+            records += got.records
+            res = res or got  # (the figures: the first map's)
     traces, env_sets = res.traces, res.param_sets
     simple = ("Default", "APPLD", "APPLD-oracle", "Random", TUNED_ORACLE, "APPLR")
     baselines = [n for n in names if n in simple or n.startswith("Best fixed")]
