@@ -347,10 +347,11 @@ def compare_configs(
 ) -> list[dict]:
     """``method`` (a name or pattern, :func:`job_method`) in every configuration against
     ``method`` in the ``reference`` configuration (see :func:`_find_config`; None: the first):
-    the ablation table, scored at each job's own ``reward.w`` or, given ``w``, all at that one (e.g. a w = 2 policy against a w = 1 one). Per
-    configuration the mean over seeds, and the difference with the CI **across seeds** (the two
-    configurations' seeds are independent trainings: a Welch interval of the difference of
-    their seed means) and the **paired per-route** CI (per route each configuration's mean over
+    the ablation table, scored at each job's own ``reward.w`` or, given ``w``, all at that one
+    (e.g. a w = 2 policy against a w = 1 one). Per configuration the mean over seeds, and the
+    difference with the CI **across seeds** (the two configurations' seeds are independent
+    trainings: a Welch interval of the difference of their seed means) and the **paired
+    per-route** CI (per route each configuration's mean over
     its seeds, then a t interval of the difference over routes) where the evaluations ran the
     same routes (see :func:`_same_routes`; else ``route_ci`` is nan and ``unpaired`` says why)."""
     groups = group_by_config(jobs, seed_keys)
