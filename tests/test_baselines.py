@@ -118,6 +118,7 @@ def test_the_search_with_workers_gives_the_serial_result(tmp_path):
     assert len(out[1][0]["tried"]) > len(c.sets)  # (the search went past the fixed sets)
 
 
+@pytest.mark.long  # (~6 s: after the suite, .ci/run)
 def test_several_training_maps_score_each_mapping_over_all_their_routes():
     """``baselines.maps`` with two maps: every mapping tried scores, route by route, what the
     one-map searches on each map score (map A's routes, then B's), its mean over both is the

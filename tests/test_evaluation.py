@@ -378,7 +378,7 @@ def test_bad_policy_checkpoints_are_refused_at_launch(tmp_path, change, message)
         check(cfg, inputs)
 
 
-@pytest.mark.slow
+@pytest.mark.long  # (~7 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_rollout_workers_start_inside_a_joblib_job():
     """Inside a loky worker (a job of hydra/launcher=joblib) the global start method is 'loky',
     which a spawned child cannot resolve: the pool's workers must start there all the same."""
@@ -433,6 +433,7 @@ def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation(
             assert torch.equal(parallel.traces[name][key], value), (name, key)
 
 
+@pytest.mark.long  # (~6 s: after the suite, .ci/run)
 def test_the_gif_rendered_during_the_rollout_is_the_gif_of_a_rollout_of_its_own(
     tmp_path, monkeypatch
 ):
@@ -566,6 +567,7 @@ def test_a_fallback_entry_names_one_of_the_policys_sets_or_the_best_fixed_set(tm
         build_methods(cfg | {"ptdrl": [entry | {"fallback": {"set": "1"}}]})
 
 
+@pytest.mark.long  # (~5 s: after the suite, .ci/run)
 def test_a_fallback_policy_rolls_out_the_fixed_set_at_margin_inf_and_the_greedy_at_0(tmp_path):
     """On the same routes: PTDRL with fallback set 1 and margin inf ends every route as the
     fixed set 1 does (outcome, steps, reward), with margin 0 as the plain greedy PTDRL does."""

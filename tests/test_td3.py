@@ -152,6 +152,7 @@ def test_an_env_with_unnormalised_actions_is_refused(tmp_path):
         TD3Trainer(lambda s: Wide(batch_size=4, seed=s), TOY, tmp_path, logger="")
 
 
+@pytest.mark.long  # (~6 s: after the suite, .ci/run)
 def test_the_applr_stage_trains_on_navenv_and_is_evaluated_paired(tmp_path):
     """The stage end to end on a tiny world model, at 5 Hz: the checkpoint says which ranges its
     actions mean and its decision period; rolled out through the evaluation protocol beside Default on the same routes, every
