@@ -15,6 +15,7 @@ has started its OpenMP threads (``ptdrl/envs/processes.py``).
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import logging
 import multiprocessing
@@ -76,15 +77,12 @@ def _init_worker(setup: RolloutSetup, threads: int) -> None:
         ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
-def _run_task(fn: Callable[..., Any], args: tuple) -> Any:
+def _run_task(fn: Callable[..., Any], args: tuple, *carried: Any) -> Any:
+    """``fn(setup, *args)`` with the setup the task ``carried`` (a view's, :meth:`RolloutPool.on`)
+    or else the one this worker got at its start."""
     # (numba's OpenMP layer may reset the process's threads on its first call: set them again)
     torch.set_num_threads(_THREADS)
-    return fn(_SETUP, *args)
-
-
-def _run_task_on(fn: Callable[..., Any], setup: Any, args: tuple) -> Any:
-    torch.set_num_threads(_THREADS)  # (as _run_task; the setup came with the task)
-    return fn(setup, *args)
+    return fn(carried[0] if carried else _SETUP, *args)
 
 
 def _standard_start_method() -> None:
@@ -159,17 +157,15 @@ class RolloutPool:
         they compiled (the simulator's kernels, shared by maps of one shape) stay; starting new
         workers per map cost ~30 s a map, most of a BARN world's evaluation. Closing the view
         leaves the workers running; close this pool."""
-        view = RolloutPool.__new__(RolloutPool)
-        view.setup, view.workers, view._executor = setup, self.workers, self._executor
-        view._saved_env, view._view = {}, True
+        view = copy.copy(self)
+        view.setup, view._saved_env, view._view = setup, {}, True
         return view
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
         """``fn(setup, *args)``'s future (already done when the pool runs inline)."""
         if self._executor is not None:
-            if self._view:
-                return self._executor.submit(_run_task_on, fn, self.setup, args)
-            return self._executor.submit(_run_task, fn, args)
+            carried = (self.setup,) if self._view else ()
+            return self._executor.submit(_run_task, fn, args, *carried)
         future: Future = Future()
         try:
             future.set_result(fn(self.setup, *args))

@@ -81,9 +81,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     use_threads(c.num_threads, c.follow_load, NAME)
     out = Path(out_dir)
     frames = (algo.total_frames, algo.steps_per_batch)
-    setup = tuner_setup(
-        cfg, inputs, c.num_envs, algo.compile, c.curve, param_ranges=c.ranges, frames=frames
-    )
+    setup = tuner_setup(cfg, inputs, c.num_envs, algo.compile, c.curve, frames, c.ranges)
     record = tuner_record(cfg, setup.world_model.state, setup.world_model.encoder_bf16)
     record["param_ranges"] = c.ranges.as_dict()
     trainer = TD3Trainer(

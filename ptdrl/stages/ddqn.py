@@ -84,7 +84,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     use_threads(c.num_threads, c.follow_load, NAME)
     out = Path(out_dir)
     frames = (algo.total_frames, algo.steps_per_batch)
-    setup = tuner_setup(cfg, inputs, c.num_envs, algo.compile, c.curve, frames=frames)
+    setup = tuner_setup(cfg, inputs, c.num_envs, algo.compile, c.curve, frames)
     world_model = setup.world_model
     trainer = DDQNTrainer(
         setup.make_env,

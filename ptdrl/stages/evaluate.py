@@ -108,8 +108,8 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
                 ddqn=str(entry["ddqn"]),
                 vae=str(entry["vae"]),
                 mdnrnn=str(entry["mdnrnn"]),
-                fallback_set=None if not fallback else str(fallback["set"]),
-                fallback_margin=float(fallback.get("margin", 0.0)),
+                fallback_set=str(fallback["set"]) if fallback else None,
+                fallback_margin=float(fallback["margin"]) if fallback else 0.0,
             )
         )
     applr = cfg.get("applr_policy")  # the applr stage's TD3 tuner ({td3, vae, mdnrnn}), if given
@@ -356,8 +356,11 @@ def _evaluate_map(
     episodes, seed = int(cfg["episodes"]), int(cfg["seed"])
     setup = evaluation_setup(cfg, episodes, seed, classifier)
     workers, threads = cfg["workers"], int(cfg["num_threads"])
-    pool = shared.on(setup) if shared is not None else None
-    with pool or RolloutPool.for_stage(setup, workers, threads, len(methods), NAME) as pool:
+    if shared is not None:
+        pool = shared.on(setup)
+    else:
+        pool = RolloutPool.for_stage(setup, workers, threads, len(methods), NAME)
+    with pool:
         return run_evaluation(
             cfg,
             methods,

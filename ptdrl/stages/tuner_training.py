@@ -84,23 +84,21 @@ def tuner_setup(
     num_envs: int,
     compile_encoder: bool,
     curve: CurveConfig,
+    frames: tuple[int, int],
     param_ranges: ParamRanges | None = None,
-    frames: tuple[int, int] | None = None,
 ) -> TunerSetup:
     """The map and its goal fields, the world model of the ``vae`` / ``mdnrnn`` inputs, the
     training env (``num_envs`` NavEnvs + the world model; continuous actions with
     ``param_ranges``; the run's ``tuner.decision_period``) and the greedy curve (``None`` when
     ``curve.every`` is 0). ``frames``: the run's ``(total_frames, steps_per_batch)``; with a
-    ``map.pool``, only the pool maps such a run drives are built (else all of them)."""
+    ``map.pool``, only the pool maps such a run drives are built."""
     occ = load_map(cfg["map"])  # (the greedy curve's map: the map group's, also with a pool)
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
     # map.pool: the training maps
     period = int(cfg["tuner"]["decision_period"])
-    max_maps = None
-    if frames is not None:  # the env steps of the collector's batches, in control steps
-        total, per_batch = frames
-        batch_steps = math.ceil(total / (num_envs * per_batch)) * per_batch * period
-        max_maps = pool_maps_driven(cfg["map"], batch_steps)
+    total, per_batch = frames  # (the env steps of the collector's batches, in control steps)
+    batch_steps = math.ceil(total / (num_envs * per_batch)) * per_batch * period
+    max_maps = pool_maps_driven(cfg["map"], batch_steps)
     pool = load_map_pool(cfg["map"], cfg["robot"]["radius"], bool(cfg["progress"]), max_maps)
     world_model = load_env_world_model(
         cfg,
