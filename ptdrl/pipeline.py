@@ -86,18 +86,18 @@ def _write_json(path: Path, payload: Any) -> None:
 # Keys of a stage's section that do not change what it computes: how fast it runs and where it
 # reports (a changed thread count or logger reuses the stage).
 UNKEYED = ("num_threads", "logger")
-# Keys added to a section later whose null is what the stage did before: left out when null, so
-# that the stage folders computed before they existed are reused.
-UNKEYED_IF_NULL = ("maps",)
+# Keys added to a stage's section later whose null is what the stage did before: left out when
+# null, so that the stage folders computed before they existed are reused.
+SECTION_UNKEYED_IF_NULL = ("maps",)
 
 
 def _section(cfg: Mapping[str, Any], stage: str) -> dict:
     """The stage's section as it enters the stage key: without the :data:`UNKEYED` keys (and
-    the :data:`UNKEYED_IF_NULL` ones that are null)."""
+    the :data:`SECTION_UNKEYED_IF_NULL` ones that are null)."""
     return {
         k: v
         for k, v in cfg[stage].items()
-        if k not in UNKEYED and not (k in UNKEYED_IF_NULL and v is None)
+        if k not in UNKEYED and not (k in SECTION_UNKEYED_IF_NULL and v is None)
     }
 
 
