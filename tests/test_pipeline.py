@@ -146,10 +146,13 @@ def test_the_wd_study_is_one_sweep_of_24_jobs_on_one_world_model():
 def test_barn_training_uses_the_default_runs_learner():
     """preset=barn_train replaces preset=default in the pipeline's defaults: it must bring the
     default run's learner along (it ran conf/stage/ddqn.yaml's 300k frames before), and choose
-    its baselines on training worlds (positions 1 mod 10 of the glob, all 1 mod 5)."""
+    its baselines on training worlds (positions 1 mod 10 of the glob, all 1 mod 5); so must the
+    README's `preset=[default,barn]` for one BARN world."""
     default = compose_config("pipeline", [])
     barn = compose_config("pipeline", ["preset=barn_train", "barn_dir=/data/barn"])
     assert barn["ddqn"] == default["ddqn"]
+    one_world = compose_config("pipeline", ["preset=[default,barn]", "map.path=/data/w.yaml"])
+    assert one_world["ddqn"] == default["ddqn"] and one_world["crowd"]["num_humans"] == 0
     assert barn["baselines"]["maps"]["split"] == {"modulo": 10, "keep": [1]}
     assert barn["map"]["pool"]["split"] == {"modulo": 5, "keep": [1, 2, 3, 4]}
 

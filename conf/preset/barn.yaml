@@ -4,7 +4,10 @@
 # from the world's sidecar), no people; the Default method drives the challenge's reference
 # planner parameters (barn_default, conf/param_sets.yaml). Give the world:
 #   python experiments/evaluate.py +preset=barn map.path=/path/to/barn/world_1.yaml
-#   python experiments/pipeline.py preset=barn map.path=...     (the pipeline has a preset group)
+#   python experiments/pipeline.py 'preset=[default,barn]' map.path=...
+# (the pipeline has a preset group whose `default` is the default run's learner: `preset=barn`
+# alone would replace it with conf/stage/ddqn.yaml's 300k-frame learner; preset=barn_train
+# includes both)
 defaults:
   - override /map: barn
   - override /robot: jackal
