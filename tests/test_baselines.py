@@ -13,7 +13,12 @@ import pytest
 from conftest import SMALL_HOUSE, run_experiment
 
 from ptdrl.envs.contexts import CONTEXTS
-from ptdrl.stages.baselines import coordinate_ascent, load_baselines
+from ptdrl.stages.baselines import (
+    BaselinesConfig,
+    coordinate_ascent,
+    load_baselines,
+    rank_candidates,
+)
 
 SETS = ("a", "b", "c", "d")
 
@@ -83,6 +88,47 @@ def test_prefetch_is_told_the_rest_of_the_pass_and_changes_nothing():
 
 @pytest.mark.slow
 @pytest.mark.long  # (~17 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
+def _fixed_record(s: str, reward: list[float], steps: list[int], metres: list[float]) -> dict:
+    return {
+        "method": "/".join([s] * 4),
+        "reward_w1_gt": reward,
+        "steps_gt": steps,
+        "metres_gt": metres,
+    }
+
+
+def test_candidates_rank_per_metre_so_a_crawling_set_ranks_last():
+    """Hand case: in context 1 a fast set drives 50 m in 100 steps for -150 (-1.5 a step, -3 a
+    metre), a crawling set the same 50 m in 1,000 steps for -1,000 (-1 a step, -20 a metre), a
+    third set never moves there (-inf either way). Per metre the fast set ranks first, per step
+    (the ranking before 2026-12-24) the crawling one; in context 0, driven by no set, the sets
+    keep their order."""
+    records = [
+        _fixed_record("fast", [0, -150, -10, 0], [0, 100, 10, 0], [0, 50.0, 5.0, 0]),
+        _fixed_record("crawl", [0, -1000, -30, 0], [0, 1000, 20, 0], [0, 50.0, 1.0, 0]),
+        _fixed_record("still", [0, -500, -10, 0], [0, 500, 10, 0], [0, 0.0, 0.0, 0]),
+        _fixed_record(
+            "crawl", [0, -1000, -30, 0], [0, 1000, 20, 0], [0, 50.0, 1.0, 0]
+        ),  # 2nd route
+    ]
+    sets = ("still", "crawl", "fast")
+    per_metre = rank_candidates(records, sets, 1.0, "metre", 3)
+    assert per_metre[1] == ("fast", "crawl", "still")
+    assert per_metre[2] == ("fast", "crawl", "still")  # -2 against -30 a metre
+    assert per_metre[0] == sets
+    per_step = rank_candidates(records, sets, 1.0, "step", 2)
+    assert per_step[1] == ("still", "crawl")  # -1 a step each (ties keep the order), fast -1.5
+    assert per_step[2] == ("still", "fast")  # -1 against -1 and -1.5
+
+
+def test_an_unknown_candidate_rank_is_refused_naming_the_key():
+    good = dict(episodes=1, seed=1, env_params="all", sets=("0",), candidates_per_context=1)
+    good |= dict(max_passes=1, num_threads=1, workers=1)
+    BaselinesConfig(**good, candidate_rank="step")
+    with pytest.raises(ValueError, match=r"baselines\.candidate_rank"):
+        BaselinesConfig(**good, candidate_rank="second")
+
+
 def test_the_search_with_workers_gives_the_serial_result(tmp_path):
     """The baselines' search with a pool of 2 workers (the next mappings rolled out beside the
     one it needs) gives the serial search's result and records, in the same order."""

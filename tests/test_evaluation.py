@@ -155,10 +155,17 @@ def test_methods_run_on_the_same_routes_and_the_oracle_follows_its_table():
     ) == {names.index("default")}
     rnd = res.traces["Random"]["trace_action"][res.traces["Random"]["trace_active"]]
     assert set(rnd.tolist()) <= {names.index("0"), names.index("7")}
-    # the per-context rewards add up to the total for every record
+    # the per-context rewards add up to the total for every record, the metres per context to
+    # the length of the traced path: the positions after every step it ran, and the first step's
+    # leg from the start (not traced: at most v_max * dt)
     for r in res.records:
         assert sum(r["reward_w1_gt"]) == pytest.approx(r["reward_w1"], abs=1e-6)
         assert sum(r["steps_gt"]) == r["steps"]
+        tr = res.traces[r["method"]]
+        path = tr["trace_pos"][: r["steps"], r["episode"]]
+        later = float((path[1:] - path[:-1]).norm(dim=-1).sum())
+        assert later > 0.1  # (the robot moved: the check is not 0 == 0)
+        assert later - 1e-4 <= sum(r["metres_gt"]) <= later + res.v_max * 0.1 + 1e-4
 
 
 @pytest.mark.parametrize(("k", "n"), [(0, 70), (1, 70), (7, 70), (70, 70), (3, 10)])

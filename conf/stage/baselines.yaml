@@ -11,7 +11,10 @@ maps: null               # null: the map group's map. Several training maps, eac
                          # {glob: ..., split: ...}); a mapping's score is its mean over all routes
 env_params: all          # params option: the sets of the rollout envs (as evaluate.env_params)
 sets: [default, "0", "1", "2", "3", "4", "5", "6", "7"]   # candidates (names among env_params' sets)
-candidates_per_context: 2  # per context, the sets with the most reward per step there when held fixed
+candidates_per_context: 2  # per context, the sets with the most reward per metre there when held fixed
+candidate_rank: metre    # metre | step: reward per metre driven in the context, or per step (as
+                         # before 2026-12-24: the reward is paid per second, so a crawling set paid
+                         # less per step in BARN's corridors and ranked first there)
 max_passes: 2            # coordinate-ascent passes at most (it stops after a pass without a change)
 num_threads: 2           # torch intra-op threads (with workers > 1: split among them, >= 1 each)
 workers: auto            # rollout processes: "auto" (one per core: the search rolls out the

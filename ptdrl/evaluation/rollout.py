@@ -80,8 +80,8 @@ def rollout_episodes(
     With fixed routes (``map.routes``) also ``route`` (the env's route index), ``time_limit_s``,
     ``optimal_time_s`` and ``barn_score`` (:func:`barn_score` of the outcome and ``time_s``).
     Per context (``CONTEXTS`` order; a step counts in the context of the state it acted in):
-    ``reward_w1_gt`` [4] (ground-truth labels), ``steps_gt`` [4], ``usage_gt`` [4][N] (steps per
-    set), and with a ``classifier`` (``scan [B, beams] -> context [B]``, the paper's attribution)
+    ``reward_w1_gt`` [4] (ground-truth labels), ``steps_gt`` [4], ``metres_gt`` [4] (distance
+    the robot drove, m), ``usage_gt`` [4][N] (steps per set), and with a ``classifier`` (``scan [B, beams] -> context [B]``, the paper's attribution)
     ``reward_w1_cls``, ``steps_cls``. The env's own ``step_reward`` is checked against the
     recomputation for its configured ``w``. ``trace`` adds, per step, ``trace_pos`` (robot x, y
     after the step), ``trace_action``, ``trace_speed``, ``trace_min_dist``, ``trace_context_gt``,
@@ -117,6 +117,8 @@ def rollout_episodes(
         for x in w_values
     }
     ctx_steps = {kind: torch.zeros(b, nc, dtype=torch.long, device=dev) for kind in ("gt", "cls")}
+    ctx_metres = torch.zeros(b, nc, dtype=torch.float64, device=dev)  # distance driven (m)
+    pos = nav.world.robot.pos.clone()  # [B, 2] m: the robot before the step
     usage_ctx = torch.zeros(b, nc, num_sets, dtype=torch.long, device=dev)
     rows = torch.arange(b, device=dev)
     traces: dict[str, list[torch.Tensor]] = {k: [] for k in TRACE_KEYS} if trace else {}
@@ -154,6 +156,9 @@ def rollout_episodes(
             failed += (a & nxt["planner_failed"][:, 0]).long()
             usage[rows, in_set] += is_set.long()
             usage_ctx[rows, context["gt"], in_set] += is_set.long()
+            moved = torch.linalg.vector_norm(nav.world.robot.pos - pos, dim=-1).double()
+            pos = nav.world.robot.pos.clone()
+            ctx_metres[rows, context["gt"]] += torch.where(a, moved, 0.0)
             for kind, ctx in context.items():
                 ctx_steps[kind][rows, ctx] += a.long()
                 for x in w_values:
@@ -211,6 +216,7 @@ def rollout_episodes(
                 "set_usage": (usage[i].double() / n).tolist(),
                 "mean_params": (params_sum[i] / n).tolist(),
                 "steps_gt": ctx_steps["gt"][i].tolist(),
+                "metres_gt": ctx_metres[i].tolist(),
                 "usage_gt": usage_ctx[i].tolist(),
                 **{f"reward_w{x:g}_gt": ctx_reward["gt", x][i].tolist() for x in w_values},
             }

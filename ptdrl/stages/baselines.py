@@ -10,8 +10,11 @@ routes) for the run's reward.
   a pass tries, for each context in turn, each of that context's candidate sets with the other
   contexts held, and keeps a change that raises the mean objective; it stops after a pass
   without a change or after ``max_passes``. A context's candidates are the
-  ``candidates_per_context`` sets that earned the most reward per step in that context while
-  held fixed (all candidate sets: an exhaustive coordinate ascent). Every mapping tried is
+  ``candidates_per_context`` sets that earned the most reward per metre driven in that context
+  while held fixed (all candidate sets: an exhaustive coordinate ascent). Per metre, not per
+  step: the reward is paid per second, so a set that crawls through a context pays less per
+  step there but for many more steps (``candidate_rank: step`` ranks per step, as before
+  2026-12-24; it put BARN's crawling sets first in "corridor"). Every mapping tried is
   rolled out on the same routes, so the scores are paired and exact for these routes.
 
 The objective of an episode is what the tuner is trained for, undiscounted: the paper's reward
@@ -58,6 +61,10 @@ log = logging.getLogger(__name__)
 NAME = "baselines"
 INPUTS: tuple[str, ...] = ()
 RESULT = "baselines.json"
+RANKS = (
+    "metre",
+    "step",
+)  # the tuned oracle's candidates: reward per metre or per step in a context
 
 
 @dataclass(frozen=True)
@@ -73,6 +80,7 @@ class BaselinesConfig:
     num_threads: int
     workers: int | str  # rollout processes: "auto" (one per core) or a count
     maps: dict | None = None  # training maps (as evaluate.maps), None: the map group's map
+    candidate_rank: str = "metre"  # the candidates' ranking: reward per "metre" or per "step"
 
     def __post_init__(self) -> None:
         bad = [
@@ -83,6 +91,10 @@ class BaselinesConfig:
         if bad:
             raise ValueError(f"config 'baselines': {bad} must be >= 1 in {self}")
         resolve_workers(self.workers, 1, "baselines.workers")
+        if self.candidate_rank not in RANKS:
+            raise ValueError(
+                f"config 'baselines.candidate_rank': one of {RANKS}, got {self.candidate_rank!r}"
+            )
         if not self.sets or len(set(self.sets)) != len(self.sets):
             raise ValueError(f"config 'baselines.sets': needs distinct set names, got {self.sets}")
 
@@ -248,20 +260,34 @@ class MappingSearch:
         return score
 
     def _candidates(self) -> list[tuple[str, ...]]:
-        """Per context, the ``candidates_per_context`` sets with the highest reward per step in
-        that context while held fixed (ground-truth contexts; a set never in it ranks last)."""
-        key = f"reward_w{self.w:g}_gt"
-        out = []
-        for i in range(len(CONTEXTS)):
-            rate = {}
-            for s in self.c.sets:
-                name = "/".join((s,) * len(CONTEXTS))
-                recs = [r for r in self.records if r["method"] == name]
-                steps = sum(r["steps_gt"][i] for r in recs)
-                rate[s] = sum(r[key][i] for r in recs) / steps if steps else float("-inf")
-            ranked = sorted(self.c.sets, key=lambda s: -rate[s])  # stable: ties keep c.sets order
-            out.append(tuple(ranked[: self.c.candidates_per_context]))
-        return out
+        """Per context, the ``candidates_per_context`` sets with the highest reward per metre
+        (or per step, ``candidate_rank``) in that context while held fixed (ground-truth
+        contexts; a set that never drove in it ranks last)."""
+        c = self.c
+        return rank_candidates(
+            self.records, c.sets, self.w, c.candidate_rank, c.candidates_per_context
+        )
+
+
+def rank_candidates(
+    records: Sequence[Mapping[str, Any]], sets: Sequence[str], w: float, rank: str, k: int
+) -> list[tuple[str, ...]]:
+    """Per context (``CONTEXTS`` order), the ``k`` sets of ``sets`` whose fixed-set rollouts
+    (``records`` of the methods ``"s/s/s/s"``) earned the most reward (``reward_w<w>_gt``) per
+    metre driven (``rank="metre"``) or per step (``"step"``) in that context; a set that never
+    drove there ranks last, ties keep ``sets``' order."""
+    key, per = f"reward_w{w:g}_gt", "metres_gt" if rank == "metre" else "steps_gt"
+    out = []
+    for i in range(len(CONTEXTS)):
+        rate = {}
+        for s in sets:
+            name = "/".join((s,) * len(CONTEXTS))
+            recs = [r for r in records if r["method"] == name]
+            amount = sum(r[per][i] for r in recs)
+            rate[s] = sum(r[key][i] for r in recs) / amount if amount > 0 else float("-inf")
+        ranked = sorted(sets, key=lambda s: -rate[s])  # (stable)
+        out.append(tuple(ranked[:k]))
+    return out
 
 
 def coordinate_ascent(
