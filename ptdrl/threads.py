@@ -10,8 +10,8 @@ With one thread it slowed down by only ~1.0-1.1x (697 -> 646 frames/s).
 
 :class:`ThreadGovernor` keeps the fast setting on an idle machine and gives way when other
 processes keep cores busy. Every ``interval_s`` it reads the busy time of the cores this process
-may run on (``/proc/stat``) and its own CPU time (``/proc/self/stat``). The difference is what
-other processes used. It then runs ``min(max_threads, round(cores - others))`` torch threads,
+may run on (``/proc/stat``; the time of niced processes only where this one is niced too) and
+its own CPU time (``/proc/self/stat``). The difference is what other processes used. It then runs ``min(max_threads, round(cores - others))`` torch threads,
 and at least one. It lowers the count at once and raises it only after two windows in a row
 agree. Nothing in torch, TorchRL or libgomp adapts the thread count to the load, hence this
 class. Outside Linux (no ``/proc``) it keeps ``max_threads``.
@@ -47,19 +47,33 @@ def available_cores() -> int:
     return len(_cores())
 
 
-def _busy_ticks(cores: list[int]) -> int | None:
-    """Busy clock ticks of ``cores`` since boot (all but idle and iowait), or None."""
+def _own_nice() -> int:
+    """This process's nice value (0 where the OS cannot tell)."""
     try:
-        lines = Path("/proc/stat").read_text().splitlines()
-    except OSError:
-        return None
+        return os.getpriority(os.PRIO_PROCESS, 0)
+    except (AttributeError, OSError):
+        return 0
+
+
+def busy_ticks_of(stat: str, cores: list[int], count_nice: bool) -> int:
+    """Busy clock ticks of ``cores`` in the text of ``/proc/stat``: user, system, irq, softirq and
+    steal, and nice only with ``count_nice`` (idle and iowait never)."""
     wanted, busy = {f"cpu{c}" for c in cores}, 0
-    for line in lines:
+    for line in stat.splitlines():
         name, *fields = line.split()
         if name in wanted:
             ticks = [int(x) for x in fields]
             busy += sum(ticks[:8]) - ticks[3] - ticks[4]  # user..steal, less idle and iowait
+            busy -= 0 if count_nice else ticks[1]
     return busy
+
+
+def _busy_ticks(cores: list[int], count_nice: bool) -> int | None:
+    """Busy clock ticks of ``cores`` since boot (:func:`busy_ticks_of`), or None."""
+    try:
+        return busy_ticks_of(Path("/proc/stat").read_text(), cores, count_nice)
+    except OSError:
+        return None
 
 
 def _own_ticks() -> int | None:
@@ -84,13 +98,17 @@ class ThreadGovernor:
             )
         self.max_threads, self.interval_s, self.name = int(max_threads), float(interval_s), name
         self.cores = _cores()
+        # Processes with a positive nice value hardly slow a process at nice 0 (the scheduler
+        # gives a nice-19 thread ~1.5 % of a core beside it): their time counts as busy only
+        # where this process is niced too (its own time is then in the same column).
+        self.count_nice = _own_nice() > 0
         self.threads = self.max_threads
         self._raise_votes = 0
         torch.set_num_threads(self.threads)
         self._window = self._sample()
 
     def _sample(self) -> tuple[float, int, int] | None:
-        busy, own = _busy_ticks(self.cores), _own_ticks()
+        busy, own = _busy_ticks(self.cores, self.count_nice), _own_ticks()
         if busy is None or own is None:
             return None
         return time.monotonic(), busy, own

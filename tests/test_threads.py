@@ -20,7 +20,7 @@ def scripted(monkeypatch):
     monkeypatch.setattr(governor_module, "_TICKS_PER_S", TICKS)
     monkeypatch.setattr(governor_module, "_cores", lambda: [0, 1])
     monkeypatch.setattr(governor_module.time, "monotonic", lambda: state["t"])
-    monkeypatch.setattr(governor_module, "_busy_ticks", lambda cores: state["busy"])
+    monkeypatch.setattr(governor_module, "_busy_ticks", lambda cores, count_nice: state["busy"])
     monkeypatch.setattr(governor_module, "_own_ticks", lambda: state["own"])
 
     def step(seconds: float, others: float, own: float) -> None:
@@ -63,7 +63,7 @@ def test_a_raise_needs_two_windows_in_a_row(scripted):
 
 
 def test_without_proc_it_keeps_the_maximum(monkeypatch):
-    monkeypatch.setattr(governor_module, "_busy_ticks", lambda cores: None)
+    monkeypatch.setattr(governor_module, "_busy_ticks", lambda cores, count_nice: None)
     threads = torch.get_num_threads()
     try:
         gov = ThreadGovernor(2, interval_s=1e-9)
@@ -77,11 +77,41 @@ def test_without_proc_it_keeps_the_maximum(monkeypatch):
 def test_the_real_counters_read_this_machine():
     """On Linux the counters exist and do not run backwards."""
     cores = governor_module._cores()
-    b0, o0 = governor_module._busy_ticks(cores), governor_module._own_ticks()
+    b0, o0 = governor_module._busy_ticks(cores, False), governor_module._own_ticks()
     if b0 is None or o0 is None:
         pytest.skip("no /proc")
     x = 0
     for i in range(3_000_000):  # some CPU time of this process
         x += i
-    b1, o1 = governor_module._busy_ticks(cores), governor_module._own_ticks()
+    b1, o1 = governor_module._busy_ticks(cores, False), governor_module._own_ticks()
     assert o1 >= o0 and b1 >= b0 and x > 0
+
+
+STAT = """cpu  300 70 60 2000 40 10 10 5 0 0
+cpu0 100 50 30 1000 20 5 5 3 0 0
+cpu1 200 20 30 1000 20 5 5 2 0 0
+intr 12345 1 2
+"""
+
+
+@pytest.mark.parametrize(
+    ("cores", "count_nice", "busy"),
+    [
+        ([0], True, 100 + 50 + 30 + 5 + 5 + 3),  # user nice system irq softirq steal
+        ([0], False, 100 + 30 + 5 + 5 + 3),
+        ([0, 1], False, (100 + 30 + 5 + 5 + 3) + (200 + 30 + 5 + 5 + 2)),
+        ([1], True, 200 + 20 + 30 + 5 + 5 + 2),
+    ],
+)
+def test_busy_ticks_leave_out_idle_and_iowait_and_nice_unless_asked(cores, count_nice, busy):
+    assert governor_module.busy_ticks_of(STAT, cores, count_nice) == busy
+
+
+def test_a_process_at_nice_0_does_not_count_niced_ones(monkeypatch):
+    threads = torch.get_num_threads()
+    try:
+        for nice, counted in ((0, False), (5, True)):
+            monkeypatch.setattr(governor_module, "_own_nice", lambda nice=nice: nice)
+            assert ThreadGovernor(2).count_nice is counted
+    finally:
+        torch.set_num_threads(threads)
