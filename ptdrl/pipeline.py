@@ -88,7 +88,7 @@ def _write_json(path: Path, payload: Any) -> None:
 UNKEYED = ("num_threads", "logger")
 # Keys added to a stage's section later whose null is what the stage did before: left out when
 # null, so that the stage folders computed before they existed are reused.
-SECTION_UNKEYED_IF_NULL = ("maps",)
+SECTION_UNKEYED_IF_NULL = ("maps", "ddqn_weights")
 
 
 def _section(cfg: Mapping[str, Any], stage: str) -> dict:

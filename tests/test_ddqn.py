@@ -21,6 +21,7 @@ from torchrl.envs.utils import check_env_specs
 
 from ptdrl.envs.toy import ChainEnv, ContextEnv
 from ptdrl.policies.learned import (
+    BEST_CURVE,
     CHECKPOINT,
     CheckpointError,
     load_q_actor,
@@ -355,6 +356,41 @@ def test_greedy_evaluations_follow_their_schedule_and_survive_a_resume(tmp_path)
         _context_env, cfg, tmp_path, progress=False, logger="", greedy_eval=probe, eval_every=240
     ).train(resume=True)
     assert again.greedy == result.greedy and len(seen) == 5  # nothing evaluated twice
+
+
+def test_the_best_curve_point_keeps_its_weights_and_loads_as_a_policy(tmp_path):
+    """Scripted curve rewards -5, -1, -3, -1, -2 (at 240 ... 960 frames and the end): the
+    weights in best_curve.pt are the actor's at the second point (the first of the two ties),
+    as copied by the probe itself, and load_q_actor gives that network; without a ``reward``
+    metric no file is written."""
+    rewards, weights = iter([-5.0, -1.0, -3.0, -1.0, -2.0]), []
+
+    def probe(actor):
+        weights.append({k: v.clone() for k, v in actor.state_dict().items()})
+        return {"reward": next(rewards)}
+
+    cfg = _quick_cfg(total_frames=1000, learning_starts=100)
+    DDQNTrainer(
+        _context_env, cfg, tmp_path, progress=False, logger="", greedy_eval=probe, eval_every=240
+    ).train()
+    saved = torch.load(tmp_path / BEST_CURVE, weights_only=False)
+    assert saved["greedy_row"]["frames"] == 480 and saved["greedy_row"]["reward"] == -1.0
+    assert len(weights) == 5 and not all(
+        torch.equal(weights[1][k], weights[-1][k]) for k in weights[1]
+    )  # (the network changed after that point: the check can fail)
+    loaded = load_q_actor(tmp_path / BEST_CURVE).state_dict()
+    assert all(torch.equal(loaded[k], weights[1][k]) for k in weights[1])
+    assert policy_state_kind(tmp_path / BEST_CURVE) == "zhv"
+    DDQNTrainer(
+        _context_env,
+        cfg,
+        tmp_path / "b",
+        progress=False,
+        logger="",
+        greedy_eval=lambda actor: {"calls": 1.0},
+        eval_every=240,
+    ).train()
+    assert not (tmp_path / "b" / BEST_CURVE).exists()
 
 
 def test_the_checkpoint_says_which_state_its_policy_reads(tmp_path):

@@ -385,6 +385,27 @@ def test_bad_policy_checkpoints_are_refused_at_launch(tmp_path, change, message)
         check(cfg, inputs)
 
 
+def test_ddqn_weights_choose_the_file_of_the_ddqn_run_folder(tmp_path):
+    """evaluate.ddqn_weights=best_curve reads best_curve.pt of the ddqn input's folder (a policy
+    file: no buffer, episodes or RNG); a folder without it and an unknown choice are refused at
+    launch, naming the file and the key."""
+    from ptdrl.policies.learned import BEST_CURVE
+    from ptdrl.stages.evaluate import check
+
+    files = _policy_checkpoints(tmp_path)
+    inputs = {"ddqn": tmp_path, "vae": files["vae"], "mdnrnn": files["mdnrnn"]}
+    cfg = compose_config("evaluate", ["evaluate.ddqn_weights=best_curve"])
+    with pytest.raises(FileNotFoundError, match=r"best_curve\.pt does not exist"):
+        check(cfg, inputs)
+    full = torch.load(files["ddqn"], weights_only=False)
+    policy = {k: full[k] for k in ("version", "config", "shape", "tuner", "actor")}
+    torch.save(policy, tmp_path / BEST_CURVE)
+    check(cfg, inputs)
+    check(compose_config("evaluate"), inputs)  # (null: checkpoint.pt)
+    with pytest.raises(ValueError, match=r"evaluate\.ddqn_weights"):
+        check(compose_config("evaluate", ["evaluate.ddqn_weights=first"]), inputs)
+
+
 @pytest.mark.long  # (~7 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_rollout_workers_start_inside_a_joblib_job():
     """Inside a loky worker (a job of hydra/launcher=joblib) the global start method is 'loky',

@@ -59,18 +59,19 @@ def test_a_map_pool_keys_only_the_stages_that_drive_it():
 
 
 def test_keys_added_later_key_no_stage_while_null():
-    """env.episode.route_speed, map.places, baselines.maps and evaluate.maps null: the stage keys
-    of a config without them (the stage folders computed before they existed are reused); set,
-    they key every stage that drives the world (route_speed: every stage that steps the NavEnv;
-    the APPLR stage is off in the smoke preset, one empty folder for every config)."""
+    """env.episode.route_speed, map.places, baselines.maps, evaluate.maps and evaluate.ddqn_weights
+    null: the stage keys of a config without them (the stage folders computed before they
+    existed are reused); set, they key every stage that drives the world (route_speed: every
+    stage that steps the NavEnv; the APPLR stage is off in the smoke preset, one empty folder
+    for every config)."""
     base = _keys()
     cfg = compose_config("pipeline", ["preset=smoke"])
     episode = {k: v for k, v in cfg["env"]["episode"].items() if k != "route_speed"}
     cfg = {**cfg, "env": {**cfg["env"], "episode": episode}}
     cfg["map"] = {k: v for k, v in cfg["map"].items() if k != "places"}
-    for stage in ("baselines", "evaluate"):
-        assert cfg[stage]["maps"] is None
-        cfg[stage] = {k: v for k, v in cfg[stage].items() if k != "maps"}
+    for stage, keys in (("baselines", ("maps",)), ("evaluate", ("maps", "ddqn_weights"))):
+        assert all(cfg[stage][k] is None for k in keys)
+        cfg[stage] = {k: v for k, v in cfg[stage].items() if k not in keys}
     assert {name: config_key(p) for name, p in stage_configs(cfg).items()} == base
     timed = _keys("env.episode.route_speed=0.25")
     assert {k for k in base if timed[k] == base[k]} == {"applr"}

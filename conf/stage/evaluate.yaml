@@ -24,6 +24,10 @@ ptdrl: []                # more PTDRL policies (other runs): {name, ddqn, vae, m
                          # fallback: {set: <one of its sets, or best_fixed: the baselines stage's>,
                          # margin: <Q units>}: that set unless the Q-argmax beats it by more
                          # (ptdrl.policies.learned.FallbackQPolicy)
+ddqn_weights: null       # the weights of the ddqn input (a run folder) that PTDRL drives: null
+                         # or last (its checkpoint.pt), best_curve (best_curve.pt: the greedy
+                         # tuner's best point on the learning curve's held-out routes, which are
+                         # neither training's nor these; a stage trained before 2026-12-24 has none)
 default_set: default     # the Default method's set (a name among the env's sets)
 fixed_sets: ["0", "1", "2", "3", "4", "5", "6", "7"]       # the "fixed" family: one method each
 random:                  # random switching among these sets, each held U{min_hold..max_hold} steps

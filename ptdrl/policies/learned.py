@@ -14,6 +14,9 @@ from tensordict.nn import TensorDictModuleBase
 from ptdrl.modules.qnet import make_q_actor
 
 CHECKPOINT = "checkpoint.pt"  # the DDQN stage's file in its run folder
+# The weights of the greedy tuner's best learning-curve point (its held-out routes), beside it:
+# a policy file (POLICY_FIELDS), not a checkpoint to resume from.
+BEST_CURVE = "best_curve.pt"
 CHECKPOINT_VERSION = 1
 
 
@@ -34,6 +37,9 @@ DDQN_FIELDS = (
     "history",
     "rng",
 )
+
+
+POLICY_FIELDS = ("version", "config", "shape", "actor")  # what a policy is loaded from
 
 
 def read_checkpoint(path: str | Path, kind: str, fields: tuple[str, ...]) -> dict:
@@ -71,10 +77,11 @@ def load_q_actor(
     state_dim: int | None = None,
     num_actions: int | None = None,
 ):
-    """The greedy Q-value actor (online network) of a DDQN checkpoint, in eval mode. With
+    """The greedy Q-value actor (online network) of a DDQN checkpoint or policy file
+    (:data:`BEST_CURVE`), in eval mode. With
     ``state_dim`` / ``num_actions`` (the state the world model gives, the sets the policy is to
     choose among), a checkpoint of another shape is a :class:`CheckpointError`."""
-    state = read_ddqn_checkpoint(path)
+    state = read_checkpoint(path, "DDQN", POLICY_FIELDS)
     shape = state["shape"] if isinstance(state["shape"], dict) else {}
     expected = {
         "state_dim": (state_dim, "the world model's state here has {} values"),
@@ -104,13 +111,16 @@ def load_q_actor(
 def policy_decision_period(path: str | Path) -> int:
     """Control steps per decision of a DDQN checkpoint's policy (``tuner.decision_period`` when it
     was trained; 1, the paper's 10 Hz, for checkpoints that predate the option)."""
-    return int((read_ddqn_checkpoint(path).get("tuner") or {}).get("decision_period", 1))
+    state = read_checkpoint(path, "DDQN", POLICY_FIELDS)
+    return int((state.get("tuner") or {}).get("decision_period", 1))
 
 
 def policy_state_kind(path: str | Path) -> str:
     """The state a DDQN checkpoint's policy reads (``tuner.state`` when it was trained; ``zhv``
     for checkpoints that predate the option)."""
-    return str((read_ddqn_checkpoint(path).get("tuner") or {}).get("state", "zhv"))
+    return str(
+        (read_checkpoint(path, "DDQN", POLICY_FIELDS).get("tuner") or {}).get("state", "zhv")
+    )
 
 
 class FallbackQPolicy(TensorDictModuleBase):

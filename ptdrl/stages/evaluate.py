@@ -45,8 +45,8 @@ from ptdrl.evaluation.tables import (
 from ptdrl.evaluation.workers import RolloutPool, resolve_workers
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.continuous import load_param_actor
+from ptdrl.policies.learned import BEST_CURVE, CheckpointError, load_q_actor, policy_state_kind
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
-from ptdrl.policies.learned import CheckpointError, load_q_actor, policy_state_kind
 from ptdrl.provenance import git_state
 from ptdrl.stages import artifact, nav_config
 from ptdrl.stages.baselines import RESULT as BASELINES
@@ -142,6 +142,8 @@ def env_parameter_config(cfg: Mapping[str, Any]) -> dict:
 
 NAME = "evaluate"
 INPUTS = ("vae", "mdnrnn", "ddqn", "applr", "appld", "baselines")  # all optional (see the module)
+# evaluate.ddqn_weights: the file of the ddqn input's run folder that PTDRL loads
+WEIGHTS = {"last": DDQN_CHECKPOINT, "best_curve": BEST_CURVE}
 APPLR_FILES = ("td3", "vae", "mdnrnn")
 FAMILIES = ("default", "appld", "appld_oracle", "best_fixed", "tuned_oracle", "random", "fixed")
 TUNED_ORACLE = "Tuned oracle"
@@ -192,9 +194,15 @@ class EvaluateConfig:
     plots: PlotsConfig
     num_threads: int
     workers: int | str  # rollout processes: "auto" (one per core) or a count
+    ddqn_weights: str | None = None  # WEIGHTS: the ddqn input's file; None: last
 
     def __post_init__(self) -> None:
         resolve_workers(self.workers, 1, "evaluate.workers")
+        if self.ddqn_weights not in (None, *WEIGHTS):
+            raise ValueError(
+                f"config 'evaluate.ddqn_weights': one of {sorted(WEIGHTS)} or null, got "
+                f"{self.ddqn_weights!r}"
+            )
         unknown = sorted(set(self.baselines) - set(FAMILIES))
         if unknown or self.episodes < 1:
             raise ValueError(
@@ -218,7 +226,8 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
             if entry.get(key) and not Path(entry[key]).is_file():
                 raise FileNotFoundError(f"config 'evaluate.ptdrl[{i}].{key}': no file {entry[key]}")
     if inputs:
-        names = {"appld": CLASSIFIER, "ddqn": DDQN_CHECKPOINT, "vae": VAE_CHECKPOINT}
+        names = {"appld": CLASSIFIER, "ddqn": WEIGHTS[c.ddqn_weights or "last"]}
+        names["vae"] = VAE_CHECKPOINT
         for stage, filename in (names | {"mdnrnn": MDNRNN_CHECKPOINT}).items():
             if inputs.get(stage):
                 artifact(inputs, stage, filename)
@@ -266,7 +275,7 @@ def check_policies(
         files = [
             artifact(inputs, stage, name)
             for stage, name in (
-                ("ddqn", DDQN_CHECKPOINT),
+                ("ddqn", WEIGHTS[c.ddqn_weights or "last"]),
                 ("vae", VAE_CHECKPOINT),
                 ("mdnrnn", MDNRNN_CHECKPOINT),
             )
@@ -303,7 +312,8 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     if inputs.get("ddqn"):
         trained = parameter_sets_from_config(cfg["params"])
         entry = {"name": f"PTDRL-{len(trained)}", "params": cfg["params"]}
-        entry["ddqn"] = str(artifact(inputs, "ddqn", DDQN_CHECKPOINT))
+        weights = WEIGHTS[c.get("ddqn_weights") or "last"]
+        entry["ddqn"] = str(artifact(inputs, "ddqn", weights))
         entry["vae"] = str(artifact(inputs, "vae", VAE_CHECKPOINT))
         entry["mdnrnn"] = str(artifact(inputs, "mdnrnn", MDNRNN_CHECKPOINT))
         ptdrl.insert(0, entry)

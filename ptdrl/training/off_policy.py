@@ -49,7 +49,7 @@ from tqdm import tqdm
 from ptdrl import threads
 from ptdrl.collectors.resume import restore_rollout, rollout_state
 from ptdrl.io import atomic_torch_save, atomic_write_csv
-from ptdrl.policies.learned import CHECKPOINT, CHECKPOINT_VERSION, CheckpointError
+from ptdrl.policies.learned import BEST_CURVE, CHECKPOINT, CHECKPOINT_VERSION, CheckpointError
 from ptdrl.training.loop import stage_logger
 
 log = logging.getLogger(__name__)
@@ -120,7 +120,9 @@ class OffPolicyTrainer(ABC):
     ) -> None:
         """``greedy_eval(actor) -> {metric: value}``: scores the greedy policy (e.g. on fixed
         held-out routes), every ``eval_every`` frames and at the end; the rows (with ``frames``
-        and ``eval_s``) go to ``greedy.csv``, the logger and the checkpoint. ``tuner``: saved
+        and ``eval_s``) go to ``greedy.csv``, the logger and the checkpoint, and the weights of
+        the row with the highest ``reward`` so far to ``best_curve.pt`` (the checkpoint's
+        fields but the buffer, episodes, RNG and rollout, with that ``greedy_row``). ``tuner``: saved
         with the weights (what the state is, the parameters the actions mean). Torch's threads
         follow the machine's load once per collector batch when the stage asked for it
         (:func:`ptdrl.threads.use_threads`)."""
@@ -306,7 +308,10 @@ class OffPolicyTrainer(ABC):
         metrics = self.greedy_eval(self.actor)
         self.actor.train()
         row = {"frames": frames, **metrics, "eval_s": time.perf_counter() - t0}
+        best = max((g["reward"] for g in self.greedy if "reward" in g), default=-math.inf)
         self.greedy.append(row)
+        if "reward" in metrics and metrics["reward"] > best:
+            self.save_policy(self.out_dir / BEST_CURVE, greedy_row=row)
         self._log(logger, {"frames": frames, **{f"greedy_{k}": v for k, v in metrics.items()}})
 
     def _consume(self, batch: TensorDictBase) -> dict:
@@ -405,6 +410,20 @@ class OffPolicyTrainer(ABC):
         }
         atomic_torch_save(state, path)
         self._write_tables()
+
+    def save_policy(self, path: str | Path, greedy_row: dict) -> None:
+        """The weights now (the learner's part of a checkpoint, its config, shape and tuner),
+        without what only a resume needs, with ``greedy_row`` (the curve point they scored)."""
+        state = {
+            "version": CHECKPOINT_VERSION,
+            "config": dataclasses.asdict(self.cfg),
+            "shape": self.shape,
+            "tuner": self.tuner,
+            "counters": dataclasses.asdict(self.counters),
+            **self._learner_state(),
+            "greedy_row": dict(greedy_row),
+        }
+        atomic_torch_save(state, path)
 
     def load_checkpoint(self, path: str | Path) -> None:
         """Restore a run from :meth:`save_checkpoint`'s file (errors name the file and field)."""
