@@ -11,10 +11,11 @@ With one thread it slowed down by only ~1.0-1.1x (697 -> 646 frames/s).
 :class:`ThreadGovernor` keeps the fast setting on an idle machine and gives way when other
 processes keep cores busy. Every ``interval_s`` it reads the busy time of the cores this process
 may run on (``/proc/stat``; the time of niced processes only where this one is niced too) and
-its own CPU time (``/proc/self/stat``). The difference is what other processes used. It then runs ``min(max_threads, round(cores - others))`` torch threads,
-and at least one. It lowers the count at once and raises it only after two windows in a row
-agree. Nothing in torch, TorchRL or libgomp adapts the thread count to the load, hence this
-class. Outside Linux (no ``/proc``) it keeps ``max_threads``.
+its own CPU time (``/proc/self/stat``). The difference is what other processes used. It then
+runs ``min(max_threads, round(cores - others))`` torch threads, and at least one. It lowers
+the count at once and raises it only after two windows in a row agree. Nothing in torch,
+TorchRL or libgomp adapts the thread count to the load, hence this class. Outside Linux (no
+``/proc``) it keeps ``max_threads``.
 
 The thread count does not change the results of the project's stages: a DDQN run on 1 and on 2
 threads ended with the same networks, optimizer and episodes, bit for bit (6,400 frames,

@@ -81,8 +81,9 @@ def rollout_episodes(
     ``optimal_time_s`` and ``barn_score`` (:func:`barn_score` of the outcome and ``time_s``).
     Per context (``CONTEXTS`` order; a step counts in the context of the state it acted in):
     ``reward_w1_gt`` [4] (ground-truth labels), ``steps_gt`` [4], ``metres_gt`` [4] (distance
-    the robot drove, m), ``usage_gt`` [4][N] (steps per set), and with a ``classifier`` (``scan [B, beams] -> context [B]``, the paper's attribution)
-    ``reward_w1_cls``, ``steps_cls``. The env's own ``step_reward`` is checked against the
+    the robot drove, m), ``usage_gt`` [4][N] (steps per set), and with a ``classifier``
+    (``scan [B, beams] -> context [B]``, the paper's attribution) ``reward_w1_cls``,
+    ``steps_cls``. The env's own ``step_reward`` is checked against the
     recomputation for its configured ``w``. ``trace`` adds, per step, ``trace_pos`` (robot x, y
     after the step), ``trace_action``, ``trace_speed``, ``trace_min_dist``, ``trace_context_gt``,
     ``trace_context_cls`` and ``trace_active`` (the episode was still running) to the second

@@ -61,10 +61,8 @@ log = logging.getLogger(__name__)
 NAME = "baselines"
 INPUTS: tuple[str, ...] = ()
 RESULT = "baselines.json"
-RANKS = (
-    "metre",
-    "step",
-)  # the tuned oracle's candidates: reward per metre or per step in a context
+# baselines.candidate_rank: the tuned oracle's candidates by reward per metre or per step
+RANKS = ("metre", "step")
 
 
 @dataclass(frozen=True)

@@ -226,9 +226,13 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
             if entry.get(key) and not Path(entry[key]).is_file():
                 raise FileNotFoundError(f"config 'evaluate.ptdrl[{i}].{key}': no file {entry[key]}")
     if inputs:
-        names = {"appld": CLASSIFIER, "ddqn": WEIGHTS[c.ddqn_weights or "last"]}
-        names["vae"] = VAE_CHECKPOINT
-        for stage, filename in (names | {"mdnrnn": MDNRNN_CHECKPOINT}).items():
+        names = {
+            "appld": CLASSIFIER,
+            "ddqn": WEIGHTS[c.ddqn_weights or "last"],
+            "vae": VAE_CHECKPOINT,
+            "mdnrnn": MDNRNN_CHECKPOINT,
+        }
+        for stage, filename in names.items():
             if inputs.get(stage):
                 artifact(inputs, stage, filename)
         if inputs.get("baselines"):

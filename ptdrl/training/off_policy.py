@@ -122,8 +122,8 @@ class OffPolicyTrainer(ABC):
         held-out routes), every ``eval_every`` frames and at the end; the rows (with ``frames``
         and ``eval_s``) go to ``greedy.csv``, the logger and the checkpoint, and the weights of
         the row with the highest ``reward`` so far to ``best_curve.pt`` (the checkpoint's
-        fields but the buffer, episodes, RNG and rollout, with that ``greedy_row``). ``tuner``: saved
-        with the weights (what the state is, the parameters the actions mean). Torch's threads
+        fields but the buffer, episodes, RNG and rollout, with that ``greedy_row``). ``tuner``:
+        saved with the weights (what the state is, the parameters the actions mean). Torch's threads
         follow the machine's load once per collector batch when the stage asked for it
         (:func:`ptdrl.threads.use_threads`)."""
         self.make_env, self.cfg, self.out_dir = make_env, cfg, Path(out_dir)
