@@ -123,8 +123,8 @@ class OffPolicyTrainer(ABC):
         and ``eval_s``) go to ``greedy.csv``, the logger and the checkpoint, and the weights of
         the row with the highest ``reward`` so far to ``best_curve.pt`` (the checkpoint's
         fields but the buffer, episodes, RNG and rollout, with that ``greedy_row``). ``tuner``:
-        saved with the weights (what the state is, the parameters the actions mean). Torch's threads
-        follow the machine's load once per collector batch when the stage asked for it
+        saved with the weights (what the state is, the parameters the actions mean). Torch's
+        threads follow the machine's load once per collector batch when the stage asked for it
         (:func:`ptdrl.threads.use_threads`)."""
         self.make_env, self.cfg, self.out_dir = make_env, cfg, Path(out_dir)
         self.tuner = dict(tuner or {})
@@ -385,15 +385,22 @@ class OffPolicyTrainer(ABC):
         return rows
 
     # ------------------------------------------------------------------ checkpoints
-    def save_checkpoint(self, path: str | Path) -> None:
-        """Everything to resume, in one file written atomically (:mod:`ptdrl.io`)."""
-        state = {
+    def _policy_state(self) -> dict[str, Any]:
+        """The weights now with what they mean: version, config, shape, tuner, counters and the
+        learner's part (:meth:`_learner_state`); a policy is loaded from these."""
+        return {
             "version": CHECKPOINT_VERSION,
             "config": dataclasses.asdict(self.cfg),
             "shape": self.shape,
             "tuner": self.tuner,
             "counters": dataclasses.asdict(self.counters),
             **self._learner_state(),
+        }
+
+    def save_checkpoint(self, path: str | Path) -> None:
+        """Everything to resume, in one file written atomically (:mod:`ptdrl.io`)."""
+        state = {
+            **self._policy_state(),
             "buffer": self.buffer.state_dict(),
             "episodes": self.episodes,
             "history": self.history,
@@ -412,18 +419,9 @@ class OffPolicyTrainer(ABC):
         self._write_tables()
 
     def save_policy(self, path: str | Path, greedy_row: dict) -> None:
-        """The weights now (the learner's part of a checkpoint, its config, shape and tuner),
-        without what only a resume needs, with ``greedy_row`` (the curve point they scored)."""
-        state = {
-            "version": CHECKPOINT_VERSION,
-            "config": dataclasses.asdict(self.cfg),
-            "shape": self.shape,
-            "tuner": self.tuner,
-            "counters": dataclasses.asdict(self.counters),
-            **self._learner_state(),
-            "greedy_row": dict(greedy_row),
-        }
-        atomic_torch_save(state, path)
+        """:meth:`_policy_state` (without what only a resume needs) and ``greedy_row`` (the
+        curve point the weights scored), written atomically."""
+        atomic_torch_save({**self._policy_state(), "greedy_row": dict(greedy_row)}, path)
 
     def load_checkpoint(self, path: str | Path) -> None:
         """Restore a run from :meth:`save_checkpoint`'s file (errors name the file and field)."""
