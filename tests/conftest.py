@@ -56,6 +56,16 @@ SMALL_HOUSE = [
 ]
 
 
+def pytest_sessionstart(session) -> None:
+    """One clear error instead of ~30 tests failing with "map YAML file not found": the suite
+    reads the project's shared folder (maps, BARN worlds) beside the checkout."""
+    if not SHARED_MAPS.is_dir():
+        raise pytest.UsageError(
+            f"the tests read {SHARED_MAPS.parent} (the project's shared maps and BARN worlds), "
+            "which does not exist: run them from a checkout whose parent folder holds shared/"
+        )
+
+
 def experiment_command(script: str, *overrides: str) -> list[str]:
     """The command line of ``experiments/<script>`` with Hydra ``overrides``."""
     return [sys.executable, str(REPO / "experiments" / script), *overrides]
