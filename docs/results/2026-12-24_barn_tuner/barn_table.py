@@ -32,8 +32,10 @@ def by_world(records: list[dict], method: str) -> dict[str, dict]:
     return {r["map"]: r for r in records if r["method"] == method}
 
 
-def main() -> None:
-    seeds = [read(HERE / f"records_seed{k}.csv") for k in range(3)]
+def load_seeds(folder: Path) -> tuple[list[list[dict]], list[str]]:
+    """The three evaluations ``records_seed<n>.csv`` of ``folder`` and their worlds (natural
+    order), after checking that each one's Default records equal those of ``FIXED``."""
+    seeds = [read(folder / f"records_seed{k}.csv") for k in range(3)]
     fixed = read(FIXED)
     worlds = sorted(by_world(seeds[0], "Default"), key=lambda w: int(w.split("_")[1]))
     for k, records in enumerate(seeds):
@@ -42,20 +44,23 @@ def main() -> None:
             (a[w]["outcome"], a[w]["steps"]) == (b[w]["outcome"], b[w]["steps"]) for w in worlds
         )
         print(f"seed {k}: Default's records equal 2026-12-23's on all {len(worlds)} worlds: {same}")
+    return seeds, worlds
 
-    def score(records: list[dict], method: str) -> np.ndarray:
-        d = by_world(records, method)
-        return np.array([float(d[w]["barn_score"]) for w in worlds])
 
-    tuner = np.array([score(r, "PTDRL-8") for r in seeds])  # [seeds, worlds]
-    means = tuner.mean(1)
-    print(
-        f"PTDRL-8 per seed {np.round(means, 3).tolist()}, mean {means.mean():.3f} ± {half(means):.3f}"
-    )
-    others = {m: score(seeds[0], m) for m in dict.fromkeys(r["method"] for r in seeds[0])}
+def score(records: list[dict], method: str, worlds: list[str]) -> np.ndarray:
+    """``method``'s BARN score on each of ``worlds``."""
+    d = by_world(records, method)
+    return np.array([float(d[w]["barn_score"]) for w in worlds])
+
+
+def print_table(tuner: np.ndarray, records: list[dict], worlds: list[str]) -> None:
+    """The markdown table: every other method of ``records`` (one evaluation), every fixed set
+    of ``FIXED`` and the hindsight best set per world, each against ``tuner`` [seeds, worlds]."""
+    fixed = read(FIXED)
+    others = {m: score(records, m, worlds) for m in dict.fromkeys(r["method"] for r in records)}
     others.pop("PTDRL-8")
     others |= {
-        m: score(fixed, m)
+        m: score(fixed, m, worlds)
         for m in dict.fromkeys(r["method"] for r in fixed)
         if m.startswith("set ")
     }
@@ -71,6 +76,16 @@ def main() -> None:
             f"| {name} | {v.mean():.3f} ± {half(v):.3f} | {v.mean() / others['Default'].mean():.2f} "
             f"| {d.mean():+.3f} | ± {half(d.mean(1)):.3f} | ± {half(d.mean(0)):.3f} |"
         )
+
+
+def main() -> None:
+    seeds, worlds = load_seeds(HERE)
+    tuner = np.array([score(r, "PTDRL-8", worlds) for r in seeds])  # [seeds, worlds]
+    means = tuner.mean(1)
+    print(
+        f"PTDRL-8 per seed {np.round(means, 3).tolist()}, mean {means.mean():.3f} ± {half(means):.3f}"
+    )
+    print_table(tuner, seeds[0], worlds)
 
 
 if __name__ == "__main__":
