@@ -51,9 +51,12 @@ def fake_job(
     w: float,
     rewards: dict[str, list[float]],
     curve: dict[int, float] | None = None,
+    trained: dict[str, str] | None = None,
 ):
     """Job folder ``root/n`` as a pipeline multirun writes it, with its evaluate records and,
-    given a ``curve`` ``{frames: reward}``, its ddqn stage's learning curve."""
+    given a ``curve`` ``{frames: reward}``, its ddqn stage's learning curve; ``trained``:
+    ``{stage: folder name under root/stages}`` of its other stages (shared by the jobs that
+    name the same folder)."""
     job, evaluation = root / str(n), root / f"stages/evaluate-{n}"
     (job / ".hydra").mkdir(parents=True)
     evaluation.mkdir(parents=True)
@@ -72,6 +75,8 @@ def fake_job(
         }
         (ddqn / "greedy_lines.json").write_text(json.dumps(lines))
         stages["ddqn"] = {"folder": str(ddqn)}
+    for stage, name in (trained or {}).items():
+        stages[stage] = {"folder": str(root / "stages" / name)}
     (job / "pipeline.json").write_text(json.dumps(stages))
     with (evaluation / "records.csv").open("w", newline="") as f:
         writer = csv.DictWriter(
@@ -247,6 +252,56 @@ def test_configurations_on_other_routes_get_no_per_route_ci(tmp_path):
     assert "tag=b: not paired with the reference (Default differs on episode 3)" in (
         comparison_table(rows, "PTDRL-8")
     )
+
+
+def test_the_same_trainings_evaluated_otherwise_are_paired_by_seed(tmp_path):
+    """A configuration that only changes the evaluation (same ddqn and world-model folders per
+    seed) is compared seed by seed: a t interval of the per-seed differences, not Welch."""
+    rng = np.random.default_rng(2)
+    default = rng.uniform(-800, -500, ROUTES).tolist()
+    last, best = [], []
+    n = 0
+    for seed in (2, 0, 1):  # job order is not seed order
+        base = np.asarray(default) + 200.0 * seed + rng.normal(0, 10, ROUTES)  # seeds differ a lot
+        p = base.tolist()
+        q = (base + 20.0 + 5.0 * seed).tolist()  # ... the evaluation variant a little
+        last.append((seed, np.mean(p)))
+        best.append((seed, np.mean(q)))
+        trained = {"ddqn": f"ddqn-s{seed}", "vae": "vae-0"}
+        for tag, values in (("last", p), ("best_curve", q)):
+            over = [f"evaluate.ddqn_weights={tag}", f"ddqn.seed={seed}"]
+            records = {"Default": default, "PTDRL-8": values}
+            fake_job(tmp_path / "a", n, over, 1.0, records, trained=trained)
+            n += 1
+    # a third configuration trained seed 1 anew: independent trainings again
+    retrained_means = []
+    for seed in (0, 1, 2):
+        over = ["evaluate.ddqn_weights=retrained", f"ddqn.seed={seed}"]
+        trained = {"ddqn": f"ddqn-s{seed}" if seed != 1 else "ddqn-other", "vae": "vae-0"}
+        values = (np.asarray(default) + 150.0 * seed).tolist()
+        retrained_means.append(np.mean(values))
+        records = {"Default": default, "PTDRL-8": values}
+        fake_job(tmp_path / "a", n, over, 1.0, records, trained=trained)
+        n += 1
+    jobs = load_sweep(tmp_path / "a")
+    ref, other, retrained = compare_configs(
+        jobs, ["ddqn.seed"], "PTDRL-8", "evaluate.ddqn_weights=last"
+    )
+    assert "delta" not in ref and other["same_trainings"] and not retrained["same_trainings"]
+    diffs = [b - a for (_, a), (_, b) in zip(sorted(last), sorted(best), strict=True)]
+    assert other["delta"] == pytest.approx(np.mean(diffs))
+    assert other["seed_ci"] == pytest.approx(t_half(diffs))  # paired by seed
+    ci = stats.ttest_rel([b for _, b in sorted(best)], [a for _, a in sorted(last)])
+    ci = ci.confidence_interval(0.95)
+    assert other["seed_ci"] == pytest.approx((ci.high - ci.low) / 2)  # scipy's paired t
+    unpaired = welch_half([a for _, a in last], retrained_means)
+    assert retrained["seed_ci"] == pytest.approx(unpaired)
+    assert other["seed_ci"] < welch_half([a for _, a in last], [b for _, b in best]) / 10
+    text = comparison_table([ref, other, retrained], "PTDRL-8")
+    assert (
+        "evaluate.ddqn_weights=best_curve: the reference's trainings, evaluated otherwise" in text
+    )
+    assert "retrained: the reference's trainings" not in text
 
 
 def test_the_reference_configuration_is_named_by_its_overrides(sweep):

@@ -10,7 +10,12 @@ world model, which does not depend on it, is shared by them) are the training se
   successes, success and collision rates, with the 95 % t interval **across seeds**;
 * against a reference method: the difference, with the CI across seeds (of the seeds' mean
   differences) beside the **paired per-route** CI (every seed's runs share the evaluation's
-  routes: per route the difference averaged over seeds, then a t interval over routes).
+  routes: per route the difference averaged over seeds, then a t interval over routes);
+* one method across configurations (an ablation against its control): the difference with a
+  Welch CI across the two sets of seeds (independent trainings), or, where both configurations
+  evaluated the *same* trainings (every stage but the evaluation is the same folder for each
+  seed, e.g. ``evaluate.ddqn_weights=best_curve`` against the last weights), a t interval of the
+  per-seed differences; beside it the paired per-route CI.
 
 Methods that are not trained (Default, APPLD, the tuned baselines) give the same records in every
 seed's job; their CI across seeds is then 0 or undefined, as it should be. A route is an episode
@@ -33,7 +38,7 @@ import json
 import math
 import textwrap
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +62,7 @@ class Job:
     w: float
     records: list[dict]
     ddqn: Path | None = None  # the job's ddqn stage folder (its learning curve)
+    stages: dict[str, Path] = field(default_factory=dict)  # every stage's folder (pipeline.json)
 
 
 def read_records(path: Path) -> list[dict]:
@@ -108,7 +114,8 @@ def load_sweep(folder: str | Path) -> list[Job]:
             raise ValueError(f"job {job}: its pipeline.json has no evaluate stage")
         records = read_records(Path(evaluate["folder"]) / RECORDS)
         ddqn = Path(stages["ddqn"]["folder"]) if stages.get("ddqn") else None
-        jobs.append(Job(job, overrides, float(config["reward"]["w"]), records, ddqn))
+        folders = {name: Path(stage["folder"]) for name, stage in stages.items()}
+        jobs.append(Job(job, overrides, float(config["reward"]["w"]), records, ddqn, folders))
     if not jobs:
         raise ValueError(f"{folder}: no multirun jobs (no <job>/.hydra/overrides.yaml)")
     return jobs
@@ -323,6 +330,29 @@ def _same_routes(a: Sequence[Job], b: Sequence[Job], method: str) -> str | None:
     return None
 
 
+def _seed_of(job: Job, seed_keys: Sequence[str]) -> tuple[str, ...]:
+    """The job's seed: its values of the seed keys ("" where it does not override one)."""
+    return tuple(job.overrides.get(k, "") for k in seed_keys)
+
+
+def same_trainings(a: Sequence[Job], b: Sequence[Job], seed_keys: Sequence[str]) -> bool:
+    """Whether two configurations' jobs evaluated the same trainings: the same seeds, and for
+    each seed every stage but ``evaluate`` in the same folder (so they differ only in how the
+    trained tuners were evaluated, e.g. ``evaluate.ddqn_weights`` or a fallback margin). Their
+    seeds are then paired, not independent."""
+
+    def trained(jobs: Sequence[Job]) -> dict[tuple[str, ...], dict[str, Path]]:
+        return {
+            _seed_of(j, seed_keys): {k: v for k, v in j.stages.items() if k != "evaluate"}
+            for j in jobs
+        }
+
+    ta, tb = trained(a), trained(b)
+    if len(ta) != len(a) or len(tb) != len(b):
+        return False  # two jobs of one configuration with the same seed: not a seed axis
+    return set(ta) == set(tb) and all(ta[s] and ta[s] == tb[s] for s in ta)
+
+
 def _find_config(groups: dict[str, list[Job]], name: str | None) -> str:
     """The configuration ``name`` names: its full name, or the one configuration that has every
     ``key=value`` of ``name`` (``"ddqn.gamma=0.99, ddqn.n_step=5"``); None: the first."""
@@ -349,12 +379,17 @@ def compare_configs(
     ``method`` in the ``reference`` configuration (see :func:`_find_config`; None: the first):
     the ablation table, scored at each job's own ``reward.w`` or, given ``w``, all at that one
     (e.g. a w = 2 policy against a w = 1 one). Per configuration the mean over seeds, and the
-    difference with the CI **across seeds** (the two configurations' seeds are independent
-    trainings: a Welch interval of the difference of their seed means) and the **paired
-    per-route** CI (per route each configuration's mean over
-    its seeds, then a t interval of the difference over routes) where the evaluations ran the
-    same routes (see :func:`_same_routes`; else ``route_ci`` is nan and ``unpaired`` says why)."""
-    groups = group_by_config(jobs, seed_keys)
+    difference with the CI **across seeds** and the **paired per-route** CI (per route each
+    configuration's mean over its seeds, then a t interval of the difference over routes) where
+    the evaluations ran the same routes (see :func:`_same_routes`; else ``route_ci`` is nan and
+    ``unpaired`` says why). Across seeds: a Welch interval of the difference of the seed means
+    where the two configurations' seeds are independent trainings, or a t interval of the
+    per-seed differences where they evaluated the same trainings (:func:`same_trainings`;
+    ``same_trainings`` in the row says which)."""
+    groups = {
+        config: sorted(group, key=lambda j: _seed_of(j, seed_keys))  # seed-aligned rows
+        for config, group in group_by_config(jobs, seed_keys).items()
+    }
     reference = _find_config(groups, reference)
     ref_eps, ref = _route_rewards(groups[reference], method, w)
     rows = []
@@ -365,20 +400,35 @@ def compare_configs(
         if config != reference:
             same = eps == ref_eps
             why = _same_routes(groups[reference], group, method) if same else "other episodes"
-            row.update(difference_over_seeds(ref, x, paired=why is None), unpaired=why)
+            trained = same_trainings(groups[reference], group, seed_keys)
+            row.update(
+                difference_over_seeds(ref, x, paired=why is None, same_trainings=trained),
+                unpaired=why,
+                same_trainings=trained,
+            )
         rows.append(row)
     return rows
 
 
-def difference_over_seeds(ref: np.ndarray, x: np.ndarray, paired: bool = True) -> dict[str, float]:
-    """``x − ref`` for two sets of independent trainings, ``[seeds, routes]`` rewards each: the
-    difference of the seed means (``delta``), its Welch CI across seeds (``seed_ci``) and, where
-    both ran the same routes (``paired``), the per-route CI (``route_ci``: per route each set's
-    mean over its seeds, then a t interval of the difference over routes; else nan)."""
+def difference_over_seeds(
+    ref: np.ndarray, x: np.ndarray, paired: bool = True, same_trainings: bool = False
+) -> dict[str, float]:
+    """``x − ref`` for two sets of trainings, ``[seeds, routes]`` rewards each: the difference of
+    the seed means (``delta``), its CI across seeds (``seed_ci``: Welch for independent
+    trainings; with ``same_trainings``, row ``i`` of both is one training evaluated two ways,
+    and the CI is a t interval of the per-seed differences) and, where both ran the same routes
+    (``paired``), the per-route CI (``route_ci``: per route each set's mean over its seeds,
+    then a t interval of the difference over routes; else nan)."""
     route_ci = mean_ci(x.mean(0) - ref.mean(0))[1] if paired else math.nan
+    if same_trainings:
+        if x.shape[0] != ref.shape[0]:
+            raise ValueError(f"same trainings, but {x.shape[0]} and {ref.shape[0]} seeds")
+        seed_ci = mean_ci(x.mean(1) - ref.mean(1))[1]
+    else:
+        seed_ci = _welch_half(ref.mean(1), x.mean(1))
     return {
         "delta": float(x.mean(1).mean() - ref.mean(1).mean()),
-        "seed_ci": _welch_half(ref.mean(1), x.mean(1)),
+        "seed_ci": seed_ci,
         "route_ci": route_ci,
     }
 
@@ -396,7 +446,8 @@ def comparison_table(rows: Sequence[dict], method: str) -> str:
         f"### {method} across configurations (reference: {names[ref['config']]})",
         "",
         "Mean over seeds ± 95 % CI across seeds; Δ = configuration − reference, with a Welch CI"
-        " across the two sets of seeds and the paired per-route CI. Configurations without the"
+        " across the two sets of seeds (a t interval of the per-seed differences where both"
+        " evaluated the same trainings) and the paired per-route CI. Configurations without the"
         f" overrides they all share: {', '.join(sorted(_shared(rows))) or 'none'}.",
         "",
         "| configuration | seeds | total reward | Δ | CI across seeds | paired per-route CI |",
@@ -410,6 +461,11 @@ def comparison_table(rows: Sequence[dict], method: str) -> str:
             if r["unpaired"]:
                 notes.append(
                     f"{names[r['config']]}: not paired with the reference ({r['unpaired']})"
+                )
+            if r.get("same_trainings"):
+                notes.append(
+                    f"{names[r['config']]}: the reference's trainings, evaluated otherwise"
+                    " (CI across seeds paired by seed)"
                 )
         else:
             cells += ["(reference)", "", ""]
