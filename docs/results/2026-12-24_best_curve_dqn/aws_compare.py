@@ -55,7 +55,9 @@ def main(last_path: str, best_path: str) -> None:
     per_seed = ", ".join(f"{v:+.0f}" for v in best.mean(1) - last.mean(1))
     print(f"\nbest curve − last: {d:+.0f} (per seed {per_seed}; ± {seed_ci:.0f} across seeds, ")
     print(f"paired by seed; ± {route_ci:.0f} per route)")
-    print(f"Best fixed (1): {fixed.mean():.0f}; Default: {np.mean([a[e][KEY] for e in episodes]):.0f}")
+    print(
+        f"Best fixed (1): {fixed.mean():.0f}; Default: {np.mean([a[e][KEY] for e in episodes]):.0f}"
+    )
 
 
 if __name__ == "__main__":
