@@ -61,8 +61,12 @@ class Job:
     overrides: dict[str, str]
     w: float
     records: list[dict]
-    ddqn: Path | None = None  # the job's ddqn stage folder (its learning curve)
     stages: dict[str, Path] = field(default_factory=dict)  # every stage's folder (pipeline.json)
+
+    @property
+    def ddqn(self) -> Path | None:
+        """The job's ddqn stage folder (its learning curve), if it has one."""
+        return self.stages.get("ddqn")
 
 
 def read_records(path: Path) -> list[dict]:
@@ -113,9 +117,12 @@ def load_sweep(folder: str | Path) -> list[Job]:
         if not evaluate:
             raise ValueError(f"job {job}: its pipeline.json has no evaluate stage")
         records = read_records(Path(evaluate["folder"]) / RECORDS)
-        ddqn = Path(stages["ddqn"]["folder"]) if stages.get("ddqn") else None
-        folders = {name: Path(stage["folder"]) for name, stage in stages.items()}
-        jobs.append(Job(job, overrides, float(config["reward"]["w"]), records, ddqn, folders))
+        folders = {
+            name: Path(stage["folder"])
+            for name, stage in stages.items()
+            if isinstance(stage, dict) and stage.get("folder")
+        }
+        jobs.append(Job(job, overrides, float(config["reward"]["w"]), records, folders))
     if not jobs:
         raise ValueError(f"{folder}: no multirun jobs (no <job>/.hydra/overrides.yaml)")
     return jobs
