@@ -11,23 +11,24 @@ route by route).
 
 from __future__ import annotations
 
-import json
+import importlib.util
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from ptdrl.evaluation.stats import mean_ci
 
+# the records of a results.json by method and episode: the decision-rate study's reader
+_STUDY = Path(__file__).resolve().parent.parent / "2026-12-24_decision_rate" / "aws_compare.py"
+_spec = importlib.util.spec_from_file_location("decision_rate_aws_compare", _STUDY)
+_decision_rate = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_decision_rate)
+by_method = _decision_rate.by_method
+
 LAST = tuple(f"PTDRL-8-1Hz-g98-s{i}" for i in range(3))
 BEST = tuple(f"PTDRL-8-1Hz-g98best-s{i}" for i in range(3))
 KEY = "reward_w1"
-
-
-def by_method(path: str) -> dict[str, dict[int, dict]]:
-    out: dict[str, dict[int, dict]] = {}
-    for r in json.load(open(path)):
-        out.setdefault(r["method"], {})[r["episode"]] = r
-    return out
 
 
 def rewards(runs: dict, methods: tuple[str, ...], episodes: list[int]) -> np.ndarray:
@@ -53,8 +54,10 @@ def main(last_path: str, best_path: str) -> None:
     d, seed_ci = mean_ci(best.mean(1) - last.mean(1))
     route_ci = mean_ci(best.mean(0) - last.mean(0))[1]
     per_seed = ", ".join(f"{v:+.0f}" for v in best.mean(1) - last.mean(1))
-    print(f"\nbest curve − last: {d:+.0f} (per seed {per_seed}; ± {seed_ci:.0f} across seeds, ")
-    print(f"paired by seed; ± {route_ci:.0f} per route)")
+    print(
+        f"\nbest curve − last: {d:+.0f} (per seed {per_seed}; ± {seed_ci:.0f} across seeds, "
+        f"paired by seed; ± {route_ci:.0f} per route)"
+    )
     print(
         f"Best fixed (1): {fixed.mean():.0f}; Default: {np.mean([a[e][KEY] for e in episodes]):.0f}"
     )
