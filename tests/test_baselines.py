@@ -129,6 +129,7 @@ def test_an_unknown_candidate_rank_is_refused_naming_the_key():
         BaselinesConfig(**good, candidate_rank="second")
 
 
+@pytest.mark.long  # (~17-34 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_the_search_with_workers_gives_the_serial_result(tmp_path):
     """The baselines' search with a pool of 2 workers (the next mappings rolled out beside the
     one it needs) gives the serial search's result and records, in the same order."""

@@ -7,6 +7,9 @@ route by route).
 
     python docs/results/2026-12-24_best_curve_dqn/aws_compare.py \
         /tmp/runs/hz1/eval_aws/results.json /tmp/runs/hz1best_aws/eval/results.json
+    # the plain-DQN trainings, both weights in one evaluation (eval_aws_dqn.sh here)
+    python docs/results/2026-12-24_best_curve_dqn/aws_compare.py \
+        /tmp/runs/hz1dqn_aws/eval/results.json /tmp/runs/hz1dqn_aws/eval/results.json dqn
 """
 
 from __future__ import annotations
@@ -28,6 +31,10 @@ by_method = _decision_rate.by_method
 
 LAST = tuple(f"PTDRL-8-1Hz-g98-s{i}" for i in range(3))
 BEST = tuple(f"PTDRL-8-1Hz-g98best-s{i}" for i in range(3))
+NAMES = {  # the policies' names in the evaluations: (last weights, best-curve weights) per seed
+    "ddqn": (LAST, BEST),
+    "dqn": tuple(tuple(f"PTDRL-8-1Hz-dqn-{w}-s{i}" for i in range(3)) for w in ("last", "best")),
+}
 KEY = "reward_w1"
 
 
@@ -36,12 +43,14 @@ def rewards(runs: dict, methods: tuple[str, ...], episodes: list[int]) -> np.nda
     return np.array([[runs[m][e][KEY] for e in episodes] for m in methods])
 
 
-def main(last_path: str, best_path: str) -> None:
+def main(last_path: str, best_path: str, learner: str = "ddqn") -> None:
+    last_names, best_names = NAMES[learner]
     last_runs, best_runs = by_method(last_path), by_method(best_path)
     a, b = last_runs["Default"], best_runs["Default"]
     assert all((a[e]["outcome"], a[e]["time_s"]) == (b[e]["outcome"], b[e]["time_s"]) for e in a)
     episodes = sorted(a)
-    last, best = rewards(last_runs, LAST, episodes), rewards(best_runs, BEST, episodes)
+    last = rewards(last_runs, last_names, episodes)
+    best = rewards(best_runs, best_names, episodes)
     fixed = rewards(best_runs, ("Best fixed (1)",), episodes)
     print("| weights | per seed | total reward | Δ vs best fixed | CI seeds / routes |")
     print("|---|---|---|---|---|")
