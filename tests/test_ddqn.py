@@ -105,6 +105,7 @@ def _chain_values(length: int, gamma: float) -> torch.Tensor:
     return q
 
 
+@pytest.mark.long  # (~8-16 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_chain_values_match_value_iteration(tmp_path):
     gamma = 0.9
     cfg = _quick_cfg(gamma=gamma, total_frames=6000, seed=2)

@@ -97,6 +97,7 @@ def _contacts_per_metre(world_cfg, speed: float, seeds: int = 8, steps: int = 60
 
 
 @pytest.mark.slow
+@pytest.mark.long  # (~10-19 s: after the suite, .ci/run)
 def test_a_slow_robot_touches_fewer_people_per_metre_than_a_fast_one(world_cfg):
     slow, fast = _contacts_per_metre(world_cfg, 0.15), _contacts_per_metre(world_cfg, 1.5)
     assert fast > 0.0, "the fast robot met nobody: the test shows nothing"
