@@ -1,13 +1,13 @@
 """The AWS hospital, 70 paired routes: the 1 Hz γ 0.98 tuners of `2026-12-24_decision_rate` with
 their last weights (that study's `eval_aws.sh`) against the same trainings' best-curve weights
-(`eval_aws.sh` here), and each against the best fixed set. The same trainings evaluated two ways:
+(`eval_aws.sh ddqn` here), and each against the best fixed set. The same trainings evaluated two ways:
 the CI across seeds is a t interval of the per-seed differences; beside it the paired per-route
 CI. The two evaluations ran the same routes and crowds (Default's records are checked equal
 route by route).
 
     python docs/results/2026-12-24_best_curve_dqn/aws_compare.py \
         /tmp/runs/hz1/eval_aws/results.json /tmp/runs/hz1best_aws/eval/results.json
-    # the plain-DQN trainings, both weights in one evaluation (eval_aws_dqn.sh here)
+    # the plain-DQN trainings, both weights in one evaluation (eval_aws.sh dqn here)
     python docs/results/2026-12-24_best_curve_dqn/aws_compare.py \
         /tmp/runs/hz1dqn_aws/eval/results.json /tmp/runs/hz1dqn_aws/eval/results.json dqn
 """
