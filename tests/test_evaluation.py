@@ -576,6 +576,73 @@ def test_fallback_policy_keeps_the_fallback_unless_the_argmax_beats_it_by_the_ma
         FallbackQPolicy(actor, 2, -1.0)
 
 
+def test_an_ensemble_acts_on_the_mean_of_its_members_q_values():
+    """EnsembleQPolicy against numpy: action_value is the members' mean, the action its argmax;
+    FallbackQPolicy wraps it as it wraps one network."""
+    from ptdrl.policies.learned import EnsembleQPolicy, FallbackQPolicy
+
+    rng = np.random.default_rng(0)
+    qs = [rng.normal(0.0, 10.0, (40, 6)).astype(np.float32) for _ in range(3)]
+
+    def member(q):
+        def actor(td):
+            return td.set("action_value", torch.from_numpy(q)).set("action", torch.zeros(40))
+
+        return actor
+
+    td = EnsembleQPolicy([member(q) for q in qs])(TensorDict({"state": torch.zeros(40, 3)}, [40]))
+    mean = np.mean(qs, axis=0)
+    np.testing.assert_allclose(td["action_value"].numpy(), mean, rtol=1e-6)
+    assert td["action"].tolist() == mean.argmax(-1).tolist()
+    assert td["chosen_action_value"].shape == (40, 1)
+    assert EnsembleQPolicy([member(qs[1])])(TensorDict({}, [40]))["action"].tolist() == list(
+        qs[1].argmax(-1)
+    )
+    kept = FallbackQPolicy(EnsembleQPolicy([member(q) for q in qs]), 2, math.inf)
+    assert set(kept(TensorDict({}, [40]))["action"].tolist()) == {2}
+    with pytest.raises(ValueError, match="at least one"):
+        EnsembleQPolicy([])
+
+
+def test_ensemble_members_must_read_the_same_state_and_choose_among_the_same_sets(tmp_path):
+    """load_q_ensemble: one file is that network; the same file twice acts as it does; a member
+    with other sets or another decision period is refused, naming its file; so is a missing
+    member of an evaluate.ptdrl entry, at launch."""
+    from ptdrl.policies.learned import (
+        CheckpointError,
+        EnsembleQPolicy,
+        load_q_actor,
+        load_q_ensemble,
+    )
+    from ptdrl.stages.evaluate import check
+
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+    files = _policy_checkpoints(tmp_path / "a")
+    other = _policy_checkpoints(tmp_path / "b", num_actions=4)["ddqn"]
+    slow = tmp_path / "slow.pt"
+    state = torch.load(files["ddqn"], weights_only=False)
+    state["tuner"] = {"state": "zhv", "decision_period": 10}
+    torch.save(state, slow)
+    single = load_q_actor(files["ddqn"])
+    assert not isinstance(load_q_ensemble([files["ddqn"]]), EnsembleQPolicy)
+    pair = load_q_ensemble([files["ddqn"], files["ddqn"]])
+    states = TensorDict({"state": torch.randn(50, 26)}, [50])
+    assert pair(states.clone())["action"].equal(single(states.clone())["action"])
+    with pytest.raises(CheckpointError, match=r"b/checkpoint\.pt: field 'shape\.num_actions' is 4"):
+        load_q_ensemble([files["ddqn"], other])
+    with pytest.raises(CheckpointError, match=r"slow\.pt: decision period 10 .* has 1"):
+        load_q_ensemble([files["ddqn"], slow])
+    cfg = compose_config("evaluate")
+    entry = {"name": "ens", "params": "ptdrl8", **{k: str(v) for k, v in files.items()}}
+    cfg["evaluate"]["ptdrl"] = [entry | {"ensemble": [str(tmp_path / "none.pt")]}]
+    with pytest.raises(FileNotFoundError, match=r"evaluate\.ptdrl\[0\]\.ensemble\[0\]"):
+        check(cfg, {})
+    cfg["evaluate"]["ptdrl"] = [entry | {"ensemble": [str(other)]}]
+    with pytest.raises(CheckpointError, match=r"'shape\.num_actions' is 4"):
+        check(cfg, {})
+
+
 def test_a_fallback_entry_names_one_of_the_policys_sets_or_the_best_fixed_set(tmp_path):
     from ptdrl.stages.evaluate import build_methods
 
@@ -613,6 +680,7 @@ def test_a_fallback_policy_rolls_out_the_fixed_set_at_margin_inf_and_the_greedy_
         ptdrl("inf", fallback_set="1", fallback_margin=math.inf),
         ptdrl("greedy"),
         ptdrl("zero", fallback_set="1", fallback_margin=0.0),
+        ptdrl("pair", ensemble=(files["ddqn"],)),  # one network twice: its mean is itself
     ]
     res = run_evaluation(cfg, methods, episodes=3, seed=5, w_values=(1.0,), progress=False)
 
@@ -622,6 +690,7 @@ def test_a_fallback_policy_rolls_out_the_fixed_set_at_margin_inf_and_the_greedy_
 
     assert outcomes("inf") == outcomes("set 1")
     assert outcomes("zero") == outcomes("greedy")
+    assert outcomes("pair") == outcomes("greedy")
     names = list(res.param_sets.names)
     inf = res.traces["inf"]
     assert set(inf["trace_action"][inf["trace_active"]].tolist()) == {names.index("1")}

@@ -23,7 +23,9 @@ ptdrl: []                # more PTDRL policies (other runs): {name, ddqn, vae, m
                          # {file, select}) or sets: [names among the env's sets]}, and optionally
                          # fallback: {set: <one of its sets, or best_fixed: the baselines stage's>,
                          # margin: <Q units>}: that set unless the Q-argmax beats it by more
-                         # (ptdrl.policies.learned.FallbackQPolicy)
+                         # (ptdrl.policies.learned.FallbackQPolicy), and ensemble: [more ddqn
+                         # files of the same world model, sets and decision period]: the greedy
+                         # policy on the mean of their and ddqn's Q-values (EnsembleQPolicy)
 ddqn_weights: null       # the weights of the ddqn input (a run folder) that PTDRL drives: null
                          # or last (its checkpoint.pt), best_curve (best_curve.pt: the greedy
                          # tuner's best point on the learning curve's held-out routes, which are

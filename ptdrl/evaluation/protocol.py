@@ -41,7 +41,7 @@ from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.fixed import FixedSetPolicy
 from ptdrl.policies.learned import (
     FallbackQPolicy,
-    load_q_actor,
+    load_q_ensemble,
     policy_decision_period,
     policy_state_kind,
 )
@@ -63,7 +63,9 @@ class MethodSpec:
     (``{context: set name}``); ``ptdrl``: ``ddqn`` / ``vae`` / ``mdnrnn`` checkpoints and
     ``sets``, the set names it was trained on, in its action order, and optionally a
     ``fallback_set`` (one of ``sets``) kept unless the Q-argmax beats it by more than
-    ``fallback_margin`` (:class:`~ptdrl.policies.learned.FallbackQPolicy`); ``applr``: the
+    ``fallback_margin`` (:class:`~ptdrl.policies.learned.FallbackQPolicy`), and ``ensemble``,
+    more DDQN checkpoints of the same world model whose Q-values are averaged with ``ddqn``'s
+    (:class:`~ptdrl.policies.learned.EnsembleQPolicy`); ``applr``: the
     continuous tuner's ``td3`` checkpoint (its parameter ranges inside) with its ``vae`` /
     ``mdnrnn``."""
 
@@ -80,6 +82,7 @@ class MethodSpec:
     max_hold: int = 20
     fallback_set: str | None = None
     fallback_margin: float = 0.0
+    ensemble: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -97,6 +100,8 @@ class MethodSpec:
                 f"method {self.name!r}: fallback set {self.fallback_set!r} must be one of the "
                 f"PTDRL policy's sets {list(self.sets)}"
             )
+        if self.ensemble and self.kind != "ptdrl":
+            raise ValueError(f"method {self.name!r}: only a ptdrl method takes an 'ensemble'")
         if not self.fallback_margin >= 0:
             raise ValueError(f"method {self.name!r}: fallback margin must be >= 0")
         if self.kind == "applr" and not (self.td3 and self.vae and self.mdnrnn):
@@ -415,7 +420,7 @@ def build_env_and_policy(
         wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn, state=policy_state_kind(spec.ddqn))
         env = make_tuner_env(cfg, wm, episodes, seed, occ, fields)
         sets = env.base_env.param_sets
-        actor = load_q_actor(spec.ddqn, cfg["env"]["device"])
+        actor = load_q_ensemble([spec.ddqn, *spec.ensemble], cfg["env"]["device"])
         if spec.fallback_set is not None:
             fallback = spec.sets.index(spec.fallback_set)
             actor = FallbackQPolicy(actor, fallback, spec.fallback_margin)
@@ -440,27 +445,3 @@ def build_env_and_policy(
             raise ValueError(f"method {spec.name!r}: APPLD needs a context classifier")
         return env, ContextSetPolicy(table, classifier)
     return env, ContextSetPolicy(table, None)
-
-
-def methods_from_config(
-    entries: Sequence[Mapping[str, Any]], base_dir: str | Path | None = None
-) -> list[MethodSpec]:
-    """``MethodSpec`` list from ``conf/stage/evaluate.yaml``'s ``methods`` (relative checkpoint
-    paths resolved against ``base_dir``)."""
-    out = []
-    for i, entry in enumerate(entries):
-        e = dict(entry)
-        if "name" not in e or "kind" not in e:
-            raise ValueError(f"config 'methods[{i}]': needs 'name' and 'kind', got {sorted(e)}")
-        for key in ("ddqn", "vae", "mdnrnn", "td3"):
-            if e.get(key) and base_dir is not None and not Path(e[key]).is_absolute():
-                e[key] = str(Path(base_dir) / e[key])
-        if "sets" in e:
-            e["sets"] = tuple(str(s) for s in e["sets"])
-        if e.get("set_name") is not None:
-            e["set_name"] = str(e["set_name"])
-        try:
-            out.append(MethodSpec(**e))
-        except TypeError as err:
-            raise ValueError(f"config 'methods[{i}]': {err}") from err
-    return out

@@ -4,7 +4,7 @@ here, so that neither imports the training code)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import torch
@@ -149,3 +149,54 @@ class FallbackQPolicy(TensorDictModuleBase):
         gain = q.gather(-1, best.unsqueeze(-1)).squeeze(-1) - q[..., self.fallback]
         keep = ~(gain > self.margin)  # (margin inf: the fallback everywhere)
         return td.set("action", torch.where(keep, torch.full_like(best, self.fallback), best))
+
+
+class EnsembleQPolicy(TensorDictModuleBase):
+    """The greedy policy on the mean Q-values of several trained Q-networks (independent trainings
+    of one configuration on one world model: the same state, sets and discount), as a deployment
+    of several training seeds at once: averaging cancels part of each training's estimation noise
+    (as Averaged-DQN, Anschel et al. 2017, does with snapshots of one training). Writes
+    ``action_value`` (the mean ``[..., A]``), ``chosen_action_value`` and ``action`` (the
+    argmax, ties to the lowest index), so that
+    :class:`FallbackQPolicy` can wrap it. ``actors``: TorchRL ``QValueActor`` s. (tensordict's
+    ``EnsembleModule`` vmaps freshly initialised copies of one module; these are networks loaded
+    from their own files, and a Python loop over a handful of them per step costs nothing.)"""
+
+    def __init__(self, actors: Sequence[Callable[[TensorDictBase], TensorDictBase]]) -> None:
+        super().__init__()
+        if len(actors) < 1:
+            raise ValueError("an ensemble needs at least one Q-network")
+        self.actors = list(actors)
+        self.in_keys = ["state"]
+        self.out_keys = ["action_value", "chosen_action_value", "action"]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        qs = [actor(tensordict).get("action_value") for actor in self.actors]
+        q = torch.stack(qs).mean(0)
+        action = q.argmax(-1)
+        chosen = q.gather(-1, action.unsqueeze(-1))  # (as QValueActor writes it: [..., 1])
+        tensordict.set("action_value", q).set("chosen_action_value", chosen)
+        return tensordict.set("action", action)
+
+
+def load_q_ensemble(paths: Sequence[str | Path], device: str | torch.device = "cpu"):
+    """One greedy Q-actor for one path, else an :class:`EnsembleQPolicy` of every path's actor.
+    The members must agree on what the policy reads and does: state size, number of sets,
+    decision period and state kind (else a :class:`CheckpointError` naming the file); that they
+    were trained on the same world model is the caller's to ensure (the state has the same
+    shape whatever weights produced it)."""
+    if not paths:
+        raise ValueError("load_q_ensemble needs at least one checkpoint")
+    first = read_checkpoint(paths[0], "DDQN", POLICY_FIELDS)
+    shape = first["shape"]
+    period, kind = policy_decision_period(paths[0]), policy_state_kind(paths[0])
+    actors = []
+    for path in paths:
+        actors.append(load_q_actor(path, device, shape["state_dim"], shape["num_actions"]))
+        got = (policy_decision_period(path), policy_state_kind(path))
+        if got != (period, kind):
+            raise CheckpointError(
+                f"{path}: decision period {got[0]} and state {got[1]!r}, but the ensemble's "
+                f"first member ({paths[0]}) has {period} and {kind!r}"
+            )
+    return actors[0] if len(actors) == 1 else EnsembleQPolicy(actors)

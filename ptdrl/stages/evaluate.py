@@ -45,7 +45,13 @@ from ptdrl.evaluation.tables import (
 from ptdrl.evaluation.workers import RolloutPool, resolve_workers
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.continuous import load_param_actor
-from ptdrl.policies.learned import BEST_CURVE, CheckpointError, load_q_actor, policy_state_kind
+from ptdrl.policies.learned import (
+    BEST_CURVE,
+    CheckpointError,
+    load_q_actor,
+    load_q_ensemble,
+    policy_state_kind,
+)
 from ptdrl.policies.learned import CHECKPOINT as DDQN_CHECKPOINT
 from ptdrl.provenance import git_state
 from ptdrl.stages import artifact, nav_config
@@ -110,6 +116,7 @@ def build_methods(cfg: Mapping[str, Any]) -> list[MethodSpec]:
                 mdnrnn=str(entry["mdnrnn"]),
                 fallback_set=str(fallback["set"]) if fallback else None,
                 fallback_margin=float(fallback["margin"]) if fallback else 0.0,
+                ensemble=tuple(str(path) for path in entry.get("ensemble") or ()),
             )
         )
     applr = cfg.get("applr_policy")  # the applr stage's TD3 tuner ({td3, vae, mdnrnn}), if given
@@ -225,6 +232,11 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
         for key in ("ddqn", "vae", "mdnrnn"):
             if entry.get(key) and not Path(entry[key]).is_file():
                 raise FileNotFoundError(f"config 'evaluate.ptdrl[{i}].{key}': no file {entry[key]}")
+        for j, path in enumerate(entry.get("ensemble") or ()):
+            if not Path(path).is_file():
+                raise FileNotFoundError(
+                    f"config 'evaluate.ptdrl[{i}].ensemble[{j}]': no file {path}"
+                )
     if inputs:
         names = {
             "appld": CLASSIFIER,
@@ -284,7 +296,7 @@ def check_policies(
                 ("mdnrnn", MDNRNN_CHECKPOINT),
             )
         ]
-        policies.append((*files, len(parameter_sets_from_config(cfg["params"]))))
+        policies.append(([files[0]], *files[1:], len(parameter_sets_from_config(cfg["params"]))))
     for entry in c.ptdrl:
         if not all(entry.get(k) for k in ("ddqn", "vae", "mdnrnn")):
             continue  # (build_methods names what is missing)
@@ -294,11 +306,13 @@ def check_policies(
             num_sets = len(parameter_sets_from_config(entry["params"]))
         else:
             continue
-        policies.append((entry["ddqn"], entry["vae"], entry["mdnrnn"], num_sets))
-    for ddqn, vae, mdnrnn, num_sets in policies:
-        world_model = load_world_model(vae, mdnrnn, "cpu", state=policy_state_kind(ddqn))
+        ddqns = [entry["ddqn"], *(entry.get("ensemble") or ())]
+        policies.append((ddqns, entry["vae"], entry["mdnrnn"], num_sets))
+    for ddqns, vae, mdnrnn, num_sets in policies:
+        world_model = load_world_model(vae, mdnrnn, "cpu", state=policy_state_kind(ddqns[0]))
         world_model.scan_beams = int(cfg["lidar"]["num_beams"])  # (the state "scan")
-        load_q_actor(ddqn, "cpu", state_dim=world_model.state_dim, num_actions=num_sets)
+        load_q_actor(ddqns[0], "cpu", state_dim=world_model.state_dim, num_actions=num_sets)
+        load_q_ensemble(ddqns)  # (the other members against the first)
 
 
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
