@@ -81,7 +81,19 @@ def load_q_actor(
     (:data:`BEST_CURVE`), in eval mode. With
     ``state_dim`` / ``num_actions`` (the state the world model gives, the sets the policy is to
     choose among), a checkpoint of another shape is a :class:`CheckpointError`."""
-    state = read_checkpoint(path, "DDQN", POLICY_FIELDS)
+    return _q_actor(
+        read_checkpoint(path, "DDQN", POLICY_FIELDS), path, device, state_dim, num_actions
+    )
+
+
+def _q_actor(
+    state: dict,
+    path: str | Path,
+    device: str | torch.device,
+    state_dim: int | None,
+    num_actions: int | None,
+):
+    """:func:`load_q_actor` of an already read policy file ``state`` (``path`` for messages)."""
     shape = state["shape"] if isinstance(state["shape"], dict) else {}
     expected = {
         "state_dim": (state_dim, "the world model's state here has {} values"),
@@ -111,16 +123,21 @@ def load_q_actor(
 def policy_decision_period(path: str | Path) -> int:
     """Control steps per decision of a DDQN checkpoint's policy (``tuner.decision_period`` when it
     was trained; 1, the paper's 10 Hz, for checkpoints that predate the option)."""
-    state = read_checkpoint(path, "DDQN", POLICY_FIELDS)
+    return _decision_period(read_checkpoint(path, "DDQN", POLICY_FIELDS))
+
+
+def _decision_period(state: dict) -> int:
     return int((state.get("tuner") or {}).get("decision_period", 1))
+
+
+def _state_kind(state: dict) -> str:
+    return str((state.get("tuner") or {}).get("state", "zhv"))
 
 
 def policy_state_kind(path: str | Path) -> str:
     """The state a DDQN checkpoint's policy reads (``tuner.state`` when it was trained; ``zhv``
     for checkpoints that predate the option)."""
-    return str(
-        (read_checkpoint(path, "DDQN", POLICY_FIELDS).get("tuner") or {}).get("state", "zhv")
-    )
+    return _state_kind(read_checkpoint(path, "DDQN", POLICY_FIELDS))
 
 
 class FallbackQPolicy(TensorDictModuleBase):
@@ -179,21 +196,28 @@ class EnsembleQPolicy(TensorDictModuleBase):
         return tensordict.set("action", action)
 
 
-def load_q_ensemble(paths: Sequence[str | Path], device: str | torch.device = "cpu"):
+def load_q_ensemble(
+    paths: Sequence[str | Path],
+    device: str | torch.device = "cpu",
+    state_dim: int | None = None,
+    num_actions: int | None = None,
+):
     """One greedy Q-actor for one path, else an :class:`EnsembleQPolicy` of every path's actor.
-    The members must agree on what the policy reads and does: state size, number of sets,
-    decision period and state kind (else a :class:`CheckpointError` naming the file); that they
+    The first member is checked as :func:`load_q_actor` checks (``state_dim``, ``num_actions``);
+    the others must agree with it on what the policy reads and does: state size, number of sets,
+    decision period and state kind (else a :class:`CheckpointError` naming the file). That they
     were trained on the same world model is the caller's to ensure (the state has the same
     shape whatever weights produced it)."""
     if not paths:
         raise ValueError("load_q_ensemble needs at least one checkpoint")
-    first = read_checkpoint(paths[0], "DDQN", POLICY_FIELDS)
-    shape = first["shape"]
-    period, kind = policy_decision_period(paths[0]), policy_state_kind(paths[0])
-    actors = []
-    for path in paths:
-        actors.append(load_q_actor(path, device, shape["state_dim"], shape["num_actions"]))
-        got = (policy_decision_period(path), policy_state_kind(path))
+    actors: list = []
+    for path in paths:  # (each file read once: a DDQN checkpoint holds its replay buffer)
+        state = read_checkpoint(path, "DDQN", POLICY_FIELDS)
+        actors.append(_q_actor(state, path, device, state_dim, num_actions))
+        if len(actors) == 1:
+            period, kind = _decision_period(state), _state_kind(state)
+            state_dim, num_actions = state["shape"]["state_dim"], state["shape"]["num_actions"]
+        got = (_decision_period(state), _state_kind(state))
         if got != (period, kind):
             raise CheckpointError(
                 f"{path}: decision period {got[0]} and state {got[1]!r}, but the ensemble's "

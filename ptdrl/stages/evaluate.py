@@ -48,7 +48,6 @@ from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.learned import (
     BEST_CURVE,
     CheckpointError,
-    load_q_actor,
     load_q_ensemble,
     policy_state_kind,
 )
@@ -311,8 +310,7 @@ def check_policies(
     for ddqns, vae, mdnrnn, num_sets in policies:
         world_model = load_world_model(vae, mdnrnn, "cpu", state=policy_state_kind(ddqns[0]))
         world_model.scan_beams = int(cfg["lidar"]["num_beams"])  # (the state "scan")
-        load_q_actor(ddqns[0], "cpu", state_dim=world_model.state_dim, num_actions=num_sets)
-        load_q_ensemble(ddqns)  # (the other members against the first)
+        load_q_ensemble(ddqns, "cpu", world_model.state_dim, num_sets)
 
 
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
