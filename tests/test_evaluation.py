@@ -577,29 +577,26 @@ def test_fallback_policy_keeps_the_fallback_unless_the_argmax_beats_it_by_the_ma
 
 
 def test_an_ensemble_acts_on_the_mean_of_its_members_q_values():
-    """EnsembleQPolicy against numpy: action_value is the members' mean, the action its argmax;
-    FallbackQPolicy wraps it as it wraps one network."""
+    """EnsembleQPolicy against numpy: action_value is the mean of the members' Q-values (each
+    member run alone), the action its argmax; FallbackQPolicy wraps it as it wraps one network."""
+    from ptdrl.modules.qnet import make_q_actor
     from ptdrl.policies.learned import EnsembleQPolicy, FallbackQPolicy
 
-    rng = np.random.default_rng(0)
-    qs = [rng.normal(0.0, 10.0, (40, 6)).astype(np.float32) for _ in range(3)]
-
-    def member(q):
-        def actor(td):
-            return td.set("action_value", torch.from_numpy(q)).set("action", torch.zeros(40))
-
-        return actor
-
-    td = EnsembleQPolicy([member(q) for q in qs])(TensorDict({"state": torch.zeros(40, 3)}, [40]))
-    mean = np.mean(qs, axis=0)
-    np.testing.assert_allclose(td["action_value"].numpy(), mean, rtol=1e-6)
-    assert td["action"].tolist() == mean.argmax(-1).tolist()
-    assert td["chosen_action_value"].shape == (40, 1)
-    assert EnsembleQPolicy([member(qs[1])])(TensorDict({}, [40]))["action"].tolist() == list(
-        qs[1].argmax(-1)
-    )
-    kept = FallbackQPolicy(EnsembleQPolicy([member(q) for q in qs]), 2, math.inf)
-    assert set(kept(TensorDict({}, [40]))["action"].tolist()) == {2}
+    torch.manual_seed(0)
+    members = [make_q_actor(3, 6, (8,)) for _ in range(3)]
+    states = TensorDict({"state": torch.randn(40, 3)}, [40])
+    with torch.no_grad():
+        qs = [m(states.clone())["action_value"].numpy() for m in members]
+        td = EnsembleQPolicy(members)(states.clone())
+        mean = np.mean(qs, axis=0)
+        np.testing.assert_allclose(td["action_value"].numpy(), mean, rtol=1e-6, atol=1e-7)
+        assert td["action"].tolist() == mean.argmax(-1).tolist()
+        assert len(set(td["action"].tolist())) > 1  # (not one action everywhere)
+        np.testing.assert_allclose(td["chosen_action_value"][:, 0].numpy(), mean.max(-1), rtol=1e-6)
+        alone = EnsembleQPolicy(members[1:2])(states.clone())["action"]
+        assert alone.tolist() == qs[1].argmax(-1).tolist()
+        kept = FallbackQPolicy(EnsembleQPolicy(members), 2, math.inf)(states.clone())
+        assert set(kept["action"].tolist()) == {2}
     with pytest.raises(ValueError, match="at least one"):
         EnsembleQPolicy([])
 

@@ -179,11 +179,11 @@ class EnsembleQPolicy(TensorDictModuleBase):
     ``EnsembleModule`` vmaps freshly initialised copies of one module; these are networks loaded
     from their own files, and a Python loop over a handful of them per step costs nothing.)"""
 
-    def __init__(self, actors: Sequence[Callable[[TensorDictBase], TensorDictBase]]) -> None:
+    def __init__(self, actors: Sequence[torch.nn.Module]) -> None:
         super().__init__()
         if len(actors) < 1:
             raise ValueError("an ensemble needs at least one Q-network")
-        self.actors = list(actors)
+        self.actors = torch.nn.ModuleList(actors)  # (.to(device), .eval() reach every member)
         self.in_keys = ["state"]
         self.out_keys = ["action_value", "chosen_action_value", "action"]
 
