@@ -121,6 +121,60 @@ def test_bad_inputs_and_old_checkpoints_are_refused(run, tmp_path):
         Tuner.load(vae=tmp / "vae.pt", mdnrnn=tmp / "mdnrnn.pt", ddqn=tmp_path / "old.pt")
 
 
+def _other_seed(ckpt, path, **tuner_changes):
+    """``ckpt`` with perturbed Q-network weights (another training of the same run, as far as
+    an ensemble can tell) and, optionally, a changed ``tuner`` record."""
+    state = torch.load(ckpt, weights_only=False)
+    gen = torch.Generator().manual_seed(5)
+    state["actor"] = {
+        k: v + 0.5 * torch.randn(v.shape, generator=gen) if v.is_floating_point() else v
+        for k, v in state["actor"].items()
+    }
+    state["tuner"] = state["tuner"] | tuner_changes
+    torch.save(state, path)
+    return path
+
+
+def test_an_ensemble_tuner_acts_on_the_mean_of_its_members_q_values(run, tmp_path):
+    """Tuner.load(ensemble=...) against two single tuners fed the same calls: its Q-values are
+    their mean and its choice the mean's argmax; the exported step averages the same way; a
+    member with other sets is refused, naming its file."""
+    from ptdrl.tuner.export import TunerStep, example_inputs
+
+    tmp, cfg, *_ = run
+    files = {"vae": tmp / "vae.pt", "mdnrnn": tmp / "mdnrnn.pt"}
+    first, second = (
+        tmp / "ddqn" / CHECKPOINT,
+        _other_seed(tmp / "ddqn" / CHECKPOINT, tmp_path / "b.pt"),
+    )
+    alone = [Tuner.load(**files, ddqn=p) for p in (first, second)]
+    both = Tuner.load(**files, ddqn=first, ensemble=[second])
+    s = cfg["costmap"]["size_cells"]
+    gen = torch.Generator().manual_seed(3)
+    cmd, picks = None, set()
+    for _ in range(12):
+        grid = (torch.rand(s, s, generator=gen) * 100).round()
+        vel = (0.3, 0.1)
+        qs = [torch.tensor(t.step(grid, vel, cmd).q_values) for t in alone]
+        choice = both.step(grid, vel, cmd)
+        mean = (qs[0] + qs[1]) / 2
+        torch.testing.assert_close(torch.tensor(choice.q_values), mean, atol=1e-5, rtol=1e-5)
+        assert choice.index == int(mean.argmax())
+        picks.add(int(qs[0].argmax()) != int(qs[1].argmax()))
+        for t in alone:  # (the memory reads the set in force: the ensemble's choice)
+            t.last = choice.index
+        cmd = (0.3, 0.1)
+    assert True in picks  # (the members disagreed at some call: the mean decided)
+    inputs = example_inputs(both)
+    with torch.no_grad():
+        q_each = [TunerStep(t)(*inputs)[0] for t in alone]
+        torch.testing.assert_close(TunerStep(both)(*inputs)[0], (q_each[0] + q_each[1]) / 2)
+    renamed = {"names": ["a", "b", "c", "d"], "table": both.table.tolist()}
+    other = _other_seed(first, tmp_path / "c.pt", param_sets=renamed)
+    with pytest.raises(CheckpointError, match=r"c\.pt: field 'tuner' differs .*'param_sets'"):
+        Tuner.load(**files, ddqn=first, ensemble=[other])
+
+
 def test_exported_step_matches_the_tuner_on_a_recorded_episode(run, tmp_path):
     """torch.export and ONNX (onnxruntime) versions of the step, fed their own recurrent outputs,
     give the Q-values of :class:`Tuner` at every step of a simulator episode."""

@@ -47,6 +47,10 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "vae": ("", "VAE checkpoint (instead of run, with mdnrnn and ddqn)"),
     "mdnrnn": ("", "MDN-RNN checkpoint"),
     "ddqn": ("", "DDQN checkpoint"),
+    "ensemble": (
+        "",
+        "more DDQN checkpoints, comma-separated (other seeds, same world model): mean Q",
+    ),
     "device": ("cpu", "torch device of the tuner"),
     "threads": (1, "torch intra-op threads (the step is small; the robot needs its cores)"),
     "costmap_topic": ("/move_base/local_costmap/costmap", "nav_msgs/OccupancyGrid in"),

@@ -114,7 +114,10 @@ class TunerNode:
             raise ValueError("~rate and ~stale_after must be positive")
         torch.set_num_threads(max(1, int(cfg["threads"])))
         files = {k: str(cfg[k]) or None for k in ("vae", "mdnrnn", "ddqn")}
-        self.tuner = Tuner.load(str(cfg["run"]) or None, device=str(cfg["device"]), **files)
+        ensemble = [p.strip() for p in str(cfg["ensemble"]).split(",") if p.strip()]
+        self.tuner = Tuner.load(
+            str(cfg["run"]) or None, device=str(cfg["device"]), ensemble=ensemble, **files
+        )
         g = self.tuner.costmap_geometry
         geometry = Geometry(
             int(g["size_cells"]),

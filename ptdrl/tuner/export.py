@@ -22,6 +22,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from ptdrl.policies.learned import EnsembleQPolicy
 from ptdrl.tuner.inference import Tuner
 
 
@@ -33,7 +34,9 @@ class TunerStep(nn.Module):
         if tuner.world_model.encoder_bf16:
             raise ValueError("export the fp32 encoder (tuner.encoder_precision=fp32)")
         self.vae, self.mdnrnn = tuner.world_model.vae, tuner.world_model.mdnrnn
-        self.qnet = tuner.actor[0].module  # the MLP under TorchRL's QValueActor
+        # the MLPs under TorchRL's QValueActors (an ensemble: its members', their Q-values averaged)
+        members = tuner.actor.actors if isinstance(tuner.actor, EnsembleQPolicy) else [tuner.actor]
+        self.qnets = nn.ModuleList(actor[0].module for actor in members)
         self.memory = tuner.state_kind == "zhv"
 
     def forward(
@@ -53,7 +56,9 @@ class TunerStep(nn.Module):
         c = started * c1 + (1 - started) * c
         z_new = self.vae.encode(costmap)[0]
         parts = [z_new, h, velocity] if self.memory else [z_new, velocity]
-        return self.qnet(torch.cat(parts, -1)), z_new, h, c
+        state = torch.cat(parts, -1)
+        q = torch.stack([qnet(state) for qnet in self.qnets]).mean(0)
+        return q, z_new, h, c
 
 
 def example_inputs(tuner: Tuner) -> tuple[torch.Tensor, ...]:

@@ -17,7 +17,7 @@ VAE was trained on; a checkpoint from an older run says what it lacks.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,12 @@ from tensordict import TensorDict
 from ptdrl.modules.mdnrnn import action_features
 from ptdrl.modules.vae import costmap_to_unit
 from ptdrl.params import INFLATION_RADIUS, PARAM_NAMES, parameter_sets_from_config
-from ptdrl.policies.learned import CHECKPOINT, CheckpointError, load_q_actor, read_ddqn_checkpoint
+from ptdrl.policies.learned import (
+    CHECKPOINT,
+    CheckpointError,
+    load_q_ensemble,
+    read_ddqn_checkpoint,
+)
 from ptdrl.tuner.env import load_world_model
 
 TUNER_FIELDS = ("state", "encoder_bf16", "param_sets", "costmap")
@@ -92,10 +97,15 @@ class Tuner:
         vae: str | Path | None = None,
         mdnrnn: str | Path | None = None,
         ddqn: str | Path | None = None,
+        ensemble: Sequence[str | Path] = (),
         device: str = "cpu",
     ) -> Tuner:
         """From a finished pipeline run folder (its ``vae``, ``mdnrnn`` and ``ddqn`` stage links)
-        or from the three checkpoint files."""
+        or from the three checkpoint files. ``ensemble``: more DDQN checkpoints, other training
+        seeds on the same world model with the same sets, state and decision period (their
+        ``tuner`` records must equal the first's): the tuner then acts on the mean of all their
+        Q-values (:class:`~ptdrl.policies.learned.EnsembleQPolicy`; over 5 configurations of 3
+        seeds it scored +45 above its members' mean, docs/results/2026-12-24_ensemble)."""
         if run is not None:
             run = Path(run)
             vae = vae or run / "vae" / "vae.pt"
@@ -110,8 +120,16 @@ class Tuner:
                 f"{ddqn}: field 'tuner' lacks {missing} (a checkpoint from before the inference "
                 "API): retrain the ddqn stage to deploy it"
             )
+        for path in ensemble:
+            other = read_ddqn_checkpoint(path).get("tuner") or {}
+            differs = [k for k in sorted(set(record) | set(other)) if other.get(k) != record.get(k)]
+            if differs:
+                raise CheckpointError(
+                    f"{path}: field 'tuner' differs from {ddqn}'s in {differs}: the members of "
+                    "an ensemble choose among the same sets from the same state"
+                )
         wm = load_world_model(vae, mdnrnn, device, False, record["encoder_bf16"], record["state"])
-        return cls(wm, load_q_actor(ddqn, device), record, device)
+        return cls(wm, load_q_ensemble([ddqn, *ensemble], device), record, device)
 
     def reset(self) -> None:
         """Forget the route: the memory starts again at zero."""

@@ -1,10 +1,15 @@
 """The ensemble study's tables: five configurations of the 1 Hz learner, 3 training seeds each,
 on one world model; per configuration the greedy policy on the mean Q-values of its 3 seeds
-(``<config>-ens``, ``run.sh`` here) against its members (``PTDRL-8`` in each seed's own pipeline
-evaluation: the same 70 routes and crowds, checked record by record on the Default method).
+(``<config>-ens``, ``run.sh`` here) against its members, on the same 70 routes and crowds
+(checked record by record on the Default method wherever the members' records come from).
 
-    python docs/results/2026-12-24_ensemble/ensemble_compare.py /tmp/runs/ens/eval/results.json \
-        /tmp/runs
+    python docs/results/2026-12-24_ensemble/ensemble_compare.py train /tmp/runs
+    python docs/results/2026-12-24_ensemble/ensemble_compare.py aws /tmp/runs
+
+``train``: the ensembles of ``run.sh train`` (``ens/eval``), the members' records from each
+seed's own pipeline evaluation (``PTDRL-8``). ``aws``: the ensembles of ``run.sh aws``
+(``ens/eval_aws``), with the dueling and uniform-replay members; the other members' AWS records
+from the decision-rate and best-curve studies' evaluations.
 
 Per configuration: the ensemble against the mean of its members route by route (t CI over the
 routes), and against the best fixed set. Across the 5 configurations (independent trainings
@@ -21,13 +26,31 @@ import numpy as np
 
 from ptdrl.evaluation.stats import fmt, mean_ci
 
-CONFIGS = {  # name in run.sh: (what it is, its sweep under the runs folder, the sweep's jobs)
-    "g99": ("Double DQN, γ 0.99", "hz1", (0, 1, 2)),
-    "ddqn": ("Double DQN, γ 0.98", "hz1dqn", (0, 1, 2)),
-    "dqn": ("plain DQN, γ 0.98", "hz1dqn", (3, 4, 5)),
-    "duel": ("dueling, γ 0.98", "hz1duel", (0, 1, 2)),
-    "unif": ("uniform replay, γ 0.98", "hz1unif", (0, 1, 2)),
+CONFIGS = {  # name in run.sh: what the configuration is
+    "g99": "Double DQN, γ 0.99",
+    "ddqn": "Double DQN, γ 0.98",
+    "dqn": "plain DQN, γ 0.98",
+    "duel": "dueling, γ 0.98",
+    "unif": "uniform replay, γ 0.98",
 }
+ENSEMBLES = {"train": "ens/eval/results.json", "aws": "ens/eval_aws/results.json"}
+
+
+def member_records(mode: str, config: str, seed: int) -> tuple[str, str]:
+    """(results.json under the runs folder, method name) of a member's records."""
+    if mode == "train":
+        sweep, first = {"g99": ("hz1", 0), "ddqn": ("hz1dqn", 0), "dqn": ("hz1dqn", 3)}.get(
+            config, (f"hz1{config}", 0)
+        )
+        return f"{sweep}/multirun/{first + seed}/evaluate/results.json", "PTDRL-8"
+    if config in ("g99", "ddqn"):
+        name = {"g99": "g99", "ddqn": "g98"}[config]
+        return "hz1/eval_aws/results.json", f"PTDRL-8-1Hz-{name}-s{seed}"
+    if config == "dqn":
+        return "hz1dqn_aws/eval/results.json", f"PTDRL-8-1Hz-dqn-last-s{seed}"
+    return ENSEMBLES["aws"], f"{config}-s{seed}"
+
+
 KEY = "reward_w1"
 
 
@@ -43,17 +66,17 @@ def same_episodes(a: dict[int, dict], b: dict[int, dict]) -> bool:
     return a.keys() == b.keys() and all(all(a[e][f] == b[e][f] for f in fields) for e in a)
 
 
-def main(path: str, runs_dir: str) -> None:
-    runs = by_method(Path(path))
-    for c, (_, sweep, jobs) in CONFIGS.items():
-        for k, job in enumerate(jobs):
-            member = by_method(
-                Path(runs_dir) / sweep / "multirun" / str(job) / "evaluate" / "results.json"
-            )
-            if not same_episodes(member["Default"], runs["Default"]):
-                raise SystemExit(f"{sweep} job {job}: other routes or world than {path}")
-            runs[f"{c}-s{k}"] = member["PTDRL-8"]
-    print("Default's records of all 15 member evaluations equal this evaluation's.\n")
+def main(mode: str, runs_dir: str) -> None:
+    root = Path(runs_dir)
+    runs = by_method(root / ENSEMBLES[mode])
+    for c in CONFIGS:
+        for k in range(3):
+            path, name = member_records(mode, c, k)
+            records = by_method(root / path)
+            if not same_episodes(records["Default"], runs["Default"]):
+                raise SystemExit(f"{path}: other routes or world than {ENSEMBLES[mode]}")
+            runs[f"{c}-s{k}"] = records[name]
+    print("Default's records of every member's evaluation equal this evaluation's.\n")
     episodes = sorted(runs["Default"])
     best = next(m for m in runs if m.startswith("Best fixed"))
 
@@ -75,7 +98,7 @@ def main(path: str, runs_dir: str) -> None:
     print("|---|---|---|---|---|---|---|")
     gains, vs_best, members_vs_best = [], [], []
     b = reward(best)
-    for c, (what, _, _) in CONFIGS.items():
+    for c, what in CONFIGS.items():
         members = np.stack([reward(f"{c}-s{k}") for k in range(3)])
         ens = reward(f"{c}-ens")
         gain = mean_ci(ens - members.mean(0))
@@ -93,6 +116,23 @@ def main(path: str, runs_dir: str) -> None:
     print(f"- ensemble − members' mean: {fmt(*mean_ci(gains), 0)}")
     print(f"- ensemble − best fixed ({b.mean():.0f}): {fmt(*mean_ci(vs_best), 0)}")
     print(f"- members − best fixed: {fmt(*mean_ci(members_vs_best), 0)}")
+    print(
+        "\n| configuration | time (s): members, ensemble | slow sets 3, 4, 7: members, ensemble |"
+    )
+    print("|---|---|---|")
+    for c, what in CONFIGS.items():
+        ms = [f"{c}-s{k}" for k in range(3)]
+
+        def mean_of(field, methods):
+            return np.mean([np.mean([runs[m][e][field] for e in episodes]) for m in methods])
+
+        def slow(methods):
+            return np.mean([usage(m, i) for m in methods for i in (3, 4, 7)]) * 3
+
+        t_m, t_e = mean_of("time_s", ms), mean_of("time_s", [f"{c}-ens"])
+        print(f"| {what} | {t_m:.1f}, {t_e:.1f} | {slow(ms):.3f}, {slow([f'{c}-ens']):.3f} |")
+    b_time = np.mean([runs[best][e]["time_s"] for e in episodes])
+    print(f"\n{best}: time {b_time:.1f} s")
     outcomes = {
         m: (
             np.mean([runs[m][e]["outcome"] == "success" for e in episodes]),
