@@ -6,9 +6,9 @@ config together with the keys of the stages it reads. So a rerun with an unchang
 every stage, a sweep over ``reward.*`` (which the world model never sees: the dataset, VAE and
 MDN-RNN do not depend on the reward) shares one world model between its jobs, and a changed
 crowd re-collects everything. A stage folder counts as finished once it holds ``done.json``
-(written last); an unfinished one is resumed (collect, ddqn) or redone (the others). Concurrent
-jobs (a parallel launcher, SLURM jobs on a shared file system) that need the same stage take
-turns on its lock: one computes it, the others wait and reuse it.
+(written last); an unfinished one is resumed (collect, ddqn, applr: from their checkpoints) or
+redone (the others). Concurrent jobs (a parallel launcher, SLURM jobs on a shared file system)
+that need the same stage take turns on its lock: one computes it, the others wait and reuse it.
 """
 
 from __future__ import annotations
