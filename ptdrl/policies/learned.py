@@ -1,6 +1,7 @@
 """The learned tuner's policy: the greedy Q-network of a DDQN checkpoint
 (:class:`ptdrl.training.ddqn.DDQNTrainer` writes it; evaluation and the deployable tuner read it
-here, so that neither imports the training code)."""
+here, so that neither imports the training code), kept to a fallback set unless it is clearly
+better (:class:`FallbackQPolicy`), or averaged over several trainings (:class:`EnsembleQPolicy`)."""
 
 from __future__ import annotations
 
