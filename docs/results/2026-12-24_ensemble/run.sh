@@ -4,7 +4,7 @@
 # 70 paired routes (seed 4321, 20 people) beside Default, the best fixed set and the tuned oracle.
 #   run.sh train   the training building, into /tmp/runs/ens/eval (code at 12051c1); the members'
 #                  records: their own pipeline evaluations (ensemble_compare.py)
-#   run.sh aws     the AWS hospital, into /tmp/runs/ens/eval_aws (code at f1498fd), with the
+#   run.sh aws     the AWS hospital, into /tmp/runs/ens/eval_aws (code at 4f2aefe), with the
 #                  dueling and uniform-replay members, whose AWS records did not exist (the others':
 #                  docs/results/2026-12-24_decision_rate and 2026-12-24_best_curve_dqn)
 # More arguments: Hydra overrides (e.g. evaluate.workers=1).
