@@ -18,7 +18,7 @@ each): the mean of those differences with a t CI over the configurations.
 
 from __future__ import annotations
 
-import json
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -54,11 +54,13 @@ def member_records(mode: str, config: str, seed: int) -> tuple[str, str]:
 KEY = "reward_w1"
 
 
-def by_method(path: Path) -> dict[str, dict[int, dict]]:
-    out: dict[str, dict[int, dict]] = {}
-    for r in json.load(open(path)):
-        out.setdefault(r["method"], {})[r["episode"]] = r
-    return out
+# the records of a results.json by method and episode: the decision-rate study's reader (as the
+# best-curve study's aws_compare.py loads it)
+_STUDY = Path(__file__).resolve().parent.parent / "2026-12-24_decision_rate" / "aws_compare.py"
+_spec = importlib.util.spec_from_file_location("decision_rate_aws_compare", _STUDY)
+_decision_rate = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_decision_rate)
+by_method = _decision_rate.by_method
 
 
 def same_episodes(a: dict[int, dict], b: dict[int, dict]) -> bool:
