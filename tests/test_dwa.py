@@ -146,19 +146,11 @@ def test_dwa_never_commands_a_rollout_through_a_lethal_cell(cfgs, compile):
     b = 24
     checked = 0
     for seed in range(4):
-        cmap = random_costmap(cm, b, seed)
-        rng = np.random.default_rng(100 + seed)
-        pos = torch.full((b, 2), 1.5)
-        heading = torch.tensor(rng.uniform(-math.pi, math.pi, b), dtype=torch.float32)
-        v = torch.tensor(rng.uniform(0.0, 0.6, b), dtype=torch.float32)
-        w = torch.tensor(rng.uniform(-0.5, 0.5, b), dtype=torch.float32)
-        goal = torch.tensor(rng.uniform(0.2, 2.8, (b, 2)), dtype=torch.float32)
-        path = torch.linspace(0, 1, 20)[None, :, None] * (goal - pos)[:, None] + pos[:, None]
-        params = sets.table[torch.tensor(rng.integers(0, len(sets), b))]
-        args = (cmap, pos, heading, v, w, path, torch.ones(b, 20, dtype=torch.bool), goal, params)
-        res = planner.plan(*args, torch.zeros(b, dtype=torch.long))
+        args = random_planning_inputs(cm, sets, b, seed)
+        cmap, heading = args[0], args[2]
+        res = planner.plan(*args)
         if compile:
-            ref = eager.plan(*args, torch.zeros(b, dtype=torch.long))
+            ref = eager.plan(*args)
             assert torch.equal(res.cmd_v, ref.cmd_v) and torch.equal(res.cmd_w, ref.cmd_w)
         for i in np.nonzero(res.valid.numpy())[0]:
             pts = independent_rollout(
@@ -178,48 +170,58 @@ def test_dwa_never_commands_a_rollout_through_a_lethal_cell(cfgs, compile):
     assert checked > 50
 
 
-def test_batched_planning_equals_planning_each_env_alone(cfgs):
-    """Ragged batching: each env's choice does not depend on the others' parameter sets."""
-    dwa_cfg, cm, sets = cfgs
-    planner = DWAPlanner(dwa_cfg)
-    b = 9
-    cmap = random_costmap(cm, b, 7)
+def random_planning_inputs(cm: CostmapConfig, sets, b: int, seed: int) -> tuple:
+    """``DWAPlanner.plan``'s arguments for ``b`` robots at the centre of random cost-maps, with
+    random headings, speeds, goals (a straight path to each) and parameter sets."""
+    cmap = random_costmap(cm, b, seed)
+    rng = np.random.default_rng(100 + seed)
     pos = torch.full((b, 2), 1.5)
-    heading = torch.linspace(-3, 3, b)
-    v = torch.linspace(0, 0.5, b)
-    w = torch.zeros(b)
-    goal = torch.tensor([[2.8, 1.5]]).repeat(b, 1)
-    path = torch.stack([torch.linspace(1.5, 2.8, 10), torch.full((10,), 1.5)], -1)[None].repeat(
-        b, 1, 1
+    heading = torch.tensor(rng.uniform(-math.pi, math.pi, b), dtype=torch.float32)
+    v = torch.tensor(rng.uniform(0.0, 0.6, b), dtype=torch.float32)
+    w = torch.tensor(rng.uniform(-0.5, 0.5, b), dtype=torch.float32)
+    goal = torch.tensor(rng.uniform(0.2, 2.8, (b, 2)), dtype=torch.float32)
+    path = torch.linspace(0, 1, 20)[None, :, None] * (goal - pos)[:, None] + pos[:, None]
+    params = sets.table[torch.tensor(rng.integers(0, len(sets), b))]
+    valid = torch.ones(b, 20, dtype=torch.bool)
+    return cmap, pos, heading, v, w, path, valid, goal, params, torch.zeros(b, dtype=torch.long)
+
+
+def env_alone(args: tuple, i: int) -> tuple:
+    """The planner's arguments of env ``i`` alone (a batch of one)."""
+    cmap, *rest = args
+    one = LocalCostmap(
+        cmap.costs[i : i + 1],
+        cmap.origin[i : i + 1],
+        cmap.yaw[i : i + 1],
+        cmap.center[i : i + 1],
+        cmap.resolution,
+        cmap.distance_sq[i : i + 1],
     )
-    valid = torch.ones(b, 10, dtype=torch.bool)
-    params = sets.table  # one of each of the 9 sets
-    fail = torch.zeros(b, dtype=torch.long)
-    batched = planner.plan(cmap, pos, heading, v, w, path, valid, goal, params, fail)
-    for i in range(b):
-        one = LocalCostmap(
-            cmap.costs[i : i + 1],
-            cmap.origin[i : i + 1],
-            cmap.yaw[i : i + 1],
-            cmap.center[i : i + 1],
-            cmap.resolution,
-            cmap.distance_sq[i : i + 1],
-        )
-        alone = planner.plan(
-            one,
-            pos[i : i + 1],
-            heading[i : i + 1],
-            v[i : i + 1],
-            w[i : i + 1],
-            path[i : i + 1],
-            valid[i : i + 1],
-            goal[i : i + 1],
-            params[i : i + 1],
-            fail[:1],
-        )
-        assert float(alone.cmd_v[0]) == pytest.approx(float(batched.cmd_v[i]))
-        assert float(alone.cmd_w[0]) == pytest.approx(float(batched.cmd_w[i]))
-        assert int(alone.num_samples[0]) == int(batched.num_samples[i])
+    return (one, *(x[i : i + 1] for x in rest))
+
+
+@pytest.mark.parametrize("compile", [False, True])
+def test_batched_planning_equals_planning_each_env_alone(cfgs, compile):
+    """Each env's command, cost and rollout times are exactly those it gets in a batch of its
+    own: they do not depend on the other envs' parameter sets or speeds (the rollouts' point
+    count once followed the batch's fastest sample, and changed ~1 % of the commands)."""
+    dwa_cfg, cm, sets = cfgs
+    planner = DWAPlanner(dwa_cfg, compile=compile)
+    compared = 0
+    for seed in range(6):
+        args = random_planning_inputs(cm, sets, 24, seed)
+        batched = planner.plan(*args)
+        for i in range(24):
+            alone = planner.plan(*env_alone(args, i))
+            assert torch.equal(alone.cmd_v[0], batched.cmd_v[i]), (seed, i)
+            assert torch.equal(alone.cmd_w[0], batched.cmd_w[i]), (seed, i)
+            assert torch.equal(alone.cost[0], batched.cost[i]), (seed, i)
+            assert int(alone.num_samples[0]) == int(batched.num_samples[i])
+            n = alone.times.shape[1]
+            assert torch.equal(alone.times[0], batched.times[i, :n])
+            assert (batched.times[i, n:] == dwa_cfg.sim_time).all()
+            compared += 1
+    assert compared == 144
 
 
 def test_recovery_rotates_then_stops(cfgs):

@@ -92,8 +92,8 @@ class DWAResult:
     """One planning step. ``cmd_v, cmd_w [B]`` (m/s, rad/s); ``valid [B]`` False where no
     trajectory was valid (recovery in force); ``cost [B]`` the chosen rollout's cost (inf if
     none); ``num_samples [B]`` samples scored; ``fail_streak [B]`` consecutive failed steps;
-    ``pos [B, 2]``, ``heading [B]`` the pose planned from and ``times [T+1]`` (s) the rollouts'
-    time points, for :attr:`trajectory`."""
+    ``pos [B, 2]``, ``heading [B]`` the pose planned from and ``times [B, T+1]`` (s) each env's
+    rollout time points, for :attr:`trajectory`."""
 
     cmd_v: torch.Tensor
     cmd_w: torch.Tensor
@@ -166,6 +166,27 @@ def sample_grid(
     return vx, vt, ok.reshape(v.shape[0], -1)
 
 
+def rollout_times(
+    cfg: DWAConfig, sv: torch.Tensor, sw: torch.Tensor, env: torch.Tensor, b: int
+) -> torch.Tensor:
+    """Each env's rollout time points ``[B, T+1]`` (s) for its velocity samples ``sv, sw [M]``
+    (m/s, rad/s) of envs ``env [M]``: as ROS's trajectory generator, ``n = ceil(max(|v| sim_time
+    / sim_granularity, |w| sim_time / angular_sim_granularity))`` steps, here with the env's
+    fastest sample (ROS counts per sample: one grid per env keeps the offsets shared per
+    (env, w), and every sample's points stay at most a granularity apart). ``T`` is the batch's
+    largest ``n``; an env with fewer steps repeats its last point (``sim_time``), which changes no
+    cell test. Per env, so that no env's rollouts depend on which other envs share its batch."""
+    per_sample = torch.maximum(
+        (sv.double().abs() * (cfg.sim_time / cfg.sim_granularity)).ceil(),
+        (sw.double().abs() * (cfg.sim_time / cfg.angular_sim_granularity)).ceil(),
+    )
+    n = torch.ones(b, dtype=torch.float64, device=sv.device)
+    n = n.scatter_reduce(0, env, per_sample, "amax")  # [B] >= 1 (an env without samples: 1)
+    steps = int(n.max())
+    k = torch.arange(steps + 1, dtype=torch.float64, device=sv.device)
+    return (cfg.sim_time * torch.minimum(k[None], n[:, None]) / n[:, None]).float()
+
+
 class DWAPlanner:
     """Batched DWA (see the module docstring). Stateless but for the recovery's failure streaks."""
 
@@ -224,18 +245,11 @@ class DWAPlanner:
         sw = take(vt, env * cw + sample % cw)
         num_samples = ok.sum(1)
 
-        # 3. Rollouts: exact constant-twist arcs, T + 1 points from now to sim_time.
-        steps = 1
-        if sv.numel():
-            steps = max(
-                1,
-                math.ceil(float(sv.abs().max()) * cfg.sim_time / cfg.sim_granularity),
-                math.ceil(float(sw.abs().max()) * cfg.sim_time / cfg.angular_sim_granularity),
-            )
-        t = torch.linspace(0.0, cfg.sim_time, steps + 1, device=dev)  # [T+1]
+        # 3. Rollouts: exact constant-twist arcs, points from now to sim_time.
+        t = rollout_times(cfg, sv, sw, env, b)  # [B, T+1]
         # Rollouts in the window frame, in cells. A point of the arc (v, w) is
         # start + v * (F(w, t), G(w, t)) rotated into the window: the rotated unit-speed offsets
-        # depend on the env and w only, so they are computed per (env, w sample) [B, Cw, T+1] and
+        # depend on the env and w only (t is per env), so they are computed per (env, w sample) [B, Cw, T+1] and
         # gathered per (env, sample) (M >> B * Cw), then scaled by v.
         start = cmap.world_to_window(pos[:, None])[:, 0]  # [B, 2]
         unit_col, unit_row = self._unit_offsets(vt, t, heading - cmap.yaw, cmap.resolution)
@@ -290,17 +304,18 @@ def unit_offsets(
     omega: torch.Tensor, t: torch.Tensor, heading: torch.Tensor, resolution: float
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Unit-speed arc offsets in window cells: column and row offsets ``[T+1, B * Cw]`` (cells
-    per m/s) after times ``t [T+1]`` (s) of the arcs at angular velocities ``omega [B, Cw]``
-    (rad/s), for robots at ``heading [B]`` (rad, relative to the window's axes; cells of
-    ``resolution`` m). Time-major: reductions over time are then elementwise across rows, ~20x
-    cheaper on CPU than reducing the short last dim of ``[M, T+1]``."""
-    b = omega.shape[0]
-    fwd, side = _arc_offsets(torch.ones_like(omega).reshape(-1), omega.reshape(-1), t)
-    fwd, side = fwd.reshape(b, -1, t.numel()), side.reshape(b, -1, t.numel())
+    per m/s) after each env's times ``t [B, T+1]`` (s) of the arcs at angular velocities
+    ``omega [B, Cw]`` (rad/s), for robots at ``heading [B]`` (rad, relative to the window's axes;
+    cells of ``resolution`` m). Time-major: reductions over time are then elementwise across
+    rows, ~20x cheaper on CPU than reducing the short last dim of ``[M, T+1]``."""
+    b, cw = omega.shape
+    times = t[:, None].expand(b, cw, t.shape[-1]).reshape(b * cw, -1)
+    fwd, side = _arc_offsets(torch.ones_like(omega).reshape(-1), omega.reshape(-1), times)
+    fwd, side = fwd.reshape(b, cw, -1), side.reshape(b, cw, -1)
     c = (heading.cos() / resolution)[:, None, None]
     sn = (heading.sin() / resolution)[:, None, None]
-    unit_col = (c * fwd - sn * side).reshape(-1, t.numel()).T.contiguous()
-    unit_row = (sn * fwd + c * side).reshape(-1, t.numel()).T.contiguous()
+    unit_col = (c * fwd - sn * side).reshape(b * cw, -1).T.contiguous()
+    unit_row = (sn * fwd + c * side).reshape(b * cw, -1).T.contiguous()
     return unit_col, unit_row
 
 
@@ -371,11 +386,13 @@ def rollout_cells(
 def _arc_offsets(
     v: torch.Tensor, w: torch.Tensor, t: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Forward and left offsets (m) ``[M, T]`` after times ``t [T]`` at constant twists ``v, w [M]``."""
+    """Forward and left offsets (m) ``[M, T]`` after times ``t`` (s; ``[T]`` shared, or ``[M, T]``)
+    at constant twists ``v, w [M]``."""
     # sin(wt) / w = t sinc(wt / pi) and (1 - cos(wt)) / w = t (wt / 2) sinc(wt / 2pi)^2 hold for
     # w = 0 too (straight lines), so no branch is needed (torch.sinc(x) = sin(pi x) / (pi x)).
-    wt = w[:, None] * t[None]
-    vt = v[:, None] * t[None]
+    t = t if t.dim() == 2 else t[None]
+    wt = w[:, None] * t
+    vt = v[:, None] * t
     fwd = vt * torch.sinc(wt / math.pi)
     side = vt * (0.5 * wt) * torch.sinc(wt / (2 * math.pi)).square()
     return fwd, side
@@ -384,7 +401,8 @@ def _arc_offsets(
 def arc_points(
     pos: torch.Tensor, heading: torch.Tensor, v: torch.Tensor, w: torch.Tensor, t: torch.Tensor
 ) -> torch.Tensor:
-    """World points ``[M, T, 2]`` of constant twists ``v, w [M]`` from ``pos [M, 2]``, ``heading [M]``."""
+    """World points ``[M, T, 2]`` of constant twists ``v, w [M]`` from ``pos [M, 2]``, ``heading [M]``
+    at times ``t`` (s; ``[T]`` shared, or ``[M, T]``)."""
     fwd, side = _arc_offsets(v, w, t)
     c, s = heading.cos()[:, None], heading.sin()[:, None]
     return torch.stack([pos[:, :1] + c * fwd - s * side, pos[:, 1:] + s * fwd + c * side], -1)
