@@ -702,3 +702,35 @@ def test_several_maps_in_one_pool_of_workers_give_the_serial_records(tmp_path):
     pooled = _stage_evaluation(tmp_path / "pooled", maps, "evaluate.workers=2")
     assert pooled == serial
     assert {r["map"] for r in pooled} == {"map seed 1", "map seed 2", "map seed 3"}
+
+
+@pytest.mark.parametrize(("compiled", "goals"), [(False, 1), (True, 1), (False, 2)])
+def test_skipping_finished_envs_gives_the_records_of_stepping_them(compiled, goals):
+    """rollout_episodes leaves an env whose episode ended out of the planner and the cost-map
+    (NavEnv.skip_envs): every record is the one of the rollout that steps all envs to the end,
+    under random switching among all sets (the episodes end at many different steps), also
+    with two goals per episode (the envs still running draw their next goals)."""
+    from ptdrl.envs.factory import make_nav_env
+    from ptdrl.evaluation.rollout import rollout_episodes
+    from ptdrl.policies.random_switch import RandomSwitchPolicy
+
+    cfg = compose_config(
+        "nav",
+        [
+            *SMALL_HOUSE,
+            "params=all",
+            "crowd.num_humans=6",
+            f"env.episode.max_steps={400 * goals}",
+            f"env.episode.goals_per_episode={goals}",
+            f"env.compile={str(compiled).lower()}",
+        ],
+    )
+    runs = {}
+    for skip in (False, True):
+        env = make_nav_env(cfg, batch_size=12, seed=5)
+        policy = RandomSwitchPolicy(len(env.param_sets), 12, min_hold=1, max_hold=3, seed=2)
+        records, _ = rollout_episodes(env, policy, "r", progress=False, skip_finished=skip)
+        runs[skip] = records
+    steps = sorted(r["steps"] for r in runs[False])
+    assert steps[-1] - steps[0] >= 50, steps  # (some envs skipped for many steps)
+    assert runs[True] == runs[False]

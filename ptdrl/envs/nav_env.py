@@ -44,6 +44,7 @@ from torchrl.envs import EnvBase
 from ptdrl.config import require
 from ptdrl.envs import runtime_state
 from ptdrl.envs.contexts import CONTEXTS, ContextConfig, ground_truth_contexts
+from ptdrl.envs.lookup import select_rows
 from ptdrl.envs.navstack.costmap import (
     CostmapConfig,
     LocalCostmap,
@@ -199,6 +200,7 @@ class NavEnv(EnvBase):
         self.route_length = torch.ones(b, device=dev)
         self.plan: GlobalPlan = plan_paths(world.fields, world.goal, world.robot.pos)
         self.last_dwa: DWAResult | None = None
+        self.skipped: torch.Tensor | None = None  # [B] bool: see skip_envs
         self._rebuild_costmap()
 
     def _init_pool(self, world: World, pool: Sequence[World], rotate_every: int) -> None:
@@ -371,6 +373,23 @@ class NavEnv(EnvBase):
         for i, world in enumerate(self.worlds):  # (pool world i: seed + i, as it was built)
             world.seed((0 if seed is None else int(seed)) + i)
 
+    def skip_envs(self, mask: torch.Tensor | None) -> None:
+        """Leave the envs in ``mask [B]`` (bool; None: none) out of the local planner and the
+        cost-map of the steps that follow, until the next reset of all envs: their robots get a
+        zero command and their cost-maps stay as they are. For an evaluation, whose finished
+        episodes nobody reads: every other env steps exactly as it would have (no env's planner,
+        cost-map or world depends on another env's, and the random draws keep their shapes),
+        at about the cost of the envs still running."""
+        if mask is not None:
+            mask = mask.reshape(self.batch_size[0]).to(self.device, torch.bool)
+            if not bool(mask.any()):
+                mask = None
+        self.skipped = mask
+
+    def _stepping_rows(self) -> torch.Tensor | None:
+        """The indices of the envs :meth:`skip_envs` keeps (None: all of them)."""
+        return None if self.skipped is None else (~self.skipped).nonzero().squeeze(1)
+
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         b, dev = self.batch_size[0], self.device
         mask = None if tensordict is None else tensordict.get("_reset", None)
@@ -379,6 +398,8 @@ class NavEnv(EnvBase):
         )
         if self.rotation_due and bool(mask.all()):
             self._rotate()
+        if bool(mask.all()):
+            self.skipped = None
         if bool(mask.any()):
             self.world.reset(mask)
             self._replan(mask)
@@ -470,39 +491,58 @@ class NavEnv(EnvBase):
         updates the cost-map, while the DWA's new parameters apply to the next velocity command.
         ``tests/test_nav_env.py::test_dwa_plans_on_the_costmap_inflated_with_the_previous_radius``
         shows it."""
-        r = self.world.robot
-        idx = torch.arange(self.plan.points.shape[1], device=self.device)[None]
-        path_valid = (idx >= self.plan.progress[:, None]) & (idx < self.plan.lengths[:, None])
-        path_xy = path_in_window(self.plan, self.costmap)  # for the local goal and the DWA
+        r, rows = self.world.robot, self._stepping_rows()
+        plan, cmap, fail_streak = self.plan, self.costmap, self.fail_streak
+        pos, heading, v, w = r.pos, r.heading, r.v, r.w
+        if rows is not None:  # (skip_envs: the others only)
+            plan, cmap = select_rows(plan, rows), select_rows(cmap, rows)
+            pos, heading, v, w, params, fail_streak = (
+                x.index_select(0, rows) for x in (pos, heading, v, w, params, fail_streak)
+            )
+        idx = torch.arange(plan.points.shape[1], device=self.device)[None]
+        path_valid = (idx >= plan.progress[:, None]) & (idx < plan.lengths[:, None])
+        path_xy = path_in_window(plan, cmap)  # for the local goal and the DWA
         mode, reach = self.planner.cfg.local_goal, None
         if mode == "reachable":
             cc, rounds = self.costmap_cfg, self.planner.cfg.wavefront_rounds
             radius = math.ceil((cc.inscribed_radius + cc.footprint_padding) / cc.resolution)
 
             def reach(mask: torch.Tensor) -> torch.Tensor:
-                return reachable_from(self.costmap, r.pos, radius, rounds, mask)
+                return reachable_from(cmap, pos, radius, rounds, mask)
 
-        goal = local_goal(
-            self.plan, self.costmap, path_xy=path_xy, free=mode != "path", reachable=reach
-        )
+        goal = local_goal(plan, cmap, path_xy=path_xy, free=mode != "path", reachable=reach)
         result = self.planner.plan(
-            self.costmap,
-            r.pos,
-            r.heading,
-            r.v,
-            r.w,
-            self.plan.points,
-            path_valid,
-            goal,
-            params,
-            self.fail_streak,
-            path_xy,
+            cmap, pos, heading, v, w, plan.points, path_valid, goal, params, fail_streak, path_xy
         )
+        if rows is not None:
+            result = self._all_rows(result, rows)
         self.last_dwa = result
         self.fail_streak = result.fail_streak
         self.planner_failures += (~result.valid).long()
         self.cmd = torch.stack([result.cmd_v, result.cmd_w], -1)
         return result
+
+    def _all_rows(self, result: DWAResult, rows: torch.Tensor) -> DWAResult:
+        """``result`` of the envs ``rows`` spread over the batch; a skipped env gets a zero
+        command, a valid plan (no planner failure counted) of cost inf and no samples, and keeps
+        its failure streak."""
+        r, b = self.world.robot, self.batch_size[0]
+
+        def spread(x: torch.Tensor, fill: torch.Tensor) -> torch.Tensor:
+            return fill.clone().index_copy_(0, rows, x)
+
+        times = result.times.new_full((b, result.times.shape[1]), self.planner.cfg.sim_time)
+        return DWAResult(
+            cmd_v=spread(result.cmd_v, torch.zeros_like(r.v)),
+            cmd_w=spread(result.cmd_w, torch.zeros_like(r.w)),
+            valid=spread(result.valid, torch.ones_like(self.fail_streak, dtype=torch.bool)),
+            cost=spread(result.cost, torch.full_like(r.v, torch.inf)),
+            num_samples=spread(result.num_samples, torch.zeros_like(self.fail_streak)),
+            fail_streak=spread(result.fail_streak, self.fail_streak),
+            pos=r.pos,
+            heading=r.heading,
+            times=spread(result.times, times),
+        )
 
     def _limit_speed(self) -> None:
         """2. The safety layer: ``cmd`` slowed down or stopped where the current scan has a point
@@ -543,7 +583,7 @@ class NavEnv(EnvBase):
         next step plans on (see :meth:`_plan_local`)."""
         pos = self.world.robot.pos
         self.plan.progress = update_progress(self.plan, pos, self.episode_cfg.progress_horizon)
-        self._rebuild_costmap(radius=inflation_radius)
+        self._rebuild_costmap(None if self.skipped is None else ~self.skipped, inflation_radius)
 
     def _episode_ends(self) -> _EpisodeEnds:
         """4. Collisions, goal arrivals and time-outs. An env that reaches a goal with more to
@@ -555,8 +595,11 @@ class NavEnv(EnvBase):
         at_goal = (to_goal <= self.goal_tolerance) & ~collision
         self.goals_done += at_goal.long()
         more = at_goal & (self.goals_done < cfg.goals_per_episode)
-        if bool(more.any()):
+        if self.skipped is not None:  # (an env left out by skip_envs has ended its episode)
+            more &= ~self.skipped
+        if cfg.goals_per_episode > 1:  # (every step: see World.new_goals)
             world.new_goals(more)
+        if bool(more.any()):
             self._replan(more)
         success = at_goal & ~more
         terminated = collision | success
@@ -594,24 +637,28 @@ class NavEnv(EnvBase):
     def _rebuild_costmap(
         self, mask: torch.Tensor | None = None, radius: torch.Tensor | None = None
     ) -> None:
-        """Cost-map from the current scan with the inflation radius of the set in force."""
+        """Cost-map from the current scan with the inflation radius of the set in force
+        (``radius [B]``, m; by default ``params``'), for the envs in ``mask [B]`` (None: all)."""
         w = self.world
         if radius is None:
             radius = self.params[:, INFLATION_RADIUS]
+        if not hasattr(self, "costmap"):
+            mask = None
+        envs = slice(None) if mask is None else mask.nonzero().squeeze(1)
         cmap = build_costmap(
-            w.robot.pos,
-            w.robot.heading,
-            w.ranges,
+            w.robot.pos[envs],
+            w.robot.heading[envs],
+            w.ranges[envs],
             w.beam_angles,
             w.lidar_cfg.max_range,
-            radius,
+            radius[envs],
             self.costmap_cfg,
         )
-        if mask is None or not hasattr(self, "costmap"):
+        if mask is None:
             self.costmap = cmap
             return
         for name in ("costs", "origin", "yaw", "center", "distance_sq"):
-            getattr(self.costmap, name)[mask] = getattr(cmap, name)[mask]
+            getattr(self.costmap, name)[envs] = getattr(cmap, name)
 
     def ground_truth_contexts(self, human_gap: torch.Tensor | None = None) -> torch.Tensor:
         """Context index ``[B]`` of every env's current state (``ptdrl.envs.contexts``);

@@ -61,6 +61,7 @@ def rollout_episodes(
     classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
     trace: bool = False,
     on_step: Callable[[NavEnv, TensorDictBase | None, int], None] | None = None,
+    skip_finished: bool = True,
 ) -> tuple[list[dict], dict[str, torch.Tensor]]:
     """Every env's first episode under ``policy``; returns one record per env and the start state
     (with ``trace``, also ``trace_*`` tensors ``[T, B, ...]`` of every step, see below).
@@ -89,6 +90,10 @@ def rollout_episodes(
     ``trace_context_cls`` and ``trace_active`` (the episode was still running) to the second
     return value. ``on_step(nav, next, t)`` is called after the reset (``next`` None, ``t`` 0)
     and after every step ``t`` (e.g. to render frames; it must not change the envs).
+    ``skip_finished``: an env whose episode has ended no longer plans or rebuilds its cost-map
+    (:meth:`NavEnv.skip_envs`; the records are the same, at about the cost of the envs still
+    running); its robot stands from then on, which ``trace`` shows after ``trace_active``
+    turns False.
     """
     nav = nav_env_of(env)
     b, dev = nav.batch_size[0], nav.device
@@ -184,6 +189,8 @@ def rollout_episodes(
                 for key, value in step.items():
                     traces[key].append(value)
             active = a & ~done
+            if skip_finished:
+                nav.skip_envs(~active)
             if on_step is not None:  # (step t of every env still running is its t-th)
                 on_step(nav, nxt, int(steps.max()))
             td = nxt  # no auto-reset: finished envs keep stepping but no longer count

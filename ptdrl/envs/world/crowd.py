@@ -278,13 +278,13 @@ class Crowd:
         too long."""
         to_go = self.fields.distance_from_cell(s.goal, cell)
         done = (to_go < self.cfg.arrival_distance) | (s.slow_time > self.cfg.stuck_time)
-        if bool(done.any()):
-            k = self.fields.num_goals
-            shift = torch.randint(
-                1, max(k, 2), s.goal.shape, generator=generator, device=s.goal.device
-            )
-            s.goal = torch.where(done, (s.goal + shift) % max(k, 1), s.goal)
-            s.slow_time = torch.where(done, torch.zeros_like(s.slow_time), s.slow_time)
+        # Drawn every sub-step, whether anyone arrived or not: the generator is the batch's, so a
+        # draw made only when some env's human arrived would shift every other env's random
+        # numbers, and an env's world would depend on the others' (NavEnv.skip_envs needs not).
+        k = self.fields.num_goals
+        shift = torch.randint(1, max(k, 2), s.goal.shape, generator=generator, device=s.goal.device)
+        s.goal = torch.where(done, (s.goal + shift) % max(k, 1), s.goal)
+        s.slow_time = torch.where(done, torch.zeros_like(s.slow_time), s.slow_time)
 
     def _pedestrian_force(
         self,

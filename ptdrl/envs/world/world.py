@@ -164,16 +164,15 @@ class World:
 
     def new_goals(self, mask: torch.Tensor) -> None:
         """Send the robots in ``mask [B]`` on to another goal place, at least the route length
-        away along a path if one is (else any reachable place): multi-goal episodes."""
-        n = int(mask.sum())
-        if n == 0:
-            return
-        dist = self.fields.distance[:, self.fields.flat_cell(self.robot.pos[mask])].T  # [n, K]
+        away along a path if one is (else any reachable place): multi-goal episodes.
+
+        A goal is drawn for every env and kept where ``mask`` is set, so that the random numbers
+        drawn do not depend on which envs arrived (call it every step, as ``NavEnv`` does)."""
+        dist = self.fields.distance[:, self.fields.flat_cell(self.robot.pos)].T  # [B, K]
         far = torch.isfinite(dist) & (dist >= self.route_cfg.min_length)
         weights = torch.where(far.any(1, keepdim=True), far, torch.isfinite(dist) & (dist > 0))
-        self.goal[mask] = torch.multinomial(weights.float() + 1e-12, 1, generator=self.generator)[
-            :, 0
-        ]
+        drawn = torch.multinomial(weights.float() + 1e-12, 1, generator=self.generator)[:, 0]
+        self.goal = torch.where(mask, drawn, self.goal)
 
     def _check_fixed_routes(self) -> torch.Tensor:
         """The goal indices ``[R]`` of the fixed routes in ``fields``, after checking every route:
