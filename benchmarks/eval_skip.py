@@ -9,7 +9,8 @@ alternates between rounds, so a slow phase of the machine hits both alike), on t
 paired routes (``evaluate.seed``, ``evaluate.episodes`` envs in one batch, the procedural
 hospital by default). Prints every run's seconds, each method's median time off and on, the
 median of the per-round ratios, the share of env-steps that belong to finished episodes, and
-whether the records of the two runs are identical (they must be).
+whether the records of the two runs are identical (they must be). A first, untimed rollout
+compiles the env's kernels.
 """
 
 from __future__ import annotations
@@ -64,6 +65,8 @@ def main() -> None:
         print(f"  {name:12s} skip={skip!s:5s} {seconds:7.1f} s", flush=True)
         return seconds, records
 
+    print("warm-up (compiles the env's kernels; not timed)", flush=True)
+    run(next(iter(specs)), True)
     times = {(m, s): [] for m in list(specs) for s in (False, True)}
     same = {m: True for m in list(specs)}
     finished_share = {}

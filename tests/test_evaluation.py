@@ -731,6 +731,7 @@ def test_skipping_finished_envs_gives_the_records_of_stepping_them(compiled, goa
         policy = RandomSwitchPolicy(len(env.param_sets), 12, min_hold=1, max_hold=3, seed=2)
         records, _ = rollout_episodes(env, policy, "r", progress=False, skip_finished=skip)
         runs[skip] = records
+        assert env.skipped is None  # (the env steps every env again afterwards)
     steps = sorted(r["steps"] for r in runs[False])
     assert steps[-1] - steps[0] >= 50, steps  # (some envs skipped for many steps)
     assert runs[True] == runs[False]

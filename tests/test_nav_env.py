@@ -237,6 +237,32 @@ def test_partial_reset_leaves_the_other_envs_untouched(nav_cfg, hospital):
     assert not torch.equal(after["scan"][mask], td["scan"][mask])
 
 
+def test_a_skipped_env_stands_until_it_is_reset(nav_cfg, hospital):
+    """NavEnv.skip_envs: a skipped env gets no plan (no samples, zero command) and its cost-map
+    stays; a partial reset makes the reset env plan again, the others stay skipped."""
+    m, f = hospital
+    env = make_nav_env(nav_cfg, batch_size=4, seed=3, occ_map=m, fields=f)
+    td = env.reset()
+    for _ in range(3):  # (the robots move off)
+        td["action"] = torch.zeros(4, dtype=torch.long)
+        td = env.step(td)["next"]
+    skip = torch.tensor([True, True, False, False])
+    env.skip_envs(skip)
+    costs = env.costmap.costs.clone()
+    td["action"] = torch.zeros(4, dtype=torch.long)
+    td = env.step(td)["next"]
+    dwa = env.last_dwa
+    assert torch.equal(dwa.num_samples[:2], torch.zeros(2, dtype=dwa.num_samples.dtype))
+    assert bool((dwa.num_samples[2:] > 0).all())
+    assert torch.equal(env.cmd[:2], torch.zeros(2, 2))
+    assert torch.equal(env.costmap.costs[:2], costs[:2])
+    assert not torch.equal(env.costmap.costs[2:], costs[2:])
+    env.reset(td.clone().set("_reset", torch.tensor([True, False, False, False])[:, None]))
+    assert torch.equal(env.skipped, torch.tensor([False, True, False, False]))
+    td = env.step(td.set("action", torch.zeros(4, dtype=torch.long)))["next"]
+    assert int(env.last_dwa.num_samples[0]) > 0 and int(env.last_dwa.num_samples[1]) == 0
+
+
 def test_same_seed_and_actions_give_identical_trajectories(nav_cfg, hospital):
     m, f = hospital
 

@@ -375,7 +375,7 @@ class NavEnv(EnvBase):
 
     def skip_envs(self, mask: torch.Tensor | None) -> None:
         """Leave the envs in ``mask [B]`` (bool; None: none) out of the local planner and the
-        cost-map of the steps that follow, until the next reset of all envs: their robots get a
+        cost-map of the steps that follow, each until it is reset: their robots get a
         zero command and their cost-maps stay as they are. For an evaluation, whose finished
         episodes nobody reads: every other env steps exactly as it would have (no env's planner,
         cost-map or world depends on another env's, and the random draws keep their shapes),
@@ -398,8 +398,8 @@ class NavEnv(EnvBase):
         )
         if self.rotation_due and bool(mask.all()):
             self._rotate()
-        if bool(mask.all()):
-            self.skipped = None
+        if self.skipped is not None:  # (a reset env steps again)
+            self.skip_envs(self.skipped & ~mask)
         if bool(mask.any()):
             self.world.reset(mask)
             self._replan(mask)

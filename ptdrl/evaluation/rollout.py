@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -93,7 +94,7 @@ def rollout_episodes(
     ``skip_finished``: an env whose episode has ended no longer plans or rebuilds its cost-map
     (:meth:`NavEnv.skip_envs`; the records are the same, at about the cost of the envs still
     running); its robot stands from then on, which ``trace`` shows after ``trace_active``
-    turns False.
+    turns False. On return every env steps again.
     """
     nav = nav_env_of(env)
     b, dev = nav.batch_size[0], nav.device
@@ -131,9 +132,12 @@ def rollout_episodes(
     outcome = torch.full((b,), -1, dtype=torch.long, device=dev)  # index into OUTCOMES
     collision_kind = torch.zeros(b, dtype=torch.long, device=dev)  # index into COLLISION_KINDS
     max_steps = int(nav.episode_max_steps.max())  # (per env with fixed routes)
-    with tqdm(
-        total=max_steps, desc=f"{name:>9}", unit="step", leave=False, disable=not progress
-    ) as bar:
+    with (
+        _steps_all_envs_after(nav),
+        tqdm(
+            total=max_steps, desc=f"{name:>9}", unit="step", leave=False, disable=not progress
+        ) as bar,
+    ):
         while bool(active.any()):
             td = policy(td)
             context = {"gt": td.get("context").reshape(b).long()}
@@ -241,6 +245,16 @@ def rollout_episodes(
     if trace:
         start = start | {k: torch.stack(v) for k, v in traces.items()}
     return records, start
+
+
+@contextmanager
+def _steps_all_envs_after(nav: NavEnv) -> Iterator[None]:
+    """Ends every :meth:`NavEnv.skip_envs` of the block when it is left, also on an error (the
+    env may go on stepping, e.g. in training)."""
+    try:
+        yield
+    finally:
+        nav.skip_envs(None)
 
 
 def barn_score(success: bool, time_s: float, optimal_time_s: float) -> float:
