@@ -2,8 +2,9 @@
 
     python docs/results/2026-12-24_throughput_before_after/compare.py [OUT] [--pipeline-after MIN]
 
-Reads OUT (default /work/runs/before_after): env_b<B>.txt of benchmarks/env_step_paired.py and
-ddqn_<round>_<side>.txt of benchmarks/ddqn_throughput.py. Prints markdown tables (medians;
+Reads OUT (default raw/ beside this script: the outputs quoted in README.md): env_b<B>.txt of benchmarks/env_step_paired.py and
+ddqn_<round>_<side>.txt of benchmarks/ddqn_throughput.py; and eval_skip.txt beside this script
+(benchmarks/eval_skip.py's output). Prints markdown tables (medians;
 ratios within one paired or alternating run) and writes throughput.png beside this script.
 """
 
@@ -47,9 +48,19 @@ def ddqn_row(path: Path) -> dict:
     }
 
 
+def eval_skip(path: Path) -> dict[str, dict[bool, list[float]]]:
+    """``{method: {skip: [seconds per round]}}`` of benchmarks/eval_skip.py's output (the
+    warm-up run excluded)."""
+    runs: dict[str, dict[bool, list[float]]] = {}
+    text = path.read_text().split("round 1/", 1)[1]
+    for name, skip, seconds in re.findall(r"^  (\S+)\s+skip=(True|False)\s+([\d.]+) s", text, re.M):
+        runs.setdefault(name, {False: [], True: []})[skip == "True"].append(float(seconds))
+    return runs
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", nargs="?", type=Path, default=Path("/work/runs/before_after"))
+    ap.add_argument("out", nargs="?", type=Path, default=HERE / "raw")
     args = ap.parse_args()
     env = {b: env_step(args.out / f"env_b{b}.txt") for b in (64, 256)}
     print(
@@ -85,7 +96,15 @@ def main() -> None:
     for s in SIDES:
         print(f"{s}: {runs[s][0]['header']}")
 
-    fig, (ax_env, ax_ddqn) = plt.subplots(1, 2, figsize=(10, 4))
+    skip = eval_skip(HERE / "eval_skip.txt")
+    print("\n| method | skip off, s (rounds) | skip on, s (rounds) | off / on (median of rounds) |")
+    print("|---|---|---|---|")
+    for name, r in skip.items():
+        ratio = statistics.median(a / b for a, b in zip(r[False], r[True], strict=True))
+        cells = [", ".join(f"{x:.1f}" for x in r[k]) for k in (False, True)]
+        print(f"| {name} | {cells[0]} | {cells[1]} | {ratio:.2f} |")
+
+    fig, (ax_env, ax_ddqn, ax_skip) = plt.subplots(1, 3, figsize=(15, 4))
     xs = range(len(env))
     ax_env.bar([x - 0.2 for x in xs], [r["A"] for r in env.values()], 0.4, label=SIDES["before"])
     ax_env.bar([x + 0.2 for x in xs], [r["B"] for r in env.values()], 0.4, label="after")
@@ -100,6 +119,17 @@ def main() -> None:
     ax_ddqn.set_xticks(range(len(SIDES)), list(SIDES.values()), fontsize=8)
     ax_ddqn.set_ylabel("frames/s incl. updates (B = 64)")
     ax_ddqn.set_title("DDQN benchmark: bar median, dots rounds")
+    for i, r in enumerate(skip.values()):
+        for k, (on, label) in enumerate(((False, "skip off"), (True, "skip on"))):
+            x = i + (k - 0.5) * 0.4
+            ax_skip.bar(
+                x, statistics.median(r[on]), 0.4, color=f"C{k}", label=label if i == 0 else None
+            )
+            ax_skip.scatter([x] * len(r[on]), r[on], color="k", s=12, zorder=3)
+    ax_skip.set_xticks(range(len(skip)), list(skip))
+    ax_skip.set_ylabel("s per 70-route rollout (1 thread)")
+    ax_skip.set_title("70-route rollouts: finished envs skipped?")
+    ax_skip.legend()
     fig.tight_layout()
     fig.savefig(HERE / "throughput.png", dpi=120)
     print(f"\nwrote {HERE / 'throughput.png'}")

@@ -249,8 +249,8 @@ class DWAPlanner:
         t = rollout_times(cfg, sv, sw, env, b)  # [B, T+1]
         # Rollouts in the window frame, in cells. A point of the arc (v, w) is
         # start + v * (F(w, t), G(w, t)) rotated into the window: the rotated unit-speed offsets
-        # depend on the env and w only (t is per env), so they are computed per (env, w sample) [B, Cw, T+1] and
-        # gathered per (env, sample) (M >> B * Cw), then scaled by v.
+        # depend on the env and w only (t is per env), so they are computed per (env, w sample)
+        # [B, Cw, T+1] and gathered per (env, sample) (M >> B * Cw), then scaled by v.
         start = cmap.world_to_window(pos[:, None])[:, 0]  # [B, 2]
         unit_col, unit_row = self._unit_offsets(vt, t, heading - cmap.yaw, cmap.resolution)
         arc = env * cw + sample % cw
