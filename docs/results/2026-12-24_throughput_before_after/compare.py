@@ -3,8 +3,9 @@
     python docs/results/2026-12-24_throughput_before_after/compare.py [OUT] [--pipeline-after MIN]
 
 Reads OUT (default raw/ beside this script: the outputs quoted in README.md): env_b<B>.txt of benchmarks/env_step_paired.py and
-ddqn_<round>_<side>.txt of benchmarks/ddqn_throughput.py; and eval_skip.txt beside this script
-(benchmarks/eval_skip.py's output). Prints markdown tables (medians;
+ddqn_<round>_<side>.txt of benchmarks/ddqn_throughput.py; eval_skip.txt beside this script
+(benchmarks/eval_skip.py's output) and raw/evalpair/times.txt (eval_pair.sh's wall times).
+Prints markdown tables (medians;
 ratios within one paired or alternating run) and writes throughput.png beside this script.
 """
 
@@ -58,6 +59,14 @@ def eval_skip(path: Path) -> dict[str, dict[bool, list[float]]]:
     return runs
 
 
+def eval_pair(path: Path) -> dict[str, list[float]]:
+    """``{configuration: [s per round]}`` of eval_pair.sh's ``times.txt``."""
+    runs: dict[str, list[float]] = {}
+    for name, _, seconds in re.findall(r"^(\w+?)_(\d+) ([\d.]+)$", path.read_text(), re.M):
+        runs.setdefault(name, []).append(float(seconds))
+    return runs
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", nargs="?", type=Path, default=HERE / "raw")
@@ -104,7 +113,15 @@ def main() -> None:
         cells = [", ".join(f"{x:.1f}" for x in r[k]) for k in (False, True)]
         print(f"| {name} | {cells[0]} | {cells[1]} | {ratio:.2f} |")
 
-    fig, (ax_env, ax_ddqn, ax_skip) = plt.subplots(1, 3, figsize=(15, 4))
+    pair = eval_pair(HERE / "raw" / "evalpair" / "times.txt")
+    base = pair["serial_noskip"]
+    print("\n| evaluation | s (rounds) | serial_noskip / it (median of rounds) |")
+    print("|---|---|---|")
+    for name, r in pair.items():
+        ratio = statistics.median(a / b for a, b in zip(base, r, strict=True))
+        print(f"| {name} | {', '.join(f'{x:.1f}' for x in r)} | {ratio:.2f} |")
+
+    fig, (ax_env, ax_ddqn, ax_skip, ax_pair) = plt.subplots(1, 4, figsize=(20, 4))
     xs = range(len(env))
     ax_env.bar([x - 0.2 for x in xs], [r["A"] for r in env.values()], 0.4, label=SIDES["before"])
     ax_env.bar([x + 0.2 for x in xs], [r["B"] for r in env.values()], 0.4, label="after")
@@ -130,6 +147,12 @@ def main() -> None:
     ax_skip.set_ylabel("s per 70-route rollout (1 thread)")
     ax_skip.set_title("70-route rollouts: finished envs skipped?")
     ax_skip.legend()
+    for i, r in enumerate(pair.values()):
+        ax_pair.bar(i, statistics.median(r), 0.6, color=f"C{i}")
+        ax_pair.scatter([i] * len(r), r, color="k", s=12, zorder=3)
+    ax_pair.set_xticks(range(len(pair)), [n.replace("_", "\n") for n in pair])
+    ax_pair.set_ylabel("s, experiments/evaluate.py (7 methods, 70 routes)")
+    ax_pair.set_title("Default evaluation: 2 workers + skip vs serial")
     fig.tight_layout()
     fig.savefig(HERE / "throughput.png", dpi=120)
     print(f"\nwrote {HERE / 'throughput.png'}")

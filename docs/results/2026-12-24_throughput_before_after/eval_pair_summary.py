@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 NAMES = ("after", "serial_noskip", "workers_noskip")
-ROLLED = re.compile(r"\[evaluate\] (\S+): (\d+) episodes, (\d+) arrived, ([^,]+), (\d+) s")
+ROLLED = re.compile(r"\[evaluate\] (.+?): (\d+) episodes, (\d+) arrived, ([^,]+), (\d+) s")
 
 
 def main(out: Path) -> None:
