@@ -17,9 +17,15 @@ the count at once and raises it only after two windows in a row agree. Nothing i
 TorchRL or libgomp adapts the thread count to the load, hence this class. Outside Linux (no
 ``/proc``) it keeps ``max_threads``.
 
-The thread count does not change the results of the project's stages: a DDQN run on 1 and on 2
-threads ended with the same networks, optimizer and episodes, bit for bit (6,400 frames,
-checked 2026-12-22).
+The thread count changes float rounding, and with it a training run's results, where a
+computation splits across threads. The off-policy stages (DDQN, TD3) therefore run their
+gradient updates on one thread (:func:`pinned_threads`); their collection is the same on 1 and 2
+threads. A DDQN run of 20,480 frames on the default stages' world model ended with the same
+networks, optimizer and replay data on 1 and on 2 threads, in fp32 and in bf16. Before the pin,
+the first action that differed came after ~170 updates. The pin cost 2-4 % of the DDQN benchmark's frames/s
+(the median of 7 alternating rounds; `tests/test_ddqn.py` checks the pin on a toy). The VAE,
+MDN-RNN and classifier stages were not checked: with ``follow_load`` their results may depend
+on the load. Set ``<stage>.follow_load=false`` for a run that replays bit for bit.
 """
 
 from __future__ import annotations
@@ -27,6 +33,8 @@ from __future__ import annotations
 import logging
 import os
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -166,3 +174,18 @@ def tick() -> None:
     """Let the stage's governor adjust the threads (cheap: call once per batch of work)."""
     if _ACTIVE is not None:
         _ACTIVE.update()
+
+
+@contextmanager
+def pinned_threads(num_threads: int) -> Iterator[None]:
+    """torch's intra-op threads set to ``num_threads`` inside the block, and back to the count
+    before it on leaving (also on an error): a computation whose results must not depend on
+    the count that a :class:`ThreadGovernor` chose (see the module)."""
+    before = torch.get_num_threads()
+    if before != num_threads:
+        torch.set_num_threads(num_threads)
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != before:
+            torch.set_num_threads(before)

@@ -519,6 +519,41 @@ def test_dueling_network_loads_back_and_combines_value_and_advantage(tmp_path):
     torch.testing.assert_close(q, value + adv - adv.mean(-1, keepdim=True))
 
 
+def _wide_context_env(seed: int) -> TransformedEnv:
+    # (the real state's width, 290, and 9 sets)
+    rewards = (tuple(-0.1 * a for a in range(9)), tuple(-0.1 * (8 - a) for a in range(9)))
+    env = ContextEnv(batch_size=64, noise_dims=288, rewards=rewards, seed=seed)
+    return TransformedEnv(env, RewardSum())
+
+
+def test_training_on_one_or_two_threads_ends_with_the_same_networks(tmp_path):
+    """The thread governor changes torch's thread count with the machine's load: training must
+    not depend on it. The updates run on one thread (off_policy.py); before that, 1 and 2
+    threads gave different networks here (the default config's learner, 760 updates)."""
+    cfg = dataclasses.replace(
+        _yaml_cfg(), total_frames=12800, learning_starts=640, checkpoint_every=10**9, compile=False
+    )
+    before = torch.get_num_threads()
+    weights = []
+    try:
+        for n in (1, 2):
+            torch.set_num_threads(n)
+            folder = tmp_path / f"threads{n}"
+            result = DDQNTrainer(_wide_context_env, cfg, folder, progress=False, logger="").train()
+            assert torch.get_num_threads() == n  # (the updates' one thread is given back)
+            assert result.counters.updates == 760
+            state = torch.load(folder / CHECKPOINT, weights_only=False)
+            weights.append((state["actor"], state["optimizer"]["state"]))
+    finally:
+        torch.set_num_threads(before)
+    (actor1, adam1), (actor2, adam2) = weights
+    for key, value in actor1.items():
+        assert torch.equal(value, actor2[key]), key
+    for param, moments in adam1.items():
+        for key, value in moments.items():
+            assert torch.equal(value, adam2[param][key]), (param, key)
+
+
 if __name__ == "__main__":  # the background run of the compiled-step test
     if sys.argv[1:2] != ["compiled"] or len(sys.argv) != 3:
         raise SystemExit("usage: test_ddqn.py compiled <folder>")

@@ -704,7 +704,15 @@ def test_several_maps_in_one_pool_of_workers_give_the_serial_records(tmp_path):
     assert {r["map"] for r in pooled} == {"map seed 1", "map seed 2", "map seed 3"}
 
 
-@pytest.mark.parametrize(("compiled", "goals"), [(False, 1), (True, 1), (False, 2)])
+# (compiled and two goals: ~14-17 s each, after the suite in .ci/run: pytest -m long)
+@pytest.mark.parametrize(
+    ("compiled", "goals"),
+    [
+        (False, 1),
+        pytest.param(True, 1, marks=pytest.mark.long),
+        pytest.param(False, 2, marks=pytest.mark.long),
+    ],
+)
 def test_skipping_finished_envs_gives_the_records_of_stepping_them(compiled, goals):
     """rollout_episodes leaves an env whose episode ended out of the planner and the cost-map
     (NavEnv.skip_envs): every record is the one of the rollout that steps all envs to the end,

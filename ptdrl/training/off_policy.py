@@ -326,8 +326,12 @@ class OffPolicyTrainer(ABC):
         due = self.target_updates(self.counters.frames) - self.counters.updates
         if due > 0 and len(self.buffer) >= self.cfg.batch_size:
             self._before_updates()
-            for _ in range(due):
-                losses.append(self._update())
+            # One thread, whatever the governor chose: a gradient step's float rounding depends
+            # on the thread count, so the networks would follow the machine's load
+            # (ptdrl/threads.py; tests/test_ddqn.py).
+            with threads.pinned_threads(1):
+                for _ in range(due):
+                    losses.append(self._update())
         row = {
             "frames": self.counters.frames,
             "updates": self.counters.updates,
