@@ -22,10 +22,12 @@ computation splits across threads. The off-policy stages (DDQN, TD3) therefore r
 gradient updates on one thread (:func:`pinned_threads`); their collection is the same on 1 and 2
 threads. A DDQN run of 20,480 frames on the default stages' world model ended with the same
 networks, optimizer and replay data on 1 and on 2 threads, in fp32 and in bf16. Before the pin,
-the first action that differed came after ~170 updates. The pin cost 2-4 % of the DDQN benchmark's frames/s
-(the median of 7 alternating rounds; `tests/test_ddqn.py` checks the pin on a toy). The VAE,
-MDN-RNN and classifier stages were not checked: with ``follow_load`` their results may depend
-on the load. Set ``<stage>.follow_load=false`` for a run that replays bit for bit.
+the first action that differed came after ~170 updates. The pin cost 2-4 % of the DDQN
+benchmark's frames/s (the median of 7 alternating rounds;
+``docs/results/2026-12-24_throughput_before_after/``; ``tests/test_ddqn.py`` checks the pin on
+a toy). The VAE, MDN-RNN and classifier stages were not checked: with ``follow_load`` their
+results may depend on the load. Set ``<stage>.follow_load=false`` for a run that replays bit
+for bit.
 """
 
 from __future__ import annotations
