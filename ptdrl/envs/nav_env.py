@@ -529,7 +529,7 @@ class NavEnv(EnvBase):
         r, b = self.world.robot, self.batch_size[0]
 
         def spread(x: torch.Tensor, fill: torch.Tensor) -> torch.Tensor:
-            return fill.clone().index_copy_(0, rows, x)
+            return fill.index_copy(0, rows, x)  # (a new tensor: fill is left as it is)
 
         times = result.times.new_full((b, result.times.shape[1]), self.planner.cfg.sim_time)
         return DWAResult(
