@@ -8,7 +8,7 @@ import math
 
 import pytest
 import torch
-from conftest import compose_config, corridor_map
+from conftest import SMALL_HOUSE, compose_config, corridor_map
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
@@ -537,3 +537,22 @@ def test_route_speed_gives_each_route_the_time_its_plan_needs(nav_cfg, corridor)
 def test_bad_route_speeds_are_refused(nav_cfg, corridor, episode, message):
     with pytest.raises(ValueError, match=message):
         _route_speed_env(nav_cfg, corridor, **episode)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [[], ["params=ptdrl4"], ["params=all", "reward.v_max=0.8"]],
+)
+def test_sets_and_v_max_without_a_world_are_those_of_the_built_env(overrides):
+    """nav_sets_and_v_max (what the evaluation's tables use, no world built) gives the sets and
+    v_max of the NavEnv that make_nav_env builds from the same config."""
+    from ptdrl.envs.factory import make_nav_env, nav_sets_and_v_max
+
+    cfg = compose_config("nav", [*SMALL_HOUSE, "env.compile=false", *overrides])
+    env = make_nav_env(cfg, batch_size=2, seed=0)
+    sets, v_max = nav_sets_and_v_max(cfg)
+    assert sets.names == env.param_sets.names
+    assert torch.equal(sets.table, env.param_sets.table.cpu())
+    assert v_max == env.v_max
+    expected = 0.8 if "reward.v_max=0.8" in overrides else float(sets.table[:, 0].max())
+    assert v_max == pytest.approx(expected)

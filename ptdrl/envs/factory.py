@@ -29,7 +29,7 @@ from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.envs.world.pool import pool_map_configs, pool_rotation_steps
 from ptdrl.envs.world.robot import RobotConfig
-from ptdrl.params import ParameterSets, ParamRanges, parameter_sets_from_config
+from ptdrl.params import MAX_VEL_X, ParameterSets, ParamRanges, parameter_sets_from_config
 
 
 def make_nav_env(
@@ -90,6 +90,16 @@ def make_nav_env(
         rotate_every=pool_rotation_steps(cfg["map"]) if len(worlds) > 1 else 0,
         pool_total=len(pool_map_configs(cfg["map"], base_dir)) if pool else 0,
     )
+
+
+def nav_sets_and_v_max(
+    cfg: Mapping[str, Any], base_dir: str | Path = "."
+) -> tuple[ParameterSets, float]:
+    """The parameter sets and the reward's ``v_max`` (m/s) that :func:`make_nav_env` gives its
+    NavEnv for ``cfg`` (no ``param_sets`` argument), without building a map or a world."""
+    sets = parameter_sets_from_config(cfg["params"], base_dir)
+    reward = bind(RewardConfig, cfg["reward"], "reward")
+    return sets, reward.resolve_v_max(sets.table[:, MAX_VEL_X])
 
 
 def check_nav_config(cfg: Mapping[str, Any], base_dir: str | Path = ".") -> ParameterSets:

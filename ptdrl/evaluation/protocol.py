@@ -27,12 +27,12 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm import tqdm
 
-from ptdrl.envs.factory import make_nav_env
+from ptdrl.envs.factory import make_nav_env, nav_sets_and_v_max
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.evaluation.episode_gif import EpisodeGif, GifRecorder, record_episode_gif
-from ptdrl.evaluation.rollout import START_KEYS, check_paired, nav_env_of, rollout_episodes
+from ptdrl.evaluation.rollout import START_KEYS, check_paired, rollout_episodes
 from ptdrl.evaluation.workers import RolloutPool, RolloutSetup
 from ptdrl.io import atomic_torch_save
 from ptdrl.params import ParameterSets
@@ -239,8 +239,9 @@ def run_evaluation(
     ``pool`` (:class:`~ptdrl.evaluation.workers.RolloutPool` of :func:`evaluation_setup` for
     these arguments) the rollouts run in its workers, several methods at once; without one,
     here, one after the other. The records are the same either way. ``gif``: a GIF of one env
-    of one method, rendered while that method is rolled out (a method from the cache: by a
-    rollout of its own, in the pool)."""
+    of one method, its frames captured while that method is rolled out and drawn here when the
+    rollout returns, while the workers go on with the other methods (a method from the cache:
+    by a rollout of its own, in the pool)."""
     if episodes < 1 or not methods:
         raise ValueError("evaluation needs episodes >= 1 and at least one method")
     names = [m.name for m in methods]
@@ -273,15 +274,18 @@ def run_evaluation(
     def finish(name: str) -> None:  # a rollout that ended: into the cache (if it has the lock)
         spec, future, lock, start = rolled.pop(name)
         try:
-            done[name] = future.result()
+            records, extra, recorder = future.result()
+            done[name] = (records, extra)
             if lock is not None:
-                cache.store(spec, *done[name])
+                cache.store(spec, records, extra)
         finally:
             if lock is not None:
                 lock.release()
         how = "rolled out" if inline else "rolled out by a worker (time since it was queued)"
-        _log_rollout(spec, done[name][0], how, start)
+        _log_rollout(spec, records, how, start)
         bar.update(1)
+        if recorder is not None:  # (drawn here while the workers roll out the other methods)
+            recorder.save(setup.occ)
 
     bar = tqdm(total=len(methods), desc="evaluate", unit="method", disable=not progress or inline)
     try:
@@ -325,12 +329,8 @@ def run_evaluation(
         for _, _, lock, _ in rolled.values():  # (after an error: free what this job held)
             if lock is not None:
                 lock.release()
-    # the env's sets and v_max, from an env built as the first method's (nothing is stepped)
-    env, _ = build_env_and_policy(
-        cfg, methods[0], episodes, seed, setup.occ, setup.fields, classifier
-    )
-    nav = nav_env_of(env)
-    env.close()
+    # the evaluation env's sets and v_max (every method's env has them: the same cfg)
+    env_sets, v_max = nav_sets_and_v_max(cfg)
     records: list[dict] = []
     traces: dict[str, dict[str, torch.Tensor]] = {}
     reference: dict[str, torch.Tensor] | None = None
@@ -339,9 +339,7 @@ def run_evaluation(
         reference = check_paired(reference, extra, f"method {spec.name}")
         records += recs
         traces[spec.name] = {k: v.cpu() for k, v in extra.items() if k.startswith("trace_")}
-    return EvaluationResult(
-        records, traces, nav.param_sets, float(nav.v_max), setup.occ, setup.fields
-    )
+    return EvaluationResult(records, traces, env_sets, v_max, setup.occ, setup.fields)
 
 
 def evaluation_setup(
@@ -363,9 +361,10 @@ def roll_out_method(
     w_values: Sequence[float],
     progress: bool = False,
     gif: EpisodeGif | None = None,
-) -> tuple[list[dict], dict[str, torch.Tensor]]:
+) -> tuple[list[dict], dict[str, torch.Tensor], GifRecorder | None]:
     """``spec``'s records and start state with traces on the setup's routes (a pool task);
-    with ``gif``, also its GIF, rendered on the way."""
+    with ``gif``, also the recorder holding its GIF's frames, captured on the way (its
+    :meth:`~ptdrl.evaluation.episode_gif.GifRecorder.save` draws and writes them)."""
     env, policy = build_env_and_policy(
         setup.cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields, setup.classifier
     )
@@ -382,9 +381,7 @@ def roll_out_method(
             on_step=recorder,
         )
     env.close()
-    if recorder is not None:
-        recorder.save()
-    return out
+    return (*out, recorder)
 
 
 def roll_out_gif(setup: RolloutSetup, spec: MethodSpec, gif: EpisodeGif) -> Path:
