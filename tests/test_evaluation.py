@@ -721,6 +721,27 @@ def test_several_maps_in_one_pool_of_workers_give_the_serial_records(tmp_path):
     assert {r["map"] for r in pooled} == {"map seed 1", "map seed 2", "map seed 3"}
 
 
+@pytest.mark.long  # (spawns 2 workers: .ci/run runs it after the suite)
+def test_workers_started_before_their_setup_give_the_serial_records(tmp_path):
+    """One map with 2 workers: the stage starts them before it builds the setup and provides it
+    later (RolloutPool deferred); the records are the serial evaluation's. A deferred pool
+    closed before it got a setup lets its workers end."""
+    from ptdrl.evaluation.workers import RolloutPool
+
+    serial = _stage_evaluation(tmp_path / "serial")
+    pooled = _stage_evaluation(tmp_path / "pooled", "evaluate.workers=2")
+    assert pooled == serial
+    pool = RolloutPool(None, workers=2, threads=1, deferred=True)
+    with pytest.raises(RuntimeError, match="provide"):
+        pool.submit(print)
+    processes = list(pool._executor._processes.values())
+    assert len(processes) == 2
+    pool.close()
+    for process in processes:  # (a generous bound on a hang, not a speed test)
+        process.join(timeout=300)
+        assert not process.is_alive()
+
+
 # (compiled and two goals: ~14-17 s each, after the suite in .ci/run: pytest -m long)
 @pytest.mark.parametrize(
     ("compiled", "goals"),

@@ -19,6 +19,7 @@ import copy
 import ctypes
 import logging
 import multiprocessing
+import multiprocessing.queues
 import os
 import signal
 import sys
@@ -68,13 +69,25 @@ _SETUP: RolloutSetup | None = None
 _THREADS = 1
 
 
-def _init_worker(setup: RolloutSetup, threads: int) -> None:
+def _init_worker(setup: Any, threads: int) -> None:
+    """A worker's start: its threads, and its setup; from the parent's queue if ``setup`` is one
+    (a pool started before its setup was built, :meth:`RolloutPool.provide`): the worker first
+    imports the rollout code, then waits for the setup."""
     global _SETUP, _THREADS
-    _SETUP, _THREADS = setup, threads
+    _THREADS = threads
     torch.set_num_threads(threads)
     if sys.platform == "linux":  # a worker ends with its parent (also a SIGKILLed one)
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if isinstance(setup, multiprocessing.queues.Queue):
+        import ptdrl.evaluation.protocol  # noqa: F401  (what the tasks run: ~5 s of imports)
+
+        setup = setup.get()
+    _SETUP = setup
+
+
+def _no_op(setup: Any) -> None:
+    """A task that only makes the pool start a worker (:meth:`RolloutPool.provide`)."""
 
 
 def _run_task(fn: Callable[..., Any], args: tuple, *carried: Any) -> Any:
@@ -106,16 +119,25 @@ class RolloutPool:
     this process when ``workers`` is 1 (at once, in ``submit``), else in ``workers`` spawned
     processes of ``threads`` torch threads each. While the pool is open, ``NUMBA_NUM_THREADS``
     and ``OMP_NUM_THREADS`` are set to ``threads`` in this process's environment (workers start
-    on demand and inherit it); :meth:`close` restores them."""
+    on demand and inherit it); :meth:`close` restores them.
+
+    ``deferred``: the setup comes later, by :meth:`provide`; the workers start at once and
+    import the rollout code meanwhile (spawning and importing take a worker ~5 s, about as long
+    as an evaluation's setup takes to build: its map's goal fields)."""
 
     def __init__(
         self,
         setup: RolloutSetup | tuple[RolloutSetup, ...] | None,
         workers: int = 1,
         threads: int = 1,
+        deferred: bool = False,
     ) -> None:
+        if deferred and setup is not None:
+            raise ValueError("RolloutPool: a deferred pool gets its setup from provide()")
         self.setup, self.workers = setup, int(workers)
+        self.deferred = deferred  # (True until provide() gave the setup)
         self._executor: ProcessPoolExecutor | None = None
+        self._setup_queue: multiprocessing.queues.Queue | None = None
         self._saved_env: dict[str, str | None] = {}
         self._view = False  # (a view of another pool's workers: see on())
         if self.workers > 1:
@@ -123,12 +145,28 @@ class RolloutPool:
             self._saved_env = {k: os.environ.get(k) for k in threads_env}
             os.environ.update(threads_env)
             _standard_start_method()
+            context = multiprocessing.get_context("spawn")
+            if deferred:
+                self._setup_queue = context.Queue()
             self._executor = ProcessPoolExecutor(
                 self.workers,
-                mp_context=multiprocessing.get_context("spawn"),
+                mp_context=context,
                 initializer=_init_worker,
-                initargs=(setup, threads),
+                initargs=(self._setup_queue if deferred else setup, threads),
             )
+            if deferred:  # (the executor starts a worker per task while none is idle)
+                for _ in range(self.workers):
+                    self._executor.submit(_run_task, _no_op, ())
+
+    def provide(self, setup: RolloutSetup | tuple[RolloutSetup, ...] | None) -> None:
+        """Give a deferred pool its setup: each worker gets one copy (sent in the background)
+        and then runs the tasks, which may be submitted at once."""
+        if not self.deferred:
+            raise RuntimeError("RolloutPool.provide: the pool already has its setup")
+        self.setup, self.deferred = setup, False
+        if self._setup_queue is not None:
+            for _ in range(self.workers):  # (one get per worker, in its initializer)
+                self._setup_queue.put(setup)
 
     @classmethod
     def for_stage(
@@ -138,17 +176,18 @@ class RolloutPool:
         num_threads: int,
         tasks: int,
         stage: str,
+        deferred: bool = False,
     ) -> RolloutPool:
         """The pool of a stage: ``workers`` (its config value, see :func:`resolve_workers`) for
         ``tasks`` rollouts, the stage's ``num_threads`` split among them (at least 1 each);
-        logs the choice."""
+        logs the choice. ``deferred``: see the class."""
         n = resolve_workers(workers, tasks, f"{stage}.workers")
         threads = max(1, num_threads // n)
         log.info(
             f"[{stage}] {n} rollout process{'es' if n > 1 else ''}, {threads} torch "
             f"thread{'s' if threads > 1 else ''} each ({available_cores()} cores available)"
         )
-        return cls(setup, n, threads)
+        return cls(setup, n, threads, deferred)
 
     def on(self, setup: RolloutSetup | tuple[RolloutSetup, ...]) -> RolloutPool:
         """A view of this pool's workers for another ``setup`` (e.g. the next map of an
@@ -163,6 +202,8 @@ class RolloutPool:
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
         """``fn(setup, *args)``'s future (already done when the pool runs inline)."""
+        if self.deferred:
+            raise RuntimeError("RolloutPool.submit: a deferred pool needs provide() first")
         if self._executor is not None:
             carried = (self.setup,) if self._view else ()
             return self._executor.submit(_run_task, fn, args, *carried)
@@ -175,11 +216,20 @@ class RolloutPool:
 
     def close(self) -> None:
         """Stop the workers (tasks not started are cancelled) and restore the environment (a
-        view: nothing)."""
+        view: nothing). It does not wait for the workers to exit (~3 s for processes that
+        compiled torch code): they end on their own, and the interpreter waits for them at its
+        exit."""
         if self._view:
             return
+        if self._setup_queue is not None:
+            if self.deferred:  # (closed before provide(): the workers wait for a setup)
+                for _ in range(self.workers):
+                    self._setup_queue.put(None)
+            # (The queue itself stays while this pool does: a worker still starting unpickles
+            # it, which needs the parent's copy.)
+            self._setup_queue.cancel_join_thread()  # (exit even if a worker died unfed)
         if self._executor is not None:
-            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor.shutdown(wait=False, cancel_futures=True)
             self._executor = None
         for key, value in self._saved_env.items():
             if value is None:

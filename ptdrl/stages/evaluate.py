@@ -10,7 +10,6 @@ input, tuned for the run's ``reward.w``. A family whose input is missing is left
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 from collections.abc import Mapping
@@ -375,30 +374,29 @@ def _evaluate_map(
     classifier: Any,
     w_values: list[float],
     gif: EpisodeGif | None,
-    shared: RolloutPool | None = None,
+    pool: RolloutPool,
 ) -> Any:
-    """Every method's rollouts on the routes of ``cfg``'s map (workers of ``cfg``, or the
-    ``shared`` pool's: those of an evaluation over several maps)."""
+    """Every method's rollouts on the routes of ``cfg``'s map, in ``pool``'s workers: given this
+    map's setup if the pool is waiting for one (an evaluation of one map), else through a view
+    whose tasks carry it (several maps)."""
     episodes, seed = int(cfg["episodes"]), int(cfg["seed"])
     setup = evaluation_setup(cfg, episodes, seed, classifier)
-    workers, threads = cfg["workers"], int(cfg["num_threads"])
-    if shared is not None:
-        pool = shared.on(setup)
+    if pool.deferred:
+        pool.provide(setup)
     else:
-        pool = RolloutPool.for_stage(setup, workers, threads, len(methods), NAME)
-    with pool:
-        return run_evaluation(
-            cfg,
-            methods,
-            episodes,
-            seed,
-            w_values,
-            classifier,
-            bool(cfg["progress"]),
-            rollout_cache(cfg),
-            pool,
-            gif,
-        )
+        pool = pool.on(setup)
+    return run_evaluation(
+        cfg,
+        methods,
+        episodes,
+        seed,
+        w_values,
+        classifier,
+        bool(cfg["progress"]),
+        rollout_cache(cfg),
+        pool,
+        gif,
+    )
 
 
 def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
@@ -430,19 +428,18 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     maps = evaluation_map_configs(cfg["map"], cfg.get("maps")) or [cfg["map"]]
     labels = map_labels(maps)
     records, res = [], None
-    with contextlib.ExitStack() as stack:
-        shared = None  # several maps: one pool of workers for all of them
-        if len(maps) > 1:  # (the workers get each map's setup with its tasks: pool.on)
-            workers, threads = cfg["workers"], int(cfg["num_threads"])
-            shared = stack.enter_context(
-                RolloutPool.for_stage(None, workers, threads, len(methods), NAME)
-            )
+    # The workers start now and import the rollout code while this process builds the first
+    # map's setup (its goal fields). One map: they get its setup once (provide); several: each
+    # task carries its map's (pool.on).
+    workers, threads = cfg["workers"], int(cfg["num_threads"])
+    deferred = len(maps) == 1
+    with RolloutPool.for_stage(None, workers, threads, len(methods), NAME, deferred) as pool:
         for k, map_cfg in enumerate(maps):  # (one map: the map group's, its records as they were)
             map_run = dict(cfg) | {"map": map_cfg}
             if len(maps) > 1:
                 log.info("[evaluate] map %d/%d: %s", k + 1, len(maps), labels[k])
             got = _evaluate_map(
-                map_run, methods, classifier, w_values, gif if k == 0 else None, shared
+                map_run, methods, classifier, w_values, gif if k == 0 else None, pool
             )
             if len(maps) > 1:  # episodes numbered across the maps: the methods stay paired
                 for r in got.records:
