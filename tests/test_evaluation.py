@@ -421,16 +421,11 @@ def test_rollout_workers_start_inside_a_joblib_job():
 
 
 @pytest.mark.long  # (~13 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
-def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation(
-    tmp_path, monkeypatch
-):
+def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation():
     """run_evaluation with a pool of 2 spawned workers (one torch thread each) returns exactly
     the records and traces of the serial run on one thread, for every kind of baseline (APPLD's
-    classifier is sent to the workers), in the methods' order, and the same episode GIF (its
-    frames captured in a worker, drawn here); a method that fails in a worker raises its error
-    here."""
-    from ptdrl.evaluation import episode_gif
-    from ptdrl.evaluation.episode_gif import EpisodeGif
+    classifier is sent to the workers), in the methods' order; a method that fails in a worker
+    raises its error here."""
     from ptdrl.evaluation.protocol import evaluation_setup
     from ptdrl.evaluation.workers import RolloutPool
     from ptdrl.modules.context_classifier import ContextClassifier
@@ -447,32 +442,20 @@ def test_rollouts_in_worker_processes_give_the_records_of_the_serial_evaluation(
         MethodSpec("oracle", "appld_oracle", context_sets=ctx),
         MethodSpec("Random", "random", sets=("0", "7"), min_hold=1, max_hold=3),
     ]
-    saved = {}
-    monkeypatch.setattr(
-        episode_gif, "save_episode", lambda frames, path, fps: saved.setdefault(path, frames)
-    )
-    gifs = [EpisodeGif("Random", tmp_path / f"{k}.gif", index=2, max_frames=4) for k in "sp"]
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        serial = run_evaluation(
-            cfg, methods, 3, 11, (1.0,), model.predict, progress=False, gif=gifs[0]
-        )
+        serial = run_evaluation(cfg, methods, 3, 11, (1.0,), model.predict, progress=False)
     finally:
         torch.set_num_threads(threads)
     setup = evaluation_setup(cfg, 3, 11, model.predict)
     with RolloutPool(setup, workers=2, threads=1) as pool:
-        parallel = run_evaluation(
-            cfg, methods, 3, 11, (1.0,), model.predict, False, None, pool, gifs[1]
-        )
+        parallel = run_evaluation(cfg, methods, 3, 11, (1.0,), model.predict, False, None, pool)
         bad = [MethodSpec("Bad", "fixed", set_name="no such set")]
         with pytest.raises(ValueError, match="no such set"):
             run_evaluation(cfg, bad, 3, 11, (1.0,), model.predict, False, None, pool)
     assert [r["method"] for r in parallel.records] == [r["method"] for r in serial.records]
     assert parallel.records == serial.records
-    frames, ref = saved[gifs[1].path], saved[gifs[0].path]
-    assert len(frames) == len(ref) >= 2
-    assert all(np.array_equal(a, b) for a, b in zip(frames, ref, strict=True))
     for name in serial.traces:
         for key, value in serial.traces[name].items():
             assert torch.equal(parallel.traces[name][key], value), (name, key)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import pickle
 
 import imageio.v3 as iio
 import numpy as np
@@ -13,7 +12,6 @@ from conftest import compose_config
 
 from ptdrl.envs import render
 from ptdrl.envs.factory import make_nav_env
-from ptdrl.envs.navstack.global_planner import local_goal
 from ptdrl.envs.render import ZOOM_FIGSIZE, render_env, render_world, save_episode
 from ptdrl.envs.world.build import plan_fields, planning_clearance
 from ptdrl.envs.world.maps import OccupancyMap
@@ -50,32 +48,6 @@ def test_render_env_fixed_frame_size(env, tmp_path):
     path = save_episode(frames, tmp_path / "ep.gif", fps=5)
     back = iio.imread(path, index=None)
     assert back.shape[:3] == (len(frames), h, w)
-
-
-def test_a_captured_frame_drawn_later_is_the_frame_of_its_step(env):
-    """capture_env copies what render_env draws (the evaluation's workers capture, its main
-    process draws): after a pickle round trip and more steps of the env, render_frame draws the
-    image that render_world gives of the env at the capture."""
-    td = env.reset()
-    for k in (2, 5, 1):
-        td = _step(env, td, k)
-    i = 1
-    reference = render_world(
-        env.world,
-        env.plan,
-        env.costmap,
-        local_goal(env.plan, env.costmap),
-        env=i,
-        title="t",
-        zoom=5.0,
-        trajectory=env.last_dwa.trajectory[i],
-        text=render.env_status_text(env, i),
-    )
-    frame = pickle.loads(pickle.dumps(render.capture_env(env, i)))
-    for k in (0, 3, 6):  # the env moves on
-        td = _step(env, td, k)
-    assert np.array_equal(render.render_frame(frame, env.world.map, zoom=5.0, title="t"), reference)
-    assert not np.array_equal(render_env(env, i, zoom=5.0, title="t"), reference)
 
 
 def test_whole_map_render_is_fixed_too(env):

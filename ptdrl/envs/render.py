@@ -2,9 +2,8 @@
 
 :func:`render_world` draws a :class:`World` (the whole map, or with ``zoom`` a fixed-size local
 view around the robot); :func:`render_env` draws one env of a :class:`NavEnv` after a step (plus
-the DWA's chosen rollout and a text box with the parameter set in force); :func:`capture_env`
-copies what that frame shows into an :class:`EnvFrame`, which :func:`render_frame` draws later or
-in another process; :func:`save_episode` writes frames to a GIF or MP4.
+the DWA's chosen rollout and a text box with the parameter set in force); :func:`save_episode`
+writes frames to a GIF or MP4.
 """
 
 from __future__ import annotations
@@ -12,9 +11,7 @@ from __future__ import annotations
 import importlib.util
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from types import SimpleNamespace
 from typing import TYPE_CHECKING
 
 import matplotlib
@@ -25,14 +22,9 @@ import numpy as np
 import torch
 from matplotlib.patches import Circle
 
-from ptdrl.envs.lookup import select_rows
 from ptdrl.envs.navstack.costmap import LocalCostmap, to_occupancy_grid
 from ptdrl.envs.navstack.global_planner import GlobalPlan
 from ptdrl.envs.navstack.global_planner import local_goal as _local_goal
-from ptdrl.envs.world.crowd import CrowdState
-from ptdrl.envs.world.lidar import LidarConfig
-from ptdrl.envs.world.maps import OccupancyMap
-from ptdrl.envs.world.robot import RobotConfig, RobotState
 from ptdrl.envs.world.world import World
 
 if TYPE_CHECKING:
@@ -251,85 +243,6 @@ def env_status_text(env: NavEnv, index: int = 0) -> str:
     )
 
 
-@dataclass(frozen=True)
-class EnvFrame:
-    """What :func:`render_env` draws of one env, copied by :func:`capture_env` (so the env may
-    step on, and the frame be drawn later or in another process, by :func:`render_frame`): that
-    env's robot, crowd, scan (``ranges [1, N]`` m), global plan, cost-map and local goal
-    (``[1, 2]`` m) as one-env slices, the beams' angles ``[N]`` (rad), the lidar's and robot's
-    configs, the DWA's chosen rollout (``[T+1, 2]`` m; None at an episode's start) and the
-    status text. Not the static map: :func:`render_frame` takes it."""
-
-    robot: RobotState
-    crowd: CrowdState
-    ranges: torch.Tensor
-    beam_angles: torch.Tensor
-    lidar_cfg: LidarConfig
-    robot_cfg: RobotConfig
-    plan: GlobalPlan
-    costmap: LocalCostmap
-    local_goal: torch.Tensor
-    trajectory: torch.Tensor | None
-    text: str
-
-
-def capture_env(env: NavEnv, index: int = 0) -> EnvFrame:
-    """A copy of what :func:`render_env` would draw of env ``index`` of ``env`` now."""
-    b = env.batch_size[0]
-    if not 0 <= index < b:
-        raise IndexError(f"env index {index} out of range for batch size {b}")
-    rows = torch.tensor([index], device=env.device)
-    world = env.world
-    # NavEnv keeps the last step's DWA result across resets: no rollout at an episode's start.
-    fresh = env.last_dwa is None or int(env.step_count[index]) == 0
-    return EnvFrame(
-        robot=select_rows(world.robot, rows),
-        crowd=select_rows(world.crowd, rows),
-        ranges=world.ranges.index_select(0, rows),
-        beam_angles=world.beam_angles,
-        lidar_cfg=world.lidar_cfg,
-        robot_cfg=world.robot_cfg,
-        plan=select_rows(env.plan, rows),
-        costmap=select_rows(env.costmap, rows),
-        local_goal=_local_goal(env.plan, env.costmap).index_select(0, rows),
-        trajectory=None if fresh else env.last_dwa.trajectory[index].clone(),
-        text=env_status_text(env, index),
-    )
-
-
-def render_frame(
-    frame: EnvFrame,
-    occ_map: OccupancyMap,
-    zoom: float | None = None,
-    title: str | None = None,
-    dpi: int = 110,
-) -> np.ndarray:
-    """RGB frame ``[H, W, 3]`` uint8 of a captured env on its map ``occ_map``: the image
-    :func:`render_env` gave when :func:`capture_env` took ``frame``."""
-    # render_world reads these attributes of a World: the frame's one-env slices stand in for it.
-    world = SimpleNamespace(
-        map=occ_map,
-        robot=frame.robot,
-        crowd=frame.crowd,
-        ranges=frame.ranges,
-        beam_angles=frame.beam_angles,
-        lidar_cfg=frame.lidar_cfg,
-        robot_cfg=frame.robot_cfg,
-    )
-    return render_world(
-        world,
-        frame.plan,
-        frame.costmap,
-        frame.local_goal,
-        env=0,
-        title=title,
-        dpi=dpi,
-        zoom=zoom,
-        trajectory=frame.trajectory,
-        text=frame.text,
-    )
-
-
 def render_env(
     env: NavEnv,
     index: int = 0,
@@ -345,7 +258,24 @@ def render_env(
     draws the whole map (the frame size depends only on the map, so it too is fixed over an
     episode).
     """
-    return render_frame(capture_env(env, index), env.world.map, zoom, title, dpi)
+    b = env.batch_size[0]
+    if not 0 <= index < b:
+        raise IndexError(f"env index {index} out of range for batch size {b}")
+    # NavEnv keeps the last step's DWA result across resets: no rollout at an episode's start.
+    fresh = env.last_dwa is None or int(env.step_count[index]) == 0
+    trajectory = None if fresh else env.last_dwa.trajectory[index]
+    return render_world(
+        env.world,
+        env.plan,
+        env.costmap,
+        _local_goal(env.plan, env.costmap),
+        env=index,
+        title=title,
+        dpi=dpi,
+        zoom=zoom,
+        trajectory=trajectory,
+        text=env_status_text(env, index),
+    )
 
 
 def check_episode_path(path: str | Path) -> Path:

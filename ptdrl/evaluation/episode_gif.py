@@ -1,11 +1,6 @@
-"""The evaluation's episode GIF: one env of one method, captured while that method is rolled out
-(:class:`GifRecorder` as ``rollout_episodes``' ``on_step``) and drawn afterwards, or by a rollout
-of its own when the method's records came from the rollout cache (:func:`record_episode_gif`).
-
-Capturing a frame copies a few small tensors; drawing it takes ~0.1 s (matplotlib), ~20 s for an
-episode's GIF. So a worker process that rolls the method out only captures the frames, and the
-evaluation's main process, which waits for the workers, draws and writes the GIF
-(``run_evaluation``) while the other methods are still being rolled out."""
+"""The evaluation's episode GIF: one env of one method, rendered while that method is rolled out
+(:class:`GifRecorder` as ``rollout_episodes``' ``on_step``), or by a rollout of its own when
+the method's records came from the rollout cache (:func:`record_episode_gif`)."""
 
 from __future__ import annotations
 
@@ -13,13 +8,13 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ptdrl.envs.nav_env import NavEnv
-from ptdrl.envs.render import EnvFrame, capture_env, render_frame, save_episode
-from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.render import render_env, save_episode
 
 
 @dataclass(frozen=True)
@@ -34,14 +29,13 @@ class EpisodeGif:
 
 
 class GifRecorder:
-    """Captures env ``gif.index`` of a rollout (``__call__(nav, next, t)``, after reset with
-    ``next=None, t=0`` and after every step ``t``) until its episode ends, as
-    :class:`~ptdrl.envs.render.EnvFrame` copies (picklable: a worker can return the recorder);
-    :meth:`save` draws them on the map and writes the GIF."""
+    """Renders env ``gif.index`` of a rollout (``__call__(nav, next, t)``, after reset with
+    ``next=None, t=0`` and after every step ``t``) until its episode ends; :meth:`save` writes
+    the GIF."""
 
     def __init__(self, gif: EpisodeGif, title: str) -> None:
         self.gif, self.title = gif, title
-        self.frames: list[EnvFrame] = []
+        self.frames: list[np.ndarray] = []
         self.every, self.dt, self.ended = 1, 0.1, False
 
     def __call__(self, nav: NavEnv, nxt: TensorDictBase | None, t: int) -> None:
@@ -56,12 +50,10 @@ class GifRecorder:
             self.ended = bool(nxt["done"].reshape(-1)[index])
             if not (self.ended or t % self.every == 0):
                 return
-        self.frames.append(capture_env(nav, index))
+        self.frames.append(render_env(nav, index, zoom=5.0, title=self.title))
 
-    def save(self, occ_map: OccupancyMap) -> Path:
-        """Draw the captured frames on ``occ_map`` (the rollout's map) and write the GIF."""
-        images = [render_frame(f, occ_map, zoom=5.0, title=self.title) for f in self.frames]
-        return save_episode(images, self.gif.path, fps=1.0 / (self.dt * self.every))
+    def save(self) -> Path:
+        return save_episode(self.frames, self.gif.path, fps=1.0 / (self.dt * self.every))
 
 
 def record_episode_gif(env, policy, gif: EpisodeGif, title: str) -> Path:
@@ -80,4 +72,4 @@ def record_episode_gif(env, policy, gif: EpisodeGif, title: str) -> Path:
             recorder(nav, td, t)
             if recorder.ended:
                 break
-    return recorder.save(nav.world.map)
+    return recorder.save()

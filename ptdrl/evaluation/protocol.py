@@ -239,9 +239,8 @@ def run_evaluation(
     ``pool`` (:class:`~ptdrl.evaluation.workers.RolloutPool` of :func:`evaluation_setup` for
     these arguments) the rollouts run in its workers, several methods at once; without one,
     here, one after the other. The records are the same either way. ``gif``: a GIF of one env
-    of one method, its frames captured while that method is rolled out and drawn here when the
-    rollout returns, while the workers go on with the other methods (a method from the cache:
-    by a rollout of its own, in the pool)."""
+    of one method, rendered while that method is rolled out (a method from the cache: by a
+    rollout of its own, in the pool)."""
     if episodes < 1 or not methods:
         raise ValueError("evaluation needs episodes >= 1 and at least one method")
     names = [m.name for m in methods]
@@ -274,18 +273,15 @@ def run_evaluation(
     def finish(name: str) -> None:  # a rollout that ended: into the cache (if it has the lock)
         spec, future, lock, start = rolled.pop(name)
         try:
-            records, extra, recorder = future.result()
-            done[name] = (records, extra)
+            done[name] = future.result()
             if lock is not None:
-                cache.store(spec, records, extra)
+                cache.store(spec, *done[name])
         finally:
             if lock is not None:
                 lock.release()
         how = "rolled out" if inline else "rolled out by a worker (time since it was queued)"
-        _log_rollout(spec, records, how, start)
+        _log_rollout(spec, done[name][0], how, start)
         bar.update(1)
-        if recorder is not None:  # (drawn here while the workers roll out the other methods)
-            recorder.save(setup.occ)
 
     bar = tqdm(total=len(methods), desc="evaluate", unit="method", disable=not progress or inline)
     try:
@@ -361,10 +357,9 @@ def roll_out_method(
     w_values: Sequence[float],
     progress: bool = False,
     gif: EpisodeGif | None = None,
-) -> tuple[list[dict], dict[str, torch.Tensor], GifRecorder | None]:
+) -> tuple[list[dict], dict[str, torch.Tensor]]:
     """``spec``'s records and start state with traces on the setup's routes (a pool task);
-    with ``gif``, also the recorder holding its GIF's frames, captured on the way (its
-    :meth:`~ptdrl.evaluation.episode_gif.GifRecorder.save` draws and writes them)."""
+    with ``gif``, also its GIF, rendered on the way."""
     env, policy = build_env_and_policy(
         setup.cfg, spec, setup.episodes, setup.seed, setup.occ, setup.fields, setup.classifier
     )
@@ -381,7 +376,9 @@ def roll_out_method(
             on_step=recorder,
         )
     env.close()
-    return (*out, recorder)
+    if recorder is not None:
+        recorder.save()
+    return out
 
 
 def roll_out_gif(setup: RolloutSetup, spec: MethodSpec, gif: EpisodeGif) -> Path:
