@@ -26,8 +26,9 @@ the first action that differed came after ~170 updates. The pin cost 2-4 % of th
 benchmark's frames/s (the median of 7 alternating rounds;
 ``docs/results/2026-12-24_throughput_before_after/``; ``tests/test_ddqn.py`` checks the pin on
 a toy). The VAE stage's weights differ on 1 and 2 threads after one epoch, so with
-``follow_load`` they depend on the load. It is not pinned, as one thread would slow its
-training (by how much was not measured). The MDN-RNN's weights were the same over 300 steps,
+``follow_load`` they depend on the load. It is not pinned: one thread takes 1.7x as long per
+epoch (37.5 against 22 s on the default collection,
+``docs/results/2026-12-25_eval_overheads/``). The MDN-RNN's weights were the same over 300 steps,
 and the classifier was not checked. Set ``<stage>.follow_load=false`` for a run that replays
 bit for bit.
 """
