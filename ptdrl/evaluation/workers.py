@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import importlib
 import logging
 import multiprocessing
 import multiprocessing.queues
@@ -69,10 +70,10 @@ _SETUP: RolloutSetup | None = None
 _THREADS = 1
 
 
-def _init_worker(setup: Any, threads: int) -> None:
+def _init_worker(setup: Any, threads: int, preload: tuple[str, ...] = ()) -> None:
     """A worker's start: its threads, and its setup; from the parent's queue if ``setup`` is one
     (a pool started before its setup was built, :meth:`RolloutPool.provide`): the worker first
-    imports the rollout code, then waits for the setup."""
+    imports the modules ``preload`` (what its tasks run), then waits for the setup."""
     global _SETUP, _THREADS
     _THREADS = threads
     torch.set_num_threads(threads)
@@ -80,8 +81,8 @@ def _init_worker(setup: Any, threads: int) -> None:
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     if isinstance(setup, multiprocessing.queues.Queue):
-        import ptdrl.evaluation.protocol  # noqa: F401  (what the tasks run: ~5 s of imports)
-
+        for name in preload:
+            importlib.import_module(name)
         setup = setup.get()
     _SETUP = setup
 
@@ -122,8 +123,9 @@ class RolloutPool:
     on demand and inherit it); :meth:`close` restores them.
 
     ``deferred``: the setup comes later, by :meth:`provide`; the workers start at once and
-    import the rollout code meanwhile (spawning and importing take a worker ~5 s, about as long
-    as an evaluation's setup takes to build: its map's goal fields)."""
+    import the modules ``preload`` meanwhile (spawning and importing the evaluation's rollout
+    code take a worker ~5 s, about as long as an evaluation's setup takes to build: its map's
+    goal fields)."""
 
     def __init__(
         self,
@@ -131,6 +133,7 @@ class RolloutPool:
         workers: int = 1,
         threads: int = 1,
         deferred: bool = False,
+        preload: tuple[str, ...] = (),
     ) -> None:
         if deferred and setup is not None:
             raise ValueError("RolloutPool: a deferred pool gets its setup from provide()")
@@ -152,7 +155,7 @@ class RolloutPool:
                 self.workers,
                 mp_context=context,
                 initializer=_init_worker,
-                initargs=(self._setup_queue if deferred else setup, threads),
+                initargs=(self._setup_queue if deferred else setup, threads, preload),
             )
             if deferred:  # (the executor starts a worker per task while none is idle)
                 for _ in range(self.workers):
@@ -177,17 +180,18 @@ class RolloutPool:
         tasks: int,
         stage: str,
         deferred: bool = False,
+        preload: tuple[str, ...] = (),
     ) -> RolloutPool:
         """The pool of a stage: ``workers`` (its config value, see :func:`resolve_workers`) for
         ``tasks`` rollouts, the stage's ``num_threads`` split among them (at least 1 each);
-        logs the choice. ``deferred``: see the class."""
+        logs the choice. ``deferred``, ``preload``: see the class."""
         n = resolve_workers(workers, tasks, f"{stage}.workers")
         threads = max(1, num_threads // n)
         log.info(
             f"[{stage}] {n} rollout process{'es' if n > 1 else ''}, {threads} torch "
             f"thread{'s' if threads > 1 else ''} each ({available_cores()} cores available)"
         )
-        return cls(setup, n, threads, deferred)
+        return cls(setup, n, threads, deferred, preload)
 
     def on(self, setup: RolloutSetup | tuple[RolloutSetup, ...]) -> RolloutPool:
         """A view of this pool's workers for another ``setup`` (e.g. the next map of an

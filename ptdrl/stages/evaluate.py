@@ -428,12 +428,14 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     maps = evaluation_map_configs(cfg["map"], cfg.get("maps")) or [cfg["map"]]
     labels = map_labels(maps)
     records, res = [], None
-    # The workers start now and import the rollout code while this process builds the first
-    # map's setup (its goal fields). One map: they get its setup once (provide); several: each
-    # task carries its map's (pool.on).
+    # The workers start now and import the rollout code (the protocol module, whose
+    # roll_out_method they run) while this process builds the first map's setup (its goal
+    # fields). One map: they get its setup once (provide); several: each task carries its
+    # map's (pool.on).
     workers, threads = cfg["workers"], int(cfg["num_threads"])
-    deferred = len(maps) == 1
-    with RolloutPool.for_stage(None, workers, threads, len(methods), NAME, deferred) as pool:
+    with RolloutPool.for_stage(
+        None, workers, threads, len(methods), NAME, len(maps) == 1, (run_evaluation.__module__,)
+    ) as pool:
         for k, map_cfg in enumerate(maps):  # (one map: the map group's, its records as they were)
             map_run = dict(cfg) | {"map": map_cfg}
             if len(maps) > 1:
