@@ -526,6 +526,7 @@ def _wide_context_env(seed: int) -> TransformedEnv:
     return TransformedEnv(env, RewardSum())
 
 
+@pytest.mark.long  # two 760-update trainings, ~14 s: after the suite in .ci/run (pytest -m long)
 def test_training_on_one_or_two_threads_ends_with_the_same_networks(tmp_path):
     """The thread governor changes torch's thread count with the machine's load: training must
     not depend on it. The updates run on one thread (off_policy.py); before that, 1 and 2
