@@ -1,10 +1,15 @@
 #!/bin/bash
 # The nine tuners of the number-of-sets sweep (PTDRL-2, -4, -8 x seeds 0-2, each with the world
-# model of its own job) beside Default and the best fixed set in the AWS RoboMaker hospital:
-# 70 paired routes (seed 4321, 20 people), the best fixed set tuned in the training building.
-# Run from the study's worktree:  bash eval_aws.sh <multirun folder> <output folder>
+# model of its own job) beside Default and the best fixed set in another building: 70 paired
+# routes (seed 4321, 20 people), the best fixed set tuned in the training building. Run from the
+# study's worktree:
+#   bash eval_map.sh <multirun folder> <output folder>                      # the AWS hospital
+#   bash eval_map.sh <multirun folder> <output folder> map=hospital map.seed=3   # unseen building
 set -euo pipefail
 SWEEP=$1 OUT=$2
+shift 2
+MAP=("$@")
+[ ${#MAP[@]} -gt 0 ] || MAP=(map=aws_hospital)
 P="["
 for job in "$SWEEP"/[0-9]*; do
   params=$(sed -n 's/^- params=//p' "$job/.hydra/overrides.yaml")
@@ -16,5 +21,5 @@ done
 P="${P%,}]"
 baselines=$(readlink -f "$SWEEP/0/baselines")
 python experiments/evaluate.py inputs.baselines="$baselines" "evaluate.ptdrl=$P" \
-  'evaluate.baselines=[default,best_fixed]' map=aws_hospital progress=false \
+  'evaluate.baselines=[default,best_fixed]' "${MAP[@]}" progress=false \
   evaluate.plots.gif_method='' hydra.run.dir="$OUT"

@@ -1,10 +1,11 @@
-"""The AWS hospital evaluation of eval_aws.sh (one evaluation, methods PTDRL-<N>-s<seed>): per
-number of sets, the mean over seeds ± 95 % CI across seeds of total reward (w = 1), time of
-successes and success; Δ against Default and the best fixed set (CI across seeds, paired
-per-route CI) and against PTDRL-8 (Welch CI across the two sets of seeds, paired per-route CI of
-the seeds' means; the same routes and crowds for every method of one evaluation).
+"""One evaluation of eval_map.sh (the AWS hospital, or another building; methods
+PTDRL-<N>-s<seed>): per number of sets, the mean over seeds ± 95 % CI across seeds of total reward
+(w = 1), time of successes and success; Δ against Default and the best fixed set (CI across
+seeds, paired per-route CI) and against PTDRL-8 (Welch CI across the two sets of seeds, paired
+per-route CI of the seeds' means; every method of one evaluation drove the same routes and
+crowds).
 
-    python aws_table.py <eval_aws folder>
+    python map_table.py <eval_map.sh output folder>
 """
 
 import csv
