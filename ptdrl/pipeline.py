@@ -224,6 +224,7 @@ def run_pipeline(
                     reused = True
         else:
             reused = True
+            StageLock(folder, log=log, **lock_cfg).clear_stale()  # a holder killed after finishing
         if reused:
             log(f"[pipeline] {name}: reusing {folder}")
         wall = time.perf_counter() - t0

@@ -86,6 +86,18 @@ class StageLock:
                 self._break(holder)
         return False
 
+    def clear_stale(self) -> bool:
+        """Remove the lock if its holder is gone, without taking it: whether it was removed. For a
+        finished stage whose holder was killed after it wrote the stage's ``done.json`` and before
+        it released the lock; later jobs reuse that stage without locking, so nothing else would
+        remove the dead holder's file."""
+        holder = self._read()
+        if holder is None or not self._is_stale(holder):
+            return False
+        self.log(f"[lock] {self.path.parent.name}: removing the lock of {_who(holder)} (gone)")
+        self._break(holder)
+        return not self.path.exists()
+
     def release(self) -> None:
         self._stop.set()
         if self._beat is not None:

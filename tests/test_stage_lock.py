@@ -1,5 +1,6 @@
 """The stage lock with real processes: mutual exclusion, one computation for concurrent jobs, a
-SIGKILLed holder taken over; and the staleness rules."""
+SIGKILLed holder taken over; the staleness rules; and a dead holder's lock removed from a
+finished stage that the pipeline reuses."""
 
 from __future__ import annotations
 
@@ -12,7 +13,12 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
+from conftest import compose_config
+
+from ptdrl import pipeline
+from ptdrl.pipeline import StageStore, run_pipeline, stage_configs
 from ptdrl.stage_lock import LOCK, StageLock
 
 REPO = Path(__file__).resolve().parents[1]
@@ -86,3 +92,46 @@ def test_staleness_rules(tmp_path):
     with StageLock(tmp_path, heartbeat_s=1, stale_s=60, log=lambda m: None) as held:
         assert json.loads((tmp_path / LOCK).read_text())["token"] == held.owner["token"]
     assert not (tmp_path / LOCK).exists()
+
+
+def _lock_record(pid: int, beat: float, host: str | None = None) -> str:
+    return json.dumps(
+        {"host": host or socket.gethostname(), "pid": pid, "token": "t", "beat": beat}
+    )
+
+
+def test_clear_stale_removes_only_a_gone_holders_lock(tmp_path):
+    lock = StageLock(tmp_path, heartbeat_s=1, stale_s=60, log=lambda m: None)
+    assert not lock.clear_stale()  # no lock
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    now = time.time()
+    for record, gone in [
+        (_lock_record(dead.pid, now), True),  # its pid on this host is dead
+        (_lock_record(7, now - 1000, host="elsewhere"), True),  # silent for longer than stale_s
+        (_lock_record(os.getpid(), now), False),  # a live holder on this host
+        (_lock_record(7, now, host="elsewhere"), False),  # a fresh heartbeat from another node
+    ]:
+        (tmp_path / LOCK).write_text(record)
+        assert lock.clear_stale() is gone, record
+        assert (tmp_path / LOCK).exists() is not gone, record
+
+
+def test_a_reused_stage_loses_the_lock_of_a_holder_killed_after_finishing(tmp_path, monkeypatch):
+    """A holder SIGKILLed between writing done.json and releasing its lock leaves both: the next
+    run reuses the stage (without locking it) and removes the dead holder's lock, not a live one's."""
+    cfg = compose_config("pipeline", ["preset=smoke", f"stages_dir={tmp_path / 'stages'}"])
+    store = StageStore(cfg["stages_dir"])
+    folders = {name: store.folder(name, p) for name, p in stage_configs(cfg).items()}
+    for folder in folders.values():
+        StageStore.finish(folder, {"finished": True})
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (folders["vae"] / LOCK).write_text(_lock_record(dead.pid, time.time()))
+    (folders["mdnrnn"] / LOCK).write_text(_lock_record(os.getpid(), time.time()))
+    fake = SimpleNamespace(check=lambda cfg: None, INPUTS=())  # no stage runs: all are finished
+    monkeypatch.setattr(pipeline, "stage_module", lambda name: fake)
+    results = run_pipeline(cfg, tmp_path / "run", log=lambda m: None)
+    assert set(results) == set(folders) and all(r["reused"] for r in results.values())
+    assert not (folders["vae"] / LOCK).exists()
+    assert (folders["mdnrnn"] / LOCK).exists()  # a live holder's lock stays
