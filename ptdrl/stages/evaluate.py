@@ -434,7 +434,13 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     # map's (pool.on).
     workers, threads = cfg["workers"], int(cfg["num_threads"])
     with RolloutPool.for_stage(
-        None, workers, threads, len(methods), NAME, len(maps) == 1, (run_evaluation.__module__,)
+        None,
+        workers,
+        threads,
+        len(methods),
+        NAME,
+        deferred=len(maps) == 1,
+        preload=(run_evaluation.__module__,),
     ) as pool:
         for k, map_cfg in enumerate(maps):  # (one map: the map group's, its records as they were)
             map_run = dict(cfg) | {"map": map_cfg}
