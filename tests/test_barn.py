@@ -107,6 +107,11 @@ def test_env_i_drives_route_i_mod_n(tmp_path):
     assert w.route_index.tolist() == [0, 1, 0]
     assert w.robot.pos.tolist() == [[3.25, 4.0], [2.5, 3.0], [3.25, 4.0]]
     assert env.episode_max_steps.tolist() == [1000, 500, 1000]
+    copies = make_nav_env(barn_cfg(1, f"map.routes={tmp_path / 'routes.json'}"), 6, replicas=2)
+    copies.reset()  # (each copy of 3 envs drives routes 0, 1, 0, as a batch of 3 does)
+    assert copies.world.route_index.tolist() == [0, 1, 0, 0, 1, 0]
+    assert torch.equal(copies.world.robot.pos, w.robot.pos.repeat(2, 1))
+    assert copies.episode_max_steps.tolist() == [1000, 500, 1000] * 2
 
 
 def test_the_route_sets_the_arrival_distance_and_the_time_out(tmp_path):

@@ -47,3 +47,7 @@ plots:
 num_threads: 2            # torch intra-op threads (with workers > 1: split among them, >= 1 each)
 workers: auto             # rollout processes: "auto" (one per core: methods side by side, one
                           # torch thread each) or a count; 1: one method after the other, here
+batch_methods: auto       # every method but APPLR in one batched rollout (70 envs per method, the
+                          # same records; ptdrl/evaluation/batched.py): true, false or auto (on a
+                          # GPU). One task: with no APPLR it runs here on num_threads threads and
+                          # `workers` plays no part

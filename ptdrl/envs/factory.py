@@ -43,12 +43,15 @@ def make_nav_env(
     base_dir: str | Path = ".",
     param_ranges: ParamRanges | None = None,
     pool: Sequence[PoolMap] = (),
+    replicas: int = 1,
 ) -> NavEnv:
     """A NavEnv from a resolved ``conf/nav.yaml`` mapping; arguments override ``cfg['env']``.
     ``param_ranges``: continuous parameters as the action (NavEnv). ``pool``: the maps of
     ``map.pool`` (:func:`~ptdrl.envs.world.build.load_map_pool`) to drive in turn, every
     ``map.pool.every`` batch steps, instead of the map group's own map (world ``i`` seeded
-    ``seed + i``)."""
+    ``seed + i``). ``replicas``: the batch is that many copies of ``batch_size / replicas`` envs
+    on the same routes and crowds, with the same random numbers (:class:`World`; for paired
+    rollouts of several policies in one batch)."""
     check_process("make_nav_env")  # before any torch work: a forked child would hang in it
     env_cfg = cfg["env"]
     b = int(batch_size if batch_size is not None else env_cfg["batch_size"])
@@ -68,6 +71,7 @@ def make_nav_env(
             occ_map=occ,
             fields=planned,
             compile=bool(env_cfg["compile"]),
+            replicas=replicas,
         )
         for i, (map_cfg, occ, planned) in enumerate(maps)
     ]

@@ -31,10 +31,12 @@ from ptdrl.envs.factory import make_nav_env, nav_sets_and_v_max
 from ptdrl.envs.world.build import load_map, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.evaluation.batched import CopiesPolicy, per_copy, split_copies
 from ptdrl.evaluation.episode_gif import EpisodeGif, GifRecorder, record_episode_gif
-from ptdrl.evaluation.rollout import START_KEYS, check_paired, rollout_episodes
+from ptdrl.evaluation.rollout import START_KEYS, Policy, check_paired, rollout_episodes
 from ptdrl.evaluation.workers import RolloutPool, RolloutSetup
 from ptdrl.io import atomic_torch_save
+from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.params import ParameterSets
 from ptdrl.policies.context import APPLD_SETS, ContextSetPolicy, context_set_table
 from ptdrl.policies.continuous import load_param_actor
@@ -54,6 +56,9 @@ log = logging.getLogger(__name__)
 
 KINDS = ("fixed", "appld", "appld_oracle", "random", "ptdrl", "applr")
 TRAINED = ("ptdrl", "applr")  # kinds whose checkpoint is what is evaluated (never cached)
+# Kinds whose envs share one batch (run_evaluation's ``batched``): all whose action is a set
+# index (APPLR's env takes continuous parameters).
+BATCHABLE = ("fixed", "appld", "appld_oracle", "random", "ptdrl")
 
 
 @dataclass(frozen=True)
@@ -230,6 +235,7 @@ def run_evaluation(
     cache: RolloutCache | None = None,
     pool: RolloutPool | None = None,
     gif: EpisodeGif | None = None,
+    batched: bool = False,
 ) -> EvaluationResult:
     """Roll out every method's first episode in ``episodes`` paired envs (seed ``seed``); the
     records' ``method`` is the method's name (fields: ``rollout_episodes``).
@@ -238,9 +244,11 @@ def run_evaluation(
     not trained are read from it when an evaluation with the same key rolled them out. With a
     ``pool`` (:class:`~ptdrl.evaluation.workers.RolloutPool` of :func:`evaluation_setup` for
     these arguments) the rollouts run in its workers, several methods at once; without one,
-    here, one after the other. The records are the same either way. ``gif``: a GIF of one env
-    of one method, rendered while that method is rolled out (a method from the cache: by a
-    rollout of its own, in the pool)."""
+    here, one after the other. ``batched``: every method of :data:`BATCHABLE` kind (all but
+    APPLR) that is not read from the cache is rolled out in one batch of ``episodes`` envs per
+    method (:mod:`ptdrl.evaluation.batched`), one pool task. The records are the same in every
+    case. ``gif``: a GIF of one env of one method, rendered while that method is rolled out (a
+    method from the cache: by a rollout of its own, in the pool)."""
     if episodes < 1 or not methods:
         raise ValueError("evaluation needs episodes >= 1 and at least one method")
     names = [m.name for m in methods]
@@ -257,74 +265,125 @@ def run_evaluation(
         setup = evaluation_setup(cfg, episodes, seed, classifier)
         with RolloutPool(setup) as inline:
             return run_evaluation(
-                cfg, methods, episodes, seed, w_values, classifier, progress, cache, inline, gif
+                cfg,
+                methods,
+                episodes,
+                seed,
+                w_values,
+                classifier,
+                progress,
+                cache,
+                inline,
+                gif,
+                batched,
             )
     setup = pool.setup
     if (setup.episodes, setup.seed) != (episodes, seed):
         raise ValueError("run_evaluation: the pool's setup is for other routes")
     inline = pool.workers == 1  # per-step bars only then (a worker's would garble the others')
     done: dict[str, tuple[list[dict], dict[str, torch.Tensor]]] = {}
-    rolled: dict[str, tuple[MethodSpec, Future, StageLock | None, float]] = {}  # in the pool
+    # In the pool, by task: its methods, their future (a list of results for a batched task),
+    # the cache locks this job holds for them, and when they were queued.
+    rolled: dict[str, tuple[list[MethodSpec], Future, list[StageLock | None], float]] = {}
     pending = list(methods)
     if not inline:  # the trained methods' rollouts take longest (a world model): first
         pending.sort(key=lambda m: m.kind not in TRAINED)
     gif_rollout: Future | None = None  # the GIF's own rollout, if its method was not rolled out
+    busy = object()  # claim(): another job rolls the method out
 
-    def finish(name: str) -> None:  # a rollout that ended: into the cache (if it has the lock)
-        spec, future, lock, start = rolled.pop(name)
-        try:
-            done[name] = future.result()
-            if lock is not None:
-                cache.store(spec, *done[name])
-        finally:
-            if lock is not None:
+    def claim(spec: MethodSpec) -> StageLock | object | None:
+        """Before ``spec``'s rollout: its records from the cache (then it is done, ``None``), the
+        cache lock this job then holds for it (a ``StageLock``; ``None`` without a cache), or
+        ``busy``."""
+        nonlocal gif_rollout
+        start = time.perf_counter()
+        if cache is None or not cache.cacheable(spec):
+            return None
+        lock = None
+        if (hit := cache.load(spec)) is None:
+            lock = cache.lock(spec)
+            if not lock.try_acquire():
+                return busy
+            if (hit := cache.load(spec)) is not None:  # (stored meanwhile)
                 lock.release()
-        how = "rolled out" if inline else "rolled out by a worker (time since it was queued)"
-        _log_rollout(spec, done[name][0], how, start)
+        if hit is None:
+            return lock
+        done[spec.name] = hit
+        pending.remove(spec)
+        if gif is not None and gif.method == spec.name:
+            gif_rollout = pool.submit(roll_out_gif, spec, gif)
+        _log_rollout(spec, hit[0], f"reused {cache.path(spec)}", start)
         bar.update(1)
+        return None
+
+    def submit(specs: list[MethodSpec], locks: list[StageLock | None]) -> None:
+        start = time.perf_counter()
+        mine = [s.name for s in specs]
+        with_gif = gif if gif is not None and gif.method in mine else None
+        args = (tuple(w_values), progress and inline, with_gif)
+        if len(specs) > 1:
+            future = pool.submit(roll_out_methods, tuple(specs), *args)
+        else:
+            future = pool.submit(roll_out_method, specs[0], *args)
+        key = " + ".join(mine)
+        rolled[key] = (specs, future, locks, start)
+        for spec in specs:
+            pending.remove(spec)
+        if future.done():  # (inline: stored before the next method runs)
+            finish(key)
+
+    def finish(key: str) -> None:  # a rollout that ended: into the cache (if it has the lock)
+        specs, future, locks, start = rolled.pop(key)
+        try:
+            results = future.result()
+            results = results if len(specs) > 1 else [results]
+            for spec, lock, result in zip(specs, locks, results, strict=True):
+                done[spec.name] = result
+                if lock is not None:
+                    cache.store(spec, *result)
+        finally:
+            for lock in locks:
+                if lock is not None:
+                    lock.release()
+        if len(specs) > 1:
+            how = f"rolled out in one batch with {len(specs) - 1} other methods"
+        else:
+            how = "rolled out" if inline else "rolled out by a worker (time since it was queued)"
+        for spec in specs:
+            _log_rollout(spec, done[spec.name][0], how, start)
+            bar.update(1)
 
     bar = tqdm(total=len(methods), desc="evaluate", unit="method", disable=not progress or inline)
     try:
+        if batched:
+            together, locks = [], []
+            for spec in [m for m in pending if m.kind in BATCHABLE]:
+                if (got := claim(spec)) is not busy and spec.name not in done:
+                    together.append(spec)
+                    locks.append(got)
+            groups = max(1, min(pool.workers, len(together)))  # one batch per worker
+            for g in range(groups):
+                if together[g::groups]:
+                    submit(together[g::groups], locks[g::groups])
         while pending or rolled:  # with a cache, a method another job rolls out waits for it
             for spec in list(pending):
-                start, lock = time.perf_counter(), None
-                if cache is not None and cache.cacheable(spec):
-                    if (hit := cache.load(spec)) is None:
-                        lock = cache.lock(spec)
-                        if not lock.try_acquire():
-                            continue  # another job rolls it out: the next method first
-                        if (hit := cache.load(spec)) is not None:  # (stored meanwhile)
-                            lock.release()
-                    if hit is not None:
-                        done[spec.name] = hit
-                        pending.remove(spec)
-                        if gif is not None and gif.method == spec.name:
-                            gif_rollout = pool.submit(roll_out_gif, spec, gif)
-                        _log_rollout(spec, hit[0], f"reused {cache.path(spec)}", start)
-                        bar.update(1)
-                        continue
-                with_gif = gif if gif is not None and gif.method == spec.name else None
-                future = pool.submit(
-                    roll_out_method, spec, tuple(w_values), progress and inline, with_gif
-                )
-                rolled[spec.name] = (spec, future, lock, start)
-                pending.remove(spec)
-                if future.done():  # (inline: stored before the next method runs)
-                    finish(spec.name)
+                if (got := claim(spec)) is not busy and spec.name not in done:
+                    submit([spec], [got])
             running = [future for _, future, _, _ in rolled.values()]
             if running:
                 wait(running, timeout=1.0 if pending else None, return_when=FIRST_COMPLETED)
             elif pending:
                 time.sleep(1.0)  # only methods that other jobs hold: poll their locks
-            for name in [n for n, (_, f, _, _) in rolled.items() if f.done()]:
-                finish(name)
+            for key in [k for k, (_, f, _, _) in rolled.items() if f.done()]:
+                finish(key)
         if gif_rollout is not None:
             gif_rollout.result()
     finally:
         bar.close()
-        for _, _, lock, _ in rolled.values():  # (after an error: free what this job held)
-            if lock is not None:
-                lock.release()
+        for _, _, locks, _ in rolled.values():  # (after an error: free what this job held)
+            for lock in locks:
+                if lock is not None:
+                    lock.release()
     # the evaluation env's sets and v_max (every method's env has them: the same cfg)
     env_sets, v_max = nav_sets_and_v_max(cfg)
     records: list[dict] = []
@@ -381,6 +440,59 @@ def roll_out_method(
     return out
 
 
+def roll_out_methods(
+    setup: RolloutSetup,
+    specs: Sequence[MethodSpec],
+    w_values: Sequence[float],
+    progress: bool = False,
+    gif: EpisodeGif | None = None,
+) -> list[tuple[list[dict], dict[str, torch.Tensor]]]:
+    """Each of ``specs``' records and start state with traces, as :func:`roll_out_method` gives
+    them, from one rollout of a NavEnv with a copy of the setup's routes per method
+    (:mod:`ptdrl.evaluation.batched`; a pool task). With ``gif`` (of one of ``specs``), also
+    its GIF."""
+    if any(spec.kind not in BATCHABLE for spec in specs):
+        raise ValueError(f"roll_out_methods: only methods of kinds {BATCHABLE} share a batch")
+    cfg, e, names = setup.cfg, setup.episodes, [spec.name for spec in specs]
+    env = make_nav_env(
+        cfg,
+        batch_size=e * len(specs),
+        seed=setup.seed,
+        occ_map=setup.occ,
+        fields=setup.fields,
+        replicas=len(specs),
+    )
+    policies, world_models = [], []
+    for spec in specs:
+        trained = spec.kind == "ptdrl"
+        world_models.append(ptdrl_world_model(cfg, spec) if trained else None)
+        policies.append(
+            ptdrl_policy(cfg, spec, env.param_sets)
+            if trained
+            else baseline_policy(spec, env.param_sets, e, setup.seed, setup.classifier)
+        )
+    classifier = None if setup.classifier is None else per_copy(setup.classifier, e)
+    recorder = None
+    if gif is not None:  # (the GIF's env, in its method's copy)
+        copy_gif = dataclasses.replace(gif, index=names.index(gif.method) * e + gif.index)
+        recorder = GifRecorder(copy_gif, gif.method)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        records, extra = rollout_episodes(
+            env,
+            CopiesPolicy(policies, world_models, e),
+            f"{len(specs)} methods",
+            w_values,
+            progress,
+            classifier=classifier,
+            trace=True,
+            on_step=recorder,
+        )
+    env.close()
+    if recorder is not None:
+        recorder.save()
+    return split_copies(records, extra, names, e)
+
+
 def roll_out_gif(setup: RolloutSetup, spec: MethodSpec, gif: EpisodeGif) -> Path:
     """``gif`` by a rollout of ``spec`` of its own on the setup's routes (a pool task)."""
     env, policy = build_env_and_policy(
@@ -410,32 +522,55 @@ def build_env_and_policy(
 ) -> tuple[EnvBase, Callable[[TensorDictBase], TensorDictBase]]:
     """The env (``episodes`` envs, seed ``seed``) and the policy of one method."""
     if spec.kind == "ptdrl":
-        # the state the policy was trained on, whatever this config's tuner.state says
-        wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn, state=policy_state_kind(spec.ddqn))
+        wm = ptdrl_world_model(cfg, spec)
         env = make_tuner_env(cfg, wm, episodes, seed, occ, fields)
-        sets = env.base_env.param_sets
-        actor = load_q_ensemble([spec.ddqn, *spec.ensemble], cfg["env"]["device"])
-        if spec.fallback_set is not None:
-            fallback = spec.sets.index(spec.fallback_set)
-            actor = FallbackQPolicy(actor, fallback, spec.fallback_margin)
-        policy = MappedActionPolicy(actor, set_indices(spec.sets, sets, spec.name))
-        return env, HoldAction(policy, policy_decision_period(spec.ddqn))
+        return env, ptdrl_policy(cfg, spec, env.base_env.param_sets)
     if spec.kind == "applr":
         p = load_param_actor(spec.td3, cfg["env"]["device"])
         wm = load_env_world_model(cfg, spec.vae, spec.mdnrnn, state=p.state)
         env = make_tuner_env(cfg, wm, episodes, seed, occ, fields, param_ranges=p.ranges)
         return env, HoldAction(p.actor, p.decision_period)
     env = make_nav_env(cfg, batch_size=episodes, seed=seed, occ_map=occ, fields=fields)
-    sets = env.param_sets
+    return env, baseline_policy(spec, env.param_sets, episodes, seed, classifier)
+
+
+def ptdrl_world_model(cfg: Mapping[str, Any], spec: MethodSpec) -> WorldModelTransform:
+    """The frozen world model of a PTDRL method, computing the state its policy was trained on
+    (whatever this config's ``tuner.state`` says)."""
+    return load_env_world_model(cfg, spec.vae, spec.mdnrnn, state=policy_state_kind(spec.ddqn))
+
+
+def ptdrl_policy(cfg: Mapping[str, Any], spec: MethodSpec, sets: ParameterSets) -> Policy:
+    """A PTDRL method's greedy policy on the world model's ``state``, its actions mapped onto
+    the env's ``sets`` and held for its decision period."""
+    actor = load_q_ensemble([spec.ddqn, *spec.ensemble], cfg["env"]["device"])
+    if spec.fallback_set is not None:
+        fallback = spec.sets.index(spec.fallback_set)
+        actor = FallbackQPolicy(actor, fallback, spec.fallback_margin)
+    policy = MappedActionPolicy(actor, set_indices(spec.sets, sets, spec.name))
+    return HoldAction(policy, policy_decision_period(spec.ddqn))
+
+
+def baseline_policy(
+    spec: MethodSpec,
+    sets: ParameterSets,
+    episodes: int,
+    seed: int,
+    classifier: Callable[[torch.Tensor], torch.Tensor] | None = None,
+) -> Policy:
+    """The policy of a method that is not trained (fixed, random, APPLD, APPLD-oracle) on
+    ``episodes`` envs of the routes' ``seed`` whose parameter sets are ``sets``."""
     if spec.kind == "fixed":
-        return env, FixedSetPolicy(int(set_indices([str(spec.set_name)], sets, spec.name)[0]))
+        return FixedSetPolicy(int(set_indices([str(spec.set_name)], sets, spec.name)[0]))
     if spec.kind == "random":
         table = set_indices(spec.sets, sets, spec.name)
         inner = RandomSwitchPolicy(len(table), episodes, spec.min_hold, spec.max_hold, seed)
-        return env, MappedActionPolicy(inner, table)
+        return MappedActionPolicy(inner, table)
+    if spec.kind in TRAINED:
+        raise ValueError(f"method {spec.name!r}: {spec.kind} is a trained method")
     table = context_set_table(spec.context_sets or APPLD_SETS, sets.names)
     if spec.kind == "appld":
         if classifier is None:
             raise ValueError(f"method {spec.name!r}: APPLD needs a context classifier")
-        return env, ContextSetPolicy(table, classifier)
-    return env, ContextSetPolicy(table, None)
+        return ContextSetPolicy(table, classifier)
+    return ContextSetPolicy(table, None)

@@ -26,6 +26,7 @@ from ptdrl.envs.world.pool import evaluation_map_configs, map_labels
 from ptdrl.evaluation.episode_gif import EpisodeGif
 from ptdrl.evaluation.plots import plot_trajectories, plot_value_function
 from ptdrl.evaluation.protocol import (
+    BATCHABLE,
     MethodSpec,
     RolloutCache,
     evaluation_setup,
@@ -200,9 +201,14 @@ class EvaluateConfig:
     num_threads: int
     workers: int | str  # rollout processes: "auto" (one per core) or a count
     ddqn_weights: str | None = None  # WEIGHTS: the ddqn input's file; None: last
+    batch_methods: bool | str = "auto"  # one batched rollout of all but APPLR: batches_methods
 
     def __post_init__(self) -> None:
         resolve_workers(self.workers, 1, "evaluate.workers")
+        if self.batch_methods not in (True, False, "auto"):
+            raise ValueError(
+                f"config 'evaluate.batch_methods': true, false or auto, got {self.batch_methods!r}"
+            )
         if self.ddqn_weights not in (None, *WEIGHTS):
             raise ValueError(
                 f"config 'evaluate.ddqn_weights': one of {sorted(WEIGHTS)} or null, got "
@@ -340,6 +346,19 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     return evaluate(ecfg, out_dir)
 
 
+def batches_methods(cfg: Mapping[str, Any]) -> bool:
+    """Whether the evaluation rolls its methods out in one batch (``evaluate.batch_methods``;
+    ``auto``: on a GPU). The records are the same either way. On the project's 2-core CPU the
+    batch was not faster than one worker process per method
+    (``docs/results/2026-12-25_batched_evaluation``): its envs whose episode has ended still
+    step in the world until the batch's longest episode ends, and the GIF is drawn while the
+    batch waits; on a GPU one batch of 490 envs replaces 7 rollouts of 70."""
+    value = cfg["batch_methods"]
+    if value == "auto":
+        return torch.device(cfg["env"]["device"]).type == "cuda"
+    return bool(value)
+
+
 def rollout_cache(cfg: Mapping[str, Any]) -> RolloutCache | None:
     """The cache of ``cfg['rollout_cache']`` (a folder) for this evaluation, or ``None``: also
     when the code has uncommitted changes or is not a git checkout (the key holds the commit)."""
@@ -396,6 +415,7 @@ def _evaluate_map(
         rollout_cache(cfg),
         pool,
         gif,
+        batches_methods(cfg),
     )
 
 
@@ -433,11 +453,14 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     # fields). One map: they get its setup once (provide); several: each task carries its
     # map's (pool.on).
     workers, threads = cfg["workers"], int(cfg["num_threads"])
+    tasks = len(methods)  # rollouts: one per method, or one for all that share a batch
+    if batches_methods(cfg):
+        tasks = 1 + sum(m.kind not in BATCHABLE for m in methods)
     with RolloutPool.for_stage(
         None,
         workers,
         threads,
-        len(methods),
+        tasks,
         NAME,
         deferred=len(maps) == 1,
         preload=(run_evaluation.__module__,),

@@ -236,11 +236,13 @@ def build_world(
     occ_map: OccupancyMap | None = None,
     fields: GoalFields | None = None,
     compile: bool = False,
+    replicas: int = 1,
 ) -> World:
     """A :class:`World` of ``batch_size`` envs from config mappings (map and fields may be
     passed in to share them between worlds, planned with :func:`plan_fields` from the same
     ``map_cfg``; ``compile``: see :class:`World`). With ``map.routes``, the envs drive the
-    map's fixed routes (env ``i`` route ``i mod R``) instead of sampled ones."""
+    map's fixed routes (env ``i`` route ``i mod R``) instead of sampled ones. ``replicas``: the
+    batch is that many copies of one batch (:class:`World`)."""
     robot = bind(RobotConfig, robot_cfg, "robot")
     fixed_routes = load_map_routes(map_cfg)  # (a bad routes file fails before the map is read)
     occ_map = occ_map if occ_map is not None else load_map(map_cfg)
@@ -257,4 +259,5 @@ def build_world(
         seed=seed,
         device=device,
         compile=compile,
+        replicas=replicas,
     )

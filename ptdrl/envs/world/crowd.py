@@ -25,6 +25,7 @@ import torch
 from ptdrl.config import require
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.replicas import draw_replicated
 
 
 @dataclass(frozen=True)
@@ -107,11 +108,19 @@ class Crowd:
     """Samples and advances a batched social-force crowd on one map."""
 
     def __init__(
-        self, cfg: CrowdConfig, occ_map: OccupancyMap, fields: GoalFields, compile: bool = False
+        self,
+        cfg: CrowdConfig,
+        occ_map: OccupancyMap,
+        fields: GoalFields,
+        compile: bool = False,
+        replicas: int = 1,
     ) -> None:
         """``compile``: ``torch.compile`` the forces and integration of a sub-step (see
-        :class:`~ptdrl.envs.world.world.World`)."""
+        :class:`~ptdrl.envs.world.world.World`). ``replicas``: the batches stepped are that many
+        copies of one batch, and each step's random numbers are drawn for one copy and repeated
+        (:mod:`ptdrl.envs.world.replicas`; :meth:`sample` draws for what it is asked)."""
         self.cfg = cfg
+        self.replicas = replicas
         self.map = occ_map
         self.fields = fields
         self.device = fields.device
@@ -226,8 +235,10 @@ class Crowd:
         target = self.fields.waypoint_from_cell(s.goal, cell)
         noise = None
         if cfg.noise_std > 0:
-            noise = cfg.noise_std * torch.randn(
-                s.vel.shape, generator=generator, device=s.vel.device
+            noise = cfg.noise_std * draw_replicated(
+                lambda shape: torch.randn(shape, generator=generator, device=s.vel.device),
+                s.vel.shape,
+                self.replicas,
             )
         weight = self._pair_weight(s.pos.shape[1], s.pos.device)
         gap_scale = self._gap_scale(s.pos.shape[1], s.pos.device)
@@ -282,7 +293,13 @@ class Crowd:
         # draw made only when some env's human arrived would shift every other env's random
         # numbers, and an env's world would depend on the others' (NavEnv.skip_envs needs not).
         k = self.fields.num_goals
-        shift = torch.randint(1, max(k, 2), s.goal.shape, generator=generator, device=s.goal.device)
+        shift = draw_replicated(
+            lambda shape: torch.randint(
+                1, max(k, 2), shape, generator=generator, device=s.goal.device
+            ),
+            s.goal.shape,
+            self.replicas,
+        )
         s.goal = torch.where(done, (s.goal + shift) % max(k, 1), s.goal)
         s.slow_time = torch.where(done, torch.zeros_like(s.slow_time), s.slow_time)
 

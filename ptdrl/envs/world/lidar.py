@@ -17,6 +17,7 @@ import torch
 from ptdrl.envs.compiling import compile_once
 from ptdrl.envs.lookup import take
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.replicas import draw_replicated
 
 SPHERE_ITERS = 12  # default sphere-tracing steps of a ray cast (speed only; conf/lidar/)
 
@@ -283,6 +284,7 @@ def scan(
     generator: torch.Generator | None = None,
     side_rays: bool = False,
     compiled: bool = False,
+    replicas: int = 1,
 ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """One 360° scan per env: ranges ``[B, N]`` (m) from ``pos [B, 2]`` at ``heading [B]``.
 
@@ -291,6 +293,8 @@ def scan(
     right of the heading (walls only, exact, capped at ``max_range``): two more rays per env in
     the same batch of ray casts, far cheaper than a cast of their own. ``compiled``: the casts'
     fixed-shape first phase runs under ``torch.compile`` (equal to eager up to float rounding).
+    ``replicas``: the noise is drawn for one of that many copies of a batch and repeated
+    (:mod:`ptdrl.envs.world.replicas`).
     """
     b = pos.shape[0]
     angles = heading[:, None] + cfg.beam_angles(pos.device)[None]  # [B, N]
@@ -307,7 +311,11 @@ def scan(
     beams = static[:, : cfg.num_beams]
     ranges = torch.minimum(beams, raycast_disks(pos, angles, humans, human_radius, cfg.max_range))
     if cfg.noise_std > 0:
-        noise = cfg.noise_std * torch.randn(ranges.shape, generator=generator, device=pos.device)
+        noise = cfg.noise_std * draw_replicated(
+            lambda shape: torch.randn(shape, generator=generator, device=pos.device),
+            ranges.shape,
+            replicas,
+        )
         ranges = torch.where(
             ranges < cfg.max_range, (ranges + noise).clamp(0, cfg.max_range), ranges
         )

@@ -15,6 +15,7 @@ from ptdrl.envs.world.crowd import Crowd, CrowdConfig, CrowdState
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.lidar import LidarConfig, scan
 from ptdrl.envs.world.maps import MapError, OccupancyMap
+from ptdrl.envs.world.replicas import replica_rows, tile
 from ptdrl.envs.world.robot import (
     RobotConfig,
     RobotState,
@@ -84,20 +85,27 @@ class World:
         device: torch.device | str = "cpu",
         compile: bool = False,
         fixed_routes: FixedRoutes | None = None,
+        replicas: int = 1,
     ) -> None:
         """``compile``: ``torch.compile`` the robot's and the crowd's motion and the lidar's first
         phase (fixed-shape tensor code: ~2x faster on CPU, equal to eager up to float rounding,
         so trajectories differ slightly between the two; the first step compiles, a few seconds
         per batch shape). ``fixed_routes``: drive these instead of sampled routes (each checked:
-        a free start, a free goal the planner reaches, ``MapError`` otherwise)."""
+        a free start, a free goal the planner reaches, ``MapError`` otherwise). ``replicas``: the
+        batch is that many copies of ``batch_size / replicas`` envs, each drawing the random
+        numbers (routes, crowds, noise) that a world of that size and ``seed`` would
+        (:mod:`ptdrl.envs.world.replicas`): copies driven alike stay equal, and envs driven
+        differently are paired episode by episode. Such a world resets all its envs at once."""
         if batch_size < 1:
             raise ValueError(f"World batch_size must be >= 1 environment, got {batch_size}")
+        self.replicas = replicas
+        self._replica_rows = replica_rows(batch_size, replicas)
         self.device = torch.device(device)
         self.map = occ_map.to(self.device)
         self.fields = fields.to(self.device)
         self.robot_cfg, self.lidar_cfg, self.route_cfg = robot, lidar, routes
         self.compile = compile
-        self.crowd_model = Crowd(crowd, self.map, self.fields, compile)
+        self.crowd_model = Crowd(crowd, self.map, self.fields, compile, replicas)
         self._move_robot = (
             torch.compile(self._move_robot_eager, dynamic=False)
             if compile
@@ -110,7 +118,7 @@ class World:
         self.routes = None if fixed_routes is None else fixed_routes.to(self.device)
         self.route_index: torch.Tensor | None = None  # [B] fixed route of each env
         if self.routes is not None:
-            self.route_index = self.routes.env_routes(batch_size)
+            self.route_index = tile(self.routes.env_routes(self._replica_rows), replicas)
             self.route_goal = self._check_fixed_routes()
         self.robot: RobotState
         self.crowd: CrowdState
@@ -132,17 +140,29 @@ class World:
         n = int(mask.sum())
         if n == 0:
             return
+        if self.replicas > 1 and n < b:
+            raise ValueError(
+                f"a World of {self.replicas} replicas resets all its {b} envs at once, not {n}"
+            )
+        drawn = mask  # the envs whose routes and crowds are drawn: a replicated world's first copy
+        if self.replicas > 1:
+            drawn = torch.arange(b, device=self.device) < self._replica_rows
+        m = int(drawn.sum())
         if self.routes is None:
-            start, goal = self.fields.sample_routes(n, self.route_cfg.min_length, self.generator)
+            start, goal = self.fields.sample_routes(m, self.route_cfg.min_length, self.generator)
             toward = self.fields.waypoint(goal, start) - start
             heading = torch.atan2(toward[:, 1], toward[:, 0])
         else:
-            which = self.route_index[mask]  # [n]
+            which = self.route_index[drawn]  # [m]
             start, yaw = self.routes.start[which], self.routes.yaw[which]
             heading = torch.atan2(yaw.sin(), yaw.cos())
             goal = self.route_goal[which]
+        humans = self.crowd_model.sample(m, start, self.generator)
+        if self.replicas > 1:  # (the first copy's draws, for every copy)
+            start, heading, goal = (tile(x, self.replicas) for x in (start, heading, goal))
+            fields = CrowdState.__dataclass_fields__
+            humans = CrowdState(**{k: tile(getattr(humans, k), self.replicas) for k in fields})
         zeros = torch.zeros(n, device=self.device)
-        humans = self.crowd_model.sample(n, start, self.generator)
         if not hasattr(self, "robot"):
             self.robot = RobotState(start, heading, zeros, zeros.clone())
             self.crowd = humans
@@ -167,7 +187,10 @@ class World:
         away along a path if one is (else any reachable place): multi-goal episodes.
 
         A goal is drawn for every env and kept where ``mask`` is set, so that the random numbers
-        drawn do not depend on which envs arrived (call it every step, as ``NavEnv`` does)."""
+        drawn do not depend on which envs arrived (call it every step, as ``NavEnv`` does).
+        Not in a replicated world: the draw's weights depend on where each robot is."""
+        if self.replicas > 1:
+            raise ValueError("multi-goal episodes (new_goals) cannot run in a replicated World")
         dist = self.fields.distance[:, self.fields.flat_cell(self.robot.pos)].T  # [B, K]
         far = torch.isfinite(dist) & (dist >= self.route_cfg.min_length)
         weights = torch.where(far.any(1, keepdim=True), far, torch.isfinite(dist) & (dist > 0))
@@ -321,6 +344,7 @@ class World:
             self.generator,
             side_rays=True,
             compiled=self.compile and mask is None,  # (a compiled cast per batch shape)
+            replicas=self.replicas,  # (a replicated world's mask, if any, holds every env)
         )
 
     # --- ground truth --------------------------------------------------------------------------
