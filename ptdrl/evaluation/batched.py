@@ -5,9 +5,12 @@ Copy ``k`` (envs ``k * E`` to ``(k + 1) * E - 1``) starts from the routes and cr
 envs of the evaluation's seed and draws their random numbers, so its episodes are those that
 the method's own rollout of ``E`` envs would give, bit for bit: the world, the planner and the
 cost-map compute each env's row on its own, whatever the batch's size (a test checks it). One
-step of ``R * E`` envs costs far less than ``R`` steps of ``E`` envs, most of whose time is
-per-call overhead at ``E = 70``. The methods' own networks (a world model, a Q-network, the
-APPLD classifier) see only their copy's ``E`` rows, as in a rollout of their own.
+step of ``R * E`` envs costs less than ``R`` steps of ``E`` envs (on 2 CPU threads, B = 490
+steps ~2x the envs per second of B = 70 on one), but the batch steps until its longest episode
+ends, and its finished envs still step in the world: on a 2-core CPU that ate the gain
+(``docs/results/2026-12-25_batched_evaluation``). The methods' own networks (a world model, a
+Q-network, the APPLD classifier) see only their copy's ``E`` rows, as in a rollout of their
+own.
 
 TorchRL's ``TransformedEnv`` applies one transform stack to the whole batch; here only one
 copy has a world model, so :class:`CopiesPolicy` runs each method's world-model transform on

@@ -361,10 +361,8 @@ def run_evaluation(
                 if (got := claim(spec)) is not busy and spec.name not in done:
                     together.append(spec)
                     locks.append(got)
-            groups = max(1, min(pool.workers, len(together)))  # one batch per worker
-            for g in range(groups):
-                if together[g::groups]:
-                    submit(together[g::groups], locks[g::groups])
+            if together:
+                submit(together, locks)
         while pending or rolled:  # with a cache, a method another job rolls out waits for it
             for spec in list(pending):
                 if (got := claim(spec)) is not busy and spec.name not in done:

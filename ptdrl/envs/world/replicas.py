@@ -7,8 +7,7 @@ same numbers whatever its neighbours do. So ``R`` policies evaluated on the same
 draw identical random numbers, and a batch of their ``R`` copies reproduces each of them bit for
 bit if it draws for ``B0`` envs and repeats the draw ``R`` times. That is what the helpers here
 do; an evaluation then rolls out several methods in one batched rollout
-(:mod:`ptdrl.evaluation.batched`), which steps far more envs per second than one rollout per
-method (a step costs little more at B = 490 than at B = 70 per env; ``benchmarks/env_step.py``).
+(:mod:`ptdrl.evaluation.batched`).
 """
 
 from __future__ import annotations
