@@ -2,7 +2,7 @@
 gradient updates (PER sample + Double-DQN loss + Adam + priority update), per frame.
 
     python benchmarks/ddqn_throughput.py [--batch 16 64] [--batches 8] [--updates-per-frame 0.125]
-        [--threads 2] [hydra overrides of conf/ddqn.yaml, e.g. crowd.num_humans=40]
+        [--threads 2] [--device cuda] [hydra overrides of conf/ddqn.yaml, e.g. crowd.num_humans=40]
 
 The world model has the default sizes (ConvVAE 32-64-128-256 -> 32, MDN-RNN 256) with random
 weights: its cost does not depend on the weights. Runs ``DDQNTrainer`` for ``--batches``
@@ -39,12 +39,14 @@ def main() -> None:
     parser.add_argument("--batches", type=int, default=8)
     parser.add_argument("--updates-per-frame", type=float, default=0.125)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--device", default=None, help="env.device (default: the config's, cpu)")
     parser.add_argument(
         "--follow-load", action="store_true", help="ThreadGovernor (the stage's ddqn.follow_load)"
     )
     args, overrides = parser.parse_known_args()
     torch.set_num_threads(args.threads)
-    cfg = compose_config("ddqn", ["inputs.vae=unused", "inputs.mdnrnn=unused", *overrides])
+    device = [f"env.device={args.device}"] if args.device else []
+    cfg = compose_config("ddqn", ["inputs.vae=unused", "inputs.mdnrnn=unused", *device, *overrides])
     occ = load_map(cfg["map"])
     fields = plan_fields(occ, cfg["map"], cfg["robot"]["radius"])
     torch.manual_seed(0)
@@ -54,7 +56,7 @@ def main() -> None:
     bf16 = encoder_bf16(precision, cfg["env"]["device"])
     world_model = WorldModelTransform(vae, rnn, vae.latent_dim, rnn.hidden, compiled, bf16)
     print(
-        f"{args.threads} threads, {cfg['crowd']['num_humans']} humans, "
+        f"device {cfg['env']['device']}, {args.threads} threads, {cfg['crowd']['num_humans']} humans, "
         f"{args.updates_per_frame} updates/frame of {cfg['ddqn']['batch_size']} transitions, "
         f"ddqn.compile {compiled}, env.compile {cfg['env']['compile']}, "
         f"tuner.encoder_precision {precision} (bf16: {bf16})"
