@@ -4,6 +4,7 @@ builder on a fixed fake result, pairing of methods' episodes, the APPLD policies
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -720,8 +721,14 @@ def test_workers_started_before_their_setup_give_the_serial_records(tmp_path):
     processes = list(pool._executor._processes.values())
     assert len(processes) == 2
     pool.close()
-    for process in processes:  # (a generous bound on a hang, not a speed test)
+    # (A generous bound on a hang, not a speed test. The executor's own thread joins its
+    # workers too: is_alive() may read True for a moment after join() returned, while that
+    # thread has reaped the process but not yet recorded its exit code.)
+    deadline = time.monotonic() + 300
+    for process in processes:
         process.join(timeout=300)
+        while process.is_alive() and time.monotonic() < deadline:
+            time.sleep(0.1)
         assert not process.is_alive()
 
 
