@@ -68,7 +68,9 @@ class CopiesPolicy(TensorDictModuleBase):
         return tensordict.set("action", torch.cat(actions))
 
 
-def per_copy(fn: Callable[[torch.Tensor], torch.Tensor], episodes: int) -> Callable:
+def per_copy(
+    fn: Callable[[torch.Tensor], torch.Tensor], episodes: int
+) -> Callable[[torch.Tensor], torch.Tensor]:
     """``fn`` (rows -> rows) applied to each copy's ``episodes`` rows on their own, as in a
     rollout of one copy (a network's result may depend on its batch's size in the last bit)."""
 
