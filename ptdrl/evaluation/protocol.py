@@ -261,22 +261,8 @@ def run_evaluation(
             f"config 'plots': gif_episode must be in [0, {episodes}) and gif_max_frames >= 1, "
             f"got {gif.index} and {gif.max_frames}"
         )
-    if pool is None:
-        setup = evaluation_setup(cfg, episodes, seed, classifier)
-        with RolloutPool(setup) as inline:
-            return run_evaluation(
-                cfg,
-                methods,
-                episodes,
-                seed,
-                w_values,
-                classifier,
-                progress,
-                cache,
-                inline,
-                gif,
-                batched,
-            )
+    if pool is None:  # (one process: an inline pool, which holds nothing to close)
+        pool = RolloutPool(evaluation_setup(cfg, episodes, seed, classifier))
     setup = pool.setup
     if (setup.episodes, setup.seed) != (episodes, seed):
         raise ValueError("run_evaluation: the pool's setup is for other routes")
