@@ -30,7 +30,7 @@ from stage_main import absolute_paths
 from tqdm import tqdm
 
 from ptdrl.envs.factory import make_nav_env
-from ptdrl.envs.render import check_episode_path, render_env, save_episode
+from ptdrl.envs.render import WorldView, check_episode_path, render_env, save_episode
 from ptdrl.params import ParameterSets
 from ptdrl.tuner.inference import Tuner
 
@@ -65,7 +65,8 @@ def main(cfg: DictConfig) -> None:
             )
 
     td = env.reset()
-    frames = [render_env(env, index, zoom=zoom)]
+    view = WorldView(zoom)  # one figure for every frame
+    frames = [render_env(env, index, zoom=zoom, view=view)]
     outcome, step, cmd_vel, chosen = "frame limit", 0, None, []
     with tqdm(total=(max_frames - 1) * every, desc="episode", unit="step") as bar:
         while len(frames) < max_frames:
@@ -86,7 +87,7 @@ def main(cfg: DictConfig) -> None:
             bar.update(1)
             done = bool(td["done"][index])
             if done or step % every == 0:
-                frames.append(render_env(env, index, zoom=zoom))
+                frames.append(render_env(env, index, zoom=zoom, view=view))
                 bar.set_postfix(frames=len(frames), refresh=False)
             if done:
                 if bool(td["collision"][index]):

@@ -167,3 +167,41 @@ def test_render_episode_config_composes():
     assert (cfg["steps"], cfg["every"], cfg["env_index"], cfg["zoom"]) == (300, 2, 0, 4.0)
     assert cfg["output"] == "episode.gif"
     assert cfg["env"]["episode"]["dt"] == compose_config("nav")["env"]["episode"]["dt"]
+
+
+def test_a_kept_view_draws_what_a_fresh_figure_draws(env, hospital):
+    """One WorldView over an episode start (no rollout, no legend entry for it), steps (a
+    rollout) and a new start again, zoomed and whole-map: each frame equals the frame a fresh
+    figure draws of the same state (nothing of an earlier frame stays in a later one)."""
+    room, _, _ = _room_env()
+    for zoom in (3.0, None):
+        view = render.WorldView(zoom)
+        td = env.reset()
+        for k in (None, 0, 5, "reset", 2):
+            if k == "reset":
+                td = env.reset()
+            elif k is not None:
+                td = _step(env, td, k)
+            kept = render_env(env, 1, zoom=zoom, view=view)
+            assert np.array_equal(kept, render_env(env, 1, zoom=zoom)), (zoom, k)
+        room.reset()  # another map: the view rebuilds itself
+        assert np.array_equal(
+            render_env(room, 0, zoom=zoom, view=view), render_env(room, 0, zoom=zoom)
+        )
+        view.close()
+    with pytest.raises(ValueError, match=r"the view draws zoom=3\.0"):
+        render_env(env, 0, zoom=4.0, view=render.WorldView(3.0))
+
+
+def test_gif_colours_stay_close(env, tmp_path):
+    """The GIF's 256-colour frames against the RGB frames: the flat colours exact up to a few
+    levels, every pixel's error small."""
+    td = env.reset()
+    frames = []
+    for k in (0, 3, 5):
+        td = _step(env, td, k)
+        frames.append(render_env(env, 0, zoom=3.0))
+    back = iio.imread(save_episode(frames, tmp_path / "ep.gif", fps=5), index=None)[..., :3]
+    error = np.abs(back.astype(int) - np.stack(frames).astype(int))
+    assert back.shape == np.stack(frames).shape
+    assert error.mean() < 2.0 and np.quantile(error.max(-1), 0.99) <= 16

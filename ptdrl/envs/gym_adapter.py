@@ -126,6 +126,7 @@ class NavGymEnv(gymnasium.Env):
         self.action_space = spaces.Discrete(len(self.nav_env.param_sets))
         self.observation_space = self._make_spaces()
         self._td: TensorDictBase | None = None
+        self._view = None  # render()'s WorldView, built at its first call
 
     # --- spaces ----------------------------------------------------------------------------------
 
@@ -236,12 +237,17 @@ class NavGymEnv(gymnasium.Env):
                 "render() called without a render_mode; make the env with render_mode='rgb_array'"
             )
             return None
-        from ptdrl.envs.render import render_env
+        from ptdrl.envs.render import WorldView, render_env
 
-        return render_env(self.nav_env, 0, zoom=self.render_zoom)
+        if self._view is None:  # (kept between frames: a fresh figure per frame is slow)
+            self._view = WorldView(self.render_zoom)
+        return render_env(self.nav_env, 0, zoom=self.render_zoom, view=self._view)
 
     def close(self) -> None:
         self._td = None
+        if self._view is not None:
+            self._view.close()
+            self._view = None
 
 
 if ENV_ID not in gymnasium.registry:

@@ -14,7 +14,7 @@ from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ptdrl.envs.nav_env import NavEnv
-from ptdrl.envs.render import render_env, save_episode
+from ptdrl.envs.render import WorldView, render_env, save_episode
 
 
 @dataclass(frozen=True)
@@ -31,10 +31,11 @@ class EpisodeGif:
 class GifRecorder:
     """Renders env ``gif.index`` of a rollout (``__call__(nav, next, t)``, after reset with
     ``next=None, t=0`` and after every step ``t``) until its episode ends; :meth:`save` writes
-    the GIF."""
+    the GIF. Its frames are drawn by one :class:`WorldView` (a zoomed view of 5 m)."""
 
     def __init__(self, gif: EpisodeGif, title: str) -> None:
         self.gif, self.title = gif, title
+        self.view = WorldView(zoom=5.0)
         self.frames: list[np.ndarray] = []
         self.every, self.dt, self.ended = 1, 0.1, False
 
@@ -50,9 +51,10 @@ class GifRecorder:
             self.ended = bool(nxt["done"].reshape(-1)[index])
             if not (self.ended or t % self.every == 0):
                 return
-        self.frames.append(render_env(nav, index, zoom=5.0, title=self.title))
+        self.frames.append(render_env(nav, index, 5.0, self.title, view=self.view))
 
     def save(self) -> Path:
+        self.view.close()
         return save_episode(self.frames, self.gif.path, fps=1.0 / (self.dt * self.every))
 
 
