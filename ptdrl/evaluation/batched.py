@@ -3,8 +3,12 @@ of a replicated NavEnv (:mod:`ptdrl.envs.world.replicas`), each copy driven by o
 
 Copy ``k`` (envs ``k * E`` to ``(k + 1) * E - 1``) starts from the routes and crowds of ``E``
 envs of the evaluation's seed and draws their random numbers, so its episodes are those that
-the method's own rollout of ``E`` envs would give, bit for bit: the world, the planner and the
-cost-map compute each env's row on its own, whatever the batch's size (a test checks it). One
+the method's own rollout of ``E`` envs would give: the world, the planner and the cost-map
+compute each env's row on its own, whatever the batch's size (a test checks it), but for the
+last bits of some lidar ranges. The lidar's exact cell traversal sizes its chunks by the rays
+still in flight, and ~3 in 10,000 ranges of 70 envs differ by up to 5e-7 m when 420 other
+envs are cast with them (``benchmarks/lidar_batch_dependence.py``). The cost-map's 5 cm cells
+absorb that: the default evaluation's records were byte-identical both ways. One
 step of ``R * E`` envs costs less than ``R`` steps of ``E`` envs (on 2 CPU threads, B = 490
 steps ~2x the envs per second of B = 70 on one), but the batch steps until its longest episode
 ends, and its finished envs still step in the world: on a 2-core CPU that ate the gain

@@ -4,9 +4,10 @@
 Every random draw of a world is made for its whole batch at once, with shapes that do not depend
 on its state (``Crowd._replan``, ``World.new_goals``): env ``i`` of a batch of ``B0`` draws the
 same numbers whatever its neighbours do. So ``R`` policies evaluated on the same seeded routes
-draw identical random numbers, and a batch of their ``R`` copies reproduces each of them bit for
-bit if it draws for ``B0`` envs and repeats the draw ``R`` times. That is what the helpers here
-do; an evaluation then rolls out several methods in one batched rollout
+draw identical random numbers, and a batch of their ``R`` copies reproduces each of them if it
+draws for ``B0`` envs and repeats the draw ``R`` times (up to the last bits of a few lidar
+ranges, which depend on the batch's other rays: see :mod:`ptdrl.evaluation.batched`). That is
+what the helpers here do; an evaluation then rolls out several methods in one batched rollout
 (:mod:`ptdrl.evaluation.batched`).
 """
 
