@@ -167,3 +167,40 @@ def test_noise_is_added_to_hits_only():
     assert abs(float(r[:, 0].std()) - 0.02) < 0.004
     assert abs(float(r[:, 0].mean()) - 2.0) < 0.005
     assert (r[:, 180] == 3.5).all()  # -x: nothing within range
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_ray_is_cast_alike_among_any_other_rays(compiled):
+    """Each ray's range is its own: 9 envs' scans equal, bit for bit, the same envs' scans among
+    36 (compiled: the full cast's fixed-shape kernel against the any-count one), also when
+    ``skip`` leaves envs out, whose beams then see only the people (the disks' own cast); the
+    side clearances and the noise's draws are unchanged."""
+    rng, occ, m = random_scene(4)
+    b = 9
+    free = np.argwhere(~occ)
+    pick = free[rng.integers(len(free), size=4 * b)]
+    cells = np.stack([pick[:, 1] + 0.5, pick[:, 0] + 0.5], 1) * m.resolution
+    pos = torch.tensor(cells + np.asarray(m.origin), dtype=torch.float32)
+    heading = torch.tensor(rng.uniform(-np.pi, np.pi, 4 * b), dtype=torch.float32)
+    humans = pos[:, None] + torch.tensor(rng.uniform(-1.5, 1.5, (4 * b, 3, 2)), dtype=torch.float32)
+    radius = torch.full((4 * b, 3), 0.25)
+    skip = torch.tensor([True, False, False, True, True, False, True, False, False])
+    for noise in (0.0, 0.02):
+        cfg = LidarConfig(num_beams=90, max_range=3.5, angle_min=0.0, noise_std=noise)
+        out = {}
+        for name, n, s in (("alone", b, None), ("among", 4 * b, None), ("skip", b, skip)):
+            g = torch.Generator().manual_seed(1)
+            got = scan(
+                cfg, m, pos[:n], heading[:n], humans[:n], radius[:n], g, True, compiled, skip=s
+            )
+            out[name] = got[0][:b], got[1][:b], torch.randn(3, generator=g)
+        alone, among, part = out["alone"], out["among"], out["skip"]
+        if noise == 0.0:  # (the noise is drawn for the whole batch: 36 envs draw other numbers)
+            assert torch.equal(among[0], alone[0]) and torch.equal(among[1], alone[1])
+        assert torch.equal(part[0][~skip], alone[0][~skip])
+        assert torch.equal(part[1], alone[1]) and torch.equal(part[2], alone[2])
+        if noise == 0.0:
+            angles = heading[:b, None] + cfg.beam_angles()[None]
+            people = raycast_disks(pos[:b], angles, humans[:b], radius[:b], cfg.max_range)
+            assert torch.equal(part[0][skip], people[skip])
+            assert not torch.equal(part[0][skip], alone[0][skip])  # (the walls are in view)
