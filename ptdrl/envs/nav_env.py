@@ -374,13 +374,12 @@ class NavEnv(EnvBase):
             world.seed((0 if seed is None else int(seed)) + i)
 
     def skip_envs(self, mask: torch.Tensor | None) -> None:
-        """Leave the envs in ``mask [B]`` (bool; None: none) out of the local planner, the
-        cost-map and the lidar's wall casts of the steps that follow, each until it is reset:
-        their robots get a zero command, their cost-maps stay as they are and their beams see
-        only the people (their side clearance is still measured). For an evaluation, whose
-        finished episodes nobody reads: every other env steps exactly as it would have (no
-        env's planner, cost-map or world depends on another env's, and the random draws keep
-        their shapes), at about the cost of the envs still running and their worlds."""
+        """Leave the envs in ``mask [B]`` (bool; None: none) out of the local planner and the
+        cost-map of the steps that follow, each until it is reset: their robots get a
+        zero command and their cost-maps stay as they are. For an evaluation, whose finished
+        episodes nobody reads: every other env steps exactly as it would have (no env's planner,
+        cost-map or world depends on another env's, and the random draws keep their shapes),
+        at about the cost of the envs still running."""
         if mask is not None:
             mask = mask.reshape(self.batch_size[0]).to(self.device, torch.bool)
             if not bool(mask.any()):
@@ -575,7 +574,7 @@ class NavEnv(EnvBase):
 
     def _advance_world(self) -> None:
         """3. Robot (acceleration limits) and crowd advance by ``dt`` under ``cmd``."""
-        self.world.step(self.cmd[:, 0], self.cmd[:, 1], self.episode_cfg.dt, self.skipped)
+        self.world.step(self.cmd[:, 0], self.cmd[:, 1], self.episode_cfg.dt)
         self.step_count += 1
 
     def _sense(self, inflation_radius: torch.Tensor) -> None:

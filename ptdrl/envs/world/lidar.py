@@ -56,15 +56,11 @@ def raycast_static(
     sphere_iters: int = SPHERE_ITERS,
     chunk: int = 16,
     compiled: bool = False,
-    any_count: bool = False,
 ) -> torch.Tensor:
     """Range (m) ``[R]`` to the first occupied cell along each ray, capped at ``max_range``.
 
     ``origins``/``directions``: ``[R, 2]`` world points (m) and unit vectors. A ray whose origin
-    lies in an occupied cell returns 0; outside the map counts as occupied. ``compiled``:
-    phase 1 compiled for ``R`` rays, or with ``any_count`` for any number (one compilation for
-    casts whose ``R`` changes). Each ray's range is its own: the same in a cast of other rays,
-    of any number, compiled for any count or not (but compiled and eager differ by rounding).
+    lies in an occupied cell returns 0; outside the map counts as occupied.
 
     Phase 1 (``sphere_iters`` sphere-tracing steps) jumps each ray forward by a lower bound of
     its distance to any occupied cell: ``EDT(cell centre) - sqrt(2) * res``. Phase 2 is a grid
@@ -79,7 +75,7 @@ def raycast_static(
     t_end = max_range / res
     trace, start, chunk_fn = _sphere_trace, _traversal_start, _traverse_chunk
     if compiled:  # (the chunks change shape from call to call)
-        trace, start = compile_once(trace, any_count), compile_once(start, any_count)
+        trace, start = compile_once(trace, False), compile_once(start, False)
         chunk_fn = compile_once(chunk_fn, True)
     u0, v0, t = trace(safe, origins, directions, occ_map.origin, res, (h, w), t_end, sphere_iters)
     out, active, rays = start(occ, u0, v0, t, directions, (h, w), t_end)
@@ -88,8 +84,7 @@ def raycast_static(
     idx = keep
     it = 0
     while idx.numel() > 0:
-        tx0, ty0, inv_x, inv_y = rays[2:6]
-        t_max_x, t_max_y = torch.addcmul(tx0, rays[8], inv_x), torch.addcmul(ty0, rays[9], inv_y)
+        t_max_x, t_max_y, inv_x, inv_y = rays[2:6]
         # Most rays hit within a cell or two of where sphere tracing stopped: small chunks
         # first, doubled for the few rays that graze along walls; once those few could finish in
         # one chunk of at most ``_LAST_CHUNK_BUDGET`` crossings in all, they do.
@@ -146,10 +141,9 @@ def _traversal_start(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Phase 2's start from the phase-1 points: ``out [R]`` (cells: ``t`` for rays that stopped
     on an occupied cell, else ``t_end``), ``active [R]`` (rays still to traverse) and the
-    traversal state ``[10, R]``: column and row, ray t of the first column and row boundary,
-    the inverse direction components, the step signs, and the column and row boundaries crossed
-    so far (0). (A compiled function of its own: fused with :func:`_sphere_trace`, inductor
-    would recompute the chain of lookups per output.)"""
+    traversal state ``[8, R]``: column, row, ray t of the next column and row boundary, the
+    inverse direction components and the step signs. (A compiled function of its own: fused
+    with :func:`_sphere_trace`, inductor would recompute the chain of lookups per output.)"""
     h, w = shape
     pw = w + 2  # padded width
     dx, dy = directions[:, 0], directions[:, 1]
@@ -164,43 +158,35 @@ def _traversal_start(
     t_max_y = t + (row + (dy > 0).to(t.dtype) - v).abs() * inv_y  # ... and row boundary
     step_col = torch.where(dx > 0, 1.0, -1.0)
     step_row = torch.where(dy > 0, 1.0, -1.0)
-    # Per-ray traversal state as one [10, R] tensor so that dropping finished rays is one gather.
-    crossed = torch.zeros_like(t)
-    rays = torch.stack(
-        [col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row, crossed, crossed]
-    )
+    # Per-ray traversal state as one [8, R] tensor so that dropping finished rays is one gather.
+    rays = torch.stack([col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row])
     return out, ~hit & (t < t_end), rays
 
 
 def _traverse_chunk(
     occ: torch.Tensor, rays: torch.Tensor, n_ev: int, shape: tuple[int, int], t_end: float
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """The next ``n_ev`` boundary crossings of the rays in traversal state ``rays [10, R]`` (see
+    """The next ``n_ev`` boundary crossings of the rays in traversal state ``rays [8, R]`` (see
     :func:`_traversal_start`). Returns the first hit ``[R]`` (cells, capped at ``t_end``; ``t_end``
-    if none), the state after the crossings and which rays go on (no hit, range not reached).
-
-    Every crossing is computed from the ray's start and its number, never from the previous
-    chunk's end, so a ray's range does not depend on how its traversal was cut into chunks (and
-    so on how many other rays were cast with it)."""
+    if none), the state after the crossings and which rays go on (no hit, range not reached)."""
     h, w = shape
     pw = w + 2
-    col, row, tx0, ty0, inv_x, inv_y, step_col, step_row, done_x, done_y = rays
+    col, row, t_max_x, t_max_y, inv_x, inv_y, step_col, step_row = rays
     k = torch.arange(n_ev, device=rays.device, dtype=rays.dtype)[:, None]
     # All crossings up to the horizon (the earlier of the last x and y crossing): x-crossing
     # i enters column col + (i+1)*step_col in the row reached after the y-crossings that
     # precede it (counted in closed form), and symmetrically for the y-crossings. Layout
     # [n_ev, R]: the reductions over crossings are then elementwise across rows (on CPU
     # much cheaper than reducing a short last dim).
-    ix, iy = k + done_x, k + done_y  # the crossings' numbers since the traversal's start
-    tx = torch.addcmul(tx0, ix, inv_x)
-    ty = torch.addcmul(ty0, iy, inv_y)
+    tx = torch.addcmul(t_max_x, k, inv_x)
+    ty = torch.addcmul(t_max_y, k, inv_y)
     horizon = torch.minimum(tx[-1], ty[-1])
-    y_before = ((tx - ty0) / inv_y).ceil_().clamp_(min=0)
-    x_before = ((ty - tx0) / inv_x).ceil_().clamp_(min=0)
+    y_before = ((tx - t_max_y) / inv_y).ceil_().clamp_(min=0)
+    x_before = ((ty - t_max_x) / inv_x).ceil_().clamp_(min=0)
     t_first = torch.minimum(
         _first_hit(
             occ,
-            torch.addcmul(col, ix + 1, step_col),
+            torch.addcmul(col, k + 1, step_col),
             torch.addcmul(row, y_before, step_row),
             tx,
             horizon,
@@ -211,7 +197,7 @@ def _traverse_chunk(
         _first_hit(
             occ,
             torch.addcmul(col, x_before, step_col),
-            torch.addcmul(row, iy + 1, step_row),
+            torch.addcmul(row, k + 1, step_row),
             ty,
             horizon,
             pw,
@@ -222,7 +208,16 @@ def _traverse_chunk(
     n_x = (tx <= horizon).sum(0, dtype=rays.dtype)
     n_y = (ty <= horizon).sum(0, dtype=rays.dtype)
     after = torch.stack(
-        [col, row, tx0, ty0, inv_x, inv_y, step_col, step_row, done_x + n_x, done_y + n_y]
+        [
+            torch.addcmul(col, n_x, step_col),
+            torch.addcmul(row, n_y, step_row),
+            torch.addcmul(t_max_x, n_x, inv_x),
+            torch.addcmul(t_max_y, n_y, inv_y),
+            inv_x,
+            inv_y,
+            step_col,
+            step_row,
+        ]
     )
     return t_first.clamp(max=t_end), after, (t_first == torch.inf) & (horizon < t_end)
 
@@ -290,7 +285,6 @@ def scan(
     side_rays: bool = False,
     compiled: bool = False,
     replicas: int = 1,
-    skip: torch.Tensor | None = None,
 ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """One 360° scan per env: ranges ``[B, N]`` (m) from ``pos [B, 2]`` at ``heading [B]``.
 
@@ -300,36 +294,20 @@ def scan(
     the same batch of ray casts, far cheaper than a cast of their own. ``compiled``: the casts'
     fixed-shape first phase runs under ``torch.compile`` (equal to eager up to float rounding).
     ``replicas``: the noise is drawn for one of that many copies of a batch and repeated
-    (:mod:`ptdrl.envs.world.replicas`). ``skip [B]`` (bool; None: none): envs whose beams
-    nobody reads (an evaluation's finished episodes). Their walls are not cast (their side rays
-    are), so their beams see only the people; the other envs' ranges and every random draw are
-    what they are without ``skip``.
+    (:mod:`ptdrl.envs.world.replicas`).
     """
     b = pos.shape[0]
     angles = heading[:, None] + cfg.beam_angles(pos.device)[None]  # [B, N]
     cast = torch.cat([angles, side_angles(heading)], 1) if side_rays else angles  # [B, N (+ 2)]
     k = cast.shape[1]
-    origins = pos[:, None, :].expand(b, k, 2).reshape(-1, 2)
-    directions = torch.stack([cast.cos(), cast.sin()], -1).reshape(-1, 2)
-    if skip is None:
-        static = raycast_static(
-            occ_map, origins, directions, cfg.max_range, cfg.sphere_iters, compiled=compiled
-        ).reshape(b, k)
-    else:
-        wanted = torch.ones(b, k, dtype=torch.bool, device=pos.device)
-        wanted[:, : cfg.num_beams] = ~skip.reshape(b, 1)
-        rays = wanted.reshape(-1).nonzero().squeeze(1)
-        static = origins.new_full((b * k,), cfg.max_range)
-        static[rays] = raycast_static(
-            occ_map,
-            origins[rays],
-            directions[rays],
-            cfg.max_range,
-            cfg.sphere_iters,
-            compiled=compiled,
-            any_count=True,
-        )
-        static = static.reshape(b, k)
+    static = raycast_static(
+        occ_map,
+        pos[:, None, :].expand(b, k, 2).reshape(-1, 2),
+        torch.stack([cast.cos(), cast.sin()], -1).reshape(-1, 2),
+        cfg.max_range,
+        cfg.sphere_iters,
+        compiled=compiled,
+    ).reshape(b, k)
     beams = static[:, : cfg.num_beams]
     ranges = torch.minimum(beams, raycast_disks(pos, angles, humans, human_radius, cfg.max_range))
     if cfg.noise_std > 0:

@@ -249,18 +249,11 @@ class World:
 
     # --- step ----------------------------------------------------------------------------------
 
-    def step(
-        self,
-        cmd_v: torch.Tensor,
-        cmd_w: torch.Tensor,
-        dt: float,
-        skip_scans: torch.Tensor | None = None,
-    ) -> None:
+    def step(self, cmd_v: torch.Tensor, cmd_w: torch.Tensor, dt: float) -> None:
         """Advance every env by ``dt`` s under velocity commands ``cmd_v, cmd_w [B]`` (m/s, rad/s):
         the robot moves, the crowd moves (reacting to the robot), the lidar scans. A contact
         found while the robot moves is the robot's (wall or person); one found after the crowd
-        moved is a person's (:data:`COLLISION_KINDS`). ``skip_scans [B]`` (bool): envs whose
-        beams nobody reads (see :func:`~ptdrl.envs.world.lidar.scan`'s ``skip``)."""
+        moved is a person's (:data:`COLLISION_KINDS`)."""
         self.step_robot(cmd_v, cmd_w, dt)
         r = self.robot
         self.crowd_model.step(
@@ -272,7 +265,7 @@ class World:
         new = touched & ~self.collided
         self.collision_kind = torch.where(new, person_kind.to(torch.int8), self.collision_kind)
         self.collided |= touched
-        self.update_scan(skip_scans)
+        self.update_scan()
 
     def step_robot(self, cmd_v: torch.Tensor, cmd_w: torch.Tensor, dt: float) -> None:
         """Move the robots: they reach the commanded twist within their acceleration limits and
@@ -331,18 +324,14 @@ class World:
             hit = hit | now_hit
         return pos, heading, torch.where(hit, 0.0, v), torch.where(hit, 0.0, w), hit, kind
 
-    def update_scan(self, skip: torch.Tensor | None = None) -> None:
-        """Scan from every robot's current pose (``ranges [B, N]``, ``side_clearance [B, 2]``);
-        ``skip [B]``: envs whose beams nobody reads (see :func:`~ptdrl.envs.world.lidar.scan`)."""
-        self.ranges, self.side_clearance = self._scan(skip=skip)
+    def update_scan(self) -> None:
+        """Scan from every robot's current pose (``ranges [B, N]``, ``side_clearance [B, 2]``)."""
+        self.ranges, self.side_clearance = self._scan()
 
-    def _scan(
-        self, mask: torch.Tensor | None = None, skip: torch.Tensor | None = None
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def _scan(self, mask: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Lidar ranges ``[B, N]`` and the static side clearance ``[B, 2]`` (m, walls only, to the
         left and the right of the heading, capped at the lidar's range; ground truth for the
-        corridor context), or ``[mask.sum(), ...]`` for the envs in ``mask``; ``skip [B]``
-        (without ``mask``): see :func:`~ptdrl.envs.world.lidar.scan`."""
+        corridor context), or ``[mask.sum(), ...]`` for the envs in ``mask``."""
         r, c = self.robot, self.crowd
         envs = slice(None) if mask is None else mask
         return scan(
@@ -356,7 +345,6 @@ class World:
             side_rays=True,
             compiled=self.compile and mask is None,  # (a compiled cast per batch shape)
             replicas=self.replicas,  # (a replicated world's mask, if any, holds every env)
-            skip=skip,
         )
 
     # --- ground truth --------------------------------------------------------------------------
