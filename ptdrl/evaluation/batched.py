@@ -8,13 +8,13 @@ compute each env's row on its own, whatever the batch's size (a test checks it),
 last bits of some lidar ranges. The lidar's exact cell traversal sizes its chunks by the rays
 still in flight, and ~3 in 10,000 ranges of 70 envs differ by up to 5e-7 m when 420 other
 envs are cast with them (``benchmarks/lidar_batch_dependence.py``). The cost-map's 5 cm cells
-absorb that: the default evaluation's records were byte-identical both ways. One
-step of ``R * E`` envs costs less than ``R`` steps of ``E`` envs (on 2 CPU threads, B = 490
+absorb that: the default evaluation's records were byte-identical both ways.
+
+One step of ``R * E`` envs costs less than ``R`` steps of ``E`` envs (on 2 CPU threads, B = 490
 steps ~2x the envs per second of B = 70 on one), but the batch steps until its longest episode
 ends, and its finished envs still step in the world: on a 2-core CPU that ate the gain
 (``docs/results/2026-12-25_batched_evaluation``). The methods' own networks (a world model, a
-Q-network, the APPLD classifier) see only their copy's ``E`` rows, as in a rollout of their
-own.
+Q-network, the APPLD classifier) see only their copy's ``E`` rows, as in a rollout of their own.
 
 TorchRL's ``TransformedEnv`` applies one transform stack to the whole batch; here only one
 copy has a world model, so :class:`CopiesPolicy` runs each method's world-model transform on

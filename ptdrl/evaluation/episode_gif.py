@@ -51,7 +51,7 @@ class GifRecorder:
             self.ended = bool(nxt["done"].reshape(-1)[index])
             if not (self.ended or t % self.every == 0):
                 return
-        self.frames.append(render_env(nav, index, 5.0, self.title, view=self.view))
+        self.frames.append(render_env(nav, index, self.view.zoom, self.title, view=self.view))
 
     def save(self) -> Path:
         self.view.close()
