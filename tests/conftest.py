@@ -66,6 +66,13 @@ def pytest_sessionstart(session) -> None:
         )
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tests that check a background run go last (in their order): the in-process tests
+    then run while the background lane works, instead of waiting for a run at the first test
+    that checks it (~80 s of waits in a 320-s suite on a quiet 2-core machine)."""
+    items.sort(key=lambda item: item.get_closest_marker("background") is not None)
+
+
 def experiment_command(script: str, *overrides: str) -> list[str]:
     """The command line of ``experiments/<script>`` with Hydra ``overrides``."""
     return [sys.executable, str(REPO / "experiments" / script), *overrides]
