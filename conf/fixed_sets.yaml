@@ -13,7 +13,8 @@ num_humans: 20         # humans per env (crowd.num_humans)
 w_values: [1.0, 2.0]   # proximity weights w of the paper's reward, recomputed per episode
 output: fixed_sets     # folder under the Hydra run dir: episodes.csv, table.md, *.png
 records: null          # an earlier run's episodes.csv: its tables and figures again, no rollouts
-failure_maps: [default]  # sets whose failures are drawn on the map (failures_<set>.png)
+failure_maps: null     # sets whose failures are drawn on the map (failures_<set>.png); null:
+                       # the set 'default' where the run has it, else its first set
 failures:              # why an episode failed (ptdrl/evaluation/failures.py): a time-out is
   stop_speed: 0.05     # m/s: the robot stands below this speed
   person_range: 1.0    # m: a person this close to the robot's body is near

@@ -86,7 +86,10 @@ def main(cfg: DictConfig) -> None:
     names = list(first.param_sets.names)
     order = sorted(range(len(names)), key=lambda i: (names[i] != "default", i))  # default first
     shared = {"occ_map": first.world.map, "fields": first.world.fields}
-    names_in_maps = [str(x) for x in c["failure_maps"]]
+    chosen = c["failure_maps"]
+    if chosen is None:
+        chosen = ["default" if "default" in names else names[0]]
+    names_in_maps = [str(x) for x in chosen]
     unknown = sorted(set(names_in_maps) - set(names))
     if unknown:
         raise ValueError(f"failure_maps: {unknown} are not sets of this run ({names})")

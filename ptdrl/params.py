@@ -43,6 +43,11 @@ MAX_VEL_X, MAX_VEL_THETA, VX_SAMPLES, VTHETA_SAMPLES = 0, 1, 2, 3
 OCCDIST_SCALE, PATH_DISTANCE_BIAS, GOAL_DISTANCE_BIAS, INFLATION_RADIUS = 4, 5, 6, 7
 _INTEGER = {"vx_samples", "vtheta_samples"}
 _POSITIVE = {"max_vel_x", "max_vel_theta"}
+# The DWA scores every (vx, vtheta) sample of every env at every rollout point: [B, samples,
+# points] tensors, ~25 MB each at 64 envs and 10,000 samples. A guard against typos (a 100,000 ×
+# 100,000 grid asked for 40 GB), far above ROS's default 3 × 20 and APPLR's largest 12 × 40.
+MAX_SAMPLES = 10_000
+_FLOAT32_MAX = float(torch.finfo(torch.float32).max)
 # The repository's conf/ (not via ptdrl.config, a module of the same layer).
 _CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 LIBRARY = _CONF_DIR / "param_sets.yaml"  # every shipped set, once, by name
@@ -194,8 +199,8 @@ def _read_sets(path: Path) -> Any:
         raise ParameterSetError(f"{path}: parameter-set file not found")
     try:
         data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise ParameterSetError(f"{path}: not valid YAML ({err})") from err
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ParameterSetError(f"{path}: not a readable YAML file ({err})") from err
     return data.get("sets") if isinstance(data, Mapping) else data
 
 
@@ -218,7 +223,12 @@ def parse_parameter_sets(sets: Any, source: str = "<config>") -> ParameterSets:
 def _parse_entry(entry: Any, i: int, source: str) -> tuple[str, list[float]]:
     where = f"{source}: set {i}"
     if isinstance(entry, Mapping):
-        name = str(entry.get("name", i))
+        name = entry.get("name", i)
+        if isinstance(name, bool) or not isinstance(name, str | int) or str(name) == "":
+            raise ParameterSetError(
+                f"{where}: field 'name' must be a non-empty string (or an integer), got {name!r}"
+            )
+        name = str(name)
         where = f"{source}: set '{name}'"
         fields = {k: v for k, v in entry.items() if k != "name"}
         unknown = sorted(set(fields) - set(PARAM_NAMES))
@@ -245,9 +255,9 @@ def _parse_entry(entry: Any, i: int, source: str) -> tuple[str, list[float]]:
             raise ParameterSetError(
                 f"{where}: field '{field_name}' must be a number, got {value!r}"
             )
-        if not math.isfinite(value):
+        if not math.isfinite(value) or abs(value) > _FLOAT32_MAX:
             raise ParameterSetError(
-                f"{where}: field '{field_name}' must be a finite number, got {value}"
+                f"{where}: field '{field_name}' must be a finite number (float32), got {value}"
             )
         if field_name in _INTEGER and (float(value) != int(value) or value < 1):
             raise ParameterSetError(
@@ -258,6 +268,12 @@ def _parse_entry(entry: Any, i: int, source: str) -> tuple[str, list[float]]:
         if value < 0:
             raise ParameterSetError(f"{where}: field '{field_name}' must be >= 0, got {value}")
         values.append(float(value))
+    samples = values[VX_SAMPLES] * values[VTHETA_SAMPLES]
+    if samples > MAX_SAMPLES:
+        raise ParameterSetError(
+            f"{where}: vx_samples x vtheta_samples = {samples:.0f} velocity samples, more than "
+            f"{MAX_SAMPLES:,} (the DWA scores each of them at every rollout point of every env)"
+        )
     return name, values
 
 

@@ -49,7 +49,7 @@ def world_copy(tmp_path: Path, world: int, route: dict | None = None) -> Path:
 
 
 def route(
-    start=(3.25, 14.0, math.pi / 2), goal=(3.25, 15.0), tolerance=1.0, limit=100.0, t_opt=5.0
+    start=(3.25, 14.0, math.pi / 2), goal=(3.25, 15.5), tolerance=1.0, limit=100.0, t_opt=5.0
 ):
     """A route as a sidecar holds it; by default from above the field (y 10.5 m) northwards."""
     return {
@@ -115,16 +115,17 @@ def test_env_i_drives_route_i_mod_n(tmp_path):
 
 
 def test_the_route_sets_the_arrival_distance_and_the_time_out(tmp_path):
-    """A goal 0.9 m ahead: reached on the first step with the route's 1 m tolerance (not with
-    env.episode.goal_tolerance's 0.3 m); a 0.5 s limit truncates at step 5 (not 2000)."""
-    near = route(start=(3.25, 12.0, math.pi / 2), goal=(3.25, 12.9), tolerance=1.0)
+    """A goal 1.02 m ahead: reached on the first step (the robot drives 0.05 m in it) with the
+    route's 1 m tolerance (not with env.episode.goal_tolerance's 0.3 m); a 0.5 s limit truncates
+    at step 5 (not 2000)."""
+    near = route(start=(3.25, 12.0, math.pi / 2), goal=(3.25, 13.02), tolerance=1.0)
     env = make_nav_env(barn_cfg(world_copy(tmp_path, 1, near)), batch_size=1)
     td = env.reset()
     td["action"] = torch.zeros(1, dtype=torch.long)
     out = env.step(td)["next"]
     assert bool(out["success"]) and bool(out["terminated"]) and out["episode_step"].item() == 1
 
-    short = route(start=(3.25, 4.0, math.pi / 2), goal=(3.25, 14.0), limit=0.5)
+    short = route(start=(3.25, 4.0, math.pi / 2), goal=(3.25, 14.0), limit=0.5, t_opt=0.4)
     env = make_nav_env(barn_cfg(world_copy(tmp_path, 1, short)), batch_size=1)
     td = env.reset()
     for step in range(1, 6):
@@ -137,7 +138,7 @@ def test_the_route_sets_the_arrival_distance_and_the_time_out(tmp_path):
 def test_the_robot_leaves_the_field_through_its_open_end(tmp_path, outside_is):
     """Driving straight out of the top of the map (y = 16 m) at 1 m/s for 3 s: open ground with
     outside_is=free (no contact, past the edge), a wall at the edge with outside_is=occupied."""
-    out = route(start=(3.25, 14.0, math.pi / 2), goal=(3.25, 15.0))
+    out = route(start=(3.25, 14.0, math.pi / 2))
     cfg = barn_cfg(world_copy(tmp_path, 100, out), f"map.outside_is={outside_is}")
     world = build_world(cfg["map"], cfg["crowd"], cfg["robot"], cfg["lidar"], batch_size=1)
     for _ in range(30):
@@ -183,6 +184,33 @@ def test_bad_sidecars_are_named_with_file_and_field(tmp_path):
     error(negative, r"field 'time_limit_s' must be > 0, got -1")
     error(sidecar(1) | {"goal": {"x": "a"}}, r"field 'goal.x' must be a number, got 'a'")
     error({"routes": [route(), {"start": {"x": 1}}]}, r"field 'routes\[1\].goal' is missing")
+    error(
+        route(start=(3.25, 14.0, 90.0)), r"'start.yaw' = 90.0 is beyond ±2π: the yaw is in radians"
+    )
+    error(route(limit=4.0, t_opt=5.0), r"'time_limit_s' = 4 s is shorter than its barn_optimal")
+    error(route() | {"routes": [route()]}, r"both a 'routes' list and a route of its own")
+
+
+def test_routes_the_world_or_the_env_cannot_drive_are_refused_or_named(tmp_path, caplog):
+    """A start within the goal tolerance arrives before it moves; a time limit under one control
+    step (0.1 s) times out before it; more routes than envs leave some undriven (a warning)."""
+
+    def error(entry, match):
+        with pytest.raises(MapError, match=match):
+            make_nav_env(barn_cfg(world_copy(tmp_path, 1, entry)), batch_size=1)
+
+    # 1 m from the goal: a tolerance of 1.0 m already holds at the start, 0.9 m does not
+    one_m = route(goal=(3.25, 15.0), tolerance=1.0)
+    error(one_m, r"route 0: the start \(3.25, 14\) m is already within the goal")
+    make_nav_env(barn_cfg(world_copy(tmp_path, 1, one_m | {"goal_tolerance_m": 0.9})), batch_size=1)
+    no_t_opt = route(limit=0.05)
+    del no_t_opt["barn_optimal_time_s"]
+    error(no_t_opt, r"route 0: time_limit_s 0.05 s is shorter than one control step")
+    three = {"routes": [route(tolerance=0.5), route(tolerance=0.6), route(tolerance=0.7)]}
+    with caplog.at_level("WARNING", logger="ptdrl.envs.world.world"):
+        env = make_nav_env(barn_cfg(world_copy(tmp_path, 1, three)), batch_size=2)
+    assert env.world.route_index.tolist() == [0, 1]
+    assert "3 routes, but only the first 2 are driven" in caplog.text
 
 
 def test_routes_in_walls_or_beyond_reach_are_refused(tmp_path):
@@ -267,11 +295,12 @@ def test_barn_score_by_hand(success, time_s, expected):
 
 
 def test_records_carry_the_route_and_its_score(tmp_path):
-    """Env 0 arrives on its first step (T = 0.1 s < 2 T_opt = 0.2 s: 1/2); env 1 (T_opt 0.0125
-    s: 8 T_opt = 0.1 s) also on its first step: 1/8; env 2 runs out of its 0.3 s: 0."""
-    near = route(start=(3.25, 12.0, math.pi / 2), goal=(3.25, 12.9), t_opt=0.1)
+    """Env 0 arrives on its first step (1.02 m from a goal of 1 m tolerance: T = 0.1 s < 2 T_opt
+    = 0.2 s: 1/2); env 1 (T_opt 0.0125 s: 8 T_opt = 0.1 s) also on its first step: 1/8; env 2
+    runs out of its 0.3 s: 0."""
+    near = route(start=(3.25, 12.0, math.pi / 2), goal=(3.25, 13.02), t_opt=0.1)
     late = near | {"barn_optimal_time_s": 0.0125}
-    far = route(start=(3.25, 4.0, math.pi / 2), goal=(3.25, 14.0), limit=0.3)
+    far = route(start=(3.25, 4.0, math.pi / 2), goal=(3.25, 14.0), limit=0.3, t_opt=0.2)
     (tmp_path / "routes.json").write_text(json.dumps({"routes": [near, late, far]}))
     env = make_nav_env(barn_cfg(1, f"map.routes={tmp_path / 'routes.json'}"), batch_size=3)
     records, _ = rollout_episodes(

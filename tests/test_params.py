@@ -92,6 +92,9 @@ def good() -> dict:
         ({"inflation_radius": -0.1}, r"field 'inflation_radius' must be >= 0"),
         ({"occdist_scale": "high"}, r"field 'occdist_scale' must be a number"),
         ({"sim_time": 1.0}, r"unknown \['sim_time'\]"),
+        ({"max_vel_x": 1e300}, r"field 'max_vel_x' must be a finite number \(float32\)"),
+        ({"vx_samples": 100, "vtheta_samples": 101}, r"= 10100 velocity samples, more than 10,000"),
+        ({"name": None}, r"field 'name' must be a non-empty string"),
     ],
 )
 def test_invalid_sets_are_rejected_with_the_field(tmp_path, change, message):
@@ -116,10 +119,33 @@ def test_missing_field_wrong_arity_and_bad_files(tmp_path):
     with pytest.raises(ParameterSetError, match="not found"):
         load_parameter_sets(tmp_path / "nope.yaml")
     (tmp_path / "broken.yaml").write_text("sets: [ {")
-    with pytest.raises(ParameterSetError, match=r"broken\.yaml: not valid YAML"):
+    with pytest.raises(ParameterSetError, match=r"broken\.yaml: not a readable YAML file"):
         load_parameter_sets(tmp_path / "broken.yaml")
     with pytest.raises(ParameterSetError, match="unique"):
         parse_parameter_sets([{"name": "a", **good()}, {"name": "a", **good()}])
+    (tmp_path / "latin1.yaml").write_bytes(b'sets:\n  - {name: "\xff"}\n')
+    with pytest.raises(ParameterSetError, match=r"latin1\.yaml: not a readable YAML file"):
+        load_parameter_sets(tmp_path / "latin1.yaml")
+    assert parse_parameter_sets([dict(good(), vx_samples=100, vtheta_samples=100)]).names == ("0",)
+
+
+def test_the_env_refuses_a_set_slower_than_the_dwas_least_translation(tmp_path):
+    """dwa.min_vel_trans is 0.1 m/s: the DWA drops every sample slower than that that does not
+    turn, so a set with max_vel_x 0.09 m/s is refused and one with 0.1 m/s is not."""
+    from conftest import SMALL_HOUSE
+
+    from ptdrl.envs.factory import make_nav_env
+
+    def env_with(max_vel_x: float):
+        path = tmp_path / "sets.yaml"
+        sets = [{"name": "ok", **good()}, {"name": "crawl", **good(), "max_vel_x": max_vel_x}]
+        path.write_text(yaml.safe_dump({"sets": sets}))
+        cfg = compose_config("nav", [*SMALL_HOUSE, "params=user", f"params.file={path}"])
+        return make_nav_env(cfg, batch_size=1)
+
+    with pytest.raises(ParameterSetError, match=r"sets.yaml: set 'crawl': max_vel_x 0.09 m/s is"):
+        env_with(0.09)
+    assert env_with(0.1).param_sets.names == ("ok", "crawl")
 
 
 def test_user_file_through_the_config(tmp_path):

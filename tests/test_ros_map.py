@@ -335,6 +335,20 @@ def test_bad_field(tmp_path: Path, overrides: dict, field: str) -> None:
     assert_map_error(make_map(tmp_path, **overrides), field)
 
 
+def test_a_map_too_large_or_too_far_from_its_origin_is_refused(tmp_path: Path) -> None:
+    """6 x 5 px at 1 m/px resampled to 0.0013 m: 4,616 x 3,847 = 17,757,752 cells > 16 M,
+    refused before resampling (to 0.05 m: 120 x 100, loaded). A map reaching 1,000.25 m from
+    the frame's origin is refused, one reaching 999 m is not."""
+    big = make_map(tmp_path, resolution=1.0, origin=[0.0, 0.0, 0.0])
+    assert load_ros_map(big, resolution=0.05).shape == (100, 120)
+    assert_map_error(big, "resolution", "17,757,752 cells", resolution=0.0013)
+    load_ros_map(make_map(tmp_path, origin=[998.7, 0.0, 0.0]), resolution=0.05)  # to 999.0 m
+    far = make_map(tmp_path, origin=[0.0, -1000.25, 0.0])  # 5 rows x 0.05 m: -1000.25 .. -1000.0
+    assert_map_error(far, "origin", "1000.25 m", resolution=0.05)
+    utm = make_map(tmp_path, origin=[500000.0, 5000000.0, 0.0])
+    assert_map_error(utm, "origin", "float32", resolution=0.05)
+
+
 def test_bad_requested_resolution(tmp_path: Path) -> None:
     assert_map_error(make_map(tmp_path), "resolution", resolution=0.0)
     assert_map_error(make_map(tmp_path), "resolution", resolution=-1.0)
@@ -428,11 +442,27 @@ def test_outside_is_free_adds_a_free_ring_and_moves_the_origin(tmp_path: Path) -
         ("unknown_is", "maybe", r"field 'unknown_is' must be one of \('occupied', 'free'\)"),
         ("outside_is", "wall", r"field 'outside_is' must be one of"),
         ("outside_margin", 0.0, r"field 'outside_margin' must be > 0 m, got 0.0"),
+        ("num_goals", 1, r"field 'num_goals' must be >= 2 goal places"),
     ],
 )
 def test_bad_map_semantics_are_refused(tmp_path: Path, key: str, value, message: str) -> None:
     with pytest.raises(MapError, match=message):
         load_map(map_cfg(make_map(tmp_path), **{key: value}))
+
+
+def test_planning_needs_cells_finer_than_the_clearance_and_room_for_it(tmp_path: Path) -> None:
+    """A 2 m x 2 m free room (walls outside): planning cells of 0.35 m are coarser than the
+    paths' 0.3 m clearance (refused); 0.1 m cells plan; a clearance of 1.1 m leaves no cell
+    centre 1.1 m from every wall, the error names the key."""
+    from ptdrl.envs.world.build import plan_fields
+
+    room = make_map(tmp_path, np.full((40, 40), 254, np.uint8), origin=[0.0, 0.0, 0.0])
+    cfg = compose_config("nav", ["map=aws_small_house", f"map.path={room}", "map.num_goals=2"])
+    occ = load_map(cfg["map"])
+    with pytest.raises(MapError, match=r"'planning_resolution' 0.35 m is coarser than .*\(0.3 m"):
+        plan_fields(occ, {**cfg["map"], "planning_resolution": 0.35}, 0.2)
+    with pytest.raises(MapError, match=r"at least 1.1 m from obstacles \(map.planning_clearance"):
+        plan_fields(occ, {**cfg["map"], "planning_clearance": 1.1}, 0.2)
 
 
 @pytest.mark.parametrize("name", ["aws_hospital", "aws_small_house"])

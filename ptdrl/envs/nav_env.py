@@ -63,8 +63,16 @@ from ptdrl.envs.navstack.global_planner import (
 from ptdrl.envs.navstack.safety import ZONE_STOP, SafetyConfig, limit_speed
 from ptdrl.envs.processes import check_process
 from ptdrl.envs.reward import RewardConfig, step_reward
+from ptdrl.envs.world.maps import MapError
 from ptdrl.envs.world.world import COLLISION_KINDS, World
-from ptdrl.params import INFLATION_RADIUS, MAX_VEL_X, PARAM_NAMES, ParameterSets, ParamRanges
+from ptdrl.params import (
+    INFLATION_RADIUS,
+    MAX_VEL_X,
+    PARAM_NAMES,
+    ParameterSetError,
+    ParameterSets,
+    ParamRanges,
+)
 
 log = logging.getLogger(__name__)
 
@@ -113,6 +121,20 @@ class EpisodeConfig:
                 "env.episode.route_speed needs goals_per_episode 1 (the time-out is set from the"
                 f" route at the reset), got goals_per_episode {self.goals_per_episode}"
             )
+
+
+def _check_sets_translate(param_sets: ParameterSets, dwa: DWAConfig) -> None:
+    """A ``ParameterSetError`` for a set whose ``max_vel_x`` is below ``dwa.min_vel_trans``:
+    the DWA drops every sample that translates less than that and does not turn, so with such a
+    set the robot never drives forward."""
+    slow = param_sets.table[:, MAX_VEL_X] < dwa.min_vel_trans
+    if bool(slow.any()):
+        k = int(slow.nonzero()[0])
+        raise ParameterSetError(
+            f"{param_sets.source}: set '{param_sets.names[k]}': max_vel_x "
+            f"{float(param_sets.table[k, MAX_VEL_X]):g} m/s is below dwa.min_vel_trans "
+            f"{dwa.min_vel_trans:g} m/s: the DWA would never drive forward with it"
+        )
 
 
 class NavEnv(EnvBase):
@@ -184,6 +206,7 @@ class NavEnv(EnvBase):
             )
         if episode.observation_size < costmap.size_cells:
             raise ValueError("env.observation_size must be at least costmap.size_cells")
+        _check_sets_translate(self.param_sets, dwa)
         self._episode_limits(world, episode)
         self.v_max = reward.resolve_v_max(self.param_sets.table[:, MAX_VEL_X])
         self.collision_penalty = reward.resolve_collision_penalty(self.v_max)
@@ -261,6 +284,13 @@ class NavEnv(EnvBase):
             raise ValueError(
                 f"env.episode.goals_per_episode must be 1 with fixed routes ({routes.source}, "
                 f"map.routes), got {episode.goals_per_episode}"
+            )
+        short = routes.time_limit_s < episode.dt
+        if bool(short.any()):
+            k = int(short.nonzero()[0])
+            raise MapError(
+                f"{routes.source}: route {k}: time_limit_s {float(routes.time_limit_s[k]):g} s is "
+                f"shorter than one control step (env.episode.dt {episode.dt} s)"
             )
         which = world.route_index
         self.goal_tolerance = routes.goal_tolerance[which]

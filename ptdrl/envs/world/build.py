@@ -84,6 +84,11 @@ class MapConfig:
                 f"config 'map': resolution and planning_resolution must be > 0, got "
                 f"{self.resolution}, {self.planning_resolution}"
             )
+        if self.num_goals < 2:
+            raise MapError(
+                f"config 'map': field 'num_goals' must be >= 2 goal places (routes and people go "
+                f"from one to another), got {self.num_goals}"
+            )
 
 
 PACKAGE_MAPS = Path(__file__).resolve().parents[2] / "maps"  # ptdrl/maps/: the shipped maps
@@ -199,10 +204,20 @@ def plan_fields(
     (``map.routes``), their goals come first (:func:`load_map_routes`), then the map's places
     (those of ``map.places`` must all become goal places: ``MapError`` otherwise)."""
     routes = load_map_routes(map_cfg)
+    clearance, cell = (
+        planning_clearance(map_cfg, robot_radius),
+        float(map_cfg["planning_resolution"]),
+    )
+    if cell > clearance:  # (a path's clearance is measured at cell centres)
+        raise MapError(
+            f"config 'map': field 'planning_resolution' {cell:g} m is coarser than the paths' "
+            f"clearance from walls ({clearance:g} m: map.planning_clearance, at least "
+            f"robot.radius): the planning grid cannot keep it"
+        )
     fields = build_goal_fields(
         occ_map,
-        clearance=planning_clearance(map_cfg, robot_radius),
-        resolution=float(map_cfg["planning_resolution"]),
+        clearance=clearance,
+        resolution=cell,
         num_goals=int(map_cfg["num_goals"]),
         lookahead_steps=int(map_cfg["lookahead_steps"]),
         seed=int(map_cfg.get("seed", 0)),

@@ -231,7 +231,7 @@ def build_goal_fields(
     if n == 0:
         raise MapError(
             f"{occ_map.name}: no free space is at least {clearance} m from obstacles "
-            f"(field 'clearance'); the robot cannot be placed anywhere"
+            f"(map.planning_clearance, at least robot.radius); the robot cannot be placed anywhere"
         )
     sizes = np.bincount(labels.ravel())[1:]
     trav = labels == (int(np.argmax(sizes)) + 1)
@@ -315,7 +315,7 @@ def _traversable_grid(
     if not free.any():
         raise MapError(
             f"{occ_map.name}: no free space is at least {clearance} m from obstacles "
-            f"(field 'clearance'); the robot cannot be placed anywhere"
+            f"(map.planning_clearance, at least robot.radius); the robot cannot be placed anywhere"
         )
     rows, cols = np.nonzero(free)
     res = occ_map.resolution

@@ -24,6 +24,14 @@ from ptdrl.envs.world.maps import MapError, OccupancyMap
 MODES = ("trinary", "scale", "raw")
 OCCUPIED_VALUE = 50  # ROS cell values >= this (or unknown, -1) count as occupied
 _EPS = 1e-6  # tolerance in source cells when matching cell edges while resampling
+# Guards on what a building map can be (not tunables: a map beyond them is refused, naming why).
+# Cells of the simulation grid: its distance fields, ray tables and the 48 goal fields of the
+# planning grid take ~1 GB at 16 M cells (200 m x 200 m at 0.05 m); a map saved at 1 m/px and
+# resampled to 0.05 m asked for 100 M cells and 17 GB before this check.
+MAX_GRID_CELLS = 16_000_000
+# Positions are float32: 1 km from the frame's origin one step is 6e-5 m; in UTM coordinates
+# (~5e6 m) it is 0.5 m, and a robot at 0.3 m/s never moves.
+MAX_COORDINATE_M = 1000.0
 
 
 @dataclass(frozen=True)
@@ -276,14 +284,40 @@ def load_ros_map(
         raise _field_error(path, "resolution", f"(requested) must be positive, got {resolution}")
     meta = read_ros_map_yaml(path)
     gray = read_map_image(meta.image, path)
-    occupied = np.flipud(occupied_from_values(ros_cell_values(gray, meta), unknown_occupied))
     res = meta.resolution if resolution is None else float(resolution)
+    _check_extent(path, gray.shape, meta, res)
+    occupied = np.flipud(occupied_from_values(ros_cell_values(gray, meta), unknown_occupied))
     occupied = resample_occupancy(occupied, meta.resolution, res, outside_occupied)
     if min(occupied.shape) < 2:  # the distance-field gradient needs 2 cells per axis
         raise _field_error(
             path, "image", f"gives a {occupied.shape} grid at {res} m; need at least 2x2 cells"
         )
     return OccupancyMap.from_occupancy(occupied, res, meta.origin, name=str(path))
+
+
+def _check_extent(path: Path, shape: tuple[int, ...], meta: RosMapMeta, res: float) -> None:
+    """``MapError`` for a map whose grid at ``res`` m would exceed :data:`MAX_GRID_CELLS`, or
+    that reaches farther than :data:`MAX_COORDINATE_M` from its frame's origin."""
+    h_m, w_m = shape[0] * meta.resolution, shape[1] * meta.resolution
+    cells = math.ceil(h_m / res) * math.ceil(w_m / res)
+    if cells > MAX_GRID_CELLS:
+        raise _field_error(
+            path,
+            "resolution",
+            f"{meta.resolution} m/px makes the {shape[1]} x {shape[0]} px image {w_m:g} m x "
+            f"{h_m:g} m: {cells:,} cells at map.resolution {res} m, more than "
+            f"{MAX_GRID_CELLS:,}; check the file's resolution, or coarsen map.resolution",
+        )
+    x0, y0 = meta.origin
+    reach = max(abs(x0), abs(y0), abs(x0 + w_m), abs(y0 + h_m))
+    if reach > MAX_COORDINATE_M:
+        raise _field_error(
+            path,
+            "origin",
+            f"{list(meta.origin)} puts the map up to {reach:g} m from its frame's origin, beyond "
+            f"{MAX_COORDINATE_M:g} m: positions are float32 (their step there is "
+            f"{reach * 2**-23:.1g} m); move the origin near the map (e.g. [0, 0, 0])",
+        )
 
 
 def save_ros_map(occ_map: OccupancyMap, yaml_path: str | Path) -> None:

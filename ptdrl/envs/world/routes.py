@@ -10,7 +10,9 @@ A map may ship its routes in a sidecar file instead of having them sampled (a BA
      "barn_optimal_time_s": 6.2}                      # optional: BARN's T_opt (s), for the score
 
 Other keys are ignored. JSON (``.json``) or YAML (``.yaml``, ``.yml``). Every number is checked
-(present, finite, positive where it must be) with an error that names the file and the field.
+(present, finite, positive where it must be; the yaw within ±2π, the time limit at least the
+optimal time) with an error that names the file and the field; the world checks each route
+against its map (:meth:`ptdrl.envs.world.world.World._check_fixed_routes`).
 With ``R`` routes, env ``i`` of a batch always takes route ``i mod R``
 (:meth:`FixedRoutes.env_routes`).
 """
@@ -93,6 +95,11 @@ def load_routes(path: str | Path) -> FixedRoutes:
     except (OSError, UnicodeDecodeError, ValueError, yaml.YAMLError) as err:
         raise MapError(f"{path}: not a readable routes file: {err}") from err
     if isinstance(data, Mapping) and "routes" in data:
+        both = sorted({"start", "goal"} & set(data))
+        if both:
+            raise MapError(
+                f"{path}: holds both a 'routes' list and a route of its own ({both}): keep one form"
+            )
         entries, prefix = data["routes"], "routes"
         if not isinstance(entries, list) or not entries:
             raise MapError(f"{path}: field 'routes' must be a non-empty list of routes")
@@ -117,10 +124,15 @@ def _route(path: Path, entry: Any, name: str) -> list[float]:
     if not isinstance(entry, Mapping):
         raise MapError(f"{path}: {name or 'the file'} must be a route mapping, got {entry!r}")
     start, goal = _mapping(path, entry, name, "start"), _mapping(path, entry, name, "goal")
+    yaw = _number(path, start, f"{name}start", "yaw")
+    if abs(yaw) > 2 * math.pi:
+        raise MapError(
+            f"{path}: field '{name}start.yaw' = {yaw!r} is beyond ±2π: the yaw is in radians"
+        )
     values = [
         _number(path, start, f"{name}start", "x"),
         _number(path, start, f"{name}start", "y"),
-        _number(path, start, f"{name}start", "yaw"),
+        yaw,
         _number(path, goal, f"{name}goal", "x"),
         _number(path, goal, f"{name}goal", "y"),
         _number(path, entry, name.rstrip("."), "goal_tolerance_m", positive=True),
@@ -129,6 +141,11 @@ def _route(path: Path, entry: Any, name: str) -> list[float]:
     optimal = math.nan
     if entry.get("barn_optimal_time_s") is not None:
         optimal = _number(path, entry, name.rstrip("."), "barn_optimal_time_s", positive=True)
+        if values[6] < optimal:
+            raise MapError(
+                f"{path}: field '{name}time_limit_s' = {values[6]:g} s is shorter than its "
+                f"barn_optimal_time_s {optimal:g} s: no run can arrive in time"
+            )
     return [*values, optimal]
 
 

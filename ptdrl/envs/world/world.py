@@ -6,6 +6,7 @@ velocity command and gives back the scan, the odometry and ground truth (collisi
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -25,6 +26,8 @@ from ptdrl.envs.world.robot import (
     limit_command,
 )
 from ptdrl.envs.world.routes import FixedRoutes
+
+log = logging.getLogger(__name__)
 
 # Who moved at an episode's first contact (``World.collision_kind``, an index into this):
 # the robot drove into a wall or into a person, or a person reached the robot's body (only when
@@ -120,6 +123,13 @@ class World:
         if self.routes is not None:
             self.route_index = tile(self.routes.env_routes(self._replica_rows), replicas)
             self.route_goal = self._check_fixed_routes()
+            if len(self.routes) > self._replica_rows:
+                log.warning(
+                    "%s: %d routes, but only the first %d are driven (one per env of the batch)",
+                    self.routes.source,
+                    len(self.routes),
+                    self._replica_rows,
+                )
         self.robot: RobotState
         self.crowd: CrowdState
         self.reset()
@@ -228,6 +238,11 @@ class World:
                     f"{where}: the start ({sx:g}, {sy:g}) m is not free: the robot's disk "
                     f"(robot.radius {radius} m) overlaps an obstacle or lies outside the map "
                     f"({float(start_gap[k]):.2f} m from the nearest obstacle)"
+                )
+            if float((routes.goal[k] - routes.start[k]).norm()) <= float(routes.goal_tolerance[k]):
+                raise MapError(
+                    f"{where}: the start ({sx:g}, {sy:g}) m is already within the goal tolerance "
+                    f"{float(routes.goal_tolerance[k]):g} m of the goal ({gx:g}, {gy:g}) m"
                 )
             if bool(goal_out[k]) or float(goal_gap[k]) <= 0:
                 raise MapError(
