@@ -139,14 +139,15 @@ def test_humans_keep_away_from_the_robot(world_cfg):
     ("override", "message"),
     [
         ({"radius": 0.0}, "crowd.radius must be > 0, got 0.0"),
-        ({"wheelchair_radius": float("nan")}, "crowd.wheelchair_radius must be > 0"),
+        ({"wheelchair_radius": float("nan")}, "crowd.wheelchair_radius must be a finite number"),
         (
             {"speed_min": 2.0, "speed_max": 1.0},
             "speed_min must be in [0, crowd.speed_max = 1.0], got 2.0",
         ),
         ({"robot_distance_scale": 0.5}, "crowd.robot_distance_scale must be >= 1"),
         ({"robot_clearance": -0.1}, "crowd.robot_clearance must be >= 0 m, got -0.1"),
-        ({"robot_factor": float("nan")}, "crowd.robot_factor must be >= 0"),
+        ({"robot_factor": float("nan")}, "crowd.robot_factor must be a finite number, got nan"),
+        ({"robot_factor": -1.0}, "crowd.robot_factor must be >= 0"),
     ],
 )
 def test_bad_crowd_values_are_named(world_cfg, override, message):

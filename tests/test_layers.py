@@ -14,6 +14,7 @@ PTDRL = Path(__file__).resolve().parents[1] / "ptdrl"
 RANKS: dict[str, float] = {
     "ptdrl": -1,  # the package's __init__ (no imports of its own)
     "ptdrl.config": 0,
+    "ptdrl.devices": 0,
     "ptdrl.io": 0,
     "ptdrl.params": 0,
     "ptdrl.provenance": 0,

@@ -248,3 +248,28 @@ def _optional(name: str):
         return __import__(name)
     except ImportError:
         return None
+
+
+def test_a_run_trained_with_a_bf16_encoder_loads_and_exports_in_fp32(run, tmp_path):
+    """The checkpoint's record says how the encoder ran in training; Tuner.load follows it unless
+    told otherwise, and the export (fp32 graph) takes the fp32 tuner, recording the training's."""
+    import json
+
+    from ptdrl.tuner.export import TunerStep, export
+
+    tmp = run[0]
+    from ptdrl.policies.learned import read_ddqn_checkpoint
+
+    state = read_ddqn_checkpoint(tmp / "ddqn" / CHECKPOINT)
+    state["tuner"]["encoder_bf16"] = True  # as on a CPU with native bf16 (encoder_precision auto)
+    torch.save(state, tmp_path / "bf16.pt")
+    files = {"vae": tmp / "vae.pt", "mdnrnn": tmp / "mdnrnn.pt", "ddqn": tmp_path / "bf16.pt"}
+    assert Tuner.load(**files).world_model.encoder_bf16
+    with pytest.raises(ValueError, match=r"Tuner.load\(\.\.\., encoder_bf16=False\)"):
+        TunerStep(Tuner.load(**files))
+    fp32 = Tuner.load(**files, encoder_bf16=False)
+    assert not fp32.world_model.encoder_bf16 and fp32.trained_encoder_bf16
+    paths = export(fp32, tmp_path / "out", onnx=False)
+    assert json.loads(paths["json"].read_text())["encoder_bf16_in_training"] is True
+    with pytest.raises(ValueError, match=r"config 'device': 'banana' is not a torch device"):
+        Tuner.load(**files, device="banana")

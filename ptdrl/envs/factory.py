@@ -9,8 +9,9 @@ from typing import Any
 import torch
 
 from ptdrl.config import bind
+from ptdrl.devices import resolve_device
 from ptdrl.envs.contexts import ContextConfig
-from ptdrl.envs.nav_env import EpisodeConfig, NavEnv
+from ptdrl.envs.nav_env import EpisodeConfig, NavEnv, check_sets_translate
 from ptdrl.envs.navstack.costmap import CostmapConfig
 from ptdrl.envs.navstack.dwa import DWAConfig
 from ptdrl.envs.navstack.safety import SafetyConfig
@@ -126,6 +127,8 @@ def check_nav_config(cfg: Mapping[str, Any], base_dir: str | Path = ".") -> Para
         (RewardConfig, cfg["reward"], "reward"),
         (ContextConfig, env_cfg["contexts"], "env.contexts"),
     )
-    for cls, values, section in sections:
-        bind(cls, values, section)
-    return parameter_sets_from_config(cfg["params"], base_dir)
+    bound = {section: bind(cls, values, section) for cls, values, section in sections}
+    resolve_device(env_cfg["device"], "env.device", auto=False)
+    sets = parameter_sets_from_config(cfg["params"], base_dir)
+    check_sets_translate(sets, bound["dwa"])
+    return sets

@@ -123,7 +123,7 @@ class EpisodeConfig:
             )
 
 
-def _check_sets_translate(param_sets: ParameterSets, dwa: DWAConfig) -> None:
+def check_sets_translate(param_sets: ParameterSets, dwa: DWAConfig) -> None:
     """A ``ParameterSetError`` for a set whose ``max_vel_x`` is below ``dwa.min_vel_trans``:
     the DWA drops every sample that translates less than that and does not turn, so with such a
     set the robot never drives forward."""
@@ -206,7 +206,7 @@ class NavEnv(EnvBase):
             )
         if episode.observation_size < costmap.size_cells:
             raise ValueError("env.observation_size must be at least costmap.size_cells")
-        _check_sets_translate(self.param_sets, dwa)
+        check_sets_translate(self.param_sets, dwa)
         self._episode_limits(world, episode)
         self.v_max = reward.resolve_v_max(self.param_sets.table[:, MAX_VEL_X])
         self.collision_penalty = reward.resolve_collision_penalty(self.v_max)

@@ -40,6 +40,9 @@ DWA_NAMES: dict[str, str] = {
 }
 INFLATION_NAMES: dict[str, str] = {"inflation_radius": "inflation_radius"}
 INTEGER_PARAMS = frozenset({"vx_samples", "vtheta_samples"})
+# Resampling takes n x n samples per training cell (n: how many times finer the source is): a
+# bound on n keeps a cost-map of absurd resolution (1e-4 m: 1.8 GB of samples) out.
+MAX_RESAMPLE = 64
 
 # The node's private ROS parameters (~name, or _name:=value): name -> (default, meaning).
 PARAMS: dict[str, tuple[Any, str]] = {
@@ -158,6 +161,10 @@ def resample_grid(grid: np.ndarray, resolution: float, geometry: Geometry) -> np
 def name_map(given: Mapping[str, Any] | None, default: Mapping[str, str]) -> dict[str, str]:
     """``default`` updated by ``given`` (our PARAM_NAMES -> the server's names); a name mapped
     to "" is not sent."""
+    if given is not None and not isinstance(given, Mapping):
+        raise ValueError(
+            f"ROS parameter names must be a mapping {{tuner name: ROS name}}, got {given!r}"
+        )
     given = dict(given or {})
     unknown = sorted(set(given) - set(PARAM_NAMES))
     if unknown:
@@ -189,6 +196,8 @@ def fallback_index(names: Sequence[str], table: Any, fallback_set: str | None = 
                 f"{list(names)})"
             )
         return list(names).index(str(fallback_set))
+    if len(names) == 0:
+        raise ValueError("fallback_index: the tuner has no parameter sets")
     speeds = np.asarray(table, dtype=np.float32)[:, PARAM_NAMES.index("max_vel_x")]
     return int(np.argmin(speeds))
 
@@ -300,7 +309,7 @@ class TunerLoop:
                 cmd, source = (cmd_vel, "twist") if cmd_vel is not None else (velocity, "odometry")
             try:
                 choice = self.tuner.step(grid, velocity, cmd)
-            except ValueError as err:
+            except (ValueError, RuntimeError) as err:  # (a torch error too: the robot goes on)
                 reason, detail = "fallback:error", f"the tuner refused the input: {err}"
         self.running = choice is not None
         if choice is None:
@@ -341,8 +350,18 @@ class TunerLoop:
         if why:
             return "fallback:stale", why, None
         assert costmap is not None
+        res, w, h = costmap.resolution, costmap.width, costmap.height
+        if not (math.isfinite(res) and res > 0) or w < 1 or h < 1:
+            return "fallback:geometry", f"the cost-map is {w} x {h} cells at {res} m", None
+        if res < self.geometry.resolution / MAX_RESAMPLE:
+            return (
+                "fallback:geometry",
+                f"the cost-map's {res:g} m cells are over {MAX_RESAMPLE}x finer than the "
+                f"training's {self.geometry.resolution:g} m: not resampled",
+                None,
+            )
         try:
-            grid = grid_from_occupancy(costmap.data, costmap.width, costmap.height)
+            grid = grid_from_occupancy(costmap.data, w, h)
         except ValueError as err:
             return "fallback:geometry", str(err), None
         mismatch = self.geometry.mismatch(costmap)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import Any
 
 import torch
 
-from ptdrl.config import bind
+from ptdrl.config import bind, require
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.envs.world.build import check_map_configs
 from ptdrl.envs.world.pool import evaluation_map_configs, map_labels
@@ -163,6 +164,17 @@ class RandomSwitchConfig:
     min_hold: int
     max_hold: int
 
+    def __post_init__(self) -> None:
+        require(
+            f"{NAME}.random",
+            self,
+            {
+                "sets": (len(self.sets) > 0, "a non-empty list of set names"),
+                "min_hold": (self.min_hold >= 1, ">= 1 step"),
+                "max_hold": (self.max_hold >= self.min_hold, ">= min_hold"),
+            },
+        )
+
 
 @dataclass(frozen=True)
 class ContextSetsConfig:
@@ -205,6 +217,17 @@ class EvaluateConfig:
 
     def __post_init__(self) -> None:
         resolve_workers(self.workers, 1, "evaluate.workers")
+        require(
+            NAME,
+            self,
+            {
+                "num_threads": (self.num_threads >= 1, ">= 1"),
+                "w_values": (
+                    len(self.w_values) > 0 and all(math.isfinite(w) for w in self.w_values),
+                    "a non-empty list of finite numbers",
+                ),
+            },
+        )
         if self.batch_methods not in (True, False, "auto"):
             raise ValueError(
                 f"config 'evaluate.batch_methods': true, false or auto, got {self.batch_methods!r}"
@@ -231,7 +254,18 @@ def check(cfg: Mapping[str, Any], inputs: Mapping[str, Path] | None = None) -> E
     c = bind(EvaluateConfig, {"maps": None, **cfg[NAME]}, NAME)
     check_map_configs(evaluation_map_configs(cfg["map"], c.maps), "config 'evaluate.maps'")
     # The evaluation envs' sets: a user set named like a library set with other values fails here.
-    env_parameter_config(dict(cfg[NAME]) | {"ptdrl": [*c.ptdrl, {"params": cfg["params"]}]})
+    env_params = env_parameter_config(
+        dict(cfg[NAME]) | {"ptdrl": [*c.ptdrl, {"params": cfg["params"]}]}
+    )
+    have = parameter_sets_from_config(env_params).names
+    named = {"default_set": [c.default_set] if "default" in c.baselines else []}
+    named["random.sets"] = list(c.random.sets) if "random" in c.baselines else []
+    named["fixed_sets"] = list(c.fixed_sets) if "fixed" in c.baselines else []
+    for key, sets in named.items():
+        if missing := sorted(set(sets) - set(have)):
+            raise ValueError(
+                f"config 'evaluate.{key}': {missing} are not sets of the evaluation envs {list(have)}"
+            )
     for i, entry in enumerate(c.ptdrl):
         for key in ("ddqn", "vae", "mdnrnn"):
             if entry.get(key) and not Path(entry[key]).is_file():
@@ -428,6 +462,12 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
     methods = build_methods(cfg)
     names = [m.name for m in methods]
     ptdrl = [m.name for m in methods if m.kind == "ptdrl"]
+    unknown = sorted(set(cfg["plots"].get("methods") or ()) - set(names))
+    if unknown:
+        raise ValueError(
+            f"config 'evaluate.plots.methods': {unknown} are not methods of this evaluation "
+            f"({names})"
+        )
     gif_method = cfg["plots"].get("gif_method")
     if gif_method is None:
         gif_method = ptdrl[0] if ptdrl else names[0]

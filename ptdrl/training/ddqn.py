@@ -77,7 +77,7 @@ class DDQNConfig:
             "total_frames": self.total_frames > 0,
             "steps_per_batch": self.steps_per_batch > 0,
             "learning_starts": self.learning_starts >= 0,
-            "updates_per_frame": self.updates_per_frame >= 0,
+            "updates_per_frame": self.updates_per_frame > 0,
             "batch_size": self.batch_size > 0,
             "lr": self.lr > 0,
             "grad_clip": self.grad_clip > 0,
@@ -99,6 +99,11 @@ class DDQNConfig:
         if bad:
             values = {name: getattr(self, name) for name in bad}
             raise ValueError(f"config 'ddqn': invalid values {values}")
+        if self.total_frames <= self.learning_starts:  # (it would save an untrained Q-network)
+            raise ValueError(
+                f"config 'ddqn': total_frames {self.total_frames} must exceed learning_starts "
+                f"{self.learning_starts}: no update would ever run"
+            )
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> DDQNConfig:

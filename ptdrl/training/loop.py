@@ -20,6 +20,7 @@ import torch
 from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
+from ptdrl.devices import resolve_device
 from ptdrl.io import atomic_write_csv
 
 Metrics = dict[str, Any]
@@ -132,11 +133,10 @@ class FitResult:
     stopped_early: bool
 
 
-def training_device(name: str) -> torch.device:
-    """The device a config names: ``"auto"`` is CUDA if available, else the CPU."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+def training_device(name: str, key: str = "device") -> torch.device:
+    """The device a config names (its ``key`` in errors): ``"auto"`` is CUDA if available, else
+    the CPU (:func:`ptdrl.devices.resolve_device`)."""
+    return resolve_device(name, key)
 
 
 def fit(

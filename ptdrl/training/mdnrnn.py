@@ -146,7 +146,7 @@ def train_mdnrnn(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tc, mc = cfg["train"], dict(cfg["mdnrnn"])
-    seed, device = int(cfg["seed"]), training_device(cfg["device"])
+    seed, device = int(cfg["seed"]), training_device(cfg["device"], "mdnrnn.device")
     torch.manual_seed(seed)
     seq_len = int(tc["seq_len"])
     latents = latents.to_tensordict().to("cpu")
@@ -282,7 +282,7 @@ def encode_dataset(
         vae,
         list(cfg["action_keys"]),
         int(cfg["encode_batch"]),
-        training_device(cfg["device"]),
+        training_device(cfg["device"], "mdnrnn.device"),
         progress=progress,
     )
     meta = {"dataset": str(dataset), "vae": str(vae_path), "action_keys": list(cfg["action_keys"])}

@@ -261,7 +261,7 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         raise ValueError("train_vae config: 'data' is required (a dataset folder)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    seed, device = int(cfg["seed"]), training_device(str(cfg["device"]))
+    seed, device = int(cfg["seed"]), training_device(str(cfg["device"]), "vae.device")
     batch_size, progress = int(cfg["batch_size"]), bool(cfg.get("progress", True))
     torch.manual_seed(seed)
     vae = ConvVAE(int(cfg["vae"]["latent_dim"]), tuple(cfg["vae"]["channels"])).to(device)

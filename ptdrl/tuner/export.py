@@ -31,8 +31,11 @@ class TunerStep(nn.Module):
 
     def __init__(self, tuner: Tuner) -> None:
         super().__init__()
-        if tuner.world_model.encoder_bf16:
-            raise ValueError("export the fp32 encoder (tuner.encoder_precision=fp32)")
+        if tuner.world_model.encoder_bf16:  # (the exported graph is fp32, as the weights are)
+            raise ValueError(
+                "the exported step runs the encoder in fp32: load the tuner with "
+                "Tuner.load(..., encoder_bf16=False) (python -m ptdrl.tuner.export does)"
+            )
         self.vae, self.mdnrnn = tuner.world_model.vae, tuner.world_model.mdnrnn
         # the MLPs under TorchRL's QValueActors (an ensemble: its members', their Q-values averaged)
         members = tuner.actor.actors if isinstance(tuner.actor, EnsembleQPolicy) else [tuner.actor]
@@ -98,6 +101,7 @@ def export(tuner: Tuner, out_dir: str | Path, onnx: bool = True) -> dict[str, Pa
         "costmap": tuner.costmap_geometry,
         "state": tuner.state_kind,
         "decision_period": tuner.decision_period,  # the caller holds the set between decisions
+        "encoder_bf16_in_training": tuner.trained_encoder_bf16,  # the export's is fp32
     }
     paths["json"].write_text(json.dumps(meta, indent=1))
     if onnx:
@@ -121,5 +125,7 @@ def export(tuner: Tuner, out_dir: str | Path, onnx: bool = True) -> dict[str, Pa
 if __name__ == "__main__":
     if len(sys.argv) != 3:
         raise SystemExit("usage: python -m ptdrl.tuner.export <run folder> <out dir>")
-    for kind, path in export(Tuner.load(sys.argv[1]), sys.argv[2]).items():
+    # fp32 whatever the training's autocast: the weights are fp32, and ONNX runtimes and the
+    # robot's CPU need not have bf16 (tuner.json records the training's precision)
+    for kind, path in export(Tuner.load(sys.argv[1], encoder_bf16=False), sys.argv[2]).items():
         print(f"{kind}: {path}")

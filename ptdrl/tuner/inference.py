@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from ptdrl.devices import resolve_device
 from ptdrl.modules.mdnrnn import action_features
 from ptdrl.modules.vae import costmap_to_unit
 from ptdrl.params import INFLATION_RADIUS, PARAM_NAMES, parameter_sets_from_config
@@ -80,6 +81,7 @@ class Tuner:
         self.costmap_geometry = dict(record["costmap"])
         self.state_kind = str(record["state"])
         self.decision_period = int(record.get("decision_period", 1))  # (older records: 10 Hz)
+        self.trained_encoder_bf16 = bool(record.get("encoder_bf16", False))
         if self.state_kind == "oracle":
             raise ValueError("an oracle-state policy needs the simulator's ground truth")
         if self.state_kind == "scan":
@@ -99,13 +101,18 @@ class Tuner:
         ddqn: str | Path | None = None,
         ensemble: Sequence[str | Path] = (),
         device: str = "cpu",
+        encoder_bf16: bool | None = None,
     ) -> Tuner:
         """From a finished pipeline run folder (its ``vae``, ``mdnrnn`` and ``ddqn`` stage links)
         or from the three checkpoint files. ``ensemble``: more DDQN checkpoints, other training
         seeds on the same world model with the same sets, state and decision period (their
         ``tuner`` records must equal the first's): the tuner then acts on the mean of all their
         Q-values (:class:`~ptdrl.policies.learned.EnsembleQPolicy`; over 5 configurations of 3
-        seeds it scored +45 above its members' mean, docs/results/2026-12-24_ensemble)."""
+        seeds it scored +45 above its members' mean, docs/results/2026-12-24_ensemble).
+        ``encoder_bf16``: run the VAE encoder under bf16 autocast or not (None: as in training,
+        the checkpoint's record; the weights are fp32 either way). ``device``: checked before
+        any file is read (``ValueError`` for a device this machine lacks)."""
+        device = str(resolve_device(device, "device"))
         if run is not None:
             run = Path(run)
             vae = vae or run / "vae" / "vae.pt"
@@ -128,8 +135,11 @@ class Tuner:
                     f"{path}: field 'tuner' differs from {ddqn}'s in {differs}: the members of "
                     "an ensemble choose among the same sets from the same state"
                 )
-        wm = load_world_model(vae, mdnrnn, device, False, record["encoder_bf16"], record["state"])
-        return cls(wm, load_q_ensemble([ddqn, *ensemble], device), record, device)
+        bf16 = record["encoder_bf16"] if encoder_bf16 is None else bool(encoder_bf16)
+        wm = load_world_model(vae, mdnrnn, device, False, bf16, record["state"])
+        num_sets = len(record["param_sets"]["names"])
+        actor = load_q_ensemble([ddqn, *ensemble], device, wm.state_dim, num_sets)
+        return cls(wm, actor, record, device)
 
     def reset(self) -> None:
         """Forget the route: the memory starts again at zero."""
@@ -185,20 +195,26 @@ class Tuner:
         """The cost-map as the VAE's uint8 0-100 input, zero-padded as the simulator does."""
         g = self.costmap_geometry
         s, size = g["size_cells"], g["observation_size"]
-        x = torch.as_tensor(np.asarray(costmap))
-        if x.shape != (s, s):
+        array = np.asarray(costmap)
+        if array.dtype.kind not in "iuf":  # (bool, complex, object, strings)
+            raise ValueError(
+                f"costmap must hold OccupancyGrid's integers -1 (unknown) or 0-100, got an array "
+                f"of {array.dtype}"
+            )
+        if array.shape != (s, s):
             raise ValueError(
                 f"costmap must be {s} x {s} cells at {g['resolution']} m (the training window), "
-                f"got shape {tuple(x.shape)}"
+                f"got shape {tuple(array.shape)}"
             )
-        if x.is_floating_point():
-            if not bool(torch.isfinite(x).all()):
-                raise ValueError("costmap holds non-finite values")
-        elif x.dtype != torch.bool:
-            x = x.to(torch.int16)  # (uint8 would read -1 as 255)
-        if bool((x > 100).any()) or bool((x < -1).any()):
+        x = array.astype(np.float64)  # (exact for -1..100 of any dtype: checked before a cast)
+        if not np.isfinite(x).all() or not (x == np.round(x)).all():
+            raise ValueError(
+                "costmap values must be integers (OccupancyGrid's -1 or 0-100), got non-finite "
+                "or fractional values (a map scaled to 0-1?)"
+            )
+        if (x > 100).any() or (x < -1).any():
             raise ValueError("costmap values must be OccupancyGrid's -1 (unknown) or 0-100")
-        grid = x.clamp_min(0).to(torch.uint8).to(self.device)
+        grid = torch.as_tensor(np.maximum(x, 0).astype(np.uint8)).to(self.device)
         lo = (size - s) // 2
         if size > s:
             grid = torch.nn.functional.pad(grid, (lo, size - s - lo, lo, size - s - lo))

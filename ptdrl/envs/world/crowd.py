@@ -17,6 +17,7 @@ person therefore happens when the robot drives into one (or a crowd squeezes one
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -66,6 +67,10 @@ class CrowdConfig:
     max_density: float  # persons per m² of walkable floor; a denser crowd is refused
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"crowd.{f.name} must be a finite number, got {value}")
         if self.num_humans < 0:
             raise ValueError(f"crowd.num_humans must be >= 0, got {self.num_humans}")
         if self.substeps < 1:
@@ -87,6 +92,8 @@ class CrowdConfig:
                 ">= 1 (1: the robot is seen like a person)",
             ),
             "robot_clearance": (self.robot_clearance >= 0.0, ">= 0 m"),
+            "fov_deg": (0.0 < self.fov_deg <= 360.0, "in (0, 360] degrees"),
+            "fov_factor": (0.0 <= self.fov_factor <= 1.0, "in [0, 1]"),
         }
         require("crowd", self, checks)
 
