@@ -170,3 +170,13 @@ def test_the_node_falls_back_when_the_tuner_raises_a_torch_error():
     assert tick.name == "slow"
     with pytest.raises(ValueError, match=r"must be a mapping \{tuner name: ROS name\}"):
         name_map("max_vel_x", {})
+
+
+def test_a_tuner_needs_two_sets_to_choose_from():
+    from ptdrl.stages.ddqn import check
+
+    with pytest.raises(
+        ValueError, match=r"config 'params': .* gives 1 \(\['0'\]\): give at least 2"
+    ):
+        check(compose_config("ddqn", [*SMALL_HOUSE, 'params.select=["0"]']))
+    check(compose_config("ddqn", [*SMALL_HOUSE, 'params.select=["0","1"]']))

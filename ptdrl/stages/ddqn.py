@@ -65,7 +65,12 @@ class DDQNStageConfig:
 
 def check(cfg: Mapping[str, Any]) -> DDQNStageConfig:
     """The bound ``ddqn`` section (errors name the key), before anything runs."""
-    check_nav_config(cfg)
+    sets = check_nav_config(cfg)
+    if len(sets) < 2:
+        raise ValueError(
+            f"config 'params': the tuner chooses among its sets, and {sets.source} gives "
+            f"{len(sets)} ({list(sets.names)}): give at least 2"
+        )
     bind(TunerConfig, cfg["tuner"], "tuner")
     section = cfg[NAME]
     algo = DDQNConfig.from_mapping({k: v for k, v in section.items() if k not in STAGE_KEYS})

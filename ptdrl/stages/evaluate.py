@@ -584,6 +584,13 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
             out / f"value_function_w{w:g}.png",
         )
     eps = [e for e in cfg["plots"]["trajectory_episodes"] if e < int(cfg["episodes"])]
+    if len(eps) < len(cfg["plots"]["trajectory_episodes"]):
+        log.warning(
+            "[evaluate] plots.trajectory_episodes %s: only %s are among the %d episodes",
+            list(cfg["plots"]["trajectory_episodes"]),
+            eps,
+            int(cfg["episodes"]),
+        )
     if eps:
         plot_trajectories(
             res.occ_map, traces, plot_methods, eps, env_sets.names, out / "trajectories.png"
