@@ -201,6 +201,9 @@ def test_tables_split_the_collisions_by_who_moved():
     row = outcome_table(records, ["s"], [1.0]).splitlines()[2].split(" | ")
     # set, success, collision, timeout, robot→wall, robot→person, person→standing, →moving, ...
     assert row[1:8] == ["0.25", "0.75", "0.00", "0.25", "0.50", "0.00", "0.00"]
+    assert row[10] == "0.50"  # the median gap of 1, 0, 0, 3 m
+    nobody = [r | {"min_human_dist": math.inf} for r in records]  # (no people: BARN)
+    assert outcome_table(nobody, ["s"], [1.0]).splitlines()[2].split(" | ")[10] == "—"
     row = speed_safety_table(records, ["s"]).splitlines()[2].split(" | ")
     assert row[2] == fmt(*mean_ci([1.0, 0.0, 0.0, 3.0]), digits=2)
     assert row[3] == "—"  # records without gap_p05 (older runs)

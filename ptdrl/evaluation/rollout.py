@@ -259,7 +259,7 @@ def _steps_all_envs_after(nav: NavEnv) -> Iterator[None]:
 
 def barn_score(success: bool, time_s: float, optimal_time_s: float) -> float:
     """The BARN challenge's score of one run (``../shared/barn/README.md``, the challenge's
-    ``run.py``): ``success * T_opt / clip(T, 2 T_opt, 8 T_opt)``, in [1/16, 1/2] on success, 0
+    ``run.py``): ``success * T_opt / clip(T, 2 T_opt, 8 T_opt)``, in [1/8, 1/2] on success, 0
     otherwise (``success``: within the goal tolerance, no collision, before the time limit);
     ``time_s`` = T and ``optimal_time_s`` = T_opt (s; NaN, e.g. a route without one: NaN)."""
     if math.isnan(optimal_time_s):

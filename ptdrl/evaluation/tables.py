@@ -44,9 +44,9 @@ def outcome_table(
         row = [name] + [f"{rate[o]:.2f}" for o in OUTCOMES] + kinds
         row += [fmt(*mean_ci(times))]
         row += [fmt(*mean_ci([r[f"reward_w{x:g}"] for r in rs])) for x in w_values]
-        gaps = [r["min_human_dist"] for r in rs]
+        gaps = [r["min_human_dist"] for r in rs if math.isfinite(r["min_human_dist"])]
         row += [
-            fmt(float(np.median(gaps)), digits=2),
+            fmt(float(np.median(gaps)), digits=2) if gaps else "—",  # (no people: inf)
             fmt(float(np.mean([r["near_frac"] for r in rs])), digits=2),
             fmt(float(np.mean([r["mean_speed"] for r in rs])), digits=2),
         ]

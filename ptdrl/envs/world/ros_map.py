@@ -205,7 +205,8 @@ def ros_cell_values(gray: np.ndarray, meta: RosMapMeta) -> np.ndarray:
 
     ``gray`` is ``[H, W]`` in ``0..255``. ``trinary``: 100/0/-1 by the thresholds. ``scale``:
     between the thresholds ``floor(99 * (p - free) / (occupied - free))``. ``raw``: the pixel
-    value itself, ``-1`` above 100 (negate is not applied, as in the ROS docs and Nav2).
+    value itself, ``-1`` above 100 (negate is not applied, as in the ROS docs and Nav2; ROS 1's
+    ``image_loader.cpp`` applies it first and stores values above 100 as they are).
     """
     if meta.mode == "raw":
         x = np.rint(gray)
