@@ -36,9 +36,24 @@ _log = logging.getLogger(__name__)
 
 
 def config_key(payload: Mapping[str, Any]) -> str:
-    """12 hex digits of the SHA-1 of ``payload`` as canonical JSON."""
-    text = json.dumps(payload, sort_keys=True, default=str)
+    """12 hex digits of the SHA-1 of ``payload`` as canonical JSON, in which a whole float is
+    its integer: ``reward.w=1`` on the command line (an int) keys as the config's ``w: 1.0``
+    (the stages bind both to the same value). Since 2026-12-25; folders keyed before are
+    recomputed once."""
+    text = json.dumps(_whole_floats_as_ints(payload), sort_keys=True, default=str)
     return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def _whole_floats_as_ints(value: Any) -> Any:
+    """``value`` with every float that is a whole number replaced by that int, recursively
+    through mappings and lists."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, Mapping):
+        return {k: _whole_floats_as_ints(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_whole_floats_as_ints(v) for v in value]
+    return value
 
 
 class StageStore:
@@ -212,12 +227,13 @@ def run_pipeline(
         if summary is None:
             # One job computes a stage; the others wait for it and reuse it (a killed holder's
             # lock is taken over, ptdrl/stage_lock.py).
-            with StageLock(folder, log=log, **lock_cfg):
+            with StageLock(folder, log=log, **lock_cfg) as lock:
                 summary = store.summary(folder)  # finished while this job waited
                 if summary is None:
                     log(f"[pipeline] {name}: running in {folder}")
                     inputs = {dep: folders[dep] for dep in module.INPUTS}
                     summary = module.run(cfg, folder, inputs)
+                    lock.check_held()
                     store.finish(folder, summary)
                     reused = False
                 else:

@@ -4,9 +4,12 @@ or jobs of a cluster on a shared file system.
 The lock is a file, ``<folder>/lock.json``, created with ``O_CREAT | O_EXCL`` (atomic on local
 file systems and on NFS v3+), holding its owner (host, pid, a random token). While it holds the
 lock, the owner's heartbeat thread rewrites the file every ``heartbeat_s`` seconds. A waiter
-takes over a lock whose holder is gone: one on its own host whose pid is dead (at once), or any
-whose heartbeat is older than ``stale_s`` seconds (a holder on another node that was killed, or
-lost its node). ``fcntl`` locks would not do: they are not reliable on every shared file system
+takes over a lock whose holder is gone: one on its own host whose process is dead (at once;
+a live one, e.g. stopped with Ctrl-Z, keeps its lock), or one on another host whose heartbeat is
+older than ``stale_s`` seconds (a holder that was killed, or lost its node). A holder whose
+lock was taken over all the same (paused past ``stale_s`` on another node) finds out at its next
+heartbeat: it stops beating, and :meth:`StageLock.check_held` raises before it would mark the
+stage finished. ``fcntl`` locks would not do: they are not reliable on every shared file system
 and do not say who holds them; nothing in the ecosystem's standard stack (TorchRL, Hydra,
 submitit) offers a lock on a folder, so it is written here.
 """
@@ -46,10 +49,12 @@ class StageLock:
         self.owner = {
             "host": socket.gethostname(),
             "pid": os.getpid(),
+            "start": _process_start(os.getpid()),  # (tells a reused pid from the holder)
             "token": secrets.token_hex(8),
         }
         self._stop = threading.Event()
         self._beat: threading.Thread | None = None
+        self.lost_to: dict | None = None  # who took the lock over while it was ours
 
     def __enter__(self) -> StageLock:
         self.acquire()
@@ -98,6 +103,18 @@ class StageLock:
         self._break(holder)
         return not self.path.exists()
 
+    def check_held(self) -> None:
+        """Raise ``RuntimeError`` if another job took this lock over (see the module): the
+        stage's results in the folder may be theirs as much as ours, so they are not ours to
+        mark finished."""
+        holder = self._read()
+        if self.lost_to is not None or (holder or {}).get("token") != self.owner["token"]:
+            who = _who(self.lost_to or holder or {})
+            raise RuntimeError(
+                f"[lock] {self.path.parent}: {who} took this job's lock over (this job was "
+                "paused longer than stage_lock.stale_s?); its results are not marked finished"
+            )
+
     def release(self) -> None:
         self._stop.set()
         if self._beat is not None:
@@ -134,8 +151,9 @@ class StageLock:
 
     def _is_stale(self, holder: dict) -> bool:
         if holder.get("host") == self.owner["host"] and isinstance(holder.get("pid"), int):
-            if not _pid_alive(holder["pid"]):
-                return True
+            pid = holder["pid"]
+            start = holder.get("start")
+            return not _pid_alive(pid) or (start is not None and _process_start(pid) != start)
         return time.time() - float(holder.get("beat", 0.0)) > self.stale_s
 
     def _break(self, holder: dict) -> None:
@@ -145,6 +163,13 @@ class StageLock:
 
     def _heartbeat(self) -> None:
         while not self._stop.wait(self.heartbeat_s):
+            holder = self._read()
+            if (holder or {}).get("token") != self.owner["token"]:  # taken over: stop
+                self.lost_to = holder or {}
+                _log.error(
+                    "[lock] %s: %s took this job's lock over", self.path.parent, _who(holder or {})
+                )
+                return
             tmp = self.path.with_name(f"{LOCK}.{self.owner['token']}")
             tmp.write_text(json.dumps(self.owner | {"beat": time.time()}))
             os.replace(tmp, self.path)
@@ -158,6 +183,18 @@ def _pid_alive(pid: int) -> bool:
     except PermissionError:  # alive, another user's
         return True
     return True
+
+
+def _process_start(pid: int) -> int | None:
+    """The process's start time (clock ticks since boot, ``/proc/<pid>/stat`` field 22), or
+    None where there is no ``/proc`` or no such process."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return int(
+        stat.rpartition(")")[2].split()[19]
+    )  # (after the command name, which may hold spaces)
 
 
 def _who(holder: dict) -> str:

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
+import pytest
 from conftest import compose_config
 
 from ptdrl import pipeline
@@ -87,11 +88,36 @@ def test_staleness_rules(tmp_path):
     assert not lock._is_stale({"host": "elsewhere", "pid": 1, "beat": now})
     assert lock._is_stale({"host": here, "pid": dead.pid, "beat": now})
     assert not lock._is_stale({"host": here, "pid": os.getpid(), "beat": now})
+    # a live holder on this host keeps its lock however old its heartbeat (stopped with Ctrl-Z),
+    # unless its pid now belongs to a process started at another time (a reused pid)
+    start = lock.owner["start"]
+    assert not lock._is_stale({"host": here, "pid": os.getpid(), "start": start, "beat": 0.0})
+    assert lock._is_stale({"host": here, "pid": os.getpid(), "start": start + 1, "beat": now})
     # a foreign, long-silent lock is taken over at once
     (tmp_path / LOCK).write_text(json.dumps({"host": "elsewhere", "pid": 7, "beat": now - 1000}))
     with StageLock(tmp_path, heartbeat_s=1, stale_s=60, log=lambda m: None) as held:
         assert json.loads((tmp_path / LOCK).read_text())["token"] == held.owner["token"]
     assert not (tmp_path / LOCK).exists()
+
+
+def test_a_holder_whose_lock_was_taken_over_stops_and_may_not_finish(tmp_path):
+    """Another job's record replaces ours (as when it takes over from a holder paused past
+    stale_s on another node): our heartbeat stops rewriting the file, check_held raises, and
+    releasing leaves the other job's lock in place."""
+    held = StageLock(tmp_path, heartbeat_s=0.05, stale_s=60, log=lambda m: None)
+    held.acquire()
+    held.check_held()  # ours
+    other = {"host": "elsewhere", "pid": 7, "token": "theirs", "beat": time.time()}
+    (tmp_path / LOCK).write_text(json.dumps(other))
+    while held.lost_to is None:  # (the next beat finds out; no deadline: a slow machine waits)
+        time.sleep(0.05)
+    assert held.lost_to == other
+    time.sleep(0.2)  # beats that would have overwritten the other job's record
+    assert json.loads((tmp_path / LOCK).read_text()) == other
+    with pytest.raises(RuntimeError, match="pid 7 on elsewhere took this job's lock over"):
+        held.check_held()
+    held.release()
+    assert json.loads((tmp_path / LOCK).read_text()) == other
 
 
 def _lock_record(pid: int, beat: float, host: str | None = None) -> str:
@@ -135,3 +161,17 @@ def test_a_reused_stage_loses_the_lock_of_a_holder_killed_after_finishing(tmp_pa
     assert set(results) == set(folders) and all(r["reused"] for r in results.values())
     assert not (folders["vae"] / LOCK).exists()
     assert (folders["mdnrnn"] / LOCK).exists()  # a live holder's lock stays
+
+
+def test_a_whole_float_keys_as_its_integer():
+    """reward.w=1 given on the command line (an int) keys the stage as the config's w: 1.0."""
+    base = compose_config("pipeline", ["preset=smoke"])
+    as_int = compose_config("pipeline", ["preset=smoke", "reward.w=1"])
+    assert isinstance(as_int["reward"]["w"], int) and base["reward"]["w"] == 1.0
+    keys = {name: pipeline.config_key(p) for name, p in stage_configs(base).items()}
+    assert keys == {name: pipeline.config_key(p) for name, p in stage_configs(as_int).items()}
+    other = compose_config("pipeline", ["preset=smoke", "reward.w=1.5"])
+    assert pipeline.config_key(stage_configs(other)["ddqn"]) != keys["ddqn"]
+    assert pipeline.config_key({"a": [2.0, {"b": 0.5}]}) == pipeline.config_key(
+        {"a": [2, {"b": 0.5}]}
+    )
