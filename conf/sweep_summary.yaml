@@ -14,6 +14,8 @@ compare:                    # one method across configurations (an ablation tabl
                             #   summary.md, or the key=value overrides only it has; null: the first
   w: null                   #   scored at this reward w (its reward_w<w> column); null: each job's own
 output: null                # folder for summary.md and time_vs_distance.png; null: <sweep>/summary
+skip_unfinished: false      # true: leave out the jobs without an evaluation (killed, or still
+                            # running), listed in summary.md; false: such a job is an error
 
 hydra:
   run:

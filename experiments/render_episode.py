@@ -47,6 +47,8 @@ def main(cfg: DictConfig) -> None:
     if not out.is_absolute():  # relative to this run's Hydra output folder
         out = Path(HydraConfig.get().runtime.output_dir) / out
     check_episode_path(out)  # fail before the rollout, not after
+    if c["fps"] is not None and not float(c["fps"]) > 0:
+        raise ValueError(f"fps must be > 0 frames per second (or null: real time), got {c['fps']}")
     policy = str(c["policy"]).lower()
     tuner = _load_tuner(c) if policy == "tuner" else None
     sets = (

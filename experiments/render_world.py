@@ -18,13 +18,22 @@ from tqdm import trange
 from ptdrl.config import bind
 from ptdrl.envs.navstack.costmap import CostmapConfig, build_costmap
 from ptdrl.envs.navstack.global_planner import local_goal, plan_paths, update_progress
-from ptdrl.envs.render import render_world, save_png
+from ptdrl.envs.render import check_png_path, render_world, save_png
 from ptdrl.envs.world.build import build_world
 
 
 @hydra.main(version_base=None, config_path="../conf", config_name="world")
 def main(cfg: DictConfig) -> None:
     c = absolute_paths(OmegaConf.to_container(cfg, resolve=True))
+    out = Path(c["output"])
+    if not out.is_absolute():  # relative to this run's Hydra output folder
+        out = Path(HydraConfig.get().runtime.output_dir) / out
+    check_png_path(out)  # fail before the simulation, not after
+    if int(c["warmup_steps"]) < 0 or not float(c["inflation_radius"]) >= 0:
+        raise ValueError(
+            f"need warmup_steps >= 0 and inflation_radius >= 0 m, got {c['warmup_steps']} and "
+            f"{c['inflation_radius']}"
+        )
     world = build_world(
         c["map"], c["crowd"], c["robot"], c["lidar"], c["batch_size"], c["seed"], c["device"]
     )
@@ -46,9 +55,6 @@ def main(cfg: DictConfig) -> None:
         costmap_cfg,
     )
     image = render_world(world, plan, cmap, local_goal(plan, cmap))
-    out = Path(c["output"])
-    if not out.is_absolute():  # relative to this run's Hydra output folder
-        out = Path(HydraConfig.get().runtime.output_dir) / out
     out = save_png(image, out)
     print(f"wrote {out.resolve()}")
 

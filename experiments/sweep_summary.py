@@ -33,6 +33,7 @@ from ptdrl.evaluation.sweep import (
     plot_time_vs_distance,
     summary_table,
 )
+from ptdrl.io import atomic_write_text
 
 
 @hydra.main(version_base=None, config_path="../conf", config_name="sweep_summary")
@@ -41,7 +42,10 @@ def main(cfg: DictConfig) -> None:
     given = c["sweep"] if isinstance(c["sweep"], list) else [c["sweep"]]
     sweeps = [Path(to_absolute_path(str(s))) for s in given]
     out = Path(to_absolute_path(str(c["output"]))) if c["output"] else sweeps[0] / "summary"
-    jobs = load_sweeps(sweeps)
+    skipped: list[Path] = []
+    jobs = load_sweeps(sweeps, skipped if c["skip_unfinished"] else None)
+    for job in skipped:
+        print(f"left out, unfinished: {job}")
     seed_keys = [str(k) for k in c["seed_keys"]]
     text, rows = summary_table(jobs, seed_keys, c["reference"])
     if c["compare"]["method"]:
@@ -55,7 +59,10 @@ def main(cfg: DictConfig) -> None:
     text += f"\n{curves}" if curves else ""
     out.mkdir(parents=True, exist_ok=True)
     names = ", ".join(str(s) for s in sweeps)
-    (out / "summary.md").write_text(f"# Sweep {names}\n\n{len(jobs)} jobs\n\n{text}")
+    left_out = "".join(f"- left out, unfinished: `{job}`\n" for job in skipped)
+    atomic_write_text(
+        out / "summary.md", f"# Sweep {names}\n\n{len(jobs)} jobs\n{left_out}\n{text}"
+    )
     plot_time_vs_distance(rows, out / "time_vs_distance.png")
     if curve_data:
         plot_greedy_curves(curve_data, out / "greedy_curves.png")

@@ -61,13 +61,18 @@ class StageStore:
 
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
+        if self.root.exists() and not self.root.is_dir():
+            raise ValueError(f"config 'stages_dir': {self.root} is a file, not a folder")
 
     def folder(self, stage: str, payload: Mapping[str, Any]) -> Path:
         folder = self.root / f"{stage}-{config_key(payload)}"
         folder.mkdir(parents=True, exist_ok=True)
         cfg_file = folder / STAGE_CONFIG
         if not cfg_file.exists():
-            _write_json(cfg_file, {"config": payload, "git": git_state()})
+            # A finished stage whose stage.json went missing: the code that computed it is not
+            # known, and the code of now would be a false record of it.
+            finished = (folder / DONE).exists()
+            _write_json(cfg_file, {"config": payload, "git": None if finished else git_state()})
         return folder
 
     @staticmethod

@@ -180,3 +180,15 @@ def test_a_tuner_needs_two_sets_to_choose_from():
     ):
         check(compose_config("ddqn", [*SMALL_HOUSE, 'params.select=["0"]']))
     check(compose_config("ddqn", [*SMALL_HOUSE, 'params.select=["0","1"]']))
+
+
+def test_an_unreadable_ddqn_checkpoint_is_moved_aside_and_the_stage_starts_over(tmp_path):
+    from ptdrl.stages.ddqn import readable_checkpoint
+
+    path = tmp_path / "checkpoint.pt"
+    assert not readable_checkpoint(path)  # none: a fresh start
+    path.write_bytes(bytes(range(256)) * 40)  # (not a torch file)
+    assert not readable_checkpoint(path)
+    assert (
+        not path.exists() and (tmp_path / "checkpoint.pt.unreadable").read_bytes()[:3] == b"\0\1\2"
+    )

@@ -103,3 +103,20 @@ def test_default_config_and_render():
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     env.close()
+
+
+def test_a_finished_episode_must_be_reset_and_any_seed_is_taken():
+    """env.episode.max_steps=2: the second step truncates, a third is refused until reset; a
+    seed beyond 64 bits (Gymnasium takes any int >= 0) re-seeds as that seed mod 2^63 does."""
+    from conftest import SMALL_HOUSE
+
+    env = NavGymEnv(compose_config("nav", [*SMALL_HOUSE, *SMALL, "env.episode.max_steps=2"]))
+    env.reset(seed=2**70)
+    first = env.nav_env.world.robot.pos.clone()
+    assert not env.step(0)[3] and env.step(0)[3]  # (truncated at step 2)
+    with pytest.raises(RuntimeError, match=r"the episode has ended .*: call reset\(\)"):
+        env.step(0)
+    env.reset(seed=2**70 % 2**63)
+    assert np.array_equal(env.nav_env.world.robot.pos.numpy(), first.numpy())
+    env.step(0)
+    env.close()

@@ -205,3 +205,23 @@ def test_gif_colours_stay_close(env, tmp_path):
     error = np.abs(back.astype(int) - np.stack(frames).astype(int))
     assert back.shape == np.stack(frames).shape
     assert error.mean() < 2.0 and np.quantile(error.max(-1), 0.99) <= 16
+
+
+def test_output_paths_are_checked_before_the_work(tmp_path):
+    from ptdrl.envs.render import check_episode_path, check_png_path
+
+    (tmp_path / "a_file").write_text("")
+    assert (
+        check_png_path(tmp_path / "new" / "deeper" / "x.png")
+        == tmp_path / "new" / "deeper" / "x.png"
+    )
+    for bad, words in (
+        (tmp_path / "x.txt", "write a .png"),
+        (tmp_path / "x", "no suffix"),
+        (tmp_path / "a_file" / "x.png", "a_file is a file, not a folder"),
+    ):
+        with pytest.raises(ValueError, match=words):
+            check_png_path(bad)
+    with pytest.raises(ValueError, match="a_file is a file, not a folder"):
+        check_episode_path(tmp_path / "a_file" / "sub" / "x.gif")
+    assert check_episode_path(tmp_path / "x.gif") == tmp_path / "x.gif"

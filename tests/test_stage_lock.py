@@ -175,3 +175,15 @@ def test_a_whole_float_keys_as_its_integer():
     assert pipeline.config_key({"a": [2.0, {"b": 0.5}]}) == pipeline.config_key(
         {"a": [2, {"b": 0.5}]}
     )
+
+
+def test_the_store_records_no_code_for_a_finished_stage_that_lost_its_stage_json(tmp_path):
+    store = StageStore(tmp_path / "stages")
+    folder = store.folder("collect", {"x": 1})
+    assert store.git(folder) is not None  # the code of now starts it
+    (folder / "done.json").write_text("{}")
+    (folder / "stage.json").unlink()
+    assert store.folder("collect", {"x": 1}) == folder and store.git(folder) is None
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(ValueError, match=r"'stages_dir': .*a_file is a file, not a folder"):
+        StageStore(tmp_path / "a_file")

@@ -119,6 +119,10 @@ def sweep(tmp_path):
 
 def test_seeds_are_grouped_and_aggregated_across_seeds(sweep):
     root, default, ptdrl = sweep
+    # overrides of where a job writes and how it reports make no configuration of their own
+    file = root / "0" / ".hydra" / "overrides.yaml"
+    more = ["progress=false", "stages_dir=/elsewhere", "hydra.launcher.n_jobs=3"]
+    file.write_text(yaml.safe_dump(yaml.safe_load(file.read_text()) + more))
     jobs = load_sweep(root)
     assert len(jobs) == 6
     text, rows = summary_table(jobs, ["ddqn.seed"], reference="Default")
@@ -163,8 +167,12 @@ def test_learning_curves_are_aggregated_over_the_points_every_seed_reached(sweep
 def test_a_job_without_evaluation_is_an_error(sweep):
     root, _, _ = sweep
     (root / "3" / "pipeline.json").write_text(json.dumps({"ddqn": {}}))
-    with pytest.raises(ValueError, match=r"3: its pipeline.json has no evaluate stage"):
+    with pytest.raises(ValueError, match=r"3: its pipeline.json has no evaluate stage .*rerun"):
         load_sweep(root)
+    skipped: list = []
+    jobs = load_sweep(root, skipped)  # (skip_unfinished=true)
+    assert skipped == [root / "3"] and root / "3" not in [job.folder for job in jobs]
+    assert len(jobs) == len([p for p in root.iterdir() if (p / ".hydra").is_dir()]) - 1
 
 
 def test_the_command_writes_the_summary_and_figure(sweep):

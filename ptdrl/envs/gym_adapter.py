@@ -197,14 +197,16 @@ class NavGymEnv(gymnasium.Env):
         """A new episode. ``seed`` re-seeds the simulation (same seed, same episode); without it
         the simulation's random stream goes on. ``options`` is accepted and ignored."""
         super().reset(seed=seed)
-        if seed is not None:
-            self.nav_env.set_seed(int(seed))
+        if seed is not None:  # (Gymnasium takes any int >= 0; torch's generators 64 bits)
+            self.nav_env.set_seed(int(seed) % 2**63)
         self._td = self.nav_env.reset()
         return self._obs(self._td), self._info(self._td)
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self._td is None:
             raise RuntimeError("call reset() before step()")
+        if bool(self._td.get("done", torch.zeros(1, dtype=torch.bool)).any()):
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset()")
         a = np.asarray(action)
         # An integer set index only: int() of a float (1.7) would drive another set silently.
         if (

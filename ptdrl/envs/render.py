@@ -53,7 +53,7 @@ class WorldView:
     """
 
     def __init__(self, zoom: float | None = None, dpi: int = 110) -> None:
-        if zoom is not None and float(zoom) <= 0:
+        if zoom is not None and not float(zoom) > 0:  # (NaN too)
             raise ValueError(f"zoom must be a positive half-width in m, got {zoom}")
         self.zoom = None if zoom is None else float(zoom)
         self.dpi = int(dpi)
@@ -391,6 +391,7 @@ def check_episode_path(path: str | Path) -> Path:
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise ValueError(f"save_episode: unsupported format {path.suffix!r}; use .gif or .mp4")
+    _check_parent(path)
     if suffix == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
         raise RuntimeError(
             "save_episode: writing .mp4 needs the 'imageio-ffmpeg' package, which is not "
@@ -427,11 +428,30 @@ def save_episode(frames: Sequence[np.ndarray], path: str | Path, fps: float = 10
     return path
 
 
+def check_png_path(path: str | Path) -> Path:
+    """``path`` if :func:`save_png` can write it (a ``.png`` whose folder is or can be made),
+    else a ``ValueError``. Call it before the work that makes the image."""
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"save_png: {path}: write a .png (got {path.suffix or 'no suffix'!r})")
+    _check_parent(path)
+    return path
+
+
+def _check_parent(path: Path) -> None:
+    """A ``ValueError`` if ``path``'s folder cannot be made: a file stands on its way."""
+    for folder in (path.parent, *path.parent.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                raise ValueError(f"{path}: cannot write it, {folder} is a file, not a folder")
+            return
+
+
 def save_png(image: np.ndarray, path: str | Path) -> Path:
     """Write an RGB array to ``path`` (PNG)."""
     import imageio.v3 as iio
 
-    path = Path(path)
+    path = check_png_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     iio.imwrite(path, image)
     return path

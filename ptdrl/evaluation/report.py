@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import copy
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.evaluation.protocol import build_env_and_policy
 from ptdrl.evaluation.rollout import check_paired, nav_env_of, rollout_episodes
 from ptdrl.evaluation.tables import outcome_table
+from ptdrl.io import atomic_write_json, atomic_write_text
 from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.params import ParameterSets, ParamRanges
 from ptdrl.policies.fixed import FixedSetPolicy
@@ -74,8 +74,8 @@ def greedy_report(
         f"{n}: {u:.2f}" for n, u in zip(nav.param_sets.names, usage, strict=True)
     )
     text = f"{table}\n\nPTDRL set usage (fraction of steps): {usage_line}\n"
-    (out / "report.md").write_text(text)
-    (out / "report.json").write_text(json.dumps(records, indent=1))
+    atomic_write_text(out / "report.md", text)
+    atomic_write_json(out / "report.json", records, indent=1)
     return text
 
 

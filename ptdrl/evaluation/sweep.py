@@ -88,34 +88,48 @@ def read_records(path: Path) -> list[dict]:
     return rows
 
 
-def load_sweeps(folders: Sequence[str | Path]) -> list[Job]:
+# Overrides that change where a job writes or how it reports, not what it computes: they do not
+# make a configuration of their own (nor do the hydra.* ones, e.g. the launcher's).
+UNRESULTED = ("progress", "stages_dir")
+
+
+def load_sweeps(folders: Sequence[str | Path], skipped: list[Path] | None = None) -> list[Job]:
     """The jobs of several multirun folders (studies run one after the other, e.g. ablations
     against a control), in the folders' order: :func:`load_sweep` of each."""
     if not folders:
         raise ValueError("no sweep folder given")
-    return [job for folder in folders for job in load_sweep(folder)]
+    return [job for folder in folders for job in load_sweep(folder, skipped)]
 
 
-def load_sweep(folder: str | Path) -> list[Job]:
-    """Every finished job of the multirun ``folder`` (a job without an evaluation is an error
-    naming it: a summary that silently drops a seed would mislead)."""
+def load_sweep(folder: str | Path, skipped: list[Path] | None = None) -> list[Job]:
+    """Every finished job of the multirun ``folder``. A job without an evaluation is an error
+    naming it (a summary that silently drops a seed would mislead), unless the caller gives a
+    ``skipped`` list: the job is then left out and appended to it."""
     folder = Path(folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"sweep folder {folder} does not exist")
-    jobs = []
+    jobs, left_out = [], []
+    rerun = (
+        "rerun the sweep's command (finished stages are reused), or pass skip_unfinished=true "
+        "to summarise the finished jobs alone"
+    )
     for job in sorted(p for p in folder.iterdir() if (p / ".hydra" / "overrides.yaml").is_file()):
         overrides = {}
         for item in yaml.safe_load((job / ".hydra" / "overrides.yaml").read_text()) or []:
             key, _, value = str(item).partition("=")
-            overrides[key.lstrip("+~")] = value
+            key = key.lstrip("+~")
+            if key not in UNRESULTED and not key.startswith("hydra."):
+                overrides[key] = value
         config = yaml.safe_load((job / ".hydra" / "config.yaml").read_text())
         pipeline = job / "pipeline.json"
-        if not pipeline.is_file():
-            raise FileNotFoundError(f"job {job}: no pipeline.json (unfinished or not a pipeline)")
-        stages = json.loads(pipeline.read_text())
+        stages = json.loads(pipeline.read_text()) if pipeline.is_file() else {}
         evaluate = stages.get("evaluate")
         if not evaluate:
-            raise ValueError(f"job {job}: its pipeline.json has no evaluate stage")
+            if skipped is not None:
+                left_out.append(job)
+                continue
+            why = "its pipeline.json has no evaluate stage" if stages else "no pipeline.json"
+            raise ValueError(f"job {job}: {why} (unfinished, or not a pipeline): {rerun}")
         records = read_records(Path(evaluate["folder"]) / RECORDS)
         folders = {
             name: Path(stage["folder"])
@@ -124,7 +138,12 @@ def load_sweep(folder: str | Path) -> list[Job]:
         }
         jobs.append(Job(job, overrides, float(config["reward"]["w"]), records, folders))
     if not jobs:
-        raise ValueError(f"{folder}: no multirun jobs (no <job>/.hydra/overrides.yaml)")
+        what = (
+            "no finished jobs" if left_out else "no multirun jobs (no <job>/.hydra/overrides.yaml)"
+        )
+        raise ValueError(f"{folder}: {what}")
+    if skipped is not None:
+        skipped += left_out
     return jobs
 
 

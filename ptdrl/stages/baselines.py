@@ -54,6 +54,7 @@ from ptdrl.evaluation.rollout import (
 )
 from ptdrl.evaluation.stats import mean_ci
 from ptdrl.evaluation.workers import RolloutPool, RolloutSetup, resolve_workers
+from ptdrl.io import atomic_write_json
 from ptdrl.params import inline_parameter_config
 
 log = logging.getLogger(__name__)
@@ -126,7 +127,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     with RolloutPool.for_stage(setups, c.workers, c.num_threads, len(c.sets), NAME) as pool:
         search = MappingSearch(ecfg, c, pool, progress=bool(cfg["progress"]))
         result = search.run()
-    (out / RESULT).write_text(json.dumps(result, indent=1))
+    atomic_write_json(out / RESULT, result, indent=1)
     write_records_csv(search.records, out / "records.csv")
     value = result["switching_value"]
     ci = "(no CI)" if value["ci"] is None else f"± {value['ci']:.1f}"  # (one route: none)

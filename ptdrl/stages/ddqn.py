@@ -16,7 +16,12 @@ from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config
 from ptdrl.evaluation.report import greedy_report
 from ptdrl.params import parameter_sets_from_config
-from ptdrl.policies.learned import CHECKPOINT, load_q_actor
+from ptdrl.policies.learned import (
+    CHECKPOINT,
+    CheckpointError,
+    load_q_actor,
+    read_ddqn_checkpoint,
+)
 from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
 from ptdrl.threads import use_threads
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
@@ -81,6 +86,22 @@ def check(cfg: Mapping[str, Any]) -> DDQNStageConfig:
     return stage
 
 
+def readable_checkpoint(path: Path) -> bool:
+    """Whether ``path`` is a checkpoint to resume from. An unreadable one (a disk that filled,
+    a file damaged since) is moved aside to ``<name>.unreadable`` with a warning, and the stage
+    starts over: it could not resume from it, and would otherwise stop at it on every rerun."""
+    if not path.is_file():
+        return False
+    try:
+        read_ddqn_checkpoint(path)
+    except (CheckpointError, ValueError) as err:
+        aside = path.with_name(f"{path.name}.unreadable")
+        path.replace(aside)
+        log.warning(f"[ddqn] {err}: moved to {aside}; training starts over")
+        return False
+    return True
+
+
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
     """Train (or resume, when ``out_dir`` holds a checkpoint) and report; returns the summary
     figures (frames, updates, episodes, frames/s, the greedy report)."""
@@ -102,7 +123,7 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         greedy_eval=setup.curve,
         eval_every=c.curve.every,
     )
-    resume = (out / CHECKPOINT).is_file()
+    resume = readable_checkpoint(out / CHECKPOINT)
     if resume:
         log.info(f"[ddqn] resuming {out / CHECKPOINT}")
     summary = finish_training(cfg, trainer.train(resume=resume), setup, out, "DDQN")

@@ -10,7 +10,6 @@ input, tuned for the run's ``reward.w``. A family whose input is missing is left
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from collections.abc import Mapping
@@ -44,6 +43,7 @@ from ptdrl.evaluation.tables import (
     usage_table,
 )
 from ptdrl.evaluation.workers import RolloutPool, resolve_workers
+from ptdrl.io import atomic_write_json, atomic_write_text
 from ptdrl.params import inline_parameter_config, parameter_sets_from_config
 from ptdrl.policies.continuous import load_param_actor
 from ptdrl.policies.learned import (
@@ -565,8 +565,8 @@ def evaluate(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
             + usage_table(records, usage_methods, env_sets.names)
         )
     text = "\n\n".join(sections) + "\n"
-    (out / "results.md").write_text(text)
-    (out / "results.json").write_text(json.dumps(records, indent=1))
+    atomic_write_text(out / "results.md", text)
+    atomic_write_json(out / "results.json", records, indent=1)
     write_records_csv(records, out / "records.csv")
 
     plot_methods = (

@@ -4,7 +4,6 @@ the pictures and the summary figures. Not a stage itself."""
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from collections.abc import Callable, Mapping
@@ -20,6 +19,7 @@ from ptdrl.envs.world.maps import OccupancyMap
 from ptdrl.envs.world.pool import pool_maps_driven
 from ptdrl.evaluation.protocol import MethodSpec
 from ptdrl.evaluation.report import GreedyCurve
+from ptdrl.io import atomic_write_json
 from ptdrl.modules.world_model import WorldModelTransform
 from ptdrl.params import ParamRanges, inline_parameter_config
 from ptdrl.policies.learned import CHECKPOINT
@@ -146,7 +146,7 @@ def finish_training(
     plot_learning_curve(result.episodes, result.history, out / "learning_curve.png", title=title)
     if setup.curve is not None and result.greedy:
         lines = setup.curve.lines()
-        (out / "greedy_lines.json").write_text(json.dumps(lines, indent=1))
+        atomic_write_json(out / "greedy_lines.json", lines, indent=1)
         plot_greedy_curve(result.greedy, lines, float(cfg["reward"]["w"]), out / "greedy_curve.png")
     fps = sorted(h["fps"] for h in result.history)
     summary = {
