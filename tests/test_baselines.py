@@ -86,8 +86,6 @@ def test_prefetch_is_told_the_rest_of_the_pass_and_changes_nothing():
     assert len(trials) == sum(len(o) - (start[i] in o) for i, o in enumerate(candidates))
 
 
-@pytest.mark.slow
-@pytest.mark.long  # (~17 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def _fixed_record(s: str, reward: list[float], steps: list[int], metres: list[float]) -> dict:
     return {
         "method": "/".join([s] * 4),
@@ -129,6 +127,7 @@ def test_an_unknown_candidate_rank_is_refused_naming_the_key():
         BaselinesConfig(**good, candidate_rank="second")
 
 
+@pytest.mark.slow
 @pytest.mark.long  # (~17-34 s: .ci/run runs it after the suite, which keeps its 6-minute budget)
 def test_the_search_with_workers_gives_the_serial_result(tmp_path):
     """The baselines' search with a pool of 2 workers (the next mappings rolled out beside the

@@ -192,3 +192,70 @@ def test_an_unreadable_ddqn_checkpoint_is_moved_aside_and_the_stage_starts_over(
     assert (
         not path.exists() and (tmp_path / "checkpoint.pt.unreadable").read_bytes()[:3] == b"\0\1\2"
     )
+
+
+@pytest.mark.parametrize(
+    ("stage", "override", "message"),
+    [
+        ("mdnrnn", "mdnrnn.train.batch_size=0", r"mdnrnn.train.batch_size must be >= 1 window"),
+        ("mdnrnn", "mdnrnn.train.lr=0", r"mdnrnn.train.lr must be a finite number > 0"),
+        ("mdnrnn", "mdnrnn.train.lr=nan", r"mdnrnn.train.lr must be a finite number > 0"),
+        ("mdnrnn", "mdnrnn.train.eval_every=0", r"mdnrnn.train.eval_every must be >= 1"),
+        ("mdnrnn", "mdnrnn.train.seq_len=0", r"mdnrnn.train.seq_len must be >= 1"),
+        ("mdnrnn", "mdnrnn.train.max_steps=0", r"mdnrnn.train.max_steps must be >= 1"),
+        ("mdnrnn", "mdnrnn.num_threads=0", r"mdnrnn.num_threads must be >= 1"),
+        ("mdnrnn", "mdnrnn.logger=mlflow", r"'mdnrnn.logger': must be one of"),
+        ("vae", "vae.logger=mlflow", r"'vae.logger': must be one of"),
+        ("vae", "vae.num_threads=0", r"'vae.num_threads': must be >= 1"),
+        ("appld", "appld.model.hidden=[0]", r"appld.model.hidden widths must be >= 1"),
+        ("appld", "appld.train.val_fraction=0", r"appld.train.val_fraction must be in \(0, 1\)"),
+        ("appld", "appld.num_threads=0", r"\['num_threads'\] out of range"),
+    ],
+)
+def test_bad_training_stage_values_are_refused_at_launch(stage, override, message):
+    import importlib
+
+    check = importlib.import_module(f"ptdrl.stages.{stage}").check
+    with pytest.raises(ValueError, match=message):
+        check(compose_config(stage, [*SMALL_HOUSE, override]))
+
+
+def test_a_logger_whose_package_is_missing_is_refused_naming_the_key(monkeypatch):
+    import importlib.util
+
+    from ptdrl.training import loop
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda n: None if n == "wandb" else real(n))
+    with pytest.raises(ValueError, match=r"'ddqn.logger': 'wandb' needs the 'wandb' package"):
+        loop.check_logger("wandb", "ddqn.logger")
+    loop.check_logger("csv", "ddqn.logger")
+    loop.check_logger("", "ddqn.logger")
+
+
+def test_an_applr_run_that_would_never_update_is_refused():
+    from ptdrl.training.td3 import TD3Config
+
+    cfg = compose_config("applr")["applr"]
+    from ptdrl.stages.applr import STAGE_KEYS as APPLR_KEYS
+
+    algo = TD3Config.from_mapping({k: v for k, v in cfg.items() if k not in APPLR_KEYS})
+    with pytest.raises(ValueError, match=r"total_frames 100 must exceed learning_starts 100"):
+        dataclasses.replace(algo, total_frames=100, learning_starts=100)
+    with pytest.raises(ValueError, match=r"'updates_per_frame': 0\.0"):
+        dataclasses.replace(algo, updates_per_frame=0.0)
+
+
+def test_mdnrnn_latents_of_other_inputs_are_encoded_again(tmp_path):
+    from tensordict import TensorDict
+
+    from ptdrl.training.mdnrnn import LATENT_KEYS, latents_meta, save_latents
+
+    n = 3
+    latents = TensorDict({k: torch.zeros(n, 2) for k in LATENT_KEYS}, batch_size=[n])
+    meta = {"dataset": "d", "vae": "v1.pt", "action_keys": ["a"]}
+    save_latents(latents, tmp_path / "latents.pt", meta)
+    assert latents_meta(tmp_path / "latents.pt") == meta
+    assert latents_meta(tmp_path / "latents.pt") != meta | {"vae": "v2.pt"}
+    (tmp_path / "bad.pt").write_bytes(b"not torch")
+    assert latents_meta(tmp_path / "bad.pt") == {}

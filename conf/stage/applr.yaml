@@ -31,7 +31,7 @@ ranges:
 total_frames: ${oc.select:ddqn.total_frames,300000}
 updates_per_frame: ${oc.select:ddqn.updates_per_frame,0.0625}   # critic updates per frame
 steps_per_batch: 10
-learning_starts: 5000
+learning_starts: ${oc.select:ddqn.learning_starts,5000}   # as the DDQN tuner's
 batch_size: 128
 actor_lr: 3.0e-4             # Adam (Fujimoto et al. 2018's TD3)
 critic_lr: 3.0e-4

@@ -11,9 +11,10 @@
 
 The action is the index of the parameter set the DWA uses for the next step. The observation is a
 dict of numpy arrays (see :meth:`NavGymEnv._make_spaces`); ``info`` holds ``step_reward``,
-``collision``, ``success``, ``planner_failed``, ``context`` (its name), ``param_set`` (index) and
-``param_set_name``. Episodes end as NavEnv's do (collision or success: terminated; its
-``env.episode.max_steps`` time-out: truncated), so the registration adds no ``TimeLimit``.
+``collision``, ``success``, ``planner_failed``, ``context`` (its name), ``param_set`` (index),
+``param_set_name`` and ``episode_step``. Episodes end as NavEnv's do (collision or success:
+terminated; its ``env.episode.max_steps`` time-out: truncated), so the registration adds no
+``TimeLimit``; a step after the end needs a ``reset()`` first.
 """
 
 from __future__ import annotations

@@ -45,7 +45,8 @@ class AppldConfig:
     train: ClassifierTrainConfig
 
     def __post_init__(self) -> None:
-        bad = [k for k in ("total_frames", "batch_size", "min_hold") if getattr(self, k) < 1]
+        keys = ("total_frames", "batch_size", "min_hold", "num_threads")
+        bad = [k for k in keys if getattr(self, k) < 1]
         if bad or self.max_hold < self.min_hold:
             raise ValueError(f"config 'appld': {bad or ['max_hold']} out of range in {self}")
 

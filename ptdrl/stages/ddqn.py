@@ -25,7 +25,7 @@ from ptdrl.policies.learned import (
 from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
 from ptdrl.threads import use_threads
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
-from ptdrl.training.loop import LOGGERS
+from ptdrl.training.loop import LOGGERS, check_logger
 from ptdrl.tuner.env import TunerConfig
 from ptdrl.tuner.inference import tuner_record
 
@@ -83,6 +83,7 @@ def check(cfg: Mapping[str, Any]) -> DDQNStageConfig:
         DDQNStageConfig, {k: section[k] for k in STAGE_KEYS if k in section} | {"algo": algo}, NAME
     )
     parameter_sets_from_config(stage.report.baseline)  # the report's baseline exists
+    check_logger(stage.logger, f"{NAME}.logger")
     return stage
 
 

@@ -3,19 +3,29 @@ MDN-RNN against a persistence baseline (:mod:`ptdrl.training.mdnrnn`; writes ``m
 
 from __future__ import annotations
 
+import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ptdrl.config import bind
+from ptdrl.config import bind, require
 from ptdrl.stages import artifact
 from ptdrl.stages.collect import DATASET
 from ptdrl.threads import use_threads
-from ptdrl.training.mdnrnn import encode_dataset, load_latents, log_results, train_mdnrnn
+from ptdrl.training.loop import check_logger
+from ptdrl.training.mdnrnn import (
+    encode_dataset,
+    latents_meta,
+    load_latents,
+    log_results,
+    train_mdnrnn,
+)
 from ptdrl.training.vae import CHECKPOINT as VAE_CHECKPOINT
 
 NAME = "mdnrnn"
+log = logging.getLogger(__name__)
 INPUTS = ("collect", "vae")
 LATENTS = "latents.pt"
 
@@ -48,6 +58,20 @@ class MDNRNNTrainConfig:
     test_fraction: float
 
     def __post_init__(self) -> None:
+        require(
+            f"{NAME}.train",
+            self,
+            {
+                "lr": (self.lr > 0 and math.isfinite(self.lr), "a finite number > 0"),
+                "grad_clip": (self.grad_clip > 0, "> 0"),
+                "batch_size": (self.batch_size >= 1, ">= 1 window"),
+                "seq_len": (self.seq_len >= 1, ">= 1 transition"),
+                "max_steps": (self.max_steps >= 1, ">= 1 gradient step"),
+                "eval_every": (self.eval_every >= 1, ">= 1 gradient step"),
+                "patience": (self.patience >= 1, ">= 1 validation pass"),
+                "min_delta": (self.min_delta >= 0, ">= 0"),
+            },
+        )
         if not (0 < self.val_fraction and 0 < self.test_fraction) or (
             self.val_fraction + self.test_fraction >= 1
         ):
@@ -74,7 +98,10 @@ class MDNRNNConfig:
 
 def check(cfg: Mapping[str, Any]) -> MDNRNNConfig:
     """The bound ``mdnrnn`` section (errors name the key), before anything runs."""
-    return bind(MDNRNNConfig, cfg[NAME], NAME)
+    bound = bind(MDNRNNConfig, cfg[NAME], NAME)
+    require(NAME, bound, {"num_threads": (bound.num_threads >= 1, ">= 1")})
+    check_logger(bound.logger, f"{NAME}.logger")
+    return bound
 
 
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:
@@ -85,16 +112,19 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
     use_threads(bound.num_threads, bound.follow_load, NAME)
     progress = bool(cfg["progress"])
     cached = Path(out_dir) / LATENTS
-    if cached.is_file():  # an earlier (killed) run of this folder encoded them already
+    given = bool(inputs.get("collect") and inputs.get("vae"))
+    if cached.is_file() and not given:  # a run folder's own latents, trained again
         latents = load_latents(cached)
     else:
-        latents = encode_dataset(
-            c,
-            artifact(inputs, "collect", DATASET),
-            artifact(inputs, "vae", VAE_CHECKPOINT),
-            cached,
-            progress=progress,
-        )
+        dataset, vae = artifact(inputs, "collect", DATASET), artifact(inputs, "vae", VAE_CHECKPOINT)
+        wanted = {"dataset": str(dataset), "vae": str(vae), "action_keys": list(c["action_keys"])}
+        # An earlier (killed) run of this folder encoded them already: reused if of these inputs.
+        if cached.is_file() and latents_meta(cached) == wanted:
+            latents = load_latents(cached)
+        else:
+            if cached.is_file():
+                log.warning(f"[mdnrnn] {cached} encodes other inputs: encoding again")
+            latents = encode_dataset(c, dataset, vae, cached, progress=progress)
     res = train_mdnrnn(c, latents, out_dir, progress=progress)
     log_results(res)
     return {k: v for k, v in res.items() if isinstance(v, int | float | str)}

@@ -10,6 +10,7 @@ from typing import Any
 from ptdrl.stages import artifact
 from ptdrl.stages.collect import DATASET
 from ptdrl.threads import use_threads
+from ptdrl.training.loop import check_logger
 from ptdrl.training.vae import VAEConfig, check_config, train_vae
 
 NAME = "vae"
@@ -18,7 +19,11 @@ INPUTS = ("collect",)
 
 def check(cfg: Mapping[str, Any]) -> VAEConfig:
     """The bound ``vae`` section (errors name the key), before anything runs."""
-    return check_config(cfg[NAME])
+    bound = check_config(cfg[NAME])
+    check_logger(bound.logger, f"{NAME}.logger")
+    if bound.num_threads < 1:
+        raise ValueError(f"config '{NAME}.num_threads': must be >= 1, got {bound.num_threads}")
+    return bound
 
 
 def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path]) -> dict:

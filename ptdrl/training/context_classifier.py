@@ -69,6 +69,8 @@ class ClassifierTrainConfig:
     seed: int
 
     def __post_init__(self) -> None:
+        if not 0 < self.val_fraction < 1:
+            raise ValueError(f"appld.train.val_fraction must be in (0, 1), got {self.val_fraction}")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ValueError(
                 f"context classifier config: need train.epochs >= 1, train.batch_size >= 1 and "
@@ -81,6 +83,10 @@ class ClassifierModelConfig:
     """``appld.model``: :class:`~ptdrl.modules.context_classifier.ContextClassifier`."""
 
     hidden: tuple[int, ...]  # hidden widths (inputs: lidar.num_beams)
+
+    def __post_init__(self) -> None:
+        if any(width < 1 for width in self.hidden):
+            raise ValueError(f"appld.model.hidden widths must be >= 1, got {list(self.hidden)}")
 
 
 _EVAL_BATCH = 4096

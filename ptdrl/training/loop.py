@@ -9,6 +9,7 @@ monitored metric (the checkpoint of the best round, through a callback) and earl
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -25,6 +26,24 @@ from ptdrl.io import atomic_write_csv
 
 Metrics = dict[str, Any]
 LOGGERS = ("", "csv", "tensorboard", "wandb")  # TorchRL loggers a stage may write to ("": none)
+
+
+# The package each logger needs (the optional extras of pyproject.toml).
+_LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb"}
+
+
+def check_logger(kind: str | None, key: str = "logger") -> None:
+    """A ``ValueError`` naming the config ``key`` for a logger that is not one of
+    :data:`LOGGERS`, or whose package is not installed: at launch, not at the stage's first
+    log line."""
+    if (kind or "") not in LOGGERS:
+        raise ValueError(f"config '{key}': must be one of {LOGGERS}, got {kind!r}")
+    package = _LOGGER_PACKAGES.get(kind or "")
+    if package and importlib.util.find_spec(package) is None:
+        raise ValueError(
+            f"config '{key}': {kind!r} needs the '{package}' package, which is not installed "
+            f"(pip install {package}); or choose csv"
+        )
 
 
 def stage_logger(

@@ -77,6 +77,15 @@ def save_latents(latents: TensorDictBase, path: str | Path, meta: dict | None = 
     atomic_torch_save({**{k: latents.get(k) for k in LATENT_KEYS}, "meta": meta or {}}, path)
 
 
+def latents_meta(path: str | Path) -> dict:
+    """The ``meta`` that :func:`save_latents` stored ({} if none, or unreadable)."""
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # (a damaged cache: the caller encodes again)
+        return {}
+    return dict(blob.get("meta") or {}) if isinstance(blob, dict) else {}
+
+
 def load_latents(path: str | Path) -> TensorDict:
     """The latents of :func:`save_latents` (error naming the file and the missing field)."""
     path = Path(path)

@@ -73,7 +73,7 @@ class TD3Config:
             "total_frames": self.total_frames > 0,
             "steps_per_batch": self.steps_per_batch > 0,
             "learning_starts": self.learning_starts >= 0,
-            "updates_per_frame": self.updates_per_frame >= 0,
+            "updates_per_frame": self.updates_per_frame > 0,
             "batch_size": self.batch_size > 0,
             "actor_lr": self.actor_lr > 0,
             "critic_lr": self.critic_lr > 0,
@@ -95,6 +95,11 @@ class TD3Config:
         if bad:
             values = {name: getattr(self, name) for name in bad}
             raise ValueError(f"config 'applr': invalid values {values}")
+        if self.total_frames <= self.learning_starts:  # (it would save an untrained actor)
+            raise ValueError(
+                f"config 'applr': total_frames {self.total_frames} must exceed learning_starts "
+                f"{self.learning_starts}: no update would ever run"
+            )
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> TD3Config:

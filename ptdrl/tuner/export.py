@@ -5,7 +5,8 @@ extra; runs in onnxruntime without this package).
     python -m ptdrl.tuner.export <run folder> <out dir>     # tuner.pt2, tuner.onnx, tuner.json
 
 Inputs (batch 1, float32): ``costmap [1, 1, O, O]`` (the observation, 0-1: OccupancyGrid / 100,
-the training window zero-padded to ``O`` cells), ``velocity [1, 2]`` (v, ω measured),
+the training window of ``S`` cells zero-padded to ``O`` cells, centred: it starts at row and
+column ``(O - S) // 2``, as :class:`~ptdrl.tuner.inference.Tuner` pads it), ``velocity [1, 2]`` (v, ω measured),
 ``cmd_vel [1, 2]`` (the twist sent since the last call), ``inflation [1, 1]`` (the inflation
 radius of the set chosen at the last call), ``z [1, L]``, ``h [1, H]``, ``c [1, H]`` (the
 outputs of the last call), ``started [1, 1]`` (0 at a route's first call, when ``z``, ``h``, ``c``
