@@ -310,6 +310,7 @@ def _multirun_then_killed(tmp: Path) -> tuple[Path, Path, Path, dict]:
 
 
 @pytest.mark.slow
+@pytest.mark.long  # (one shared run of ~100-230 s: .ci/run runs it after the suite)
 @pytest.mark.background(run=_multirun_then_killed)
 def test_smoke_pipeline_multirun_over_reward(background):
     stages, sweep, _, _ = background
@@ -356,6 +357,7 @@ def test_smoke_pipeline_multirun_over_reward(background):
 
 
 @pytest.mark.slow
+@pytest.mark.long  # (one shared run of ~100-230 s: .ci/run runs it after the suite)
 @pytest.mark.background(run=_multirun_then_killed)
 def test_stages_killed_at_random_points_recompute_the_same_result(background):
     """SIGKILLed in collect, vae, mdnrnn, appld, baselines and evaluate (each at a random delay
@@ -389,6 +391,7 @@ def test_stages_killed_at_random_points_recompute_the_same_result(background):
 
 
 @pytest.mark.slow
+@pytest.mark.long  # (one shared run of ~100-230 s: .ci/run runs it after the suite)
 @pytest.mark.background(run=_multirun_then_killed)
 def test_world_model_stages_of_the_smoke_run(background):
     """What collect, vae and mdnrnn wrote: the dataset's rows, the VAE's files, the MDN-RNN's
