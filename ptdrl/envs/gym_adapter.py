@@ -206,7 +206,7 @@ class NavGymEnv(gymnasium.Env):
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self._td is None:
             raise RuntimeError("call reset() before step()")
-        if bool(self._td.get("done", torch.zeros(1, dtype=torch.bool)).any()):
+        if bool(self._td.get("done").any()):  # (a reset's td holds done = False too)
             raise RuntimeError("the episode has ended (terminated or truncated): call reset()")
         a = np.asarray(action)
         # An integer set index only: int() of a float (1.7) would drive another set silently.

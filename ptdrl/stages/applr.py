@@ -18,7 +18,7 @@ from ptdrl.params import ParamRanges, param_ranges_from_config
 from ptdrl.policies.learned import CHECKPOINT
 from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
 from ptdrl.threads import use_threads
-from ptdrl.training.loop import LOGGERS, check_logger
+from ptdrl.training.loop import check_logger
 from ptdrl.training.td3 import TD3Config, TD3Trainer
 from ptdrl.tuner.env import TunerConfig
 from ptdrl.tuner.inference import tuner_record
@@ -46,10 +46,10 @@ class APPLRStageConfig:
 
     def __post_init__(self) -> None:
         check_logger(self.logger, "applr.logger")
-        if self.num_envs < 1 or (self.logger or "") not in LOGGERS or self.num_threads < 1:
+        if self.num_envs < 1 or self.num_threads < 1:
             raise ValueError(
-                f"config 'applr': need num_envs >= 1, logger in {LOGGERS}, num_threads >= 1; "
-                f"got {self.num_envs}, {self.logger!r}, {self.num_threads}"
+                f"config 'applr': need num_envs >= 1 and num_threads >= 1; "
+                f"got {self.num_envs}, {self.num_threads}"
             )
 
 

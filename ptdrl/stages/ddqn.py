@@ -25,7 +25,7 @@ from ptdrl.policies.learned import (
 from ptdrl.stages.tuner_training import CurveConfig, finish_training, tuner_setup
 from ptdrl.threads import use_threads
 from ptdrl.training.ddqn import DDQNConfig, DDQNTrainer
-from ptdrl.training.loop import LOGGERS, check_logger
+from ptdrl.training.loop import check_logger
 from ptdrl.tuner.env import TunerConfig
 from ptdrl.tuner.inference import tuner_record
 
@@ -61,10 +61,11 @@ class DDQNStageConfig:
     def __post_init__(self) -> None:
         if self.num_threads < 1:
             raise ValueError(f"config 'ddqn.num_threads': must be >= 1, got {self.num_threads}")
-        if self.num_envs < 1 or (self.logger or "") not in LOGGERS or self.report.episodes < 0:
+        check_logger(self.logger, f"{NAME}.logger")
+        if self.num_envs < 1 or self.report.episodes < 0:
             raise ValueError(
-                f"config 'ddqn': need num_envs >= 1, logger in {LOGGERS}, report.episodes >= 0; "
-                f"got {self.num_envs}, {self.logger!r}, {self.report.episodes}"
+                f"config 'ddqn': need num_envs >= 1 and report.episodes >= 0; "
+                f"got {self.num_envs}, {self.report.episodes}"
             )
 
 
@@ -83,7 +84,6 @@ def check(cfg: Mapping[str, Any]) -> DDQNStageConfig:
         DDQNStageConfig, {k: section[k] for k in STAGE_KEYS if k in section} | {"algo": algo}, NAME
     )
     parameter_sets_from_config(stage.report.baseline)  # the report's baseline exists
-    check_logger(stage.logger, f"{NAME}.logger")
     return stage
 
 

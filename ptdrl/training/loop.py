@@ -51,8 +51,7 @@ def stage_logger(
 ) -> Logger | None:
     """The TorchRL logger ``kind`` of a stage (``out_dir/logs``, experiment ``name``), with the
     run's hyper-parameters logged (nested keys flattened to ``a.b``); ``None`` for ``""``."""
-    if (kind or "") not in LOGGERS:
-        raise ValueError(f"logger must be one of {LOGGERS}, got {kind!r}")
+    check_logger(kind)
     if not kind:
         return None
     logger = get_logger(kind, logger_name=str(Path(out_dir) / "logs"), experiment_name=name)
