@@ -28,7 +28,7 @@ from ptdrl.envs.world.crowd import CrowdConfig
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import OccupancyMap
-from ptdrl.envs.world.pool import pool_map_configs, pool_rotation_steps
+from ptdrl.envs.world.pool import pool_is_spread, pool_map_configs, pool_rotation_steps
 from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.params import MAX_VEL_X, ParameterSets, ParamRanges, parameter_sets_from_config
 
@@ -50,7 +50,8 @@ def make_nav_env(
     ``param_ranges``: continuous parameters as the action (NavEnv). ``pool``: the maps of
     ``map.pool`` (:func:`~ptdrl.envs.world.build.load_map_pool`) to drive in turn, every
     ``map.pool.every`` batch steps, instead of the map group's own map (world ``i`` seeded
-    ``seed + i``). ``replicas``: the batch is that many copies of ``batch_size / replicas`` envs
+    ``seed + i``), or all at once with ``every: spread`` (the one composite map that
+    ``load_map_pool`` gives, :mod:`ptdrl.envs.world.spread`). ``replicas``: the batch is that many copies of ``batch_size / replicas`` envs
     on the same routes and crowds, with the same random numbers (:class:`World`; for paired
     rollouts of several policies in one batch)."""
     check_process("make_nav_env")  # before any torch work: a forked child would hang in it
@@ -60,6 +61,7 @@ def make_nav_env(
     if pool and (occ_map is not None or fields is not None):
         raise ValueError("make_nav_env: give either a map pool or occ_map / fields, not both")
     maps = [(p.map_cfg, p.occ_map, p.fields) for p in pool] or [(cfg["map"], occ_map, fields)]
+    spread = bool(pool) and pool_is_spread(cfg["map"])  # (load_map_pool composed them: one map)
     worlds = [
         build_world(
             map_cfg,
@@ -93,7 +95,7 @@ def make_nav_env(
         param_ranges=param_ranges,
         pool=worlds[1:],
         rotate_every=pool_rotation_steps(cfg["map"]) if len(worlds) > 1 else 0,
-        pool_total=len(pool_map_configs(cfg["map"], base_dir)) if pool else 0,
+        pool_total=len(pool_map_configs(cfg["map"], base_dir)) if pool and not spread else 0,
     )
 
 

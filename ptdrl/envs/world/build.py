@@ -18,10 +18,11 @@ from ptdrl.envs.world.geodesic import GoalFields, build_goal_fields
 from ptdrl.envs.world.hospital import generate_hospital
 from ptdrl.envs.world.lidar import LidarConfig
 from ptdrl.envs.world.maps import MapError, OccupancyMap, pad_free
-from ptdrl.envs.world.pool import pool_map_configs
+from ptdrl.envs.world.pool import pool_is_spread, pool_map_configs
 from ptdrl.envs.world.robot import RobotConfig
 from ptdrl.envs.world.ros_map import load_ros_map
 from ptdrl.envs.world.routes import FixedRoutes, load_routes, routes_file
+from ptdrl.envs.world.spread import compose_maps
 from ptdrl.envs.world.world import RouteConfig, World
 
 MAP_KINDS = ("procedural_hospital", "ros")
@@ -144,13 +145,17 @@ def load_map_pool(
     max_maps: int | None = None,
 ) -> list[PoolMap]:
     """Every map of ``map.pool`` with its goal fields, in rotation order ([] without a pool), or
-    its first ``max_maps`` (those a run drives, :func:`~ptdrl.envs.world.pool.pool_maps_driven`;
+    with ``every: spread`` one map that lays them side by side (:func:`~ptdrl.envs.world.spread.
+    compose_maps`, its map group the map group without its pool), or its first ``max_maps`` (those a run drives, :func:`~ptdrl.envs.world.pool.pool_maps_driven`;
     the env refuses to rotate past them); a progress bar over the maps with ``progress``."""
     configs = check_map_pool(map_cfg)[:max_maps]
     out = []
     for cfg in tqdm(configs, desc="map pool", unit="map", disable=not progress or len(configs) < 2):
         occ = load_map(cfg)
         out.append(PoolMap(cfg, occ, plan_fields(occ, cfg, robot_radius)))
+    if out and pool_is_spread(map_cfg):  # one composite map (the maps' own fields freed)
+        occ, fields = compose_maps([(p.occ_map, p.fields) for p in out])
+        out = [PoolMap({k: v for k, v in map_cfg.items() if k != "pool"}, occ, fields)]
     return out
 
 

@@ -138,11 +138,19 @@ class Crowd:
             sdf > max(cfg.radius, cfg.wheelchair_radius) + cfg.spawn_clearance
         )
         self.spawn_cells = ok.nonzero().squeeze(-1)
-        if cfg.num_humans > 0 and self.spawn_cells.numel() == 0:
+        # Fields of several maps (map.pool spread): each env's humans keep to its own map, so
+        # spawn cells and goals are drawn per map (offsets and counts of each map's).
+        self.tiled = fields.num_tiles > 1
+        if self.tiled:
+            self.spawn_offset, self.spawn_count = fields.group_by_tile(self.spawn_cells)
+        if cfg.num_humans > 0 and (
+            self.spawn_count.min() == 0 if self.tiled else self.spawn_cells.numel() == 0
+        ):
             raise ValueError(
                 f"{occ_map.name}: no free cell can hold a human (crowd.spawn_clearance)"
             )
-        floor = float(fields.traversable.sum()) * fields.resolution**2  # m², walkable
+        walkable = fields.traversable.reshape(fields.num_tiles, -1).sum(1).min()
+        floor = float(walkable) * fields.resolution**2  # m², walkable (the smallest map's)
         if cfg.num_humans > cfg.max_density * floor:
             raise ValueError(
                 f"crowd.num_humans={cfg.num_humans} on {occ_map.name}: {cfg.num_humans / floor:.2f} "
@@ -173,7 +181,15 @@ class Crowd:
             torch.full_like(speed, cfg.wheelchair_radius),
             torch.full_like(speed, cfg.radius),
         )
-        goal = torch.randint(self.fields.num_goals, (n_envs, h), generator=generator, device=dev)
+        if self.tiled:  # a goal of the env's own map
+            t = self.fields.tile_of_xy(robot_pos)[:, None]  # [n, 1]
+            offset, count = self.fields.tile_goal_offset[t], self.fields.tile_goal_count[t]
+            u = torch.rand(n_envs, h, generator=generator, device=dev)
+            goal = offset + (u * count).long().clamp(max=count - 1)
+        else:
+            goal = torch.randint(
+                self.fields.num_goals, (n_envs, h), generator=generator, device=dev
+            )
         return CrowdState(
             pos=pos,
             vel=torch.zeros(n_envs, h, 2, device=dev),
@@ -191,9 +207,15 @@ class Crowd:
         and off each other (vectorised rejection sampling, the last round accepted as is)."""
         cfg, dev, h = self.cfg, self.device, self.cfg.num_humans
         n_cand = 8
-        idx = torch.randint(
-            self.spawn_cells.numel(), (n_envs, h, n_cand), generator=generator, device=dev
-        )
+        if self.tiled:  # a spawn cell of the env's own map
+            t = self.fields.tile_of_xy(robot_pos)[:, None, None]  # [n, 1, 1]
+            offset, count = self.spawn_offset[t], self.spawn_count[t]
+            u = torch.rand(n_envs, h, n_cand, generator=generator, device=dev)
+            idx = offset + (u * count).long().clamp(max=count - 1)
+        else:
+            idx = torch.randint(
+                self.spawn_cells.numel(), (n_envs, h, n_cand), generator=generator, device=dev
+            )
         cand = self.fields.cell_xy(self.spawn_cells[idx])  # [n, H, C, 2]
         jitter = (
             torch.rand(cand.shape, generator=generator, device=dev) - 0.5
@@ -299,7 +321,8 @@ class Crowd:
         # Drawn every sub-step, whether anyone arrived or not: the generator is the batch's, so a
         # draw made only when some env's human arrived would shift every other env's random
         # numbers, and an env's world would depend on the others' (NavEnv.skip_envs needs not).
-        k = self.fields.num_goals
+        f = self.fields
+        k = int(f.tile_goal_count.max()) if self.tiled else f.num_goals
         shift = draw_replicated(
             lambda shape: torch.randint(
                 1, max(k, 2), shape, generator=generator, device=s.goal.device
@@ -307,7 +330,13 @@ class Crowd:
             s.goal.shape,
             self.replicas,
         )
-        s.goal = torch.where(done, (s.goal + shift) % max(k, 1), s.goal)
+        if self.tiled:  # another goal of the same map
+            t = f.goal_tile[s.goal]
+            offset, count = f.tile_goal_offset[t], f.tile_goal_count[t]
+            new_goal = offset + (s.goal - offset + shift) % count
+        else:
+            new_goal = (s.goal + shift) % max(k, 1)
+        s.goal = torch.where(done, new_goal, s.goal)
         s.slow_time = torch.where(done, torch.zeros_like(s.slow_time), s.slow_time)
 
     def _pedestrian_force(

@@ -63,6 +63,11 @@ class GoalFields:
         return self.goals.shape[0]
 
     @property
+    def num_tiles(self) -> int:
+        """Maps these fields cover: 1 (several: :class:`~ptdrl.envs.world.spread.TiledGoalFields`)."""
+        return 1
+
+    @property
     def device(self) -> torch.device:
         return self.distance.device
 
@@ -119,6 +124,14 @@ class GoalFields:
         """:meth:`waypoint` from :meth:`flat_cell` indices ``cell [...]``."""
         return self.cell_xy(take(self.lookahead, goal * self.lookahead.shape[1] + cell))
 
+    def next_cells(self, goal: torch.Tensor, cell: torch.Tensor) -> torch.Tensor:
+        """The next flat cell ``[...]`` from ``cell [...]`` towards ``goal [...]``."""
+        return self.next_cell[goal, cell]
+
+    def distance_to_goals(self, cell: torch.Tensor) -> torch.Tensor:
+        """Path length (m) ``[B, K]`` from flat cells ``[B]`` to every goal, inf if none."""
+        return self.distance[:, cell].T
+
     def fixed_goal_indices(self, n: int) -> torch.Tensor:
         """Goal indices ``[n]`` (int64) of the goals of fixed routes ``0..n-1`` (named
         :data:`ROUTE_GOAL`, planned by :func:`build_goal_fields` with ``fixed_goals``); a
@@ -152,11 +165,16 @@ class GoalFields:
         return self._route_cache[key]
 
     def sample_routes(
-        self, n: int, min_length: float, generator: torch.Generator
+        self,
+        n: int,
+        min_length: float,
+        generator: torch.Generator,
+        tiles: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """``n`` random routes: start points ``[n, 2]`` (m) and goal indices ``[n]``, each start
         at least ``min_length`` m from its goal along the shortest path, in the traversable
-        (robot-radius-inflated) free space. Raises ``MapError`` if no such route exists."""
+        (robot-radius-inflated) free space. Raises ``MapError`` if no such route exists.
+        ``tiles``: the map of each route, for fields of several maps (one map: unused)."""
         cells, offsets, counts = self.route_starts(min_length)
         usable = counts > 0
         if not bool(usable.any()):
@@ -183,8 +201,8 @@ class GoalFields:
         cur = self.flat_cell(start_xy)
         cells = [cur]
         goal_cell = self.flat_cell(self.goals[goal])
-        for _ in range(self.shape[0] * self.shape[1]):
-            nxt = self.next_cell[goal, cur]
+        for _ in range(self.next_cell.shape[1]):
+            nxt = self.next_cells(goal, cur)
             if bool((nxt == cur).all()):  # every path reached its goal (or cannot move)
                 break
             cur = nxt

@@ -5,7 +5,8 @@ procedural buildings) and BARN's training worlds.
 
     every: 2000          # batch steps on one map; then every episode in flight is truncated and
                          # all envs move on to the next map of the list (back to the first after
-                         # the last)
+                         # the last). Or "spread": all maps at once, env i of the batch on map
+                         # i mod N (ptdrl.envs.world.spread; sampled routes, one resolution)
     maps: [{seed: 1}, {seed: 2}]   # overrides of the map group, one map each ...
     glob: null           # ... or map_server YAMLs matched by this glob (kind ros), in natural
                          # order (world_2 before world_10), of which file i is kept when
@@ -36,10 +37,19 @@ def _natural_key(path: str) -> list[Any]:
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path)]
 
 
-def pool_rotation_steps(map_cfg: Mapping[str, Any]) -> int:
-    """``map.pool.every`` (batch steps per map), 0 without a pool."""
+SPREAD = "spread"  # map.pool.every: every map at once, env i on map i mod N
+
+
+def pool_is_spread(map_cfg: Mapping[str, Any]) -> bool:
+    """Whether ``map.pool`` spreads the batch over its maps (``every: spread``)."""
     pool = map_cfg.get("pool")
-    return 0 if not pool else int(pool["every"])
+    return bool(pool) and pool.get("every") == SPREAD
+
+
+def pool_rotation_steps(map_cfg: Mapping[str, Any]) -> int:
+    """``map.pool.every`` (batch steps per map), 0 without a pool or with ``every: spread``."""
+    pool = map_cfg.get("pool")
+    return 0 if not pool or pool_is_spread(map_cfg) else int(pool["every"])
 
 
 def pool_maps_driven(map_cfg: Mapping[str, Any], batch_steps: int) -> int | None:
@@ -48,7 +58,7 @@ def pool_maps_driven(map_cfg: Mapping[str, Any], batch_steps: int) -> int | None
     the last step), or None without a pool: what a stage needs to build. Every pool map held in
     memory costs ~20 MB at 64 envs (its goal fields and its world); BARN's 200 training worlds
     held 5-7 GB per DDQN job, of which it drove 13."""
-    every = pool_rotation_steps(map_cfg)
+    every = pool_rotation_steps(map_cfg)  # (0 with every: spread, which builds every map)
     return None if not every else int(batch_steps) // every + 2
 
 
@@ -66,10 +76,35 @@ def pool_map_configs(map_cfg: Mapping[str, Any], base_dir: str | Path = ".") -> 
     if unknown or "every" not in pool:
         raise MapError(f"{where}: unknown keys {unknown}; 'every' is required (keys {POOL_KEYS})")
     every = pool["every"]
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise MapError(f"{where}: field 'every' must be an integer >= 1 batch step, got {every!r}")
+    if every != SPREAD and (isinstance(every, bool) or not isinstance(every, int) or every < 1):
+        raise MapError(
+            f"{where}: field 'every' must be an integer >= 1 batch step or {SPREAD!r}, "
+            f"got {every!r}"
+        )
     spec = {k: v for k, v in pool.items() if k != "every"}
-    return map_list_configs(spec, map_cfg, where, base_dir)
+    configs = map_list_configs(spec, map_cfg, where, base_dir)
+    if every == SPREAD:
+        _check_spread(configs, where)
+    return configs
+
+
+def _check_spread(configs: list[dict], where: str) -> None:
+    """``every: spread`` lays the maps on one grid (one resolution each) and samples routes."""
+    if len(configs) < 2:
+        raise MapError(f"{where}: every: {SPREAD} needs >= 2 maps, got {len(configs)}")
+    routed = [i for i, c in enumerate(configs) if c.get("routes") is not None]
+    if routed:
+        raise MapError(
+            f"{where}: every: {SPREAD} drives sampled routes, but maps {routed} set 'routes' "
+            f"(fixed routes): set map.routes=null, or drive the maps in turn (every: <steps>)"
+        )
+    for key in ("resolution", "planning_resolution"):
+        values = sorted({c.get(key) for c in configs}, key=str)
+        if len(values) > 1:
+            raise MapError(
+                f"{where}: every: {SPREAD} lays the maps on one grid and needs one '{key}', "
+                f"got {values}"
+            )
 
 
 def evaluation_map_configs(

@@ -60,7 +60,9 @@ class World:
 
     Routes are sampled (``RouteConfig``) unless ``fixed_routes`` are given (``map.routes``):
     then env ``i`` always drives route ``route_index[i] = i mod R`` from its start pose (yaw
-    included) to its goal, ``route_goal [R]`` being the goals' indices in ``fields``.
+    included) to its goal, ``route_goal [R]`` being the goals' indices in ``fields``. With the
+    fields of several maps laid side by side (:mod:`ptdrl.envs.world.spread`), env ``i`` drives
+    map ``env_tile[i] = i mod N`` (its routes and its crowd stay on that map).
     """
 
     # What changes as the world steps (ptdrl.envs.runtime_state); the rest is built from config.
@@ -120,6 +122,10 @@ class World:
         self.beam_angles = lidar.beam_angles(self.device)
         self.routes = None if fixed_routes is None else fixed_routes.to(self.device)
         self.route_index: torch.Tensor | None = None  # [B] fixed route of each env
+        # [B] the map (tile) each env drives, with the fields of several maps (map.pool spread)
+        self.env_tile: torch.Tensor | None = None
+        if self.fields.num_tiles > 1:
+            self.env_tile = tile(self.fields.env_tiles(self._replica_rows), replicas)
         if self.routes is not None:
             self.route_index = tile(self.routes.env_routes(self._replica_rows), replicas)
             self.route_goal = self._check_fixed_routes()
@@ -159,7 +165,10 @@ class World:
             drawn = torch.arange(b, device=self.device) < self._replica_rows
         m = int(drawn.sum())
         if self.routes is None:
-            start, goal = self.fields.sample_routes(m, self.route_cfg.min_length, self.generator)
+            tiles = None if self.env_tile is None else self.env_tile[drawn]
+            start, goal = self.fields.sample_routes(
+                m, self.route_cfg.min_length, self.generator, tiles
+            )
             toward = self.fields.waypoint(goal, start) - start
             heading = torch.atan2(toward[:, 1], toward[:, 0])
         else:
@@ -201,7 +210,7 @@ class World:
         Not in a replicated world: the draw's weights depend on where each robot is."""
         if self.replicas > 1:
             raise ValueError("multi-goal episodes (new_goals) cannot run in a replicated World")
-        dist = self.fields.distance[:, self.fields.flat_cell(self.robot.pos)].T  # [B, K]
+        dist = self.fields.distance_to_goals(self.fields.flat_cell(self.robot.pos))  # [B, K]
         far = torch.isfinite(dist) & (dist >= self.route_cfg.min_length)
         weights = torch.where(far.any(1, keepdim=True), far, torch.isfinite(dist) & (dist > 0))
         drawn = torch.multinomial(weights.float() + 1e-12, 1, generator=self.generator)[:, 0]
