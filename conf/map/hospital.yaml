@@ -34,4 +34,6 @@ pool: null                 # null: the envs drive this map. Train on several map
                            #   {every: 2000, maps: [{seed: 1}, {seed: 2}]}  (overrides of this group)
                            #   {every: 2000, glob: /data/barn/world_*.yaml, split: {modulo: 5, keep: [1, 2, 3, 4]}}
                            # every: batch steps on one map, then all episodes in flight are
-                           # truncated and every env moves on to the next map
+                           # truncated and every env moves on to the next map; or "spread": all
+                           # maps at once, env i of the batch on map i mod N (sampled routes,
+                           # one resolution; ptdrl/envs/world/spread.py)
