@@ -9,7 +9,7 @@ free ring inside the map, :func:`~ptdrl.envs.world.maps.pad_free`).
 
 The goal fields stay per map (:class:`TiledGoalFields`): a goal's field covers only its own
 map's planning grid. On the composite grid they would take ``N`` times more memory each (the
-16 procedural hospitals of the generalisation ablation: ~30 GB instead of ~2 GB). A flat
+16 procedural hospitals of the generalisation ablation: ~30 GB instead of ~1.2 GB). A flat
 planning cell is ``tile * M + local``, ``M`` the cells of the largest map's planning grid and
 ``local`` the cell's index in its own map's fields. TorchRL and Gymnasium batch identical envs
 over one world; nothing there lays several maps into one batched simulator, hence this module.
