@@ -8,9 +8,10 @@ import argparse
 import torch
 
 from ptdrl.config import compose_config
-from ptdrl.envs.world.build import load_map, plan_fields
+from ptdrl.envs.world.build import load_map, load_map_pool, plan_fields
 from ptdrl.envs.world.geodesic import GoalFields
 from ptdrl.envs.world.maps import OccupancyMap
+from ptdrl.envs.world.pool import pool_is_spread
 
 
 def sync(device: torch.device) -> None:
@@ -38,8 +39,12 @@ def sweep_setup(
     args: argparse.Namespace, config: str
 ) -> tuple[dict, OccupancyMap, GoalFields, torch.device]:
     """Apply ``--threads`` and compose ``conf/<config>.yaml`` with the overrides: the config, its
-    map, the map's goal fields and the ``--device``."""
+    map, the map's goal fields and the ``--device``. With ``map.pool.every=spread``, the map is
+    the pool's composite map (every pool map at once, ptdrl/envs/world/spread.py)."""
     torch.set_num_threads(args.threads)
     cfg = compose_config(config, args.overrides)
+    if pool_is_spread(cfg["map"]):
+        [whole] = load_map_pool(cfg["map"], cfg["robot"]["radius"])
+        return cfg, whole.occ_map, whole.fields, torch.device(args.device)
     occ = load_map(cfg["map"])
     return cfg, occ, plan_fields(occ, cfg["map"], cfg["robot"]["radius"]), torch.device(args.device)
