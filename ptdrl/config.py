@@ -42,7 +42,9 @@ def bind(cls: type[T], values: Mapping[str, Any], section: str) -> T:
     defaults: every field must be given). Unknown keys, missing keys and values of the wrong type
     are errors that name the section and the key. Ints are accepted where floats are expected,
     integral floats (``1e5``) where ints are; lists become tuples for tuple fields; nested
-    dataclass fields are bound from nested mappings (section ``section.key``)."""
+    dataclass fields are bound from nested mappings (section ``section.key``). A ``ValueError``
+    of the dataclass's own checks that does not begin with ``config '`` is prefixed with the
+    section's name."""
     if not isinstance(values, Mapping):
         raise TypeError(f"config '{section}': expected a mapping, got {type(values).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
@@ -55,7 +57,12 @@ def bind(cls: type[T], values: Mapping[str, Any], section: str) -> T:
         name: _coerce(hints.get(name, Any), value, f"{section}.{name}")
         for name, value in values.items()
     }
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ValueError as err:  # a check of the dataclass's own that names no section: this one
+        if str(err).startswith("config '"):
+            raise
+        raise ValueError(f"config '{section}': {err}") from err
 
 
 def _coerce(hint: Any, value: Any, key: str) -> Any:

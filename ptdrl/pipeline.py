@@ -66,21 +66,32 @@ class StageStore:
 
     def folder(self, stage: str, payload: Mapping[str, Any]) -> Path:
         folder = self.root / f"{stage}-{config_key(payload)}"
-        folder.mkdir(parents=True, exist_ok=True)
         cfg_file = folder / STAGE_CONFIG
-        if not cfg_file.exists():
-            # A finished stage whose stage.json went missing: the code that computed it is not
-            # known, and the code of now would be a false record of it.
-            finished = (folder / DONE).exists()
-            _write_json(cfg_file, {"config": payload, "git": None if finished else git_state()})
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            if not cfg_file.exists():
+                # A finished stage whose stage.json went missing: the code that computed it is
+                # not known, and the code of now would be a false record of it.
+                finished = (folder / DONE).exists()
+                record = {"config": payload, "git": None if finished else git_state()}
+                _write_json(cfg_file, record)
+        except PermissionError as err:  # (a read-only stages_dir: reusing stages needs no write)
+            raise ValueError(
+                f"config 'stages_dir': cannot write the {stage} stage's folder {folder} "
+                f"({err.strerror}); the pipeline writes every stage it computes there: set "
+                f"stages_dir to a folder you can write"
+            ) from err
         return folder
 
     @staticmethod
     def git(folder: Path) -> dict | None:
         """The git state recorded in ``folder``'s ``stage.json`` (the code that started it)."""
+        file = folder / STAGE_CONFIG
         try:
-            return json.loads((folder / STAGE_CONFIG).read_text()).get("git")
-        except (OSError, json.JSONDecodeError, AttributeError):
+            return json.loads(file.read_text()).get("git")
+        except (OSError, json.JSONDecodeError, AttributeError) as err:
+            if file.exists():  # (a missing one is recorded as unknown where it goes missing)
+                _log.warning("%s: unreadable (%s): the code that computed it is unknown", file, err)
             return None
 
     @staticmethod

@@ -210,6 +210,8 @@ def test_an_unreadable_ddqn_checkpoint_is_moved_aside_and_the_stage_starts_over(
         ("appld", "appld.model.hidden=[0]", r"appld.model.hidden widths must be >= 1"),
         ("appld", "appld.train.val_fraction=0", r"appld.train.val_fraction must be in \(0, 1\)"),
         ("appld", "appld.num_threads=0", r"\['num_threads'\] out of range"),
+        ("applr", "applr.curve.episodes=0", r"'applr.curve': need every >= 0 and episodes >= 1"),
+        ("ddqn", "ddqn.curve.every=-1", r"'ddqn.curve': need every >= 0 and episodes >= 1"),
     ],
 )
 def test_bad_training_stage_values_are_refused_at_launch(stage, override, message):
@@ -259,3 +261,33 @@ def test_mdnrnn_latents_of_other_inputs_are_encoded_again(tmp_path):
     assert latents_meta(tmp_path / "latents.pt") != meta | {"vae": "v2.pt"}
     (tmp_path / "bad.pt").write_bytes(b"not torch")
     assert latents_meta(tmp_path / "bad.pt") == {}
+
+
+def test_a_stages_dir_that_cannot_be_written_is_a_clear_error(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from ptdrl.pipeline import StageStore
+
+    def refuse(self, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "mkdir", refuse)  # (root writes anywhere: chmod proves nothing)
+    with pytest.raises(
+        ValueError,
+        match=r"'stages_dir': cannot write the vae stage's folder .*"
+        r"Permission denied",
+    ):
+        StageStore(tmp_path / "stages").folder("vae", {"x": 1})
+
+
+def test_an_unreadable_stage_record_is_a_warning_not_silence(tmp_path, caplog):
+    from ptdrl.pipeline import STAGE_CONFIG, StageStore
+
+    folder = StageStore(tmp_path).folder("vae", {"x": 1})
+    (folder / STAGE_CONFIG).write_text('{"config": {"x": 1}, "git": {"comm')  # cut short
+    with caplog.at_level("WARNING"):
+        assert StageStore.git(folder) is None
+    assert "stage.json: unreadable" in caplog.text
+    (folder / STAGE_CONFIG).unlink()
+    caplog.clear()
+    assert StageStore.git(folder) is None and not caplog.text  # missing: unknown, no warning

@@ -49,8 +49,7 @@ class CurveConfig:
     def __post_init__(self) -> None:
         if self.every < 0 or self.episodes < 1:
             raise ValueError(
-                f"config 'curve': need every >= 0 and episodes >= 1, got {self.every}, "
-                f"{self.episodes}"
+                f"need every >= 0 and episodes >= 1, got {self.every}, {self.episodes}"
             )
 
 
