@@ -86,7 +86,7 @@ class DyingSwitchPolicy(RandomSwitchPolicy):
         return super().forward(td)
 
 
-def _collect(tmp, cfg, m, f, die_at: int = 0):
+def _collect(tmp, cfg, m, f, die_at: int = 0, identity: str | None = None):
     """400 rows (4 envs, batches of 25 steps, episodes cut at 30 steps) into ``tmp``."""
     cfg = dict(cfg, env=dict(cfg["env"], episode=dict(cfg["env"]["episode"], max_steps=30)))
 
@@ -97,8 +97,26 @@ def _collect(tmp, cfg, m, f, die_at: int = 0):
         return DyingSwitchPolicy(len(env.param_sets), 4, seed=seed, die_at=die_at)
 
     return collect_dataset(
-        make_env, make_policy, tmp, total_frames=400, frames_per_batch=100, progress=False
+        make_env,
+        make_policy,
+        tmp,
+        total_frames=400,
+        frames_per_batch=100,
+        progress=False,
+        identity=identity,
     )
+
+
+def test_a_folder_holding_another_configs_rows_is_refused_finished_or_not(tmp_path, small):
+    cfg, m, f = small
+    with pytest.raises(Interrupt):
+        _collect(tmp_path / "part", cfg, m, f, die_at=70, identity="seed0")
+    with pytest.raises(ValueError, match=r"another config \(key seed0; this run's is seed1"):
+        _collect(tmp_path / "part", cfg, m, f, identity="seed1")
+    whole = _collect(tmp_path / "part", cfg, m, f, identity="seed0")  # its own: resumed
+    assert whole.shape[0] == 400 and read_meta(tmp_path / "part")["identity"] == "seed0"
+    with pytest.raises(ValueError, match="another config"):
+        _collect(tmp_path / "part", cfg, m, f, identity="seed1")
 
 
 def test_a_killed_collection_resumes_to_the_rows_of_an_uninterrupted_one(tmp_path, small):

@@ -114,12 +114,17 @@ def collect_dataset(
     frames_per_batch: int,
     seed: int = 0,
     progress: bool = True,
+    identity: str | None = None,
 ) -> TensorDictBase:
     """Collect ``total_frames`` rows into ``path`` (resuming if part of them exist).
 
     ``make_env(seed)`` builds the (batched) NavEnv and ``make_policy(env, seed)`` the policy.
     A resume continues the saved rollout (the same rows as an uninterrupted run) or, without a
     usable saved rollout, gets a seed that changes with each resume, so its episodes are new.
+    ``identity``: a key of what the rows depend on (the collect stage's key: its config, the
+    world's, the seed), kept in ``meta.json``; a folder that holds another one's rows, finished
+    or not, is an error rather than extended or returned (a folder written without one is not
+    checked).
     """
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
@@ -128,6 +133,12 @@ def collect_dataset(
         raise ValueError(
             f"{path}: holds a collection of {meta['total_frames']} frames, asked for {total_frames}; "
             "use another output folder"
+        )
+    held = None if meta is None else meta.get("identity")
+    if held is not None and identity is not None and held != identity:
+        raise ValueError(
+            f"{path}: holds a collection of another config (key {held}; this run's is "
+            f"{identity}: another seed, world or collect section); use another output folder"
         )
     done_rows = meta["rows"] if meta else 0
     episode_offset = meta["next_episode"] if meta else 0
@@ -179,6 +190,7 @@ def collect_dataset(
                     "total_frames": total_frames,
                     "next_episode": next_episode,
                     "resumes": (meta["resumes"] + 1) if meta else 0,
+                    "identity": identity if identity is not None else held,
                 },
                 indent=1,
             )

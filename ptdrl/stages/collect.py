@@ -74,6 +74,8 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
             len(env.param_sets), env.batch_size[0], c.min_hold, c.max_hold, seed
         )
 
+    from ptdrl.pipeline import collect_payload, config_key  # (it imports the stages)
+
     data = collect_dataset(
         make_env,
         make_policy,
@@ -82,5 +84,6 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         c.frames_per_batch,
         c.seed,
         progress=bool(cfg["progress"]),
+        identity=config_key(collect_payload(cfg)),
     )
     return {"rows": int(data.shape[0]), "episodes": int(data["episode"].unique().numel())}
