@@ -376,3 +376,58 @@ def test_stage_main_trains_from_the_run_folders_cached_latents(background):
     run, stdout = background
     assert "persistence" in stdout and (run / "mdnrnn.pt").is_file()
     assert len(json.loads((run / "results.json").read_text())["test_nll_mdnrnn_per_dim"]) == 4
+
+
+class _Killed(Exception):
+    """Stands for a kill of the stage's process."""
+
+
+def test_a_killed_run_goes_on_after_its_last_round_to_the_uninterrupted_result(
+    tmp_path, monkeypatch
+):
+    """Killed in the third validation pass (after round 2 was saved), run again in the same
+    folder: the same best checkpoint, rows of metrics.csv (but their times) and results as a
+    run never killed; the saved run is gone once the outputs are written."""
+    from ptdrl.training.loop import RESUME
+
+    train = _train_module()
+    latents = synthetic_latents(latent_dim=4, n_episodes=12, steps=80)
+    overrides = [
+        "mdnrnn.latent_dim=4",
+        "mdnrnn.hidden=16",
+        "train.max_steps=120",
+        "train.eval_every=30",
+        "train.patience=10",
+        "device=cpu",
+    ]
+    inputs = ["inputs.collect=unused", "inputs.vae=unused"]
+    cfg = compose_config("mdnrnn", [*inputs, *(f"mdnrnn.{o}" for o in overrides)])["mdnrnn"]
+    whole = train.train_mdnrnn(cfg, latents, tmp_path / "whole", progress=False)
+    real, calls = train.evaluate_nll, []
+
+    def dies_in_round_3(model, windows):
+        calls.append(1)
+        if len(calls) == 3:
+            raise _Killed
+        return real(model, windows)
+
+    monkeypatch.setattr(train, "evaluate_nll", dies_in_round_3)
+    with pytest.raises(_Killed):
+        train.train_mdnrnn(cfg, latents, tmp_path / "killed", progress=False)
+    assert (tmp_path / "killed" / RESUME).is_file()
+    monkeypatch.setattr(train, "evaluate_nll", real)
+    resumed = train.train_mdnrnn(cfg, latents, tmp_path / "killed", progress=False)
+    assert not (tmp_path / "killed" / RESUME).exists()
+    a = torch.load(tmp_path / "whole" / "mdnrnn.pt", weights_only=False)["state_dict"]
+    b = torch.load(tmp_path / "killed" / "mdnrnn.pt", weights_only=False)["state_dict"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    rows = []
+    for run in ("whole", "killed"):
+        with (tmp_path / run / "metrics.csv").open() as f:
+            rows.append(
+                [{k: v for k, v in r.items() if k != "elapsed_s"} for r in csv.DictReader(f)]
+            )
+    assert rows[0] == rows[1] and len(rows[0]) == 4
+    assert {k: v for k, v in whole.items() if k != "checkpoint"} == {
+        k: v for k, v in resumed.items() if k != "checkpoint"
+    }

@@ -352,3 +352,55 @@ def test_frame_stride_keeps_every_kth_step(dataset, tmp_path):
     result = train_vae_script.train_vae(cfg, tmp_path)
     steps = load_dataset(dataset)["step"]
     assert result["n_train"] + result["n_val"] == int((steps % 4 == 0).sum())
+
+
+class _Killed(Exception):
+    """Stands for a kill of the stage's process."""
+
+
+def test_a_killed_run_goes_on_after_its_last_epoch_to_the_uninterrupted_result(
+    dataset, tmp_path, monkeypatch
+):
+    """Killed in epoch 3's validation (after epoch 2 was saved), run again in the same folder:
+    the same checkpoint weights, rows of metrics.csv (but their seconds) and result as a run
+    never killed; the saved run is gone once the outputs are written."""
+    from ptdrl.training.loop import RESUME
+
+    cfg = vae_cfg(
+        dataset,
+        "frame_stride=4",
+        "vae.latent_dim=8",
+        f"vae.channels=[{','.join(map(str, TINY))}]",
+        "max_epochs=4",
+        "early_stopping.patience=10",
+        "batch_size=16",
+        "device=cpu",
+    )
+    whole = train_vae_script.train_vae(cfg, tmp_path / "whole")
+    real, calls = train_vae_script.evaluate, []
+
+    def dies_in_epoch_3(*args, **kwargs):  # calls: the untrained model's, then one per epoch
+        calls.append(1)
+        if len(calls) == 4:
+            raise _Killed
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train_vae_script, "evaluate", dies_in_epoch_3)
+    with pytest.raises(_Killed):
+        train_vae_script.train_vae(cfg, tmp_path / "killed")
+    assert (tmp_path / "killed" / RESUME).is_file()
+    monkeypatch.setattr(train_vae_script, "evaluate", real)
+    resumed = train_vae_script.train_vae(cfg, tmp_path / "killed")
+    assert not (tmp_path / "killed" / RESUME).exists()
+    a = read_vae_checkpoint(tmp_path / "whole" / "vae.pt")["state_dict"]
+    b = read_vae_checkpoint(tmp_path / "killed" / "vae.pt")["state_dict"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    rows = []
+    for run in ("whole", "killed"):
+        with (tmp_path / run / "metrics.csv").open() as f:
+            rows.append([{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(f)])
+    assert rows[0] == rows[1] and len(rows[0]) == 5  # the untrained model's row, 4 epochs
+    paths = ("checkpoint",)
+    assert {k: v for k, v in whole.items() if k not in paths} == {
+        k: v for k, v in resumed.items() if k not in paths
+    }

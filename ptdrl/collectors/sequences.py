@@ -95,6 +95,7 @@ class WindowSampler:
             )
         self.rows = rows
         generator = torch.Generator().manual_seed(int(seed))
+        self.generator = generator  # (the buffer's sampler draws from it: its state resumes it)
         self.buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(rows.shape[0], device=device or "cpu"),
             sampler=SliceSampler(

@@ -10,6 +10,7 @@ monitored metric (the checkpoint of the best round, through a callback) and earl
 from __future__ import annotations
 
 import importlib.util
+import logging
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -22,10 +23,12 @@ from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
 from ptdrl.devices import resolve_device
-from ptdrl.io import atomic_write_csv
+from ptdrl.io import atomic_torch_save, atomic_write_csv
 
 Metrics = dict[str, Any]
+_log = logging.getLogger(__name__)
 LOGGERS = ("", "csv", "tensorboard", "wandb")  # TorchRL loggers a stage may write to ("": none)
+RESUME = "resume.pt"  # a stage folder's saved run (Resume), while the stage has not finished
 
 
 # The package each logger needs (the optional extras of pyproject.toml).
@@ -88,6 +91,12 @@ class MetricsCSV:
         self.logger, self.step_key = logger, step_key
         self.rows: list[Metrics] = []
 
+    def restore(self, rows: Sequence[Mapping[str, Any]]) -> None:
+        """Start again from ``rows`` (a resumed run's): the file rewritten with them; the
+        TorchRL logger, which holds them already, is not written to."""
+        self.rows = [dict(row) for row in rows]
+        atomic_write_csv(self.path, self.rows, self.fields)
+
     def record(self, row: Mapping[str, Any]) -> None:
         self.rows.append(dict(row))
         atomic_write_csv(self.path, self.rows, self.fields)
@@ -135,6 +144,40 @@ class EarlyStopping:
 
 
 @dataclass
+class Resume:
+    """A :func:`fit` run that goes on after a kill. After every round, :func:`fit` saves
+    ``state()`` (the caller's: model, optimiser, scheduler and every random generator the rounds
+    draw from) with its own (the round, the stopper, the rows of ``metrics.csv``, the best row)
+    to ``path``, atomically. A run that finds ``path`` calls ``load(saved state)`` and goes on from
+    the round after the saved one: with the same thread count, the rows and weights of an
+    uninterrupted run, bit for bit. A finished run's file says so (:func:`fit` then returns its
+    result without training); the caller removes it once its own outputs are written. An
+    unreadable file is moved aside to ``<name>.unreadable`` with a warning, and the run starts
+    over. Written here because TorchRL's trainers checkpoint RL runs, not this loop."""
+
+    path: Path
+    state: Callable[[], dict]
+    load: Callable[[dict], None]
+
+    def read(self) -> dict | None:
+        """The saved run, or ``None`` (none, or unreadable: moved aside)."""
+        if not self.path.is_file():
+            return None
+        try:
+            saved = torch.load(self.path, map_location="cpu", weights_only=False)
+            if not isinstance(saved, dict) or "round" not in saved:
+                raise ValueError("not a saved run of fit()")
+            return saved
+        except Exception as err:  # (a damaged pickle raises many kinds)
+            aside = self.path.with_name(f"{self.path.name}.unreadable")
+            self.path.replace(aside)
+            _log.warning(
+                "%s: unreadable (%s): moved to %s; training starts over", self.path, err, aside
+            )
+            return None
+
+
+@dataclass
 class FitResult:
     """What :func:`fit` ran: ``history`` (the rows of ``metrics.csv``, round 0 first if there
     was an initial evaluation), ``best_row`` (the row of the best round, ``None`` if no round
@@ -175,6 +218,7 @@ def fit(
     postfix: Callable[[Metrics, EarlyStopping], Mapping[str, Any]] | None = None,
     bar: tqdm | None = None,
     progress: bool = True,
+    resume: Resume | None = None,
 ) -> FitResult:
     """Run rounds ``1..rounds``: ``train(r)`` then ``evaluate(r)``, each returning the metrics
     of the round under their ``metrics.csv`` names (e.g. ``train_loss``, ``val_loss``).
@@ -190,38 +234,70 @@ def fit(
     0), not a candidate for the best. ``bar``: a tqdm the caller advances itself (e.g. per
     gradient step; :func:`fit` sets its postfix and closes it); by default a bar over the rounds
     (hidden unless ``progress``). ``postfix(row, stopper)``: the bar's postfix after a round.
+    ``resume``: save the run after every round and go on from a saved one (:class:`Resume`).
     """
-    start = time.perf_counter()
-    initial_metrics = None
-    if initial is not None:
-        initial_metrics = dict(initial())
-        log.record(_row(round_key, 0, initial_metrics, {time_key: 0.0}))
+    saved = resume.read() if resume is not None else None
+    best_row: Metrics | None = None
+    first, finished, elapsed = 1, False, 0.0
+    if saved is not None:  # a killed (or finished) run: its state, rows and stopper
+        resume.load(saved["caller"])
+        initial_metrics, best_row = saved["initial"], saved["best_row"]
+        vars(stopper).update(saved["stopper"])
+        log.restore(saved["rows"])
+        first, finished, elapsed = saved["round"] + 1, saved["finished"], saved["seconds"]
+        _log.info(
+            "%s: going on after %s %d (%s)", name, round_key or "round", first - 1, resume.path
+        )
+    else:
+        initial_metrics = None
+        if initial is not None:
+            initial_metrics = dict(initial())
+            log.record(_row(round_key, 0, initial_metrics, {time_key: 0.0}))
+    start = time.perf_counter() - elapsed
     own_bar = bar is None
     if own_bar:
         bar = tqdm(total=rounds, desc=f"{round_key or 'round'}s", disable=not progress)
-    best_row: Metrics | None = None
-    r = 0
+        bar.update(first - 1)
+    r = first - 1
+
+    def save(done: bool) -> None:
+        if resume is not None:
+            state = {
+                "round": r,
+                "finished": done,
+                "seconds": time.perf_counter() - start,
+                "caller": resume.state(),
+                "stopper": dict(vars(stopper)),
+                "initial": initial_metrics,
+                "best_row": best_row,
+                "rows": log.rows,
+            }
+            atomic_torch_save(state, resume.path)
+
     try:
-        for r in range(1, rounds + 1):
-            train_m = dict(train(r))
-            _check_finite(train_m, finite, name, round_key, r)
-            eval_m = dict(evaluate(r))
-            _check_finite(eval_m, finite, name, round_key, r)
-            improved = stopper.update(float(eval_m[monitor]), r)
-            row = _row(round_key, r, train_m, eval_m, {time_key: time.perf_counter() - start})
-            if best_key is not None:
-                row[best_key] = stopper.best
-            if improved:
-                best_row = row
-                if on_best is not None:
-                    on_best(row)
-            log.record(row)
-            if own_bar:
-                bar.update(1)
-            if postfix is not None:
-                bar.set_postfix(postfix(row, stopper), refresh=False)
-            if stopper.should_stop:
-                break
+        if not finished:
+            for r in range(first, rounds + 1):
+                train_m = dict(train(r))
+                _check_finite(train_m, finite, name, round_key, r)
+                eval_m = dict(evaluate(r))
+                _check_finite(eval_m, finite, name, round_key, r)
+                improved = stopper.update(float(eval_m[monitor]), r)
+                row = _row(round_key, r, train_m, eval_m, {time_key: time.perf_counter() - start})
+                if best_key is not None:
+                    row[best_key] = stopper.best
+                if improved:
+                    best_row = row
+                    if on_best is not None:
+                        on_best(row)
+                log.record(row)
+                if own_bar:
+                    bar.update(1)
+                if postfix is not None:
+                    bar.set_postfix(postfix(row, stopper), refresh=False)
+                if stopper.should_stop:
+                    break
+                save(done=False)
+            save(done=True)
     finally:
         bar.close()
     return FitResult(

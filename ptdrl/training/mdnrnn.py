@@ -27,7 +27,15 @@ from ptdrl.losses.mdnrnn_loss import (
 )
 from ptdrl.modules.mdnrnn import MDNRNN, load_mdnrnn, save_mdnrnn
 from ptdrl.modules.vae import costmap_to_unit, load_vae
-from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, stage_logger, training_device
+from ptdrl.training.loop import (
+    RESUME,
+    EarlyStopping,
+    MetricsCSV,
+    Resume,
+    fit,
+    stage_logger,
+    training_device,
+)
 from ptdrl.training.plots import plot_mdnrnn_losses
 
 log = logging.getLogger(__name__)
@@ -188,6 +196,8 @@ def train_mdnrnn(
     ckpt = out / CHECKPOINT
     bar = tqdm(total=max_steps, desc="mdnrnn", unit="step", disable=not progress)
 
+    steps_done = [0]  # gradient steps so far (a resumed run's bar starts there)
+
     def train_round(r: int) -> dict[str, float]:
         """Gradient steps up to the ``r``-th validation pass (every ``eval_every``, and the
         last step); the running mean of their NLL per latent dim."""
@@ -203,6 +213,7 @@ def train_mdnrnn(
             optim.step()
             running += float(loss.detach()) / latent_dim
             bar.update(1)
+        steps_done[0] = last
         return {"step": last, "train_nll": running / (last - (r - 1) * eval_every)}
 
     def val_round(r: int) -> dict[str, float]:
@@ -212,6 +223,27 @@ def train_mdnrnn(
     def save_best(row: dict) -> None:
         save_mdnrnn(model, ckpt, {"step": row["step"], "val_nll_per_dim": row["val_nll"]})
 
+    def state() -> dict:
+        return {
+            "model": model.state_dict(),
+            "optimizer": optim.state_dict(),
+            "sampler": sampler.generator.get_state(),
+            "steps": steps_done[0],
+            "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if device.type == "cuda" else None,
+        }
+
+    def load(saved: dict) -> None:
+        model.load_state_dict(saved["model"])
+        optim.load_state_dict(saved["optimizer"])
+        sampler.generator.set_state(saved["sampler"])
+        torch.set_rng_state(saved["torch_rng"])
+        if saved["cuda_rng"] is not None:
+            torch.cuda.set_rng_state_all(saved["cuda_rng"])
+        bar.update(saved["steps"])
+        steps_done[0] = saved["steps"]
+
+    resume = Resume(out / RESUME, state, load)  # (a killed stage goes on after its last round)
     run = fit(
         train_round,
         val_round,
@@ -236,6 +268,7 @@ def train_mdnrnn(
             "best": f"{stopper.best:.3f}",
         },
         bar=bar,
+        resume=resume,
     )
 
     best_model = load_mdnrnn(ckpt, map_location=device)
@@ -259,6 +292,7 @@ def train_mdnrnn(
     }
     atomic_write_json(out / "results.json", results, indent=1)
     plot_mdnrnn_losses(run.history, out / "loss_curve.png")
+    resume.path.unlink(missing_ok=True)  # (the outputs are written: nothing to go on from)
     return results
 
 

@@ -26,7 +26,15 @@ from ptdrl.config import bind
 from ptdrl.io import atomic_write_json
 from ptdrl.losses.vae_loss import VAELoss
 from ptdrl.modules.vae import ConvVAE, costmap_to_unit, load_vae, save_vae
-from ptdrl.training.loop import EarlyStopping, MetricsCSV, fit, stage_logger, training_device
+from ptdrl.training.loop import (
+    RESUME,
+    EarlyStopping,
+    MetricsCSV,
+    Resume,
+    fit,
+    stage_logger,
+    training_device,
+)
 from ptdrl.training.plots import plot_reconstructions, plot_vae_losses
 
 log = logging.getLogger(__name__)
@@ -345,6 +353,26 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         }
         save_vae(vae, out / CHECKPOINT, extra=extra)
 
+    def state() -> dict:
+        return {
+            "vae": vae.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "scheduler": scheduler.state_dict(),
+            "shuffle": shuffle.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if device.type == "cuda" else None,
+        }
+
+    def load(saved: dict) -> None:
+        vae.load_state_dict(saved["vae"])
+        optimizer.load_state_dict(saved["optimizer"])
+        scheduler.load_state_dict(saved["scheduler"])
+        shuffle.set_state(saved["shuffle"])
+        torch.set_rng_state(saved["torch_rng"])
+        if saved["cuda_rng"] is not None:
+            torch.cuda.set_rng_state_all(saved["cuda_rng"])
+
+    resume = Resume(out / RESUME, state, load)  # (a killed stage goes on after its last epoch)
     run = fit(
         train_epoch,
         val_epoch,
@@ -365,6 +393,7 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
             "best": stopper.best_round,
         },
         progress=progress,
+        resume=resume,
     )
     initial = {k: v for k, v in run.initial.items() if k.startswith("val_")}
     best_metrics = (
@@ -392,6 +421,7 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         "checkpoint": str(out / CHECKPOINT),
         "data": str(data_path),
     }
+    resume.path.unlink(missing_ok=True)  # (the outputs are written: nothing to go on from)
     log.info(
         f"held-out per-pixel reconstruction error (0-1 scale, z = mu, best epoch "
         f"{run.best_round}): MSE {result['val_mse_pixel']:.5f}, MAE {result['val_mae_pixel']:.5f} "

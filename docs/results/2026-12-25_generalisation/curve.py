@@ -33,7 +33,12 @@ from ptdrl.evaluation.sweep import _welch_half as welch_ci
 
 NAMED = re.compile(r"PTDRL-8(?:-b(\d+))?-s(\d+)$")
 BASELINES = ("Default", "Best fixed (1)")
-MAPS = {"training": "training building (0)", "unseen": "unseen building (3)", "aws": "AWS hospital"}
+MAPS = {
+    "training": "training building (0)",
+    "unseen": "unseen building (3)",
+    "unseen17": "unseen building (17)",
+    "aws": "AWS hospital",
+}
 
 
 def job_tuner(folder: Path) -> tuple[int, int]:
