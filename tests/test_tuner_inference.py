@@ -273,3 +273,23 @@ def test_a_run_trained_with_a_bf16_encoder_loads_and_exports_in_fp32(run, tmp_pa
     assert json.loads(paths["json"].read_text())["encoder_bf16_in_training"] is True
     with pytest.raises(ValueError, match=r"config 'device': 'banana' is not a torch device"):
         Tuner.load(**files, device="banana")
+
+
+def test_a_q_network_that_does_not_fit_the_world_model_or_the_sets_is_refused(run, tmp_path):
+    """Tuner.load checks the Q-network against the world model's state size and the record's
+    number of sets (a DDQN file from another run, or a record edited by hand)."""
+    tmp, *_ = run
+    ckpt = tmp / "ddqn" / CHECKPOINT
+    files = {"vae": tmp / "vae.pt", "mdnrnn": tmp / "mdnrnn.pt"}
+    state = torch.load(ckpt, weights_only=False)
+    names = state["tuner"]["param_sets"]["names"]
+    fewer = {**state["tuner"]["param_sets"], "names": names[:-1]}
+    torch.save({**state, "tuner": {**state["tuner"], "param_sets": fewer}}, tmp_path / "sets.pt")
+    with pytest.raises(
+        CheckpointError, match=rf"sets\.pt: field 'shape.num_actions' is {len(names)}"
+    ):
+        Tuner.load(**files, ddqn=tmp_path / "sets.pt")
+    wider = {**state["shape"], "state_dim": state["shape"]["state_dim"] + 1}
+    torch.save({**state, "shape": wider}, tmp_path / "state.pt")
+    with pytest.raises(CheckpointError, match=r"state\.pt: field 'shape.state_dim'"):
+        Tuner.load(**files, ddqn=tmp_path / "state.pt")
