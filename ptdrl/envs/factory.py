@@ -51,9 +51,9 @@ def make_nav_env(
     ``map.pool`` (:func:`~ptdrl.envs.world.build.load_map_pool`) to drive in turn, every
     ``map.pool.every`` batch steps, instead of the map group's own map (world ``i`` seeded
     ``seed + i``), or all at once with ``every: spread`` (the one composite map that
-    ``load_map_pool`` gives, :mod:`ptdrl.envs.world.spread`). ``replicas``: the batch is that many copies of ``batch_size / replicas`` envs
-    on the same routes and crowds, with the same random numbers (:class:`World`; for paired
-    rollouts of several policies in one batch)."""
+    ``load_map_pool`` gives, :mod:`ptdrl.envs.world.spread`). ``replicas``: the batch is that
+    many copies of ``batch_size / replicas`` envs on the same routes and crowds, with the same
+    random numbers (:class:`World`; for paired rollouts of several policies in one batch)."""
     check_process("make_nav_env")  # before any torch work: a forked child would hang in it
     env_cfg = cfg["env"]
     b = int(batch_size if batch_size is not None else env_cfg["batch_size"])

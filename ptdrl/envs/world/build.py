@@ -145,9 +145,10 @@ def load_map_pool(
     max_maps: int | None = None,
 ) -> list[PoolMap]:
     """Every map of ``map.pool`` with its goal fields, in rotation order ([] without a pool), or
-    with ``every: spread`` one map that lays them side by side (:func:`~ptdrl.envs.world.spread.
-    compose_maps`, its map group the map group without its pool), or its first ``max_maps`` (those a run drives, :func:`~ptdrl.envs.world.pool.pool_maps_driven`;
-    the env refuses to rotate past them); a progress bar over the maps with ``progress``."""
+    its first ``max_maps`` (those a run drives, :func:`~ptdrl.envs.world.pool.pool_maps_driven`;
+    the env refuses to rotate past them); a progress bar over the maps with ``progress``. With
+    ``every: spread``, one map that lays them all side by side
+    (:func:`~ptdrl.envs.world.spread.compose_maps`; its map group: the group without its pool)."""
     configs = check_map_pool(map_cfg)[:max_maps]
     out = []
     for cfg in tqdm(configs, desc="map pool", unit="map", disable=not progress or len(configs) < 2):

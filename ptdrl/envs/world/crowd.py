@@ -138,11 +138,12 @@ class Crowd:
             sdf > max(cfg.radius, cfg.wheelchair_radius) + cfg.spawn_clearance
         )
         self.spawn_cells = ok.nonzero().squeeze(-1)
-        # Fields of several maps (map.pool spread): each env's humans keep to its own map, so
-        # spawn cells and goals are drawn per map (offsets and counts of each map's).
+        # Fields of several maps (map.pool every: spread): an env's people keep to its own map,
+        # so their spawn cells and goals are drawn among that map's.
         self.tiled = fields.num_tiles > 1
         if self.tiled:
             self.spawn_offset, self.spawn_count = fields.group_by_tile(self.spawn_cells)
+            self._most_goals = int(fields.tile_goal_count.max())  # (goals of the largest map)
         if cfg.num_humans > 0 and (
             self.spawn_count.min() == 0 if self.tiled else self.spawn_cells.numel() == 0
         ):
@@ -322,7 +323,7 @@ class Crowd:
         # draw made only when some env's human arrived would shift every other env's random
         # numbers, and an env's world would depend on the others' (NavEnv.skip_envs needs not).
         f = self.fields
-        k = int(f.tile_goal_count.max()) if self.tiled else f.num_goals
+        k = self._most_goals if self.tiled else f.num_goals
         shift = draw_replicated(
             lambda shape: torch.randint(
                 1, max(k, 2), shape, generator=generator, device=s.goal.device

@@ -43,7 +43,7 @@ SPREAD = "spread"  # map.pool.every: every map at once, env i on map i mod N
 def pool_is_spread(map_cfg: Mapping[str, Any]) -> bool:
     """Whether ``map.pool`` spreads the batch over its maps (``every: spread``)."""
     pool = map_cfg.get("pool")
-    return bool(pool) and pool.get("every") == SPREAD
+    return isinstance(pool, Mapping) and pool.get("every") == SPREAD
 
 
 def pool_rotation_steps(map_cfg: Mapping[str, Any]) -> int:
