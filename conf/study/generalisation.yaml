@@ -10,7 +10,7 @@
 #   python experiments/pipeline.py -m +study=generalisation [hydra/launcher=joblib hydra.launcher.n_jobs=3]
 #   python experiments/sweep_summary.py sweep=<its multirun folder>
 # Cost: each job is a default pipeline; at ddqn.total_frames=300000, 6 jobs (the two pools) took
-# 85 min side by side 3 at a time on the project's 2-core VM (docs/results/2026-12-25_generalisation).
+# 55 min side by side, 3 at a time, on the project's 2-core VM (docs/results/2026-12-25_generalisation).
 hydra:
   sweeper:
     params:

@@ -1,14 +1,15 @@
 """The generalisation curve of issue 18 (item 8): tuners trained on 1, 4 and 16 procedural
 buildings (3 training seeds each), scored in the training building (building 0, which every pool
-holds), in an unseen procedural building (seed 3, in no pool) and in the AWS hospital. Per map and
-number of buildings: the mean over seeds ± 95 % CI across seeds of total reward (w = 1), time of
+holds), in two unseen procedural buildings (seeds 3 and 17, in no pool) and in the AWS
+hospital. Per map and number of buildings: the mean over seeds ± 95 % CI across seeds of total reward (w = 1), time of
 successes and success; Δ against the best fixed set and Default (CI across seeds, paired per-route
-CI), and against 1 building (Welch CI across the two sets of seeds, paired per-route CI of the
-seeds' means). Every method of one map drove the same 70 routes and crowds (seed 4321); the
+CI), and against every smaller pool (Welch CI across the two sets of seeds, paired per-route CI of
+the seeds' means). Every method of one map drove the same 70 routes and crowds (seed 4321); the
 baselines' rows of the folders read for one map are checked to be equal route by route. Writes
 curve.md and curve.png into <out>.
 
-    python curve.py <out> training=<job evaluate folders...> unseen=<eval folders...> aws=<...>
+    python curve.py <out> training=<job evaluate folders,...> unseen=<eval folders,...> \
+        unseen17=<...> aws=<...> jobs=<pipeline job folders,...>
 
 A job's evaluate folder holds one tuner, "PTDRL-8", named here from its job's overrides
 (map.pool: the number of maps; ddqn.seed); an eval_map.sh folder holds PTDRL-8-b<N>-s<seed>
@@ -113,21 +114,51 @@ def table(name: str, tuners: dict, baselines: dict) -> tuple[list[str], dict]:
             mean, seed_ci = mean_ci(d.mean(1))
             _, route_ci = mean_ci(d.mean(0))
             lines.append(f"| {n} − {ref} | {mean:+.0f} | ± {seed_ci:.0f} | ± {route_ci:.0f} |")
-        if n != 1 and 1 in curve:
-            y = curve[1][2]
+        for m in (m for m in curve if m < n):  # against every smaller pool
+            y = curve[m][2]
             _, route_ci = mean_ci(x.mean(0) - y.mean(0))
             lines.append(
-                f"| {n} − 1 building | {x.mean() - y.mean():+.0f} | "
+                f"| {n} − {m} building{'s' if m > 1 else ''} | {x.mean() - y.mean():+.0f} | "
                 f"± {welch_ci(x.mean(1), y.mean(1)):.0f} (Welch) | ± {route_ci:.0f} |"
             )
     return [*lines, ""], {"curve": curve, "baselines": {m: v.mean() for m, v in value.items()}}
 
 
-def main(out: Path, sources: dict[str, list[Path]]) -> None:
+def learning_curves(ax, jobs: list[Path]) -> list[str]:
+    """Each job's greedy curve (ddqn/greedy.csv: the greedy tuner on the DDQN stage's held-out
+    routes in building 0), the mean over seeds per number of buildings; rows for curve.md."""
+    by_n = defaultdict(list)
+    for job in jobs:
+        n, _ = job_tuner(job / "evaluate")
+        with (job / "ddqn" / "greedy.csv").open() as f:
+            rows = list(csv.DictReader(f))
+        by_n[n].append({int(r["frames"]): float(r["reward"]) for r in rows})
+    lines = ["### Greedy learning curves (held-out curve routes in building 0)", ""]
+    lines += ["| buildings | seeds | mean greedy reward per route, by training frames |"]
+    lines += ["|---|---|---|"]
+    for (n, curves), c in zip(sorted(by_n.items()), ("C7", "C0", "C4"), strict=False):
+        frames = sorted(set.intersection(*(set(x) for x in curves)))
+        mean = [np.mean([x[f] for x in curves]) for f in frames]
+        for x in curves:
+            ax.plot(frames, [x[f] for f in frames], color=c, alpha=0.3, lw=0.8)
+        ax.plot(frames, mean, "-o", color=c, label=f"{n} building{'s' if n > 1 else ''}")
+        points = ", ".join(f"{f // 1000}k: {m:.0f}" for f, m in zip(frames, mean, strict=True))
+        lines.append(f"| {n} | {len(curves)} | {points} |")
+    ax.set_xlabel("training frames")
+    ax.set_title("greedy curve, building 0")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return [*lines, ""]
+
+
+def main(out: Path, sources: dict[str, list[Path]], jobs: list[Path]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     md = ["# Generalisation curve: total reward (w = 1) by number of training buildings", ""]
-    fig, axes = plt.subplots(1, len(sources), figsize=(4.2 * len(sources), 3.6), squeeze=False)
-    for ax, (name, folders) in zip(axes[0], sources.items(), strict=True):
+    panels = len(sources) + bool(jobs)
+    fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels, 3.6), squeeze=False)
+    if jobs:
+        md += learning_curves(axes[0][-1], jobs)
+    for ax, (name, folders) in zip(axes[0], sources.items(), strict=False):
         lines, got = table(name, *read(folders))
         md += lines
         ns = sorted(got["curve"])
@@ -162,5 +193,5 @@ def main(out: Path, sources: dict[str, list[Path]]) -> None:
 
 
 if __name__ == "__main__":
-    args = dict(a.split("=", 1) for a in sys.argv[2:])
-    main(Path(sys.argv[1]), {k: [Path(p) for p in v.split(",")] for k, v in args.items()})
+    args = {k: [Path(p) for p in v.split(",")] for k, v in (a.split("=", 1) for a in sys.argv[2:])}
+    main(Path(sys.argv[1]), {k: v for k, v in args.items() if k != "jobs"}, args.get("jobs", []))
