@@ -390,7 +390,9 @@ def test_a_killed_run_goes_on_after_its_last_epoch_to_the_uninterrupted_result(
         train_vae_script.train_vae(cfg, tmp_path / "killed")
     assert (tmp_path / "killed" / RESUME).is_file()
     monkeypatch.setattr(train_vae_script, "evaluate", real)
-    resumed = train_vae_script.train_vae(cfg, tmp_path / "killed")
+    with pytest.raises(ValueError, match="a killed run of another config"):
+        train_vae_script.train_vae({**cfg, "lr": cfg["lr"] * 2}, tmp_path / "killed")
+    resumed = train_vae_script.train_vae({**cfg, "num_threads": 3}, tmp_path / "killed")
     assert not (tmp_path / "killed" / RESUME).exists()
     a = read_vae_checkpoint(tmp_path / "whole" / "vae.pt")["state_dict"]
     b = read_vae_checkpoint(tmp_path / "killed" / "vae.pt")["state_dict"]

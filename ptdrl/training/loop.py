@@ -9,7 +9,9 @@ monitored metric (the checkpoint of the best round, through a callback) and earl
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
+import json
 import logging
 import math
 import time
@@ -153,11 +155,18 @@ class Resume:
     uninterrupted run, bit for bit. A finished run's file says so (:func:`fit` then returns its
     result without training); the caller removes it once its own outputs are written. An
     unreadable file is moved aside to ``<name>.unreadable`` with a warning, and the run starts
-    over. Written here because TorchRL's trainers checkpoint RL runs, not this loop."""
+    over. ``config``: what the run trains by (:func:`run_identity` of it is kept in the file); a
+    file of another config is an error, not a run to go on with. Written here because TorchRL's
+    trainers checkpoint RL runs, not this loop."""
 
     path: Path
     state: Callable[[], dict]
     load: Callable[[dict], None]
+    config: Mapping[str, Any] | None = None
+
+    @property
+    def identity(self) -> str:
+        return run_identity(self.config or {})
 
     def read(self) -> dict | None:
         """The saved run, or ``None`` (none, or unreadable: moved aside)."""
@@ -167,7 +176,6 @@ class Resume:
             saved = torch.load(self.path, map_location="cpu", weights_only=False)
             if not isinstance(saved, dict) or "round" not in saved:
                 raise ValueError("not a saved run of fit()")
-            return saved
         except Exception as err:  # (a damaged pickle raises many kinds)
             aside = self.path.with_name(f"{self.path.name}.unreadable")
             self.path.replace(aside)
@@ -175,6 +183,24 @@ class Resume:
                 "%s: unreadable (%s): moved to %s; training starts over", self.path, err, aside
             )
             return None
+        if saved.get("identity") != self.identity:
+            raise ValueError(
+                f"{self.path}: a killed run of another config (the folder's run was trained with "
+                f"other settings); delete the file to start over, or use another folder"
+            )
+        return saved
+
+
+# Settings that change how fast a run goes or where it reports, not what it trains.
+UNTRAINED_KEYS = ("progress", "num_threads", "follow_load", "logger")
+
+
+def run_identity(config: Mapping[str, Any]) -> str:
+    """A key of ``config`` without :data:`UNTRAINED_KEYS` (12 hex digits of the SHA-1 of its
+    canonical JSON): two runs with the same key train the same."""
+    kept = {k: v for k, v in config.items() if k not in UNTRAINED_KEYS}
+    text = json.dumps(kept, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
 @dataclass
@@ -264,6 +290,7 @@ def fit(
         if resume is not None:
             state = {
                 "round": r,
+                "identity": resume.identity,
                 "finished": done,
                 "seconds": time.perf_counter() - start,
                 "caller": resume.state(),

@@ -243,7 +243,7 @@ def train_mdnrnn(
         bar.update(saved["steps"])
         steps_done[0] = saved["steps"]
 
-    resume = Resume(out / RESUME, state, load)  # (a killed stage goes on after its last round)
+    resume = Resume(out / RESUME, state, load, cfg)  # (a killed stage goes on after its last round)
     run = fit(
         train_round,
         val_round,

@@ -372,7 +372,7 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         if saved["cuda_rng"] is not None:
             torch.cuda.set_rng_state_all(saved["cuda_rng"])
 
-    resume = Resume(out / RESUME, state, load)  # (a killed stage goes on after its last epoch)
+    resume = Resume(out / RESUME, state, load, cfg)  # (a killed stage goes on after its last epoch)
     run = fit(
         train_epoch,
         val_epoch,
