@@ -162,24 +162,16 @@ def _map_keyed(groups: Mapping[str, Any], drives_pool: bool) -> dict[str, Any]:
     return out if drives_pool else _without(out, "map.pool", only_if_null=False)
 
 
-def collect_payload(cfg: Mapping[str, Any]) -> dict:
-    """The collect stage's payload (hashed config, :func:`stage_configs`): what its rows depend
-    on. Needs the ``collect`` section and the world's groups only (experiments/collect.py's
-    config, or the pipeline's)."""
-    cfg = {**cfg, "params": inline_parameter_config(cfg["params"])}
-    world_pool = _map_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=True)
-    return {"version": DATA_VERSION, "world": world_pool, "collect": _section(cfg, "collect")}
-
-
 def stage_configs(cfg: Mapping[str, Any]) -> dict[str, dict]:
     """The payload (hashed config) of every stage from the resolved ``conf/pipeline.yaml``: its
     own section, the config groups it depends on and the keys of the stages it reads. The
     ``params`` group enters by value (its sets, inline), so a stage is keyed by the sets it used
     and an invalid selection or user file is an error here, before any stage runs."""
-    collect = collect_payload(cfg)
     cfg = {**cfg, "params": inline_parameter_config(cfg["params"])}
     world = _map_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=False)
+    world_pool = _map_keyed({g: cfg[g] for g in WORLD_GROUPS}, drives_pool=True)
     nav, nav_pool = (_map_keyed(nav_config(cfg), pooled) for pooled in (False, True))
+    collect = {"version": DATA_VERSION, "world": world_pool, "collect": _section(cfg, "collect")}
     vae = {"collect": config_key(collect), "vae": _section(cfg, "vae")}
     mdnrnn = {"vae": config_key(vae), "mdnrnn": _section(cfg, "mdnrnn")}
     appld = {"version": DATA_VERSION, "world": world, "appld": _section(cfg, "appld")}

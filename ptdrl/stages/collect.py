@@ -13,8 +13,11 @@ from ptdrl.config import bind
 from ptdrl.envs.factory import check_nav_config, make_nav_env
 from ptdrl.envs.world.build import load_map, load_map_pool, plan_fields
 from ptdrl.envs.world.pool import pool_maps_driven
+from ptdrl.params import inline_parameter_config
 from ptdrl.policies.random_switch import RandomSwitchPolicy
+from ptdrl.stages import WORLD_GROUPS
 from ptdrl.threads import use_threads
+from ptdrl.training.loop import run_identity
 
 NAME = "collect"
 INPUTS: tuple[str, ...] = ()
@@ -74,8 +77,6 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
             len(env.param_sets), env.batch_size[0], c.min_hold, c.max_hold, seed
         )
 
-    from ptdrl.pipeline import collect_payload, config_key  # (it imports the stages)
-
     data = collect_dataset(
         make_env,
         make_policy,
@@ -84,6 +85,23 @@ def run(cfg: Mapping[str, Any], out_dir: str | Path, inputs: Mapping[str, Path])
         c.frames_per_batch,
         c.seed,
         progress=bool(cfg["progress"]),
-        identity=config_key(collect_payload(cfg)),
+        identity=dataset_identity(cfg),
     )
     return {"rows": int(data.shape[0]), "episodes": int(data["episode"].unique().numel())}
+
+
+def _without_nulls(value: Any) -> Any:
+    """Nested mappings without their null values (a key added later with a null default, that
+    is with what the code did before it, keeps an identity)."""
+    if isinstance(value, Mapping):
+        return {k: _without_nulls(v) for k, v in value.items() if v is not None}
+    return value
+
+
+def dataset_identity(cfg: Mapping[str, Any]) -> str:
+    """What the collected rows depend on, as a key (:func:`~ptdrl.training.loop.run_identity`):
+    the ``collect`` section but its speed keys, and the world's groups with the parameter sets
+    inline. ``collect_dataset`` refuses a folder that holds rows of another one."""
+    world = {g: cfg[g] for g in WORLD_GROUPS} | {"params": inline_parameter_config(cfg["params"])}
+    section = {k: v for k, v in cfg[NAME].items() if k not in ("num_threads", "follow_load")}
+    return run_identity(_without_nulls({"world": world, NAME: section}))
