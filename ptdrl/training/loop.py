@@ -191,6 +191,20 @@ class Resume:
         return saved
 
 
+def random_state(device: torch.device) -> dict:
+    """The global random generators' states (torch's, and CUDA's on a CUDA ``device``): what a
+    :class:`Resume` state holds besides the caller's own generators."""
+    cuda = torch.cuda.get_rng_state_all() if device.type == "cuda" else None
+    return {"torch": torch.get_rng_state(), "cuda": cuda}
+
+
+def restore_random_state(state: Mapping[str, Any]) -> None:
+    """Set the global random generators to a :func:`random_state`."""
+    torch.set_rng_state(state["torch"])
+    if state["cuda"] is not None:
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
 # Settings that change how fast a run goes or where it reports, not what it trains.
 UNTRAINED_KEYS = ("progress", "num_threads", "follow_load", "logger")
 

@@ -33,6 +33,8 @@ from ptdrl.training.loop import (
     MetricsCSV,
     Resume,
     fit,
+    random_state,
+    restore_random_state,
     stage_logger,
     training_device,
 )
@@ -229,17 +231,14 @@ def train_mdnrnn(
             "optimizer": optim.state_dict(),
             "sampler": sampler.generator.get_state(),
             "steps": steps_done[0],
-            "torch_rng": torch.get_rng_state(),
-            "cuda_rng": torch.cuda.get_rng_state_all() if device.type == "cuda" else None,
+            "random": random_state(device),
         }
 
     def load(saved: dict) -> None:
         model.load_state_dict(saved["model"])
         optim.load_state_dict(saved["optimizer"])
         sampler.generator.set_state(saved["sampler"])
-        torch.set_rng_state(saved["torch_rng"])
-        if saved["cuda_rng"] is not None:
-            torch.cuda.set_rng_state_all(saved["cuda_rng"])
+        restore_random_state(saved["random"])
         bar.update(saved["steps"])
         steps_done[0] = saved["steps"]
 

@@ -32,6 +32,8 @@ from ptdrl.training.loop import (
     MetricsCSV,
     Resume,
     fit,
+    random_state,
+    restore_random_state,
     stage_logger,
     training_device,
 )
@@ -359,8 +361,7 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
             "optimizer": optimizer.state_dict(),
             "scheduler": scheduler.state_dict(),
             "shuffle": shuffle.get_state(),
-            "torch_rng": torch.get_rng_state(),
-            "cuda_rng": torch.cuda.get_rng_state_all() if device.type == "cuda" else None,
+            "random": random_state(device),
         }
 
     def load(saved: dict) -> None:
@@ -368,9 +369,7 @@ def train_vae(cfg: Mapping[str, Any], out_dir: str | Path) -> dict[str, Any]:
         optimizer.load_state_dict(saved["optimizer"])
         scheduler.load_state_dict(saved["scheduler"])
         shuffle.set_state(saved["shuffle"])
-        torch.set_rng_state(saved["torch_rng"])
-        if saved["cuda_rng"] is not None:
-            torch.cuda.set_rng_state_all(saved["cuda_rng"])
+        restore_random_state(saved["random"])
 
     resume = Resume(out / RESUME, state, load, cfg)  # (a killed stage goes on after its last epoch)
     run = fit(
