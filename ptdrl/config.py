@@ -5,6 +5,8 @@ section becomes a typed dataclass (YAML holds the defaults; the dataclass the ty
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -122,3 +124,24 @@ def require(section: str, obj: Any, checks: Mapping[str, tuple[bool, str]]) -> N
     for name, (ok, allowed) in checks.items():
         if not ok:
             raise ValueError(f"{section}.{name} must be {allowed}, got {getattr(obj, name)}")
+
+
+def config_key(payload: Mapping[str, Any]) -> str:
+    """12 hex digits of the SHA-1 of ``payload`` as canonical JSON, in which a whole float is
+    its integer: ``reward.w=1`` on the command line (an int) keys as the config's ``w: 1.0``
+    (the stages bind both to the same value). Since 2026-12-25; folders keyed before are
+    recomputed once."""
+    text = json.dumps(_whole_floats_as_ints(payload), sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def _whole_floats_as_ints(value: Any) -> Any:
+    """``value`` with every float that is a whole number replaced by that int, recursively
+    through mappings and lists."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, Mapping):
+        return {k: _whole_floats_as_ints(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_whole_floats_as_ints(v) for v in value]
+    return value

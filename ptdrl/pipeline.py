@@ -13,7 +13,6 @@ that need the same stage take turns on its lock: one computes it, the others wai
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import time
@@ -21,6 +20,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from ptdrl.config import config_key
 from ptdrl.io import atomic_write_json
 from ptdrl.params import inline_parameter_config
 from ptdrl.provenance import git_state
@@ -33,27 +33,6 @@ DATA_VERSION = 2
 DONE = "done.json"
 STAGE_CONFIG = "stage.json"
 _log = logging.getLogger(__name__)
-
-
-def config_key(payload: Mapping[str, Any]) -> str:
-    """12 hex digits of the SHA-1 of ``payload`` as canonical JSON, in which a whole float is
-    its integer: ``reward.w=1`` on the command line (an int) keys as the config's ``w: 1.0``
-    (the stages bind both to the same value). Since 2026-12-25; folders keyed before are
-    recomputed once."""
-    text = json.dumps(_whole_floats_as_ints(payload), sort_keys=True, default=str)
-    return hashlib.sha1(text.encode()).hexdigest()[:12]
-
-
-def _whole_floats_as_ints(value: Any) -> Any:
-    """``value`` with every float that is a whole number replaced by that int, recursively
-    through mappings and lists."""
-    if isinstance(value, float) and value.is_integer():
-        return int(value)
-    if isinstance(value, Mapping):
-        return {k: _whole_floats_as_ints(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_whole_floats_as_ints(v) for v in value]
-    return value
 
 
 class StageStore:

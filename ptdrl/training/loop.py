@@ -9,9 +9,7 @@ monitored metric (the checkpoint of the best round, through a callback) and earl
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
-import json
 import logging
 import math
 import time
@@ -24,6 +22,7 @@ import torch
 from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
+from ptdrl.config import config_key
 from ptdrl.devices import resolve_device
 from ptdrl.io import atomic_torch_save, atomic_write_csv
 
@@ -210,11 +209,9 @@ UNTRAINED_KEYS = ("progress", "num_threads", "follow_load", "logger")
 
 
 def run_identity(config: Mapping[str, Any]) -> str:
-    """A key of ``config`` without :data:`UNTRAINED_KEYS` (12 hex digits of the SHA-1 of its
-    canonical JSON): two runs with the same key train the same."""
-    kept = {k: v for k, v in config.items() if k not in UNTRAINED_KEYS}
-    text = json.dumps(kept, sort_keys=True, default=str)
-    return hashlib.sha1(text.encode()).hexdigest()[:12]
+    """The :func:`~ptdrl.config.config_key` of ``config`` without :data:`UNTRAINED_KEYS`: two
+    runs with the same key train the same."""
+    return config_key({k: v for k, v in config.items() if k not in UNTRAINED_KEYS})
 
 
 @dataclass
